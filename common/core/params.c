@@ -1,0 +1,321 @@
+#include "core/params.h"
+
+#include <ini.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+static const epsil_param_desc table[] = {
+#define SECTION(sec, help)
+#define D(sec, key, def, lo, hi, help) \
+    { #sec, #key, EPSIL_PARAM_DOUBLE, offsetof(epsil_params, sec.key), def, lo, hi, NULL, help },
+#define I(sec, key, def, lo, hi, help) \
+    { #sec, #key, EPSIL_PARAM_INT, offsetof(epsil_params, sec.key), def, lo, hi, NULL, help },
+#define S(sec, key, def, help) \
+    { #sec, #key, EPSIL_PARAM_STRING, offsetof(epsil_params, sec.key), 0, 0, 0, def, help },
+#define END(sec)
+#include "core/params.def"
+#undef SECTION
+#undef D
+#undef I
+#undef S
+#undef END
+};
+
+static const struct { const char *name, *help; } sections[] = {
+#define SECTION(sec, help) { #sec, help },
+#define D(...)
+#define I(...)
+#define S(...)
+#define END(sec)
+#include "core/params.def"
+#undef SECTION
+#undef D
+#undef I
+#undef S
+#undef END
+};
+
+#define NPARAMS (sizeof table / sizeof table[0])
+#define NSECTIONS (sizeof sections / sizeof sections[0])
+
+const epsil_param_desc *epsil_params_table(size_t *count)
+{
+    if (count)
+        *count = NPARAMS;
+    return table;
+}
+
+const epsil_param_desc *epsil_params_find(const char *section, const char *key)
+{
+    for (size_t i = 0; i < NPARAMS; i++)
+        if (strcmp(table[i].section, section) == 0 && strcmp(table[i].key, key) == 0)
+            return &table[i];
+    return NULL;
+}
+
+static int section_index(const char *name)
+{
+    for (size_t i = 0; i < NSECTIONS; i++)
+        if (strcmp(sections[i].name, name) == 0)
+            return (int)i;
+    return -1;
+}
+
+void epsil_params_defaults(epsil_params *p)
+{
+    memset(p, 0, sizeof *p);
+    for (size_t i = 0; i < NPARAMS; i++) {
+        char *base = (char *)p + table[i].offset;
+        switch (table[i].type) {
+        case EPSIL_PARAM_DOUBLE: *(double *)base = table[i].def; break;
+        case EPSIL_PARAM_INT: *(int *)base = (int)table[i].def; break;
+        case EPSIL_PARAM_STRING: snprintf(base, EPSIL_PARAM_STR, "%s", table[i].def_str); break;
+        }
+    }
+}
+
+static const char *trim(char *s)
+{
+    while (*s == ' ' || *s == '\t')
+        s++;
+    size_t n = strlen(s);
+    while (n > 0 && (s[n - 1] == ' ' || s[n - 1] == '\t' || s[n - 1] == '\r' || s[n - 1] == '\n'))
+        s[--n] = '\0';
+    return s;
+}
+
+static int set_desc(epsil_params *p, const epsil_param_desc *d, const char *value, epsil_error *err)
+{
+    char buf[EPSIL_PARAM_STR];
+    snprintf(buf, sizeof buf, "%s", value);
+    const char *v = trim(buf);
+    if (*v == '\0')
+        return epsil_fail(err, -EINVAL, "[%s] %s has no value", d->section, d->key);
+    char *base = (char *)p + d->offset;
+    if (d->type == EPSIL_PARAM_STRING) {
+        if (strlen(value) >= EPSIL_PARAM_STR)
+            return epsil_fail(err, -ENAMETOOLONG, "[%s] %s: value longer than %d characters",
+                              d->section, d->key, EPSIL_PARAM_STR - 1);
+        snprintf(base, EPSIL_PARAM_STR, "%s", v);
+        return 0;
+    }
+    char *end = NULL;
+    errno = 0;
+    double x = strtod(v, &end);
+    while (end && (*end == ' ' || *end == '\t'))
+        end++;
+    if (end == v || (end && *end != '\0') || errno == ERANGE || !isfinite(x))
+        return epsil_fail(err, -EINVAL, "[%s] %s = '%s' is not a finite number", d->section, d->key, v);
+    if (d->type == EPSIL_PARAM_INT && x != floor(x))
+        return epsil_fail(err, -EINVAL, "[%s] %s = '%s' must be an integer", d->section, d->key, v);
+    if (x < d->lo || x > d->hi)
+        return epsil_fail(err, -ERANGE, "[%s] %s = %g is out of range [%g, %g]", d->section, d->key,
+                          x, d->lo, d->hi);
+    if (d->type == EPSIL_PARAM_INT)
+        *(int *)base = (int)x;
+    else
+        *(double *)base = x;
+    return 0;
+}
+
+int epsil_params_set(epsil_params *p, const char *section, const char *key, const char *value,
+                     epsil_error *err)
+{
+    if (section_index(section) < 0)
+        return epsil_fail(err, -ENOENT, "unknown section [%s]", section);
+    const epsil_param_desc *d = epsil_params_find(section, key);
+    if (!d)
+        return epsil_fail(err, -ENOENT, "unknown key '%s' in section [%s]", key, section);
+    return set_desc(p, d, value, err);
+}
+
+int epsil_params_set_arg(epsil_params *p, const char *assignment, epsil_error *err)
+{
+    char buf[512];
+    snprintf(buf, sizeof buf, "%s", assignment);
+    char *eq = strchr(buf, '=');
+    char *dot = strchr(buf, '.');
+    if (!eq || !dot || dot > eq)
+        return epsil_fail(err, -EINVAL, "'%s': expected section.key=value", assignment);
+    *eq = '\0';
+    *dot = '\0';
+    return epsil_params_set(p, trim(buf), trim(dot + 1), eq + 1, err);
+}
+
+int epsil_params_get_double(const epsil_params *p, const char *section, const char *key, double *out)
+{
+    const epsil_param_desc *d = epsil_params_find(section, key);
+    if (!d || d->type == EPSIL_PARAM_STRING)
+        return -ENOENT;
+    const char *base = (const char *)p + d->offset;
+    *out = d->type == EPSIL_PARAM_INT ? (double)*(const int *)base : *(const double *)base;
+    return 0;
+}
+
+/* ---- INI loading: inih does the parsing; a counting reader gives the line of each key ---- */
+
+struct load_ctx {
+    epsil_params tmp;
+    const char *path;
+    FILE *f;
+    int line;
+    epsil_error *err;
+    unsigned char seen[NPARAMS];
+    int section_line[NSECTIONS]; /* 0 = section absent */
+    int failed;
+};
+
+static char *counting_reader(char *str, int num, void *stream)
+{
+    struct load_ctx *c = stream;
+    char *r = fgets(str, num, c->f);
+    if (r)
+        c->line++;
+    return r;
+}
+
+static int on_key(void *user, const char *section, const char *name, const char *value)
+{
+    struct load_ctx *c = user;
+    if (c->failed)
+        return 0;
+    int si = section_index(section);
+    if (si < 0) {
+        c->failed = 1;
+        epsil_fail(c->err, -ENOENT, "%s:%d: unknown section [%s]", c->path, c->line, section);
+        return 0;
+    }
+    if (!c->section_line[si])
+        c->section_line[si] = c->line;
+    if (!name) /* section header alone (INI_CALL_HANDLER_ON_NEW_SECTION builds) */
+        return 1;
+    const epsil_param_desc *d = epsil_params_find(section, name);
+    if (!d) {
+        c->failed = 1;
+        epsil_fail(c->err, -ENOENT, "%s:%d: unknown key '%s' in section [%s]", c->path, c->line,
+                   name, section);
+        return 0;
+    }
+    size_t idx = (size_t)(d - table);
+    if (c->seen[idx]) {
+        c->failed = 1;
+        epsil_fail(c->err, -EINVAL, "%s:%d: key '%s' in [%s] given twice", c->path, c->line, name,
+                   section);
+        return 0;
+    }
+    c->seen[idx] = 1;
+    epsil_error e = { 0 };
+    if (set_desc(&c->tmp, d, value ? value : "", &e) < 0) {
+        c->failed = 1;
+        epsil_fail(c->err, e.code, "%s:%d: %s", c->path, c->line, e.msg);
+        return 0;
+    }
+    return 1;
+}
+
+int epsil_params_load(epsil_params *p, const char *path, epsil_error *err)
+{
+    struct load_ctx *c = calloc(1, sizeof *c);
+    if (!c)
+        return epsil_fail(err, -ENOMEM, "out of memory loading %s", path);
+    c->tmp = *p;
+    c->path = path;
+    c->err = err;
+    c->f = fopen(path, "r");
+    if (!c->f) {
+        int e = -errno;
+        free(c);
+        return epsil_fail(err, e, "%s: cannot open parameter file: %s", path, strerror(-e));
+    }
+    int rc = ini_parse_stream(counting_reader, c, on_key, c);
+    fclose(c->f);
+    if (!c->failed && rc > 0) {
+        c->failed = 1;
+        epsil_fail(err, -EINVAL, "%s:%d: syntax error (expected [section] or key = value)", path, rc);
+    } else if (!c->failed && rc < 0) {
+        c->failed = 1;
+        epsil_fail(err, -EIO, "%s: read error", path);
+    }
+    /* a section that appears must be complete: no silent defaults inside a model section */
+    for (size_t i = 0; !c->failed && i < NPARAMS; i++) {
+        int si = section_index(table[i].section);
+        if (c->section_line[si] && !c->seen[i]) {
+            c->failed = 1;
+            epsil_fail(err, -EINVAL, "%s:%d: section [%s] is missing key '%s'", path,
+                       c->section_line[si], table[i].section, table[i].key);
+        }
+    }
+    int ret = 0;
+    if (c->failed)
+        ret = err && err->code ? err->code : -EINVAL;
+    else
+        *p = c->tmp;
+    free(c);
+    return ret;
+}
+
+int epsil_params_write(const epsil_params *p, FILE *f)
+{
+    const char *cur = "";
+    for (size_t i = 0; i < NPARAMS; i++) {
+        const epsil_param_desc *d = &table[i];
+        if (strcmp(cur, d->section) != 0) {
+            int si = section_index(d->section);
+            fprintf(f, "%s[%s]\n; %s\n", i ? "\n" : "", d->section, sections[si].help);
+            cur = d->section;
+        }
+        const char *base = (const char *)p + d->offset;
+        switch (d->type) {
+        case EPSIL_PARAM_DOUBLE: fprintf(f, "%s = %.17g\n", d->key, *(const double *)base); break;
+        case EPSIL_PARAM_INT: fprintf(f, "%s = %d\n", d->key, *(const int *)base); break;
+        case EPSIL_PARAM_STRING: fprintf(f, "%s = %s\n", d->key, base); break;
+        }
+    }
+    return ferror(f) ? -EIO : 0;
+}
+
+int epsil_params_write_file(const epsil_params *p, const char *path, epsil_error *err)
+{
+    char tmp[4096];
+    snprintf(tmp, sizeof tmp, "%s.tmp", path);
+    FILE *f = fopen(tmp, "w");
+    if (!f)
+        return epsil_fail(err, -errno, "%s: cannot write: %s", tmp, strerror(errno));
+    int rc = epsil_params_write(p, f);
+    if (fclose(f) != 0 && rc == 0)
+        rc = -EIO;
+    if (rc == 0 && rename(tmp, path) != 0)
+        rc = -errno;
+    if (rc < 0) {
+        unlink(tmp);
+        return epsil_fail(err, rc, "%s: write failed", path);
+    }
+    return 0;
+}
+
+void epsil_params_help(FILE *f)
+{
+    const char *cur = "";
+    for (size_t i = 0; i < NPARAMS; i++) {
+        const epsil_param_desc *d = &table[i];
+        if (strcmp(cur, d->section) != 0) {
+            fprintf(f, "\n[%s]  %s\n", d->section, sections[section_index(d->section)].help);
+            cur = d->section;
+        }
+        if (d->type == EPSIL_PARAM_STRING)
+            fprintf(f, "  %-28s default %-12s %s\n", d->key, d->def_str, d->help);
+        else
+            fprintf(f, "  %-28s default %-12g range [%g, %g]  %s\n", d->key, d->def, d->lo, d->hi,
+                    d->help);
+    }
+}
+
+void epsil_resolve_data_path(const char *path, char *out, size_t outlen)
+{
+    if (path[0] == '/' || access(path, R_OK) == 0)
+        snprintf(out, outlen, "%s", path);
+    else
+        snprintf(out, outlen, "%s/%s", EPSIL_SOURCE_ROOT, path);
+}

@@ -1,0 +1,5 @@
+subdir('core')
+subdir('model')
+subdir('control')
+subdir('io')
+subdir('dds')

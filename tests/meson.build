@@ -1,0 +1,3 @@
+subdir('unit')
+subdir('integration')
+subdir('replay')

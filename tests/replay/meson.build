@@ -1,0 +1,1 @@
+# Replay tests: a recorded run fed back through the step functions.

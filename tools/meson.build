@@ -1,0 +1,22 @@
+# The `epsil` command: one front-end, one source file per sub-command (cmd_NAME.c).
+tool_candidates = ['epsil.c', 'cmd_sim.c', 'cmd_analyze.c', 'cmd_bench.c', 'cmd_up.c', 'cmd_monitor.c',
+  'cmd_replay.c', 'cmd_export.c', 'cmd_diagnose.c', 'cmd_ident.c', 'cmd_metrics.c', 'cmd_params.c',
+  'cmd_faults.c', 'lockstep.c', 'stack.c', 'diagnose.c', 'ident.c', 'metrics.c', 'recording.c',
+  'netns.c', 'bench_sim.c', 'bench_latency.c', 'bench_diagnose.c', 'runread.c', 'generator.c']
+tool_srcs = []
+foreach f : tool_candidates
+  if fs.exists(f)
+    tool_srcs += f
+  endif
+endforeach
+tool_step_deps = []
+foreach svc, d : step_libs
+  tool_step_deps += d
+endforeach
+tools_lib = static_library('epsil_tools', tool_srcs,
+  include_directories : top_inc,
+  dependencies : tool_step_deps + [io_dep, edds_dep, control_dep, model_dep, core_dep, sundials_dep, cjson_dep, hdf5_dep])
+tools_dep = declare_dependency(link_whole : tools_lib,
+  dependencies : tool_step_deps + [io_dep, edds_dep, control_dep, model_dep, core_dep, sundials_dep, cjson_dep, hdf5_dep])
+epsil_exe = executable('epsil', 'main.c', include_directories : top_inc, dependencies : tools_dep,
+  install : true)
