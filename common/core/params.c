@@ -161,6 +161,7 @@ struct load_ctx {
     const char *path;
     FILE *f;
     int line;
+    int header_line; /* line of the last [section] header read */
     epsil_error *err;
     unsigned char seen[NPARAMS];
     int section_line[NSECTIONS]; /* 0 = section absent */
@@ -171,8 +172,14 @@ static char *counting_reader(char *str, int num, void *stream)
 {
     struct load_ctx *c = stream;
     char *r = fgets(str, num, c->f);
-    if (r)
+    if (r) {
         c->line++;
+        const char *q = r;
+        while (*q == ' ' || *q == '\t')
+            q++;
+        if (*q == '[')
+            c->header_line = c->line;
+    }
     return r;
 }
 
@@ -184,11 +191,11 @@ static int on_key(void *user, const char *section, const char *name, const char 
     int si = section_index(section);
     if (si < 0) {
         c->failed = 1;
-        epsil_fail(c->err, -ENOENT, "%s:%d: unknown section [%s]", c->path, c->line, section);
+        epsil_fail(c->err, -ENOENT, "%s:%d: unknown section [%s]", c->path, c->header_line, section);
         return 0;
     }
     if (!c->section_line[si])
-        c->section_line[si] = c->line;
+        c->section_line[si] = c->header_line;
     if (!name) /* section header alone (INI_CALL_HANDLER_ON_NEW_SECTION builds) */
         return 1;
     const epsil_param_desc *d = epsil_params_find(section, name);
