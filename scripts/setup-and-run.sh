@@ -1,0 +1,8 @@
+#!/usr/bin/env bash
+# Install what is missing, build, and run the main job: the bench as services over DDS.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/deps.sh
+bash scripts/build.sh
+mkdir -p runs
+exec build/tools/epsil up --profile shm --manoeuvre weave60 --duration 20 --json runs/up.json "$@"

@@ -1,0 +1,15 @@
+/* Benchmarks behind `epsil bench NAME`: each prints its figures next to a baseline measured in
+ * the same run (ratios, percentiles). Implemented in the bench_*.c files. */
+#ifndef EPSIL_TOOLS_BENCH_H
+#define EPSIL_TOOLS_BENCH_H
+
+#include <stdio.h>
+
+int epsil_bench_sim(int argc, char **argv, FILE *out);
+int epsil_bench_integrators(FILE *out) __attribute__((weak));
+int epsil_bench_diagnose(int ncases, FILE *out) __attribute__((weak));
+int epsil_bench_latency(int argc, char **argv, FILE *out) __attribute__((weak));
+int epsil_bench_deadline(int argc, char **argv, FILE *out) __attribute__((weak));
+int epsil_bench_recorder(int argc, char **argv, FILE *out) __attribute__((weak));
+
+#endif

@@ -1,0 +1,51 @@
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "tools/bench.h"
+#include "tools/epsil.h"
+
+static void usage(FILE *f)
+{
+    fprintf(f, "usage: epsil bench NAME [OPTIONS]\n"
+               "  sim        lockstep chain speed (x real time), force tracking per manoeuvre,\n"
+               "             CVODE vs fixed-step error against work\n"
+               "  latency    per-hop latency of the services vs ddsperf ping-pong, same profile\n"
+               "  deadline   deadline misses at 1 kHz vs a bare clock_nanosleep loop\n"
+               "  recorder   recorder throughput to HDF5 (samples/s, gaps)\n"
+               "  diagnose   diagnose accuracy over generated cases [--cases N]\n");
+}
+
+int epsil_cmd_bench(int argc, char **argv)
+{
+    if (argc < 2 || strcmp(argv[1], "--help") == 0 || strcmp(argv[1], "-h") == 0) {
+        usage(argc < 2 ? stderr : stdout);
+        return argc < 2 ? 2 : 0;
+    }
+    const char *name = argv[1];
+    int rc;
+    if (strcmp(name, "sim") == 0) {
+        rc = epsil_bench_sim(argc - 1, argv + 1, stdout);
+    } else if (strcmp(name, "diagnose") == 0) {
+        int n = 200;
+        for (int i = 2; i + 1 < argc; i++)
+            if (strcmp(argv[i], "--cases") == 0)
+                n = atoi(argv[i + 1]);
+        if (!epsil_bench_diagnose) {
+            fprintf(stderr, "epsil bench: diagnose benchmark not built\n");
+            return 1;
+        }
+        rc = epsil_bench_diagnose(n, stdout);
+    } else if (strcmp(name, "latency") == 0 && epsil_bench_latency) {
+        rc = epsil_bench_latency(argc - 1, argv + 1, stdout);
+    } else if (strcmp(name, "deadline") == 0 && epsil_bench_deadline) {
+        rc = epsil_bench_deadline(argc - 1, argv + 1, stdout);
+    } else if (strcmp(name, "recorder") == 0 && epsil_bench_recorder) {
+        rc = epsil_bench_recorder(argc - 1, argv + 1, stdout);
+    } else {
+        fprintf(stderr, "epsil bench: unknown or unbuilt benchmark '%s'\n", name);
+        usage(stderr);
+        return 2;
+    }
+    return rc < 0 ? 1 : rc;
+}

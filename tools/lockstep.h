@@ -1,0 +1,32 @@
+/* The whole bench chain in lockstep in one process, through the services' own step functions,
+ * in DESIGN.md's cycle order: rig-sim -> rack-fusion -> vehicle-gateway -> shaper ->
+ * actuator-controller L/R -> rig-sim. Deterministic for a given [sim] seed. */
+#ifndef EPSIL_TOOLS_LOCKSTEP_H
+#define EPSIL_TOOLS_LOCKSTEP_H
+
+#include <stdint.h>
+
+#include "core/params.h"
+#include "io/runfile.h"
+
+typedef struct epsil_lockstep_result {
+    uint64_t cycles;          /* recorded cycles */
+    uint64_t preroll_cycles;  /* cycles spent arming the controllers before the manoeuvre */
+    double duration_s;
+    double wall_s;
+    double realtime_factor;   /* simulated time / wall time, recorded part */
+    int fsm_final[2];
+} epsil_lockstep_result;
+
+/* Called about every 100 simulated ms; return non-zero to abort. */
+typedef int (*epsil_lockstep_progress_fn)(void *user, uint64_t cycle, uint64_t total,
+                                          const double *row, const epsil_run_table *cols);
+
+/* Run `manoeuvre` for duration_s (<= 0: the manoeuvre's own). If out is non-NULL, the run's
+ * columns (DESIGN.md run format plus extras) are appended to it, one row per cycle, and its
+ * metadata set (manoeuvre, seed, build revision, params). Returns 0 or negative errno. */
+int epsil_lockstep_run(const epsil_params *p, const char *manoeuvre, double duration_s,
+                       epsil_run_table *out, epsil_lockstep_result *res,
+                       epsil_lockstep_progress_fn progress, void *user, epsil_error *err);
+
+#endif
