@@ -67,7 +67,9 @@ double epsil_lugre_force(const epsil_friction_rack_params *fr, double z_m, doubl
 /* Assist demand a(th_tb, v) of eq. 10 (EPS form), odd in th_tb, before lag and gain scale. */
 double epsil_assist_map(const epsil_assist_params *as, double th_tb_rad, double speed_mps);
 
-/* Time derivative of the state (for CVODE and other solvers). `out` may be NULL. */
+/* Time derivative of the state (for CVODE and other solvers). `out` may be NULL. In angle mode
+ * th1 and w1 are taken from the input (in->th1_rad, in->w1_rad_per_s at the evaluation time),
+ * ds->w1 = in->a1_rad_per_s2. */
 void epsil_steering_deriv(const epsil_steering_model *m, epsil_drive_mode mode,
                           const epsil_steering_state *s, const epsil_steering_input *in,
                           epsil_steering_state *ds, epsil_steering_output *out);
@@ -78,5 +80,17 @@ void epsil_steering_deriv(const epsil_steering_model *m, epsil_drive_mode mode,
 void epsil_steering_step(const epsil_steering_model *m, epsil_drive_mode mode,
                          epsil_steering_state *s, const epsil_steering_input *in, double dt,
                          int nsub, epsil_steering_output *out);
+
+/* Building blocks shared with the inverse model (control/shaper_model.c). */
+/* Backlash dead zone of total width [effects] backlash_width_rad on the torsion bar angle. */
+double epsil_steering_backlash(const epsil_effects_params *fx, double th_tb_rad);
+/* End stop torque at the pinion, rp k_stop (|x| - x_stop) sign(x) beyond +-x_stop (pushes back). */
+double epsil_steering_end_stop(const epsil_steering_params *st, double x_m);
+/* [effects] force on the rack: ripple A sin(2 pi x / period + phase) + asymmetry offset. */
+double epsil_steering_effects_force(const epsil_effects_params *fx, double x_m);
+/* Exact update of the bristle state over h for the frozen speed v (stable for any sigma0);
+ * returns the friction force sigma0 z(h) + sigma1 (z(h) - z(0)) / h + sigma2 v. */
+double epsil_lugre_update(const epsil_friction_rack_params *fr, double *z_m, double v_mps,
+                          double F_perp_N, double h_s);
 
 #endif

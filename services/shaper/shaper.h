@@ -10,6 +10,8 @@ typedef struct epsil_shaper epsil_shaper;
 
 int epsil_shaper_new(const epsil_params *p, epsil_shaper **ret, epsil_error *err);
 void epsil_shaper_free(epsil_shaper *s);
+/* Returns 0, or -EINVAL on a non-finite input (then the targets pass through unshaped, shaper_active
+ * = 0, and the models restart from the next good sample). */
 int epsil_shaper_step(epsil_shaper *s, const epsil_TieRodTarget *target, const epsil_RackState *rack,
                       epsil_TieRodCommand *cmd);
 

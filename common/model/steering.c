@@ -1,0 +1,296 @@
+/* 2-DoF steering model in pinion coordinates with LuGre rack friction, EPS assist with lag,
+ * column Coulomb friction, end stops and the [effects] terms. See steering.h. */
+#include "model/steering.h"
+
+#include <math.h>
+#include <string.h>
+
+/* Below this friction level the bristles carry no force: LuGre degenerates to viscous only. */
+#define G_MIN_N 1e-9
+
+static inline double sgn(double x) { return (x > 0.0) - (x < 0.0); }
+
+void epsil_steering_model_from_params(epsil_steering_model *m, const epsil_params *p)
+{
+    m->st = p->steering;
+    m->fr = p->friction_rack;
+    m->fc = p->friction_column;
+    m->as = p->assist;
+    m->fx = p->effects;
+}
+
+void epsil_steering_state_init(epsil_steering_state *s) { memset(s, 0, sizeof *s); }
+
+double epsil_lugre_g(const epsil_friction_rack_params *fr, double v_mps, double F_perp_N)
+{
+    double load = fr->omega * (F_perp_N > 0.0 ? F_perp_N : 0.0);
+    double r = v_mps / fr->vs_m_per_s;
+    return fr->Fc_N + load + (fr->Fs_N - fr->Fc_N) * exp(-r * r);
+}
+
+double epsil_lugre_dz(const epsil_friction_rack_params *fr, double z_m, double v_mps, double F_perp_N)
+{
+    double g = epsil_lugre_g(fr, v_mps, F_perp_N);
+    if (g < G_MIN_N)
+        return 0.0; /* z is pinned at 0 (infinitely fast relaxation) */
+    return v_mps - fr->sigma0_N_per_m * fabs(v_mps) * z_m / g;
+}
+
+double epsil_lugre_force(const epsil_friction_rack_params *fr, double z_m, double v_mps, double F_perp_N)
+{
+    double dz = epsil_lugre_dz(fr, z_m, v_mps, F_perp_N);
+    return fr->sigma0_N_per_m * z_m + fr->sigma1_Ns_per_m * dz + fr->sigma2_Ns_per_m * v_mps;
+}
+
+/* r^n for r in [0, 1), exact fast paths for integer and half-integer exponents. */
+static double pow_frac(double r, double n)
+{
+    double n2 = 2.0 * n;
+    if (n2 == floor(n2) && n2 <= 20.0) {
+        int ni = (int)n;
+        double p = 1.0;
+        for (int i = 0; i < ni; i++)
+            p *= r;
+        if (n2 - 2.0 * ni > 0.5)
+            p *= sqrt(r);
+        return p;
+    }
+    return pow(r, n);
+}
+
+double epsil_assist_map(const epsil_assist_params *as, double th_tb_rad, double speed_mps)
+{
+    double th = fabs(th_tb_rad);
+    if (th == 0.0)
+        return 0.0;
+    double s = 1.0 / (1.0 + fabs(speed_mps) / as->v_ref_mps);
+    double r = th / as->theta_sat_rad;
+    double mag;
+    if (r >= 1.0) {
+        mag = as->Tmax_Nm; /* Tsat r^n + k th >= Tsat + k theta_sat = Tmax */
+    } else {
+        double Tsat = as->Tmax_Nm - as->k_Nm_per_rad * as->theta_sat_rad;
+        if (Tsat < 0.0)
+            Tsat = 0.0; /* k theta_sat > Tmax: the linear part alone reaches Tmax */
+        mag = Tsat * pow_frac(r, as->n) + as->k_Nm_per_rad * th;
+        if (mag > as->Tmax_Nm)
+            mag = as->Tmax_Nm;
+    }
+    return s * sgn(th_tb_rad) * mag;
+}
+
+static inline double backlash(double th_tb, double width)
+{
+    if (width <= 0.0)
+        return th_tb;
+    double a = fabs(th_tb) - 0.5 * width;
+    return a > 0.0 ? sgn(th_tb) * a : 0.0;
+}
+
+static inline double effects_force(const epsil_effects_params *fx, double x)
+{
+    double f = fx->asymmetry_offset_N;
+    if (fx->ripple_amplitude_N != 0.0)
+        f += fx->ripple_amplitude_N * sin(2.0 * M_PI * x / fx->ripple_period_m + fx->ripple_phase_rad);
+    return f;
+}
+
+static inline double end_stop(const epsil_steering_params *st, double x)
+{
+    double e = fabs(x) - st->x_stop_m;
+    return e > 0.0 ? st->rp_m_per_rad * st->k_stop_N_per_m * e * sgn(x) : 0.0;
+}
+
+/* dz/dt = v - lambda z, lambda = sigma0 |v| / g, solved exactly for the frozen v. */
+static inline double lugre_update(const epsil_friction_rack_params *fr, double *z, double v,
+                                  double F_perp, double h)
+{
+    double g = epsil_lugre_g(fr, v, F_perp);
+    double z_new, dz_mean;
+    if (g < G_MIN_N) {
+        z_new = 0.0;
+        dz_mean = 0.0;
+    } else {
+        double lh = fr->sigma0_N_per_m * fabs(v) / g * h;
+        double e = exp(-lh);
+        double phi = lh > 1e-8 ? (1.0 - e) / lh : 1.0 - 0.5 * lh; /* (1 - e^-lh) / lh */
+        z_new = *z * e + v * h * phi;
+        dz_mean = (z_new - *z) / h;
+    }
+    *z = z_new;
+    return fr->sigma0_N_per_m * z_new + fr->sigma1_Ns_per_m * dz_mean + fr->sigma2_Ns_per_m * v;
+}
+
+double epsil_lugre_update(const epsil_friction_rack_params *fr, double *z_m, double v_mps,
+                          double F_perp_N, double h_s)
+{
+    return lugre_update(fr, z_m, v_mps, F_perp_N, h_s);
+}
+
+double epsil_steering_backlash(const epsil_effects_params *fx, double th_tb_rad)
+{
+    return backlash(th_tb_rad, fx->backlash_width_rad);
+}
+
+double epsil_steering_end_stop(const epsil_steering_params *st, double x_m) { return end_stop(st, x_m); }
+
+double epsil_steering_effects_force(const epsil_effects_params *fx, double x_m)
+{
+    return effects_force(fx, x_m);
+}
+
+void epsil_steering_deriv(const epsil_steering_model *m, epsil_drive_mode mode,
+                          const epsil_steering_state *s, const epsil_steering_input *in,
+                          epsil_steering_state *ds, epsil_steering_output *out)
+{
+    const epsil_steering_params *st = &m->st;
+    double th1 = s->th1_rad, w1 = s->w1_rad_per_s;
+    if (mode == EPSIL_DRIVE_ANGLE) {
+        th1 = in->th1_rad;
+        w1 = in->w1_rad_per_s;
+    }
+    double rp = st->rp_m_per_rad;
+    double th_tb = backlash(th1 - s->th2_rad, m->fx.backlash_width_rad);
+    double x = rp * s->th2_rad, v = rp * s->w2_rad_per_s;
+    double T_tb = st->k1_Nm_per_rad * th_tb + st->c1_Nms_per_rad * (w1 - s->w2_rad_per_s);
+    double Tf1 = m->fc.Tc_Nm * tanh(w1 / m->fc.w_smooth_rad_per_s);
+    double dz = epsil_lugre_dz(&m->fr, s->z_m, v, in->F_perp_N);
+    double F_fric = m->fr.sigma0_N_per_m * s->z_m + m->fr.sigma1_Ns_per_m * dz + m->fr.sigma2_Ns_per_m * v;
+    double Th = end_stop(st, x);
+    double F_fx = effects_force(&m->fx, x);
+    double a_dem = m->fx.assist_gain_scale * epsil_assist_map(&m->as, th_tb, in->speed_mps);
+    double a2 = (T_tb - st->c2_Nms_per_rad * s->w2_rad_per_s + s->Ta_Nm
+                 - rp * (in->F_rack_N + F_fric + F_fx) - Th) / st->I2_kgm2;
+    double a1, T_sw;
+    if (mode == EPSIL_DRIVE_ANGLE) {
+        a1 = in->a1_rad_per_s2;
+        T_sw = st->I1_kgm2 * a1 + st->c0_Nms_per_rad * w1 + T_tb + Tf1;
+    } else {
+        T_sw = in->T_sw_Nm;
+        a1 = (T_sw - st->c0_Nms_per_rad * w1 - T_tb - Tf1) / st->I1_kgm2;
+    }
+    if (ds) {
+        ds->th1_rad = w1;
+        ds->w1_rad_per_s = a1;
+        ds->th2_rad = s->w2_rad_per_s;
+        ds->w2_rad_per_s = a2;
+        ds->z_m = dz;
+        ds->Ta_Nm = (a_dem - s->Ta_Nm) / m->as.tau_a_s;
+    }
+    if (out) {
+        out->T_sw_Nm = T_sw;
+        out->T_tb_Nm = T_tb;
+        out->th_tb_rad = th_tb;
+        out->x_m = x;
+        out->v_mps = v;
+        out->a_mps2 = rp * a2;
+        out->F_fric_N = F_fric;
+        out->Ta_Nm = s->Ta_Nm;
+        out->a_demand_Nm = a_dem;
+        out->Th_Nm = Th;
+        out->Tf1_Nm = Tf1;
+    }
+}
+
+/* One sub-step of length h:
+ *  - bristle state: exact exponential update for the frozen speed (unconditionally stable for
+ *    any sigma0), its mean rate feeds the sigma1 term;
+ *  - mechanics: semi-implicit (symplectic) Euler, the linear viscous terms of each inertia
+ *    implicit; explicit elastic/friction forces evaluated with the updated bristle state;
+ *  - assist lag: exact exponential for the demand held over the sub-step. */
+static void substep(const epsil_steering_model *m, epsil_drive_mode mode, epsil_steering_state *s,
+                    const epsil_steering_input *in, double t0, double h, double e_lag,
+                    double s_speed)
+{
+    const epsil_steering_params *st = &m->st;
+    const epsil_friction_rack_params *fr = &m->fr;
+    double rp = st->rp_m_per_rad;
+    double v = rp * s->w2_rad_per_s;
+    double x = rp * s->th2_rad;
+
+    double F_fric_el = lugre_update(fr, &s->z_m, v, in->F_perp_N, h) - fr->sigma2_Ns_per_m * v;
+
+    double th1, w1;
+    if (mode == EPSIL_DRIVE_ANGLE) {
+        th1 = in->th1_rad + in->w1_rad_per_s * t0 + 0.5 * in->a1_rad_per_s2 * t0 * t0;
+        w1 = in->w1_rad_per_s + in->a1_rad_per_s2 * t0;
+    } else {
+        th1 = s->th1_rad;
+        w1 = s->w1_rad_per_s;
+    }
+    double th_tb = backlash(th1 - s->th2_rad, m->fx.backlash_width_rad);
+    double Tk = st->k1_Nm_per_rad * th_tb;
+    double Th = end_stop(st, x);
+    double F_fx = effects_force(&m->fx, x);
+
+    /* assist demand from the torsion bar angle at the start of the sub-step */
+    double a_dem = 0.0;
+    if (th_tb != 0.0) {
+        double th = fabs(th_tb);
+        double r = th / m->as.theta_sat_rad;
+        double mag;
+        if (r >= 1.0) {
+            mag = m->as.Tmax_Nm;
+        } else {
+            double Tsat = m->as.Tmax_Nm - m->as.k_Nm_per_rad * m->as.theta_sat_rad;
+            if (Tsat < 0.0)
+                Tsat = 0.0;
+            mag = Tsat * pow_frac(r, m->as.n) + m->as.k_Nm_per_rad * th;
+            if (mag > m->as.Tmax_Nm)
+                mag = m->as.Tmax_Nm;
+        }
+        a_dem = m->fx.assist_gain_scale * s_speed * sgn(th_tb) * mag;
+    }
+    double Ta = s->Ta_Nm;
+
+    double c1 = st->c1_Nms_per_rad;
+    double D2 = c1 + st->c2_Nms_per_rad + rp * rp * fr->sigma2_Ns_per_m; /* implicit in w2 */
+    if (mode == EPSIL_DRIVE_ANGLE) {
+        double w1_end = in->w1_rad_per_s + in->a1_rad_per_s2 * (t0 + h);
+        double f2 = Tk + c1 * w1_end + Ta - rp * (in->F_rack_N + F_fric_el + F_fx) - Th;
+        s->w2_rad_per_s = (st->I2_kgm2 * s->w2_rad_per_s + h * f2) / (st->I2_kgm2 + h * D2);
+        s->th2_rad += h * s->w2_rad_per_s;
+        double t1 = t0 + h;
+        s->th1_rad = in->th1_rad + in->w1_rad_per_s * t1 + 0.5 * in->a1_rad_per_s2 * t1 * t1;
+        s->w1_rad_per_s = w1_end;
+    } else {
+        /* both inertias' viscous terms implicit (2x2 linear solve), c1 couples them */
+        double Tf1 = m->fc.Tc_Nm * tanh(w1 / m->fc.w_smooth_rad_per_s);
+        double D1 = st->c0_Nms_per_rad + c1;
+        double f1 = in->T_sw_Nm - Tk - Tf1;
+        double f2 = Tk + Ta - rp * (in->F_rack_N + F_fric_el + F_fx) - Th;
+        /* [I1 + h D1, -h c1; -h c1, I2 + h D2] [w1'; w2'] = [I1 w1 + h f1; I2 w2 + h f2] */
+        double a11 = st->I1_kgm2 + h * D1, a12 = -h * c1;
+        double a22 = st->I2_kgm2 + h * D2;
+        double b1 = st->I1_kgm2 * w1 + h * f1, b2 = st->I2_kgm2 * s->w2_rad_per_s + h * f2;
+        double det = a11 * a22 - a12 * a12;
+        double w1n = (b1 * a22 - a12 * b2) / det;
+        double w2n = (a11 * b2 - a12 * b1) / det;
+        s->w1_rad_per_s = w1n;
+        s->w2_rad_per_s = w2n;
+        s->th1_rad += h * w1n;
+        s->th2_rad += h * w2n;
+    }
+    s->Ta_Nm = a_dem + (Ta - a_dem) * e_lag;
+}
+
+void epsil_steering_step(const epsil_steering_model *m, epsil_drive_mode mode,
+                         epsil_steering_state *s, const epsil_steering_input *in, double dt,
+                         int nsub, epsil_steering_output *out)
+{
+    if (nsub < 1)
+        nsub = 1;
+    double h = dt / nsub;
+    double e_lag = exp(-h / m->as.tau_a_s);
+    double s_speed = 1.0 / (1.0 + fabs(in->speed_mps) / m->as.v_ref_mps);
+    for (int i = 0; i < nsub; i++)
+        substep(m, mode, s, in, i * h, h, e_lag, s_speed);
+    if (out) {
+        epsil_steering_input end = *in;
+        if (mode == EPSIL_DRIVE_ANGLE) {
+            end.th1_rad = s->th1_rad;
+            end.w1_rad_per_s = s->w1_rad_per_s;
+        }
+        epsil_steering_deriv(m, mode, s, &end, NULL, out);
+    }
+}
