@@ -1,5 +1,5 @@
 # Pure physics. Add new sources to this list.
-model_candidates = ['steering.c', 'tyre.c', 'vehicle.c', 'kingpin.c', 'track.c', 'manoeuvre.c',
+model_candidates = ['steering.c', 'tyre.c', 'vehicle_model.c', 'kingpin.c', 'track.c', 'manoeuvre.c',
   'driver.c', 'rig.c', 'actuator.c', 'bench.c']
 model_srcs = []
 foreach f : model_candidates
