@@ -1,5 +1,5 @@
 # Run files (CSV, HDF5), statistics, plots. Add new sources to this list.
-io_candidates = ['runfile.c', 'runfile_csv.c', 'runfile_hdf5.c', 'stats.c', 'plot.c', 'json.c',
+io_candidates = ['runfile.c', 'runfile_csv.c', 'runfile_hdf5.c', 'stats.c', 'plot.c',
   'analyze.c', 'progress.c']
 io_srcs = []
 foreach f : io_candidates

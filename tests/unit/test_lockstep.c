@@ -1,0 +1,117 @@
+/* The lockstep chain: the closed loop tracks the vehicle's tie-rod forces on a weave (eq. 19
+ * relative error sigma <= 1 % per actuator, the issue's target), the run is deterministic for a
+ * seed, and a bad manoeuvre is refused with its name in the error. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include <math.h>
+#include <string.h>
+
+#include "tools/lockstep.h"
+
+static void rel_error_stats(const epsil_run_table *t, const char *target, const char *meas,
+                            double *mean, double *sigma, double *skew)
+{
+    const double *a = epsil_run_table_column(t, target), *b = epsil_run_table_column(t, meas);
+    assert_non_null(a);
+    assert_non_null(b);
+    double peak = 0;
+    for (size_t i = 0; i < t->nrows; i++)
+        peak = fmax(peak, fabs(a[i]));
+    assert_true(peak > 100.0); /* the manoeuvre loads the tie rods */
+    double s1 = 0, s2 = 0, s3 = 0;
+    const size_t n = t->nrows;
+    for (size_t i = 0; i < n; i++)
+        s1 += (a[i] - b[i]) / peak;
+    *mean = s1 / (double)n;
+    for (size_t i = 0; i < n; i++) {
+        const double d = (a[i] - b[i]) / peak - *mean;
+        s2 += d * d;
+        s3 += d * d * d;
+    }
+    *sigma = sqrt(s2 / (double)n);
+    *skew = (s3 / (double)n) / pow(*sigma, 3);
+}
+
+static void weave_tracks(void **state)
+{
+    (void)state;
+    epsil_params p;
+    epsil_params_defaults(&p);
+    epsil_run_table *t = epsil_run_table_new();
+    epsil_lockstep_result res;
+    epsil_error err = { 0 };
+    int rc = epsil_lockstep_run(&p, "weave60", 10.0, t, &res, NULL, NULL, &err);
+    if (rc < 0)
+        print_error("%s\n", err.msg);
+    assert_int_equal(rc, 0);
+    assert_int_equal(res.cycles, 10000);
+    assert_int_equal(t->nrows, 10000);
+    assert_int_equal(res.fsm_final[0], 10);
+    assert_int_equal(res.fsm_final[1], 10);
+    double m, s, k;
+    rel_error_stats(t, "force_target_left_N", "tierod_force_left_N", &m, &s, &k);
+    print_message("left: mean %.4f sigma %.4f skew %.3f\n", m, s, k);
+    assert_true(s <= 0.01);
+    rel_error_stats(t, "force_target_right_N", "tierod_force_right_N", &m, &s, &k);
+    print_message("right: mean %.4f sigma %.4f skew %.3f\n", m, s, k);
+    assert_true(s <= 0.01);
+    /* the controllers do work against a mismatched plant: the feed-forward is not the answer */
+    const double *fsm = epsil_run_table_column(t, "fsm_left");
+    for (size_t i = 0; i < t->nrows; i++)
+        assert_true(fsm[i] == 10.0);
+    epsil_run_table_free(t);
+}
+
+static void deterministic_for_a_seed(void **state)
+{
+    (void)state;
+    epsil_params p;
+    epsil_params_defaults(&p);
+    epsil_run_table *a = epsil_run_table_new(), *b = epsil_run_table_new(), *c = epsil_run_table_new();
+    epsil_lockstep_result res;
+    epsil_error err = { 0 };
+    assert_int_equal(epsil_lockstep_run(&p, "weave120", 2.0, a, &res, NULL, NULL, &err), 0);
+    assert_int_equal(epsil_lockstep_run(&p, "weave120", 2.0, b, &res, NULL, NULL, &err), 0);
+    p.sim.seed = 7;
+    assert_int_equal(epsil_lockstep_run(&p, "weave120", 2.0, c, &res, NULL, NULL, &err), 0);
+    assert_int_equal(a->ncols, b->ncols);
+    assert_int_equal(a->nrows, b->nrows);
+    int differs = 0;
+    for (size_t j = 0; j < a->ncols; j++) {
+        assert_memory_equal(a->cols[j], b->cols[j], a->nrows * sizeof(double));
+        if (memcmp(a->cols[j], c->cols[j], a->nrows * sizeof(double)) != 0)
+            differs = 1;
+    }
+    assert_true(differs); /* another seed, other sensor noise */
+    epsil_run_table_free(a);
+    epsil_run_table_free(b);
+    epsil_run_table_free(c);
+}
+
+static void bad_manoeuvre(void **state)
+{
+    (void)state;
+    epsil_params p;
+    epsil_params_defaults(&p);
+    epsil_lockstep_result res;
+    epsil_error err = { 0 };
+    assert_true(epsil_lockstep_run(&p, "weave61", 1.0, NULL, &res, NULL, NULL, &err) < 0);
+    assert_non_null(strstr(err.msg, "weave61"));
+    epsil_error err2 = { 0 };
+    assert_true(epsil_lockstep_run(&p, "lap:Imola", 1.0, NULL, &res, NULL, NULL, &err2) < 0);
+    assert_non_null(strstr(err2.msg, "Imola"));
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(weave_tracks),
+        cmocka_unit_test(deterministic_for_a_seed),
+        cmocka_unit_test(bad_manoeuvre),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
