@@ -1,0 +1,42 @@
+/* Discrete filters for the control laws (fixed period dt, exact discretisation of the
+ * continuous filter with the input held over the period, so the poles are exp(p dt)):
+ *   - first-order low-pass   y' = wc (u - y)
+ *   - second-order low-pass  y'' = wn^2 (u - y) - 2 zeta wn y'
+ *   - state-variable differentiator (third order, poles -wc, -wc, -wc by default):
+ *       p''' = wc^3 (u - p) - 3 wc^2 p' - 3 wc p''
+ *     gives a filtered position p, speed p' and acceleration p'' of a measured position u
+ *     (thesis 4.4.2: acceleration from the rack displacement sensor, filtered).
+ * Public state structs (embeddable); pure, no globals. */
+#ifndef EPSIL_CONTROL_FILTERS_H
+#define EPSIL_CONTROL_FILTERS_H
+
+typedef struct epsil_lpf1 {
+    double a;   /* exp(-wc dt) */
+    double y;
+    int init;
+} epsil_lpf1;
+
+/* Returns 0 or -EINVAL (fc <= 0 or dt <= 0). The first sample initialises the state. */
+int epsil_lpf1_init(epsil_lpf1 *f, double fc_hz, double dt_s);
+double epsil_lpf1_step(epsil_lpf1 *f, double u);
+void epsil_lpf1_reset(epsil_lpf1 *f);
+
+/* Generic linear state-space filter of order n <= 3 with exact zero-order-hold matrices. */
+typedef struct epsil_svf {
+    int n;
+    double phi[3][3];  /* exp(A dt) */
+    double gam[3];     /* int_0^dt exp(A s) ds B */
+    double x[3];
+    int init;
+} epsil_svf;
+
+/* Second-order low-pass (unity DC gain): x[0] filtered value, x[1] its derivative. */
+int epsil_lpf2_init(epsil_svf *f, double fn_hz, double zeta, double dt_s);
+/* Third-order state-variable differentiator with a triple pole at -2 pi fc:
+ * x[0] position, x[1] speed, x[2] acceleration. */
+int epsil_svd3_init(epsil_svf *f, double fc_hz, double dt_s);
+/* Advance one period with input u; returns x[0]. The first sample sets x = (u, 0, 0). */
+double epsil_svf_step(epsil_svf *f, double u);
+void epsil_svf_reset(epsil_svf *f);
+
+#endif
