@@ -105,15 +105,39 @@ int epsil_lockstep_run(const epsil_params *p, const char *manoeuvre, double dura
     epsil_rigsim_sample(c.rig, &sens, fb);
     epsil_gateway_first_command(c.gw, &drv);
 
-    /* pre-roll: arm both controllers with zero force targets, the manoeuvre held at its start,
-     * until both FSMs reach 10 (active), at most 5 s */
+    /* The vehicle's forces at the start (a throwaway gateway stepped once from the initial
+     * rack state): the pre-roll holds them so the run starts with the bench already tracking
+     * them instead of with a step from zero. */
+    epsil_TieRodCommand hold;
+    memset(&hold, 0, sizeof hold);
+    {
+        epsil_gateway *peek = NULL;
+        if ((rc = epsil_gateway_new(p, manoeuvre, duration_s, &peek, err)) < 0)
+            goto done;
+        epsil_DriverCommand d0;
+        epsil_fusion_step(c.fusion, &sens, &fb[0], &fb[1], &rack);
+        epsil_gateway_first_command(peek, &d0);
+        if (epsil_gateway_step(peek, &rack, &target, &veh, &d0) == 0) {
+            hold.force_left_N = target.force_left_N;
+            hold.force_right_N = target.force_right_N;
+        }
+        epsil_gateway_free(peek);
+        memset(&target, 0, sizeof target);
+    }
+
+    /* pre-roll: arm both controllers, the manoeuvre held at its start, until both FSMs reach
+     * 10 (active; at most 5 s), then settle on the initial forces for settle_s */
+    const double settle_s = 0.5;
     const uint64_t max_preroll = (uint64_t)llround(5.0 / dt);
-    uint64_t k = 0;
+    uint64_t k = 0, active_at = 0;
     for (; k < max_preroll; k++) {
-        if (epsil_actctl_state(c.ctl[0]) == 10 && epsil_actctl_state(c.ctl[1]) == 10)
+        const int active = epsil_actctl_state(c.ctl[0]) == 10 && epsil_actctl_state(c.ctl[1]) == 10;
+        if (active && !active_at)
+            active_at = k;
+        if (active && (double)(k - active_at) * dt >= settle_s)
             break;
         epsil_fusion_step(c.fusion, &sens, &fb[0], &fb[1], &rack);
-        memset(&trc, 0, sizeof trc);
+        trc = hold;
         trc.seq = rack.seq;
         trc.t_source_ns = rack.t_source_ns;
         for (int s = 0; s < 2; s++) {

@@ -23,7 +23,7 @@ void epsil_analyze_defaults(epsil_analyze_options *o)
     o->cutoff_Hz = 20.0;
     o->hist_range = 0.0;
     o->nbins = 0;
-    o->force_cutoff_Hz = 0.0;
+    o->force_cutoff_Hz = 30.0; /* thesis 5.1: channels filtered before eq. 19; 30 Hz is the bench's force bandwidth */
 }
 
 typedef struct {
