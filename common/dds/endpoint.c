@@ -1,0 +1,330 @@
+#include "dds/endpoint.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stddef.h>
+#include <stdio.h>
+#include <string.h>
+#include <time.h>
+
+#include "core/clock.h"
+#include "epsil_control.h"
+#include "epsil_health.h"
+#include "epsil_rig.h"
+#include "epsil_vehicle.h"
+
+#define CTRL(ID, T, NAME, KEYED) \
+    { ID, NAME, &epsil_##T##_desc, sizeof(epsil_##T), EPSIL_TOPIC_CONTROL, KEYED, offsetof(epsil_##T, seq), \
+      offsetof(epsil_##T, t_source_ns) }
+
+static const epsil_topic_info topics[EPSIL_T_COUNT] = {
+    CTRL(EPSIL_T_RIG_SENSORS, RigSensors, "RigSensors", 0),
+    CTRL(EPSIL_T_ACTUATOR_FEEDBACK, ActuatorFeedback, "ActuatorFeedback", 1),
+    CTRL(EPSIL_T_ACTUATOR_COMMAND, ActuatorCommand, "ActuatorCommand", 1),
+    CTRL(EPSIL_T_RACK_STATE, RackState, "RackState", 0),
+    CTRL(EPSIL_T_TIEROD_TARGET, TieRodTarget, "TieRodTarget", 0),
+    CTRL(EPSIL_T_TIEROD_COMMAND, TieRodCommand, "TieRodCommand", 0),
+    CTRL(EPSIL_T_DRIVER_COMMAND, DriverCommand, "DriverCommand", 0),
+    CTRL(EPSIL_T_VEHICLE_STATE, VehicleState, "VehicleState", 0),
+    { EPSIL_T_RUN_CONTROL, "RunControl", &epsil_RunControl_desc, sizeof(epsil_RunControl), EPSIL_TOPIC_RUN_CONTROL, 0,
+      offsetof(epsil_RunControl, seq), offsetof(epsil_RunControl, t_source_ns) },
+    { EPSIL_T_SERVICE_STATUS, "ServiceStatus", &epsil_ServiceStatus_desc, sizeof(epsil_ServiceStatus),
+      EPSIL_TOPIC_STATUS, 0, offsetof(epsil_ServiceStatus, seq), offsetof(epsil_ServiceStatus, t_source_ns) },
+};
+
+_Static_assert(offsetof(epsil_ActuatorFeedback, side) == 0, "side first");
+_Static_assert(offsetof(epsil_ActuatorCommand, side) == 0, "side first");
+_Static_assert(sizeof(epsil_ActuatorFeedback) <= EPSIL_SAMPLE_MAX && sizeof(epsil_ActuatorCommand) <= EPSIL_SAMPLE_MAX &&
+               sizeof(epsil_RigSensors) <= EPSIL_SAMPLE_MAX && sizeof(epsil_RackState) <= EPSIL_SAMPLE_MAX &&
+               sizeof(epsil_TieRodTarget) <= EPSIL_SAMPLE_MAX && sizeof(epsil_TieRodCommand) <= EPSIL_SAMPLE_MAX &&
+               sizeof(epsil_DriverCommand) <= EPSIL_SAMPLE_MAX && sizeof(epsil_VehicleState) <= EPSIL_SAMPLE_MAX,
+               "EPSIL_SAMPLE_MAX too small");
+
+const epsil_topic_info *epsil_topic_table(size_t *count)
+{
+    *count = EPSIL_T_COUNT;
+    return topics;
+}
+
+const epsil_topic_info *epsil_topic_get(epsil_topic_id id)
+{
+    return (unsigned)id < EPSIL_T_COUNT ? &topics[id] : NULL;
+}
+
+const epsil_topic_info *epsil_topic_find(const char *name)
+{
+    for (size_t i = 0; i < EPSIL_T_COUNT; i++)
+        if (strcmp(topics[i].name, name) == 0)
+            return &topics[i];
+    return NULL;
+}
+
+dds_entity_t epsil_topic_create(dds_entity_t pp, epsil_topic_id id, epsil_error *err)
+{
+    const epsil_topic_info *t = epsil_topic_get(id);
+    if (!t)
+        return epsil_fail(err, -EINVAL, "unknown topic id %d", (int)id);
+    dds_entity_t tp = dds_create_topic(pp, t->desc, t->name, NULL, NULL);
+    if (tp < 0)
+        return epsil_fail(err, -EIO, "dds_create_topic %s: %s", t->name, dds_strretcode(tp));
+    return tp;
+}
+
+static epsil_qos_role role_of(const epsil_topic_info *t, int writer)
+{
+    switch (t->kind) {
+    case EPSIL_TOPIC_STATUS:
+        return EPSIL_QOS_STATUS;
+    case EPSIL_TOPIC_RUN_CONTROL:
+        return EPSIL_QOS_RUN_CONTROL;
+    default:
+        return writer ? EPSIL_QOS_CONTROL_WRITER : t->keyed ? EPSIL_QOS_CONTROL_READER_KEYED : EPSIL_QOS_CONTROL_READER;
+    }
+}
+
+static dds_entity_t create_ep(dds_entity_t pp, epsil_profile p, epsil_topic_id id, int writer, int recorder,
+                              epsil_error *err)
+{
+    dds_entity_t tp = epsil_topic_create(pp, id, err);
+    if (tp < 0)
+        return tp;
+    const epsil_topic_info *t = epsil_topic_get(id);
+    dds_qos_t *q = epsil_qos_new(p, recorder ? EPSIL_QOS_RECORDER_READER : role_of(t, writer));
+    dds_entity_t e = writer ? dds_create_writer(pp, tp, q, NULL) : dds_create_reader(pp, tp, q, NULL);
+    dds_delete_qos(q);
+    if (e < 0)
+        return epsil_fail(err, -EIO, "dds_create_%s %s: %s", writer ? "writer" : "reader", t->name, dds_strretcode(e));
+    return e;
+}
+
+dds_entity_t epsil_writer_create(dds_entity_t pp, epsil_profile p, epsil_topic_id id, epsil_error *err)
+{
+    return create_ep(pp, p, id, 1, 0, err);
+}
+
+dds_entity_t epsil_reader_create(dds_entity_t pp, epsil_profile p, epsil_topic_id id, epsil_error *err)
+{
+    return create_ep(pp, p, id, 0, 0, err);
+}
+
+dds_entity_t epsil_recorder_reader_create(dds_entity_t pp, epsil_profile p, epsil_topic_id id, epsil_error *err)
+{
+    return create_ep(pp, p, id, 0, 1, err);
+}
+
+int epsil_write(dds_entity_t wr, const void *sample)
+{
+    dds_return_t rc = dds_write(wr, sample);
+    if (rc == DDS_RETCODE_OK)
+        return 0;
+    return rc == DDS_RETCODE_TIMEOUT ? -ETIMEDOUT : -EIO;
+}
+
+uint64_t epsil_sample_seq(epsil_topic_id id, const void *sample)
+{
+    uint64_t v;
+    memcpy(&v, (const char *)sample + topics[id].seq_offset, sizeof v);
+    return v;
+}
+
+int64_t epsil_sample_t_source(epsil_topic_id id, const void *sample)
+{
+    int64_t v;
+    memcpy(&v, (const char *)sample + topics[id].t_source_offset, sizeof v);
+    return v;
+}
+
+static int all_finite(const double *v, size_t n)
+{
+    for (size_t i = 0; i < n; i++)
+        if (!isfinite(v[i]))
+            return 0;
+    return 1;
+}
+
+int epsil_sample_valid(epsil_topic_id id, const void *s)
+{
+    switch (id) {
+    case EPSIL_T_RIG_SENSORS: {
+        const epsil_RigSensors *x = s;
+        return all_finite((const double[]){ x->sw_angle_rad, x->sw_torque_Nm, x->rack_pos_laser_m, x->vehicle_speed_mps }, 4);
+    }
+    case EPSIL_T_ACTUATOR_FEEDBACK: {
+        const epsil_ActuatorFeedback *x = s;
+        return x->side <= 1 && all_finite((const double[]){ x->rod_pos_m, x->rod_vel_mps, x->loadcell_force_N,
+                                                            x->current_A, x->tierod_perp_N }, 5);
+    }
+    case EPSIL_T_ACTUATOR_COMMAND: {
+        const epsil_ActuatorCommand *x = s;
+        return x->side <= 1 && all_finite((const double[]){ x->current_cmd_A, x->force_target_N, x->force_ff_N }, 3);
+    }
+    case EPSIL_T_RACK_STATE: {
+        const epsil_RackState *x = s;
+        return all_finite((const double[]){ x->rack_pos_m, x->rack_vel_mps, x->rack_acc_mps2, x->sw_angle_rad,
+                                            x->sw_torque_Nm, x->vehicle_speed_mps }, 6);
+    }
+    case EPSIL_T_TIEROD_TARGET: {
+        const epsil_TieRodTarget *x = s;
+        return all_finite((const double[]){ x->force_left_N, x->force_right_N, x->perp_left_N, x->perp_right_N,
+                                            x->vehicle_speed_mps, x->sw_angle_rad, x->lat_acc_mps2 }, 7);
+    }
+    case EPSIL_T_TIEROD_COMMAND: {
+        const epsil_TieRodCommand *x = s;
+        return all_finite((const double[]){ x->force_left_N, x->force_right_N, x->model_sw_torque_Nm,
+                                            x->model_rack_pos_m }, 4);
+    }
+    case EPSIL_T_DRIVER_COMMAND: {
+        const epsil_DriverCommand *x = s;
+        return all_finite((const double[]){ x->sw_angle_rad, x->sw_rate_rad_per_s, x->sw_acc_rad_per_s2,
+                                            x->vehicle_speed_mps }, 4);
+    }
+    case EPSIL_T_VEHICLE_STATE: {
+        const epsil_VehicleState *x = s;
+        return all_finite((const double[]){ x->x_m, x->y_m, x->yaw_rad, x->speed_mps, x->yaw_rate_rad_per_s,
+                                            x->lat_acc_mps2, x->slip_front_rad, x->slip_rear_rad,
+                                            x->road_wheel_angle_rad }, 9);
+    }
+    default:
+        return 1;
+    }
+}
+
+int epsil_input_open(epsil_input *in, dds_entity_t pp, epsil_profile p, epsil_topic_id id, int only_key,
+                     epsil_monitor *mon, int64_t period_ns, epsil_error *err)
+{
+    memset(in, 0, sizeof *in);
+    const epsil_topic_info *t = epsil_topic_get(id);
+    if (!t || t->kind != EPSIL_TOPIC_CONTROL)
+        return epsil_fail(err, -EINVAL, "epsil_input_open: topic %d is not a control topic", (int)id);
+    in->topic = id;
+    in->mon = mon;
+    in->only_key = t->keyed ? only_key : -1;
+    in->mon_idx[0] = in->mon_idx[1] = -1;
+    for (int k = 0; k < (t->keyed ? 2 : 1); k++) {
+        if (t->keyed && only_key >= 0 && k != only_key)
+            continue;
+        char name[32];
+        if (t->keyed)
+            snprintf(name, sizeof name, "%s/%c", t->name, k == 0 ? 'L' : 'R');
+        else
+            snprintf(name, sizeof name, "%s", t->name);
+        int idx = epsil_monitor_add(mon, name, period_ns, -1);
+        if (idx < 0)
+            return epsil_fail(err, idx, "monitor full adding %s", name);
+        in->mon_idx[k] = idx;
+    }
+    in->reader = epsil_reader_create(pp, p, id, err);
+    return in->reader < 0 ? in->reader : 0;
+}
+
+int epsil_input_poll(epsil_input *in, int64_t now_ns)
+{
+    const epsil_topic_info *t = &topics[in->topic];
+    void *ptrs[8] = { 0 };
+    dds_sample_info_t infos[8];
+    int accepted = 0;
+    for (;;) {
+        dds_return_t n = dds_take_mask(in->reader, ptrs, infos, 8, 8, EPSIL_TAKE_MASK);
+        if (n <= 0)
+            break;
+        for (int i = 0; i < n; i++) {
+            if (!infos[i].valid_data)
+                continue;
+            const unsigned char *s = ptrs[i];
+            int key = t->keyed ? (s[0] <= 1 ? s[0] : -1) : 0;
+            if (key < 0) {
+                if (in->mon_idx[0] >= 0)
+                    epsil_monitor_reject(in->mon, in->mon_idx[0]);
+                continue;
+            }
+            int idx = in->mon_idx[key];
+            if (idx < 0)
+                continue; /* the other side: not ours */
+            in->ih[key] = infos[i].instance_handle;
+            if (!epsil_sample_valid(in->topic, s)) {
+                epsil_monitor_reject(in->mon, idx);
+                continue;
+            }
+            if (!epsil_monitor_arrival(in->mon, idx, epsil_sample_seq(in->topic, s), epsil_sample_t_source(in->topic, s),
+                                       now_ns))
+                continue;
+            memcpy(in->buf[key], s, t->size);
+            in->have[key] = 1;
+            in->fresh[key] = 1;
+            accepted++;
+        }
+        dds_return_loan(in->reader, ptrs, n);
+        if (n < 8)
+            break;
+    }
+    return accepted;
+}
+
+const void *epsil_input_get(const epsil_input *in, int key, uint64_t seq)
+{
+    if (!in->have[key] || epsil_sample_seq(in->topic, in->buf[key]) != seq)
+        return NULL;
+    return in->buf[key];
+}
+
+const void *epsil_input_latest(const epsil_input *in, int key)
+{
+    return in->have[key] ? in->buf[key] : NULL;
+}
+
+const void *epsil_input_take_new(epsil_input *in, int key)
+{
+    if (!in->fresh[key])
+        return NULL;
+    in->fresh[key] = 0;
+    return in->buf[key];
+}
+
+void epsil_input_dds_status(epsil_input *in)
+{
+    dds_requested_deadline_missed_status_t st;
+    if (dds_get_requested_deadline_missed_status(in->reader, &st) != DDS_RETCODE_OK || st.total_count_change == 0)
+        return;
+    /* attribute to the instance named by the status (keyed topics), else to the first row */
+    int key = (in->mon_idx[1] >= 0 && st.last_instance_handle == in->ih[1]) ? 1 : 0;
+    if (in->mon_idx[key] < 0)
+        key = 1 - key;
+    if (in->mon_idx[key] >= 0)
+        epsil_monitor_dds_misses(in->mon, in->mon_idx[key], st.total_count_change);
+    in->dds_missed_total += st.total_count_change;
+}
+
+static int has_all(const epsil_input *in, uint64_t seq)
+{
+    for (int k = 0; k < 2; k++)
+        if (in->mon_idx[k] >= 0 && !epsil_input_get(in, k, seq))
+            return 0;
+    return 1;
+}
+
+void epsil_nap(int64_t ns)
+{
+    struct timespec ts = { .tv_sec = ns / 1000000000LL, .tv_nsec = ns % 1000000000LL };
+    clock_nanosleep(CLOCK_MONOTONIC, 0, &ts, NULL);
+}
+
+int epsil_inputs_wait(epsil_input *const *ins, int n, uint64_t seq, int64_t deadline_ns, int64_t nap_ns)
+{
+    for (;;) {
+        int64_t now = epsil_now_ns();
+        int all = 1;
+        for (int i = 0; i < n; i++) {
+            if (!has_all(ins[i], seq)) {
+                epsil_input_poll(ins[i], now);
+                if (!has_all(ins[i], seq))
+                    all = 0;
+            }
+        }
+        if (all)
+            return 1;
+        if (now >= deadline_ns)
+            return 0;
+        int64_t left = deadline_ns - now;
+        epsil_nap(left < nap_ns ? left : nap_ns);
+    }
+}

@@ -1,0 +1,111 @@
+/* Topics, typed readers/writers and monitored inputs.
+ * Every epsil topic is listed once in the topic table (name, type, role); readers and writers take
+ * their QoS from dds/qos.h through it. An epsil_input is a reader plus its monitor rows: it
+ * takes without blocking, feeds every sample to the monitor and keeps the newest per key. */
+#ifndef EPSIL_DDS_ENDPOINT_H
+#define EPSIL_DDS_ENDPOINT_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include <dds/dds.h>
+
+/* Takes see alive instances only: the key-only samples of unregistered instances from a remote
+ * writer crash Cyclone 0.10.2 in dds_stream_read_key (seen with ServiceStatus's string key). */
+#define EPSIL_TAKE_MASK (DDS_ANY_SAMPLE_STATE | DDS_ANY_VIEW_STATE | DDS_ALIVE_INSTANCE_STATE)
+
+#include "core/error.h"
+#include "dds/monitor.h"
+#include "dds/profile.h"
+#include "dds/qos.h"
+
+typedef enum epsil_topic_id {
+    EPSIL_T_RIG_SENSORS,
+    EPSIL_T_ACTUATOR_FEEDBACK,  /* keyed by side */
+    EPSIL_T_ACTUATOR_COMMAND,   /* keyed by side */
+    EPSIL_T_RACK_STATE,
+    EPSIL_T_TIEROD_TARGET,
+    EPSIL_T_TIEROD_COMMAND,
+    EPSIL_T_DRIVER_COMMAND,
+    EPSIL_T_VEHICLE_STATE,
+    EPSIL_T_RUN_CONTROL,
+    EPSIL_T_SERVICE_STATUS,
+    EPSIL_T_COUNT
+} epsil_topic_id;
+
+typedef enum epsil_topic_kind {
+    EPSIL_TOPIC_CONTROL,   /* 1 kHz cycle data: seq + t_source_ns */
+    EPSIL_TOPIC_STATUS,
+    EPSIL_TOPIC_RUN_CONTROL,
+} epsil_topic_kind;
+
+#define EPSIL_SAMPLE_MAX 128  /* largest control sample (bytes) */
+
+typedef struct epsil_topic_info {
+    epsil_topic_id id;
+    const char *name;                   /* DDS topic name, e.g. "RigSensors" */
+    const dds_topic_descriptor_t *desc;
+    size_t size;                        /* sizeof the C struct */
+    epsil_topic_kind kind;
+    int keyed;                          /* 1: @key octet side is the first member */
+    size_t seq_offset, t_source_offset; /* control and status topics */
+} epsil_topic_info;
+
+const epsil_topic_info *epsil_topic_table(size_t *count);
+const epsil_topic_info *epsil_topic_get(epsil_topic_id id);
+const epsil_topic_info *epsil_topic_find(const char *name);
+
+dds_entity_t epsil_topic_create(dds_entity_t pp, epsil_topic_id id, epsil_error *err);
+/* Writer / reader with the QoS of the topic's role (control, status, run control). */
+dds_entity_t epsil_writer_create(dds_entity_t pp, epsil_profile p, epsil_topic_id id, epsil_error *err);
+dds_entity_t epsil_reader_create(dds_entity_t pp, epsil_profile p, epsil_topic_id id, epsil_error *err);
+/* Recorder reader: reliable, KEEP_ALL, whatever the topic. */
+dds_entity_t epsil_recorder_reader_create(dds_entity_t pp, epsil_profile p, epsil_topic_id id, epsil_error *err);
+
+/* Write one sample; a full writer history never blocks (best effort towards that reader).
+ * Returns 0 or negative errno. */
+int epsil_write(dds_entity_t wr, const void *sample);
+
+/* seq / t_source_ns of a control sample of topic id. */
+uint64_t epsil_sample_seq(epsil_topic_id id, const void *sample);
+int64_t epsil_sample_t_source(epsil_topic_id id, const void *sample);
+/* 1 if every floating-point field of a control sample is finite (side in 0..1 for keyed). */
+int epsil_sample_valid(epsil_topic_id id, const void *sample);
+
+typedef struct epsil_input {
+    dds_entity_t reader;
+    epsil_topic_id topic;
+    epsil_monitor *mon;
+    int only_key;                         /* keyed: -1 both sides, else the one side kept */
+    int mon_idx[2];                       /* monitor row per key (unkeyed: [0]) */
+    dds_instance_handle_t ih[2];          /* instance handle per key, to attribute DDS misses */
+    int have[2];                          /* a sample was ever kept for that key */
+    int fresh[2];                         /* kept sample not consumed yet (epsil_input_take_new) */
+    unsigned char buf[2][EPSIL_SAMPLE_MAX];
+    uint64_t dds_missed_total;
+} epsil_input;
+
+/* Create the reader and its monitor row(s) ("Topic" or "Topic/L", "Topic/R"); only_key: keyed
+ * topics, -1 for both sides or the side to keep (the other is ignored). */
+int epsil_input_open(epsil_input *in, dds_entity_t pp, epsil_profile p, epsil_topic_id id, int only_key,
+                     epsil_monitor *mon, int64_t period_ns, epsil_error *err);
+/* Take everything pending (never blocks): each sample is checked (valid, newer seq) and counted by
+ * the monitor; accepted ones replace the kept sample of their key. Returns samples accepted. */
+int epsil_input_poll(epsil_input *in, int64_t now_ns);
+/* The kept sample of key if it is for cycle seq, else NULL. */
+const void *epsil_input_get(const epsil_input *in, int key, uint64_t seq);
+/* The newest kept sample of key, or NULL if none ever. */
+const void *epsil_input_latest(const epsil_input *in, int key);
+/* The kept sample if it arrived since the last call (then marks it consumed), else NULL. */
+const void *epsil_input_take_new(epsil_input *in, int key);
+/* DDS requested-deadline-missed status into the monitor (net profile; no-op otherwise). */
+void epsil_input_dds_status(epsil_input *in);
+
+/* Poll the inputs until each has a sample for cycle seq (keys: all kept ones) or until
+ * deadline_ns (CLOCK_MONOTONIC), napping nap_ns between tries. Returns 1 if all arrived. */
+int epsil_inputs_wait(epsil_input *const *ins, int n, uint64_t seq, int64_t deadline_ns, int64_t nap_ns);
+
+/* Sleep ns on CLOCK_MONOTONIC (short polling naps). */
+void epsil_nap(int64_t ns);
+
+#endif

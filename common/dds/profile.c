@@ -1,0 +1,157 @@
+#include "dds/profile.h"
+
+#include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/un.h>
+#include <unistd.h>
+
+/* iceoryx 2.x RouDi listens on a unix datagram socket of this name. */
+#define EPSIL_ROUDI_SOCKET "/tmp/roudi"
+
+int epsil_profile_parse(const char *name, epsil_profile *ret, epsil_error *err)
+{
+    if (name && strcmp(name, "shm") == 0) {
+        *ret = EPSIL_PROFILE_SHM;
+        return 0;
+    }
+    if (name && strcmp(name, "net") == 0) {
+        *ret = EPSIL_PROFILE_NET;
+        return 0;
+    }
+    if (name && strcmp(name, "net-secure") == 0) {
+        *ret = EPSIL_PROFILE_NET_SECURE;
+        return 0;
+    }
+    return epsil_fail(err, -EINVAL, "unknown DDS profile '%s' (expected shm, net or net-secure)",
+                      name ? name : "(null)");
+}
+
+const char *epsil_profile_name(epsil_profile p)
+{
+    return p == EPSIL_PROFILE_SHM ? "shm" : p == EPSIL_PROFILE_NET_SECURE ? "net-secure" : "net";
+}
+
+static int is_file(const char *path)
+{
+    struct stat st;
+    return stat(path, &st) == 0 && S_ISREG(st.st_mode);
+}
+
+int epsil_deploy_dir(char *out, size_t outlen, epsil_error *err)
+{
+    const char *env = getenv("EPSIL_DEPLOY_DIR");
+    const char *cands[3] = { env, EPSIL_SOURCE_ROOT "/deploy", "/usr/local/share/epsil" };
+    for (size_t i = 0; i < 3; i++) {
+        if (!cands[i] || !cands[i][0])
+            continue;
+        char probe[4096];
+        snprintf(probe, sizeof probe, "%s/cyclonedds-net.xml", cands[i]);
+        if (is_file(probe)) {
+            snprintf(out, outlen, "%s", cands[i]);
+            return 0;
+        }
+    }
+    return epsil_fail(err, -ENOENT, "no deploy directory with cyclonedds-net.xml (tried $EPSIL_DEPLOY_DIR=%s, %s/deploy, "
+                      "/usr/local/share/epsil)", env ? env : "", EPSIL_SOURCE_ROOT);
+}
+
+/* net-secure: the variables cyclonedds-net-secure.xml expands, and the files it names. */
+static int check_security_env(epsil_error *err)
+{
+    const char *dir = getenv("EPSIL_SECURITY_DIR");
+    const char *id = getenv("EPSIL_SECURITY_IDENTITY");
+    if (!dir || !dir[0])
+        return epsil_fail(err, -EINVAL, "profile net-secure: EPSIL_SECURITY_DIR is not set (the directory made by "
+                          "scripts/make-security.sh DIR)");
+    if (!id || !id[0])
+        return epsil_fail(err, -EINVAL, "profile net-secure: EPSIL_SECURITY_IDENTITY is not set (controller, rig-sim, "
+                          "shaper, vehicle-gateway, rack-fusion, recorder, tooling or monitor)");
+    static const char *const files[] = { "ca.pem", "governance.p7s", "identity.pem", "identity.key", "permissions.p7s" };
+    for (size_t i = 0; i < sizeof files / sizeof files[0]; i++) {
+        char path[4096];
+        if (i < 2)
+            snprintf(path, sizeof path, "%s/%s", dir, files[i]);
+        else
+            snprintf(path, sizeof path, "%s/%s/%s", dir, id, files[i]);
+        if (!is_file(path))
+            return epsil_fail(err, -ENOENT, "profile net-secure: %s: no such file (EPSIL_SECURITY_DIR=%s, "
+                              "EPSIL_SECURITY_IDENTITY=%s; run scripts/make-security.sh %s %s)", path, dir, id, dir, id);
+    }
+    return 0;
+}
+
+int epsil_profile_uri(epsil_profile p, char *out, size_t outlen, epsil_error *err)
+{
+    const char *env = getenv("EPSIL_DDS_CONFIG");
+    if (env && env[0]) {
+        if (!is_file(env))
+            return epsil_fail(err, -ENOENT, "EPSIL_DDS_CONFIG=%s: no such file", env);
+        snprintf(out, outlen, "file://%s", env);
+        return 0;
+    }
+    if (p == EPSIL_PROFILE_NET_SECURE) {
+        int rc = check_security_env(err);
+        if (rc < 0)
+            return rc;
+    }
+    char dir[4096];
+    int rc = epsil_deploy_dir(dir, sizeof dir, err);
+    if (rc < 0)
+        return rc;
+    char base[4352], local[4352];
+    snprintf(base, sizeof base, "%s/cyclonedds-%s.xml", dir, epsil_profile_name(p));
+    snprintf(local, sizeof local, "%s/cyclonedds-%s.local.xml", dir, epsil_profile_name(p));
+    if (!is_file(base))
+        return epsil_fail(err, -ENOENT, "%s: no such file (profile %s)", base, epsil_profile_name(p));
+    int n = is_file(local) ? snprintf(out, outlen, "file://%s,file://%s", base, local)
+                           : snprintf(out, outlen, "file://%s", base);
+    if (n < 0 || (size_t)n >= outlen)
+        return epsil_fail(err, -ENAMETOOLONG, "Cyclone config path too long: %s", base);
+    return 0;
+}
+
+int epsil_profile_apply(epsil_profile p, epsil_error *err)
+{
+    char uri[8192];
+    int rc = epsil_profile_uri(p, uri, sizeof uri, err);
+    if (rc < 0)
+        return rc;
+    if (setenv("CYCLONEDDS_URI", uri, 1) != 0)
+        return epsil_fail(err, -errno, "setenv CYCLONEDDS_URI: %s", strerror(errno));
+    return 0;
+}
+
+int epsil_roudi_running(void)
+{
+    int fd = socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+    if (fd < 0)
+        return 0;
+    struct sockaddr_un sa = { .sun_family = AF_UNIX };
+    snprintf(sa.sun_path, sizeof sa.sun_path, "%s", EPSIL_ROUDI_SOCKET);
+    /* connect on a datagram socket fails with ECONNREFUSED if the file is a stale leftover */
+    int ok = connect(fd, (struct sockaddr *)&sa, sizeof sa) == 0;
+    close(fd);
+    return ok && access("/dev/shm/iceoryx_mgmt", F_OK) == 0;
+}
+
+dds_entity_t epsil_participant_create(epsil_profile p, int domain, epsil_error *err)
+{
+    if (domain < 0 || domain > 232)
+        return epsil_fail(err, -EINVAL, "DDS domain %d out of range 0..232", domain);
+    int rc = epsil_profile_apply(p, err);
+    if (rc < 0)
+        return rc;
+    if (p == EPSIL_PROFILE_SHM && !epsil_roudi_running())
+        return epsil_fail(err, -EHOSTDOWN, "profile shm: iceoryx RouDi is not running (no %s socket or "
+                          "/dev/shm/iceoryx_mgmt); start iox-roudi first (epsil up does) or use --profile net",
+                          EPSIL_ROUDI_SOCKET);
+    dds_entity_t pp = dds_create_participant((dds_domainid_t)domain, NULL, NULL);
+    if (pp < 0)
+        return epsil_fail(err, -EIO, "dds_create_participant(domain %d, %s): %s (CYCLONEDDS_URI=%s)", domain,
+                          epsil_profile_name(p), dds_strretcode(pp), getenv("CYCLONEDDS_URI"));
+    return pp;
+}

@@ -1,0 +1,43 @@
+/* Deploy profiles (shm: iceoryx zero-copy on one host, net: UDP) and participant creation.
+ * The profile name selects the Cyclone XML in deploy/ and the QoS (dds/qos.h): one place. */
+#ifndef EPSIL_DDS_PROFILE_H
+#define EPSIL_DDS_PROFILE_H
+
+#include <stddef.h>
+
+#include <dds/dds.h>
+
+#include "core/error.h"
+
+/* net-secure: net plus DDS Security on the actuator topics (deploy/cyclonedds-net-secure.xml,
+ * deploy/security/); needs $EPSIL_SECURITY_DIR (made by scripts/make-security.sh) and
+ * $EPSIL_SECURITY_IDENTITY (controller, shaper, ...). Everything else as net. */
+typedef enum epsil_profile { EPSIL_PROFILE_SHM = 0, EPSIL_PROFILE_NET = 1, EPSIL_PROFILE_NET_SECURE = 2 } epsil_profile;
+
+/* "shm" / "net" / "net-secure" -> profile. Returns 0 or -EINVAL (err names the bad value). */
+int epsil_profile_parse(const char *name, epsil_profile *ret, epsil_error *err);
+const char *epsil_profile_name(epsil_profile p);
+
+/* Directory holding cyclonedds-*.xml and roudi.toml: $EPSIL_DEPLOY_DIR, else the source tree's
+ * deploy/, else the installed share/epsil. Returns 0 or -ENOENT. */
+int epsil_deploy_dir(char *out, size_t outlen, epsil_error *err);
+
+/* Cyclone config URI of a profile: $EPSIL_DDS_CONFIG (a file) if set, else
+ * DEPLOY/cyclonedds-PROFILE.xml, plus DEPLOY/cyclonedds-PROFILE.local.xml layered over it when
+ * present. net-secure (without $EPSIL_DDS_CONFIG): -EINVAL naming the variable when
+ * EPSIL_SECURITY_DIR or EPSIL_SECURITY_IDENTITY is unset, -ENOENT naming the missing file.
+ * Returns 0 or negative errno. */
+int epsil_profile_uri(epsil_profile p, char *out, size_t outlen, epsil_error *err);
+
+/* Set CYCLONEDDS_URI for this process (and its children) from the profile. */
+int epsil_profile_apply(epsil_profile p, epsil_error *err);
+
+/* 1 if an iceoryx RouDi answers on this host (its socket accepts a connection), else 0. */
+int epsil_roudi_running(void);
+
+/* Apply the profile and create a participant on `domain`. shm: fails fast with -EHOSTDOWN and a
+ * clear message when RouDi is not running (Cyclone would block about a minute). Returns the
+ * participant handle (> 0) or negative errno. */
+dds_entity_t epsil_participant_create(epsil_profile p, int domain, epsil_error *err);
+
+#endif

@@ -1,0 +1,44 @@
+/* QoS of every endpoint, built here and only here from the profile name.
+ *  control writers : reliable offered (so the recorder's reliable readers match), never blocking
+ *                    (max_blocking_time 0), KEEP_LAST 1, volatile; net: deadline 1 ms
+ *  control readers : best effort, KEEP_LAST 1, volatile; net: deadline 1 ms (requested)
+ *  keyed control readers (ActuatorFeedback/Command): as above, but KEEP_LAST 2 under shm: Cyclone
+ *                    0.10.2 over iceoryx files both sides under one instance, so with depth 1 the
+ *                    left sample of a cycle is overwritten by the right one before it is taken
+ *  recorder readers: reliable, KEEP_ALL, volatile, no deadline (loss shows up as seq gaps);
+ *                    shm: KEEP_LAST 256 instead, which iceoryx carries zero-copy (KEEP_ALL would
+ *                    put every 1 kHz sample of every topic through serialisation and loopback
+ *                    UDP); the reader must take at least every ~250 ms, loss is still seq gaps
+ *  status          : ServiceStatus, reliable, KEEP_LAST 1 per (service, instance), volatile
+ *  run control     : RunControl, reliable, transient local, KEEP_LAST 1 (late joiners see the
+ *                    last command, e.g. a restarted service)
+ * Status and run control always travel over UDP, also under shm (a 5 s deadline on status,
+ * ignore-local on run control make them iceoryx-incompatible): over iceoryx, the key-only sample
+ * of an unregistered ServiceStatus instance (bounded string key) crashes Cyclone 0.10.2 in
+ * dds_stream_read_key.
+ * shm: any finite deadline disables iceoryx for the endpoint in Cyclone 0.10.2, so shm has none;
+ * the app monitor (dds/monitor.h) enforces the 1 ms there and counts under both profiles. */
+#ifndef EPSIL_DDS_QOS_H
+#define EPSIL_DDS_QOS_H
+
+#include <dds/dds.h>
+
+#include "dds/profile.h"
+
+#define EPSIL_DDS_DEADLINE_NS 1000000LL /* net profile, control topics */
+#define EPSIL_STATUS_DEADLINE_NS 5000000000LL
+#define EPSIL_RECORDER_SHM_DEPTH 256
+
+typedef enum epsil_qos_role {
+    EPSIL_QOS_CONTROL_WRITER,
+    EPSIL_QOS_CONTROL_READER,
+    EPSIL_QOS_CONTROL_READER_KEYED,
+    EPSIL_QOS_RECORDER_READER,
+    EPSIL_QOS_STATUS,
+    EPSIL_QOS_RUN_CONTROL,
+} epsil_qos_role;
+
+/* A new QoS object (free with dds_delete_qos), never NULL. */
+dds_qos_t *epsil_qos_new(epsil_profile p, epsil_qos_role role);
+
+#endif

@@ -1,0 +1,335 @@
+#include "dds/service.h"
+
+#include <errno.h>
+#include <getopt.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/prctl.h>
+#include <sys/signalfd.h>
+#include <unistd.h>
+
+#include "core/clock.h"
+#include "core/log.h"
+#include "core/notify.h"
+
+static void usage(FILE *f, const char *name, unsigned opts)
+{
+    fprintf(f, "usage: epsil-%s [--config FILE] [--profile shm|net] [--domain N]%s%s%s [--rt-priority N] [--cpu N]\n",
+            name, opts & EPSIL_SVC_OPT_SIDE ? " --side left|right" : "",
+            opts & EPSIL_SVC_OPT_MANOEUVRE ? " [--manoeuvre NAME] [--duration S]" : "",
+            opts & EPSIL_SVC_OPT_OUT ? " --out FILE.h5" : "");
+    fprintf(f, "  --config FILE    parameters (INI) over the defaults (epsil params)\n"
+               "  --profile P      shm: iceoryx zero-copy (RouDi must run), net: UDP (default shm)\n"
+               "  --domain N       DDS domain id (default 0)\n"
+               "Logs go to stderr; SIGTERM/SIGINT or a RunControl stop end the service.\n");
+}
+
+int epsil_svc_parse(int argc, char **argv, const char *name, unsigned opts, epsil_svc_args *a)
+{
+    memset(a, 0, sizeof *a);
+    a->profile = "shm";
+    a->side = -1;
+    a->manoeuvre = "ramp_steer";
+    a->cpu = -1;
+    static const struct option lo[] = {
+        { "config", required_argument, 0, 'c' },   { "profile", required_argument, 0, 'p' },
+        { "domain", required_argument, 0, 'd' },   { "side", required_argument, 0, 's' },
+        { "manoeuvre", required_argument, 0, 'm' }, { "duration", required_argument, 0, 't' },
+        { "out", required_argument, 0, 'o' },      { "rt-priority", required_argument, 0, 'r' },
+        { "cpu", required_argument, 0, 'u' },      { "help", no_argument, 0, 'h' },
+        { 0, 0, 0, 0 },
+    };
+    optind = 1;
+    int c;
+    char *end;
+    while ((c = getopt_long(argc, argv, "c:p:d:s:m:t:o:r:u:h", lo, NULL)) != -1) {
+        switch (c) {
+        case 'c': a->config = optarg; break;
+        case 'p': a->profile = optarg; break;
+        case 'd':
+            a->domain = (int)strtol(optarg, &end, 10);
+            if (*end || a->domain < 0 || a->domain > 232) {
+                fprintf(stderr, "epsil-%s: --domain %s: expected an integer 0..232\n", name, optarg);
+                return 2;
+            }
+            break;
+        case 's':
+            if (!(opts & EPSIL_SVC_OPT_SIDE))
+                goto bad;
+            if (strcmp(optarg, "left") == 0)
+                a->side = 0;
+            else if (strcmp(optarg, "right") == 0)
+                a->side = 1;
+            else {
+                fprintf(stderr, "epsil-%s: --side %s: expected left or right\n", name, optarg);
+                return 2;
+            }
+            break;
+        case 'm':
+            if (!(opts & EPSIL_SVC_OPT_MANOEUVRE))
+                goto bad;
+            a->manoeuvre = optarg;
+            break;
+        case 't':
+            if (!(opts & EPSIL_SVC_OPT_MANOEUVRE))
+                goto bad;
+            a->duration_s = strtod(optarg, &end);
+            if (*end) {
+                fprintf(stderr, "epsil-%s: --duration %s: expected seconds\n", name, optarg);
+                return 2;
+            }
+            break;
+        case 'o':
+            if (!(opts & EPSIL_SVC_OPT_OUT))
+                goto bad;
+            a->out = optarg;
+            break;
+        case 'r': a->rt_priority = atoi(optarg); break;
+        case 'u': a->cpu = atoi(optarg); break;
+        case 'h': usage(stdout, name, opts); return 1;
+        default: goto bad;
+        }
+    }
+    if (optind < argc) {
+        fprintf(stderr, "epsil-%s: unexpected argument '%s'\n", name, argv[optind]);
+        goto bad;
+    }
+    if ((opts & EPSIL_SVC_OPT_SIDE) && a->side < 0) {
+        fprintf(stderr, "epsil-%s: --side left|right is required\n", name);
+        goto bad;
+    }
+    if ((opts & EPSIL_SVC_OPT_OUT) && !a->out) {
+        fprintf(stderr, "epsil-%s: --out FILE is required\n", name);
+        goto bad;
+    }
+    return 0;
+bad:
+    usage(stderr, name, opts);
+    return 2;
+}
+
+int epsil_svc_init(epsil_svc *s, const char *name, int instance, const epsil_svc_args *a, epsil_error *err)
+{
+    memset(s, 0, sizeof *s);
+    snprintf(s->name, sizeof s->name, "%s", name);
+    s->instance = (uint8_t)(instance < 0 ? 0 : instance);
+    s->domain = a->domain;
+    s->sigfd = -1;
+    s->pp = s->rc_reader = s->status_writer = 0;
+    s->t_start_ns = epsil_now_ns();
+    epsil_monitor_init(&s->mon);
+    int rc = epsil_profile_parse(a->profile, &s->profile, err);
+    if (rc < 0)
+        return rc;
+    epsil_params_defaults(&s->params);
+    if (a->config && (rc = epsil_params_load(&s->params, a->config, err)) < 0)
+        return rc;
+    s->period_ns = (int64_t)(s->params.sim.dt_s * 1e9 + 0.5);
+    /* the polling naps are tens of us: the default 50 us timer slack would dominate them */
+    prctl(PR_SET_TIMERSLACK, 1UL, 0, 0, 0);
+    /* block before DDS starts its threads so they inherit the mask and signals reach the fd */
+    sigset_t set;
+    sigemptyset(&set);
+    sigaddset(&set, SIGTERM);
+    sigaddset(&set, SIGINT);
+    if (pthread_sigmask(SIG_BLOCK, &set, NULL) != 0)
+        return epsil_fail(err, -errno, "pthread_sigmask: %s", strerror(errno));
+    s->sigfd = signalfd(-1, &set, SFD_NONBLOCK | SFD_CLOEXEC);
+    if (s->sigfd < 0)
+        return epsil_fail(err, -errno, "signalfd: %s", strerror(errno));
+    if (a->rt_priority > 0 || a->cpu >= 0) {
+        int r = epsil_rt_setup(a->rt_priority, a->cpu);
+        if (r < 0)
+            epsil_warn(s->name, "real-time set-up (priority %d, cpu %d) failed: %s; running without", a->rt_priority,
+                       a->cpu, strerror(-r));
+    }
+    s->pp = epsil_participant_create(s->profile, s->domain, err);
+    if (s->pp < 0)
+        return s->pp;
+    s->rc_reader = epsil_reader_create(s->pp, s->profile, EPSIL_T_RUN_CONTROL, err);
+    if (s->rc_reader < 0)
+        return s->rc_reader;
+    s->status_writer = epsil_writer_create(s->pp, s->profile, EPSIL_T_SERVICE_STATUS, err);
+    if (s->status_writer < 0)
+        return s->status_writer;
+    s->counters.state = EPSIL_SVC_STATE_WAITING;
+    s->cpu_last_s = epsil_cpu_time_s();
+    return 0;
+}
+
+int epsil_svc_input(epsil_svc *s, epsil_input *in, epsil_topic_id id, int only_key, epsil_error *err)
+{
+    if (s->n_inputs >= EPSIL_MON_MAX_INPUTS)
+        return epsil_fail(err, -ENOSPC, "too many inputs");
+    int rc = epsil_input_open(in, s->pp, s->profile, id, only_key, &s->mon, s->period_ns, err);
+    if (rc < 0)
+        return rc;
+    s->inputs[s->n_inputs++] = in;
+    return 0;
+}
+
+dds_entity_t epsil_svc_writer(epsil_svc *s, epsil_topic_id id, epsil_error *err)
+{
+    return epsil_writer_create(s->pp, s->profile, id, err);
+}
+
+void epsil_svc_publish_status(epsil_svc *s)
+{
+    int64_t now = epsil_now_ns();
+    double cpu = epsil_cpu_time_s();
+    uint64_t dc = s->counters.cycles - s->cycles_last;
+    if (dc > 0)
+        s->cpu_us_per_cycle = (cpu - s->cpu_last_s) * 1e6 / (double)dc;
+    s->cpu_last_s = cpu;
+    s->cycles_last = s->counters.cycles;
+    epsil_ServiceStatus st;
+    epsil_status_fill(&st, s->name, s->instance, s->status_seq++, now, &s->counters, &s->mon, s->cpu_us_per_cycle,
+                      (double)(now - s->t_start_ns) * 1e-9);
+    if (s->status_writer > 0)
+        dds_write(s->status_writer, &st);
+    char line[256];
+    epsil_status_format(&st, line, sizeof line);
+    epsil_notify_status(line);
+}
+
+void epsil_svc_ready(epsil_svc *s)
+{
+    epsil_notify_ready();
+    epsil_info(s->name, "ready (profile %s, domain %d, period %.3f ms)", epsil_profile_name(s->profile), s->domain,
+               (double)s->period_ns * 1e-6);
+    epsil_svc_publish_status(s);
+    s->next_status_ns = epsil_now_ns() + 1000000000LL;
+}
+
+static void poll_signals(epsil_svc *s)
+{
+    struct signalfd_siginfo si;
+    while (read(s->sigfd, &si, sizeof si) == (ssize_t)sizeof si) {
+        if (!s->stop)
+            epsil_info(s->name, "signal %u: stopping", si.ssi_signo);
+        s->stop = 1;
+    }
+}
+
+static void poll_run_control(epsil_svc *s)
+{
+    epsil_RunControl rc;
+    void *ptrs[1] = { &rc };
+    dds_sample_info_t info;
+    while (dds_take(s->rc_reader, ptrs, &info, 1, 1) == 1) {
+        if (!info.valid_data)
+            continue;
+        s->rc = rc;
+        switch (rc.command) {
+        case EPSIL_RC_ARM:
+            if (s->arm_count == 0) { /* a run's statistics start at its first arm */
+                epsil_monitor_reset_stats(&s->mon);
+                s->counters.cycles = s->counters.overruns = s->counters.late_cycles = s->counters.timer_late = 0;
+                s->cycles_last = 0;
+                s->cpu_last_s = epsil_cpu_time_s();
+                s->stats_reset = 1;
+            }
+            s->armed = 1;
+            s->arm_count++;
+            epsil_info(s->name, "run control: arm (manoeuvre '%s', %.1f s)", rc.manoeuvre, rc.duration_s);
+            break;
+        case EPSIL_RC_DISARM:
+            s->armed = 0;
+            epsil_info(s->name, "run control: disarm");
+            break;
+        case EPSIL_RC_STOP:
+            if (!s->stop)
+                epsil_info(s->name, "run control: stop");
+            s->stop = 1;
+            break;
+        default:
+            break;
+        }
+    }
+}
+
+int epsil_svc_poll(epsil_svc *s)
+{
+    poll_signals(s);
+    poll_run_control(s);
+    int64_t now = epsil_now_ns();
+    epsil_monitor_check(&s->mon, now);
+    if (s->profile != EPSIL_PROFILE_SHM) /* net, net-secure: DDS deadline status */
+        for (int i = 0; i < s->n_inputs; i++)
+            epsil_input_dds_status(s->inputs[i]);
+    if (now >= s->next_status_ns) {
+        epsil_svc_publish_status(s);
+        epsil_notify_watchdog();
+        s->next_status_ns += 1000000000LL;
+        if (s->next_status_ns < now)
+            s->next_status_ns = now + 1000000000LL;
+    }
+    return !s->stop;
+}
+
+void epsil_svc_fini(epsil_svc *s)
+{
+    epsil_notify_stopping();
+    if (s->pp > 0) {
+        epsil_svc_publish_status(s);
+        char line[256];
+        epsil_ServiceStatus st;
+        epsil_status_fill(&st, s->name, s->instance, s->status_seq, epsil_now_ns(), &s->counters, &s->mon,
+                          s->cpu_us_per_cycle, (double)(epsil_now_ns() - s->t_start_ns) * 1e-9);
+        epsil_status_format(&st, line, sizeof line);
+        epsil_info(s->name, "exit: %s", line);
+        /* the last status must be taken before the unregister of our deletion reaches the readers
+         * (takes skip not-alive instances, see EPSIL_TAKE_MASK): wait for the acks, then a while */
+        dds_wait_for_acks(s->status_writer, DDS_MSECS(500));
+        epsil_nap(250000000LL);
+        dds_delete(s->pp);
+        s->pp = 0;
+    }
+    if (s->sigfd >= 0)
+        close(s->sigfd);
+    s->sigfd = -1;
+}
+
+int64_t epsil_svc_companion_deadline(const epsil_svc *s, int64_t t_source_ns, double fraction)
+{
+    int64_t now = epsil_now_ns();
+    int64_t budget = (int64_t)(fraction * (double)s->period_ns);
+    int64_t age = now - t_source_ns;
+    if (age >= 0 && age < s->period_ns)
+        return t_source_ns + budget;
+    return now + budget / 4;
+}
+
+#define EPSIL_TRIGGER_EARLY_NS 150000LL  /* start polling this long before the expected arrival */
+#define EPSIL_TRIGGER_IDLE_NAP_NS 250000LL
+
+const void *epsil_svc_wait_trigger(epsil_svc *s, epsil_input *in, int key, int64_t nap_ns)
+{
+    for (;;) {
+        int64_t now = epsil_now_ns();
+        if (now >= s->next_poll_ns) {
+            if (!epsil_svc_poll(s))
+                return NULL;
+            s->next_poll_ns = now + s->period_ns;
+        }
+        epsil_input_poll(in, now);
+        const void *x = epsil_input_take_new(in, key);
+        if (x) {
+            s->last_trigger_ns = now;
+            return x;
+        }
+        int64_t nap = nap_ns;
+        int64_t expect = s->last_trigger_ns + s->period_ns - EPSIL_TRIGGER_EARLY_NS;
+        if (s->last_trigger_ns == 0 || now - s->last_trigger_ns > 3 * s->period_ns)
+            nap = EPSIL_TRIGGER_IDLE_NAP_NS; /* silent input: no need to spin */
+        else if (now < expect)
+            nap = expect - now;
+        if (now + nap > s->next_poll_ns)
+            nap = s->next_poll_ns - now;
+        if (nap < 1000)
+            nap = 1000;
+        epsil_nap(nap);
+    }
+}

@@ -1,0 +1,101 @@
+/* The shell every service main.c shares: arguments, parameters, SIGTERM/SIGINT (signalfd, no
+ * global state), the participant, RunControl (arm / disarm / stop), the input monitor, and the
+ * ServiceStatus published once a second with the sd_notify watchdog.
+ *
+ *   epsil_svc s; epsil_svc_init(&s, "shaper", 0, &args, &err);  ... create inputs/writers ...
+ *   epsil_svc_ready(&s);
+ *   while (epsil_svc_poll(&s)) { ... one cycle, s.counters.cycles++ ... }
+ *   epsil_svc_fini(&s);                                           (publishes a last status) */
+#ifndef EPSIL_DDS_SERVICE_H
+#define EPSIL_DDS_SERVICE_H
+
+#include <stdint.h>
+
+#include <dds/dds.h>
+
+#include "core/error.h"
+#include "core/params.h"
+#include "dds/endpoint.h"
+#include "dds/monitor.h"
+#include "dds/profile.h"
+#include "dds/status.h"
+#include "epsil_vehicle.h"
+
+/* ServiceStatus.state of the services without an FSM (controllers report their FSM 0..10). */
+enum { EPSIL_SVC_STATE_WAITING = 1, EPSIL_SVC_STATE_RUNNING = 2, EPSIL_SVC_STATE_STOPPING = 3 };
+
+/* RunControl.command */
+enum { EPSIL_RC_NONE = 0, EPSIL_RC_ARM = 1, EPSIL_RC_DISARM = 2, EPSIL_RC_STOP = 3 };
+
+/* What a service's main accepts beyond --config/--profile/--domain. */
+enum { EPSIL_SVC_OPT_SIDE = 1u, EPSIL_SVC_OPT_MANOEUVRE = 2u, EPSIL_SVC_OPT_OUT = 4u };
+
+typedef struct epsil_svc_args {
+    const char *config;       /* --config FILE (INI over the defaults; optional) */
+    const char *profile;      /* --profile shm|net (default shm) */
+    int domain;               /* --domain N (default 0) */
+    int side;                 /* --side left|right -> 0/1; -1 when not given */
+    const char *manoeuvre;    /* --manoeuvre NAME (default ramp_steer) */
+    double duration_s;        /* --duration S (<= 0: the manoeuvre's own) */
+    const char *out;          /* --out FILE (recorder) */
+    int rt_priority;          /* --rt-priority N (SCHED_FIFO, 0 = off) */
+    int cpu;                  /* --cpu N (pin, -1 = off) */
+} epsil_svc_args;
+
+/* Parse argv. Returns 0 to run, 1 when --help was printed (exit 0), 2 on a usage error (printed
+ * to stderr; exit 2). */
+int epsil_svc_parse(int argc, char **argv, const char *name, unsigned opts, epsil_svc_args *a);
+
+typedef struct epsil_svc {
+    char name[32];
+    uint8_t instance;
+    epsil_profile profile;
+    int domain;
+    epsil_params params;
+    int64_t period_ns;            /* [sim] dt_s */
+    dds_entity_t pp, rc_reader, status_writer;
+    int sigfd;
+    int stop;                     /* a signal or RunControl stop arrived */
+    int armed;                    /* last RunControl arm (1) / disarm (0) */
+    uint64_t arm_count;           /* arm commands received (edges) */
+    epsil_RunControl rc;          /* last RunControl received */
+    epsil_monitor mon;
+    epsil_input *inputs[EPSIL_MON_MAX_INPUTS]; /* for the DDS deadline status (net) */
+    int n_inputs;
+    epsil_status_counters counters;
+    int64_t t_start_ns, next_status_ns;
+    uint64_t status_seq;
+    double cpu_last_s;
+    uint64_t cycles_last;
+    double cpu_us_per_cycle;
+    int64_t next_poll_ns, last_trigger_ns;
+    int stats_reset;              /* set at the first arm: mains zero their own counters (then clear it) */
+} epsil_svc;
+
+/* Block SIGTERM/SIGINT into a signalfd, load the parameters, create the participant (profile,
+ * domain), the RunControl reader and the ServiceStatus writer. Returns 0 or negative errno. */
+int epsil_svc_init(epsil_svc *s, const char *name, int instance, const epsil_svc_args *a, epsil_error *err);
+/* Open a monitored input registered with the service (poll, DDS status, ServiceStatus rows). */
+int epsil_svc_input(epsil_svc *s, epsil_input *in, epsil_topic_id id, int only_key, epsil_error *err);
+dds_entity_t epsil_svc_writer(epsil_svc *s, epsil_topic_id id, epsil_error *err);
+/* Endpoints are up: sd_notify READY and a first status. */
+void epsil_svc_ready(epsil_svc *s);
+/* Once per loop iteration (cheap): signals, RunControl, monitor deadlines, the 1 Hz status and
+ * watchdog. The first RunControl arm zeroes the statistics (a run starts there). Returns 1 while the service should keep running. */
+int epsil_svc_poll(epsil_svc *s);
+/* Publish the status now. */
+void epsil_svc_publish_status(epsil_svc *s);
+/* Last status, STOPPING, delete the participant. */
+void epsil_svc_fini(epsil_svc *s);
+
+/* Wait for the next sample of a trigger input (key: its side, 0 if unkeyed), polling without
+ * blocking: sleeps until shortly before the expected arrival (last arrival + period), then naps
+ * nap_ns between takes; backs off when the input has been silent for several periods. Runs
+ * epsil_svc_poll about once a period. Returns the sample, or NULL when the service must stop. */
+const void *epsil_svc_wait_trigger(epsil_svc *s, epsil_input *in, int key, int64_t nap_ns);
+
+/* Deadline for the companions of a trigger sample stamped t_source_ns: t_source + fraction of the
+ * period when the stamp is from this clock (same host), else now + fraction/4 of a period. */
+int64_t epsil_svc_companion_deadline(const epsil_svc *s, int64_t t_source_ns, double fraction);
+
+#endif

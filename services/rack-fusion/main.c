@@ -1,0 +1,73 @@
+/* epsil-rack-fusion: RigSensors[k] (trigger) + ActuatorFeedback[k] left/right -> RackState[k].
+ * Data-triggered: poll for the sensors, wait briefly for both feedbacks of the same cycle; a side
+ * still missing at the deadline is passed as NULL (the step holds it, the monitor counts it). */
+#include <string.h>
+
+#include "core/clock.h"
+#include "core/log.h"
+#include "dds/service.h"
+#include "rack-fusion/rack-fusion.h"
+
+#define TAG "rack-fusion"
+#define NAP_NS 10000LL
+#define COMPANION_FRACTION 0.30 /* of the period after the sensors' stamp */
+
+int main(int argc, char **argv)
+{
+    epsil_svc_args args;
+    int prc = epsil_svc_parse(argc, argv, TAG, 0, &args);
+    if (prc)
+        return prc == 1 ? 0 : 2;
+
+    epsil_error err = { 0 };
+    epsil_svc s;
+    epsil_fusion *fu = NULL;
+    epsil_input in_sens, in_fb;
+    dds_entity_t w_rack = 0;
+    int rc = epsil_svc_init(&s, TAG, 0, &args, &err);
+    if (rc == 0)
+        rc = epsil_fusion_new(&s.params, &fu, &err);
+    if (rc == 0)
+        rc = epsil_svc_input(&s, &in_sens, EPSIL_T_RIG_SENSORS, -1, &err);
+    if (rc == 0)
+        rc = epsil_svc_input(&s, &in_fb, EPSIL_T_ACTUATOR_FEEDBACK, -1, &err);
+    if (rc == 0 && (w_rack = epsil_svc_writer(&s, EPSIL_T_RACK_STATE, &err)) < 0)
+        rc = w_rack;
+    if (rc < 0) {
+        epsil_errorf(TAG, "%s", err.msg);
+        epsil_fusion_free(fu);
+        epsil_svc_fini(&s);
+        return 1;
+    }
+    epsil_svc_ready(&s);
+
+    int exit_code = 0;
+    for (;;) {
+        const epsil_RigSensors *sens = epsil_svc_wait_trigger(&s, &in_sens, 0, NAP_NS);
+        if (!sens)
+            break;
+        int64_t t0 = epsil_now_ns();
+        uint64_t k = sens->seq;
+        epsil_input *comp[1] = { &in_fb };
+        epsil_inputs_wait(comp, 1, k, epsil_svc_companion_deadline(&s, sens->t_source_ns, COMPANION_FRACTION), NAP_NS);
+        epsil_RackState rack;
+        memset(&rack, 0, sizeof rack);
+        rc = epsil_fusion_step(fu, sens, epsil_input_get(&in_fb, 0, k), epsil_input_get(&in_fb, 1, k), &rack);
+        if (rc < 0) {
+            epsil_errorf(TAG, "fusion step %llu failed: %d", (unsigned long long)k, rc);
+            exit_code = 1;
+            break;
+        }
+        rack.seq = k;
+        rack.t_source_ns = sens->t_source_ns;
+        epsil_write(w_rack, &rack);
+        s.counters.cycles++;
+        s.counters.state = EPSIL_SVC_STATE_RUNNING;
+        if (epsil_now_ns() - t0 > s.period_ns)
+            s.counters.overruns++;
+    }
+    s.counters.state = EPSIL_SVC_STATE_STOPPING;
+    epsil_svc_fini(&s);
+    epsil_fusion_free(fu);
+    return exit_code;
+}

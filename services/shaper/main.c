@@ -1,0 +1,72 @@
+/* epsil-shaper: TieRodTarget[k] (trigger) + RackState[k] -> TieRodCommand[k] (pass-through when
+ * [shaper] enabled = 0). A RackState for k still missing at the deadline is passed as NULL. */
+#include <string.h>
+
+#include "core/clock.h"
+#include "core/log.h"
+#include "dds/service.h"
+#include "shaper/shaper.h"
+
+#define TAG "shaper"
+#define NAP_NS 10000LL
+#define COMPANION_FRACTION 0.65
+
+int main(int argc, char **argv)
+{
+    epsil_svc_args args;
+    int prc = epsil_svc_parse(argc, argv, TAG, 0, &args);
+    if (prc)
+        return prc == 1 ? 0 : 2;
+
+    epsil_error err = { 0 };
+    epsil_svc s;
+    epsil_shaper *sh = NULL;
+    epsil_input in_tgt, in_rack;
+    dds_entity_t w_cmd = 0;
+    int rc = epsil_svc_init(&s, TAG, 0, &args, &err);
+    if (rc == 0)
+        rc = epsil_shaper_new(&s.params, &sh, &err);
+    if (rc == 0)
+        rc = epsil_svc_input(&s, &in_tgt, EPSIL_T_TIEROD_TARGET, -1, &err);
+    if (rc == 0)
+        rc = epsil_svc_input(&s, &in_rack, EPSIL_T_RACK_STATE, -1, &err);
+    if (rc == 0 && (w_cmd = epsil_svc_writer(&s, EPSIL_T_TIEROD_COMMAND, &err)) < 0)
+        rc = w_cmd;
+    if (rc < 0) {
+        epsil_errorf(TAG, "%s", err.msg);
+        epsil_shaper_free(sh);
+        epsil_svc_fini(&s);
+        return 1;
+    }
+    epsil_svc_ready(&s);
+
+    int exit_code = 0;
+    for (;;) {
+        const epsil_TieRodTarget *tgt = epsil_svc_wait_trigger(&s, &in_tgt, 0, NAP_NS);
+        if (!tgt)
+            break;
+        int64_t t0 = epsil_now_ns();
+        uint64_t k = tgt->seq;
+        epsil_input *comp[1] = { &in_rack };
+        epsil_inputs_wait(comp, 1, k, epsil_svc_companion_deadline(&s, tgt->t_source_ns, COMPANION_FRACTION), NAP_NS);
+        epsil_TieRodCommand cmd;
+        memset(&cmd, 0, sizeof cmd);
+        rc = epsil_shaper_step(sh, tgt, epsil_input_get(&in_rack, 0, k), &cmd);
+        if (rc < 0) {
+            epsil_errorf(TAG, "shaper step %llu failed: %d", (unsigned long long)k, rc);
+            exit_code = 1;
+            break;
+        }
+        cmd.seq = k;
+        cmd.t_source_ns = tgt->t_source_ns;
+        epsil_write(w_cmd, &cmd);
+        s.counters.cycles++;
+        s.counters.state = EPSIL_SVC_STATE_RUNNING;
+        if (epsil_now_ns() - t0 > s.period_ns)
+            s.counters.overruns++;
+    }
+    s.counters.state = EPSIL_SVC_STATE_STOPPING;
+    epsil_svc_fini(&s);
+    epsil_shaper_free(sh);
+    return exit_code;
+}

@@ -1,0 +1,459 @@
+/* Integration driver: real services over real DDS on one host.
+ *
+ *   stack_test up --epsil PATH --profile shm|net --domain N [--duration S]
+ *       runs `epsil up` for S seconds (default 5) and checks its JSON: every service reports about
+ *       S*1000 cycles and every hop of the chain carried data (the chain is intact).
+ *   stack_test kill-gateway --services DIR --profile shm|net --domain N
+ *       starts the services, arms them, SIGKILLs vehicle-gateway mid-run: both controllers must
+ *       leave state 10 and command zero current while nothing else dies; restarting the gateway
+ *       and re-arming through RunControl brings both controllers back to 10.
+ * Exit status 0 pass, 1 fail, 77 skip (binaries missing). */
+#include <cjson/cJSON.h>
+#include <errno.h>
+#include <fcntl.h>
+#include <math.h>
+#include <sched.h>
+#include <signal.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/prctl.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "core/clock.h"
+#include "core/params.h"
+#include "dds/endpoint.h"
+#include "dds/profile.h"
+#include "dds/service.h"
+#include "dds/status.h"
+#include "epsil_rig.h"
+
+static int failures;
+
+static void check(int ok, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static void check(int ok, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    printf("%s: ", ok ? "ok  " : "FAIL");
+    vprintf(fmt, ap);
+    printf("\n");
+    fflush(stdout);
+    va_end(ap);
+    if (!ok)
+        failures++;
+}
+
+static const char *arg(int argc, char **argv, const char *name, const char *def)
+{
+    for (int i = 1; i + 1 < argc; i++)
+        if (strcmp(argv[i], name) == 0)
+            return argv[i + 1];
+    return def;
+}
+
+static pid_t spawn(char *const av[], const char *log)
+{
+    pid_t pid = fork();
+    if (pid != 0)
+        return pid;
+    sigset_t none;
+    sigemptyset(&none);
+    sigprocmask(SIG_SETMASK, &none, NULL);
+    setpgid(0, 0);
+    prctl(PR_SET_PDEATHSIG, SIGTERM);
+    int fd = open(log, O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
+    if (fd >= 0) {
+        dup2(fd, 1);
+        dup2(fd, 2);
+    }
+    execv(av[0], av);
+    _exit(127);
+}
+
+/* SCHED_FIFO for the services when this process may use it (EPSIL_IT_NO_RT=1: never). A shared
+ * 2-core VM under a build load wakes a bare 1 kHz loop late often enough to trip the chain; the
+ * priority is an option of every service, the tests take it when it is there. */
+static const char *rt_priority(void)
+{
+    const char *no = getenv("EPSIL_IT_NO_RT");
+    if (no && no[0] && strcmp(no, "0") != 0)
+        return NULL;
+    struct sched_param sp = { .sched_priority = 1 };
+    if (sched_setscheduler(0, SCHED_FIFO, &sp) != 0)
+        return NULL;
+    sp.sched_priority = 0;
+    sched_setscheduler(0, SCHED_OTHER, &sp);
+    return "10";
+}
+
+/* ---- scenario 1: epsil up for S seconds, check the JSON ---- */
+
+static double num(const cJSON *o, const char *key)
+{
+    const cJSON *v = cJSON_GetObjectItemCaseSensitive(o, key);
+    return cJSON_IsNumber(v) ? v->valuedouble : NAN;
+}
+
+static int scenario_up(int argc, char **argv)
+{
+    const char *epsil = arg(argc, argv, "--epsil", NULL);
+    const char *profile = arg(argc, argv, "--profile", "shm");
+    const char *domain = arg(argc, argv, "--domain", "61");
+    const char *duration = arg(argc, argv, "--duration", "5");
+    if (!epsil || access(epsil, X_OK) != 0) {
+        printf("skip: epsil binary %s not built\n", epsil ? epsil : "(none)");
+        return 77;
+    }
+    char dir[] = "/tmp/epsil-it-up-XXXXXX";
+    if (!mkdtemp(dir))
+        return 1;
+    char json[256], rundir[256];
+    snprintf(json, sizeof json, "%s/up.json", dir);
+    snprintf(rundir, sizeof rundir, "%s/run", dir);
+    const char *rt = rt_priority();
+    char *av[] = { (char *)epsil, "up", "--profile", (char *)profile, "--domain", (char *)domain, "--duration",
+                   (char *)duration, "--json", json, "--run-dir", rundir, rt ? "--rt-priority" : NULL, (char *)rt,
+                   NULL };
+    printf("running: %s up --profile %s --domain %s --duration %s --json %s --run-dir %s%s%s\n", epsil, profile,
+           domain, duration, json, rundir, rt ? " --rt-priority " : "", rt ? rt : "");
+    fflush(stdout);
+    pid_t pid = fork();
+    if (pid == 0) {
+        execv(av[0], av);
+        _exit(127);
+    }
+    int st = 0;
+    waitpid(pid, &st, 0);
+    check(WIFEXITED(st) && WEXITSTATUS(st) == 0, "epsil up exited with status %d",
+          WIFEXITED(st) ? WEXITSTATUS(st) : -1);
+    FILE *f = fopen(json, "r");
+    check(f != NULL, "summary JSON %s written", json);
+    if (!f)
+        return 1;
+    static char text[1 << 20];
+    size_t n = fread(text, 1, sizeof text - 1, f);
+    fclose(f);
+    text[n] = 0;
+    cJSON *root = cJSON_Parse(text);
+    check(root != NULL, "summary JSON parses");
+    if (!root)
+        return 1;
+    double expect = atof(duration) * 1000.0;
+    double cycles = num(root, "cycles");
+    /* ~expect: rig-sim skips the periods it wakes up too late for; a loaded VM loses some */
+    check(cycles > 0.7 * expect && cycles < 1.2 * expect, "rig-sim cycles %.0f ~ %.0f", cycles, expect);
+    check(cJSON_IsNumber(cJSON_GetObjectItemCaseSensitive(root, "deadline_misses")), "deadline_misses reported (%.0f)",
+          num(root, "deadline_misses"));
+    const cJSON *lat = cJSON_GetObjectItemCaseSensitive(root, "latency_us");
+    check(cJSON_IsObject(lat) && cJSON_GetArraySize(lat) >= 10, "latency per hop reported (%d hops)",
+          lat ? cJSON_GetArraySize(lat) : 0);
+    const cJSON *svcs = cJSON_GetObjectItemCaseSensitive(root, "services");
+    static const char *const names[] = { "rig-sim", "rack-fusion", "vehicle-gateway", "shaper",
+                                         "actuator-controller/L", "actuator-controller/R" };
+    for (size_t i = 0; i < sizeof names / sizeof names[0]; i++) {
+        const cJSON *s = cJSON_GetObjectItemCaseSensitive(svcs, names[i]);
+        double c = s ? num(s, "cycles") : NAN;
+        check(s && c > 0.7 * expect && c < 1.2 * expect, "%s reports %.0f cycles (~%.0f)", names[i], c, expect);
+    }
+    /* the chain is intact: every hop carried most cycles' samples */
+    const cJSON *h;
+    cJSON_ArrayForEach(h, lat)
+    {
+        double samples = num(h, "samples");
+        check(samples > 0.5 * expect, "hop %s carried %.0f samples (p50 %.0f us, p99 %.0f us)", h->string, samples,
+              num(h, "p50"), num(h, "p99"));
+    }
+    cJSON_Delete(root);
+    return failures ? 1 : 0;
+}
+
+/* ---- scenario 2: kill vehicle-gateway mid-run ---- */
+
+enum { RIG, FUSION, GATEWAY, SHAPER, CTL_L, CTL_R, NSVC };
+static const char *const svc_dir[NSVC] = { "rig-sim", "rack-fusion", "vehicle-gateway", "shaper", "actuator-controller",
+                                           "actuator-controller" };
+
+typedef struct stack {
+    char exe[NSVC][512];
+    pid_t pid[NSVC];
+    char log[NSVC][300];
+    const char *profile, *domain, *rt;
+    char config[300];
+    dds_entity_t pp, w_rc, r_st;
+    epsil_input cmd;
+    epsil_monitor mon;
+    epsil_status_set st;
+    uint64_t rc_seq;
+} stack;
+
+static pid_t start_one(stack *s, int i)
+{
+    char *av[16];
+    int n = 0;
+    av[n++] = s->exe[i];
+    av[n++] = "--profile";
+    av[n++] = (char *)s->profile;
+    av[n++] = "--domain";
+    av[n++] = (char *)s->domain;
+    av[n++] = "--config";
+    av[n++] = s->config;
+    if (s->rt) {
+        av[n++] = "--rt-priority";
+        av[n++] = (char *)s->rt;
+    }
+    if (i == CTL_L || i == CTL_R) {
+        av[n++] = "--side";
+        av[n++] = i == CTL_L ? "left" : "right";
+    }
+    av[n] = NULL;
+    return s->pid[i] = spawn(av, s->log[i]);
+}
+
+static void pump(stack *s, int64_t ms)
+{
+    int64_t until = epsil_now_ns() + ms * 1000000LL;
+    do {
+        int64_t now = epsil_now_ns();
+        epsil_status_set_poll(&s->st, s->r_st, now);
+        epsil_input_poll(&s->cmd, now);
+        epsil_nap(10000000LL);
+    } while (epsil_now_ns() < until);
+}
+
+static const epsil_ServiceStatus *status(stack *s, int i)
+{
+    static const char *const svc[NSVC] = { "rig-sim", "rack-fusion", "vehicle-gateway", "shaper",
+                                           "actuator-controller", "actuator-controller" };
+    return epsil_status_set_find(&s->st, svc[i], i == CTL_R ? 1 : 0);
+}
+
+static int64_t status_rx(stack *s, int i)
+{
+    const epsil_ServiceStatus *p = status(s, i);
+    return p ? s->st.rx_ns[p - s->st.st] : 0;
+}
+
+static void run_control(stack *s, int command)
+{
+    epsil_RunControl rc;
+    memset(&rc, 0, sizeof rc);
+    rc.seq = ++s->rc_seq;
+    rc.t_source_ns = epsil_now_ns();
+    rc.command = (uint8_t)command;
+    snprintf(rc.manoeuvre, sizeof rc.manoeuvre, "weave60");
+    dds_write(s->w_rc, &rc);
+}
+
+static int alive(pid_t pid)
+{
+    int st;
+    return pid > 0 && waitpid(pid, &st, WNOHANG) == 0;
+}
+
+/* Arm and wait until both controllers report 10 in a status received after the arm; re-arm
+ * (disarm + arm) when they fall back, as an operator would. */
+static int arm_until_active(stack *s, double timeout_s)
+{
+    int64_t until = epsil_now_ns() + (int64_t)(timeout_s * 1e9);
+    int64_t t_arm = 0;
+    while (epsil_now_ns() < until) {
+        if (t_arm == 0 || epsil_now_ns() - t_arm > 4000000000LL) {
+            run_control(s, EPSIL_RC_DISARM);
+            pump(s, 50);
+            run_control(s, EPSIL_RC_ARM);
+            t_arm = epsil_now_ns();
+        }
+        pump(s, 100);
+        const epsil_ServiceStatus *l = status(s, CTL_L), *r = status(s, CTL_R);
+        if (l && r && l->state == 10 && r->state == 10 && status_rx(s, CTL_L) > t_arm && status_rx(s, CTL_R) > t_arm)
+            return 1;
+    }
+    return 0;
+}
+
+static int scenario_kill(int argc, char **argv)
+{
+    stack S;
+    memset(&S, 0, sizeof S);
+    stack *s = &S;
+    const char *dir = arg(argc, argv, "--services", NULL);
+    s->profile = arg(argc, argv, "--profile", "net");
+    s->domain = arg(argc, argv, "--domain", "63");
+    if (!dir)
+        return 77;
+    char tmp[] = "/tmp/epsil-it-kill-XXXXXX";
+    if (!mkdtemp(tmp))
+        return 1;
+    for (int i = 0; i < NSVC; i++) {
+        snprintf(s->exe[i], sizeof s->exe[i], "%s/%s/epsil-%s", dir, svc_dir[i], svc_dir[i]);
+        snprintf(s->log[i], sizeof s->log[i], "%s/%s%s.log", tmp, svc_dir[i],
+                 i == CTL_L ? "-left" : i == CTL_R ? "-right" : "");
+        if (access(s->exe[i], X_OK) != 0) {
+            printf("skip: %s not built\n", s->exe[i]);
+            return 77;
+        }
+    }
+    s->rt = rt_priority();
+    printf("logs in %s%s\n", tmp, s->rt ? "; services at SCHED_FIFO 10 (EPSIL_IT_NO_RT=1 to run without)" : "");
+    if (s->rt) { /* and the driver just below them, or its DDS threads starve and statuses stall */
+        struct sched_param sp = { .sched_priority = 5 };
+        sched_setscheduler(0, SCHED_FIFO, &sp);
+    }
+    /* the fault under test is a dead gateway, not the VM's jitter: tolerate 200 ms of stale
+     * inputs (default 5 cycles) so a loaded 2-core machine keeps the controllers at 10 */
+    {
+        epsil_params p;
+        epsil_error e = { 0 };
+        epsil_params_defaults(&p);
+        p.controller.stale_limit_cycles = 200;
+        snprintf(s->config, sizeof s->config, "%s/params.ini", tmp);
+        if (epsil_params_write_file(&p, s->config, &e) < 0) {
+            printf("FAIL: %s\n", e.msg);
+            return 1;
+        }
+    }
+    sigset_t set;
+    sigemptyset(&set);
+    sigaddset(&set, SIGINT);
+    sigaddset(&set, SIGTERM);
+    sigprocmask(SIG_BLOCK, &set, NULL);
+
+    epsil_error err = { 0 };
+    epsil_profile prof;
+    if (epsil_profile_parse(s->profile, &prof, &err) < 0)
+        return 2;
+    pid_t roudi = 0;
+    if (prof == EPSIL_PROFILE_SHM && !epsil_roudi_running()) {
+        char deploy[512], toml[600], log[400];
+        snprintf(log, sizeof log, "%s/iox-roudi.log", tmp);
+        epsil_deploy_dir(deploy, sizeof deploy, NULL);
+        snprintf(toml, sizeof toml, "%s/roudi.toml", deploy);
+        char *av[] = { "/usr/bin/iox-roudi", "-c", toml, NULL };
+        roudi = spawn(av, log);
+        for (int i = 0; i < 250 && !epsil_roudi_running(); i++)
+            epsil_nap(20000000LL);
+        check(epsil_roudi_running(), "iox-roudi started");
+    }
+    /* the driver talks over UDP (as epsil up does): not a RouDi client, whatever the profile */
+    s->pp = epsil_participant_create(EPSIL_PROFILE_NET, atoi(s->domain), &err);
+    check(s->pp > 0, "participant (%s)", s->pp > 0 ? "ok" : err.msg);
+    if (s->pp <= 0)
+        goto out;
+    s->w_rc = epsil_writer_create(s->pp, prof, EPSIL_T_RUN_CONTROL, &err);
+    s->r_st = epsil_reader_create(s->pp, prof, EPSIL_T_SERVICE_STATUS, &err);
+    epsil_monitor_init(&s->mon);
+    epsil_input_open(&s->cmd, s->pp, prof, EPSIL_T_ACTUATOR_COMMAND, -1, &s->mon, 1000000, &err);
+    epsil_status_set_init(&s->st);
+
+    for (int i = 0; i < NSVC; i++)
+        start_one(s, i);
+    int ready = 0;
+    for (int t = 0; t < 300 && !ready; t++) {
+        pump(s, 100);
+        ready = 1;
+        for (int i = 0; i < NSVC; i++)
+            if (!status(s, i))
+                ready = 0;
+    }
+    check(ready, "all six services ready");
+    if (!ready)
+        goto stop;
+    check(arm_until_active(s, 30.0), "both controllers armed to state 10");
+    pump(s, 1500);
+
+    /* kill the gateway: targets stop, the controllers must ramp to zero and leave 10 */
+    kill(s->pid[GATEWAY], SIGKILL);
+    int st;
+    waitpid(s->pid[GATEWAY], &st, 0);
+    s->pid[GATEWAY] = 0;
+    int64_t t_kill = epsil_now_ns();
+    printf("vehicle-gateway killed\n");
+    int left10 = 0;
+    for (int t = 0; t < 60 && !left10; t++) {
+        pump(s, 100);
+        const epsil_ServiceStatus *l = status(s, CTL_L), *r = status(s, CTL_R);
+        left10 = l && r && l->state != 10 && r->state != 10 && status_rx(s, CTL_L) > t_kill && status_rx(s, CTL_R) > t_kill;
+    }
+    check(left10, "both controllers left state 10 after the gateway died (L %d, R %d)",
+          status(s, CTL_L) ? status(s, CTL_L)->state : -1, status(s, CTL_R) ? status(s, CTL_R)->state : -1);
+    pump(s, 1500);
+    for (int side = 0; side < 2; side++) {
+        const epsil_ActuatorCommand *c = epsil_input_latest(&s->cmd, side);
+        check(c && fabs(c->current_cmd_A) < 1e-2 && c->fsm_state != 10,
+              "%s controller commands zero current while the gateway is down (%.4f A, state %d)",
+              side ? "right" : "left", c ? c->current_cmd_A : NAN, c ? c->fsm_state : -1);
+    }
+    uint64_t rig_cycles = status(s, RIG) ? status(s, RIG)->cycles : 0;
+    pump(s, 2500); /* statuses come at 1 Hz: a window of 2.5 s sees at least two */
+    for (int i = 0; i < NSVC; i++)
+        if (i != GATEWAY)
+            check(alive(s->pid[i]), "%s still running", s->exe[i]);
+    check(status(s, RIG) && status(s, RIG)->cycles > rig_cycles + 750, "rig-sim keeps cycling (%llu -> %llu)",
+          (unsigned long long)rig_cycles, (unsigned long long)(status(s, RIG) ? status(s, RIG)->cycles : 0));
+
+    /* restart it, re-arm: both back to 10 */
+    int64_t t_restart = epsil_now_ns();
+    start_one(s, GATEWAY);
+    int back = 0;
+    for (int t = 0; t < 150 && !back; t++) {
+        pump(s, 100);
+        back = status(s, GATEWAY) && status_rx(s, GATEWAY) > t_restart && status(s, GATEWAY)->uptime_s < 100;
+    }
+    check(back, "vehicle-gateway restarted and reporting");
+    check(arm_until_active(s, 30.0), "both controllers re-armed to state 10 after the restart");
+    for (int i = 0; i < NSVC; i++)
+        check(alive(s->pid[i]), "%s running at the end", s->exe[i]);
+
+stop:
+    run_control(s, EPSIL_RC_STOP);
+    for (int i = 0; i < NSVC; i++) {
+        if (s->pid[i] <= 0)
+            continue;
+        int done = 0;
+        for (int t = 0; t < 100 && !done; t++) {
+            done = waitpid(s->pid[i], &st, WNOHANG) == s->pid[i];
+            if (!done)
+                epsil_nap(50000000LL);
+        }
+        if (!done) {
+            kill(s->pid[i], SIGTERM);
+            waitpid(s->pid[i], &st, 0);
+        }
+        check(done && WIFEXITED(st) && WEXITSTATUS(st) == 0, "%s stopped cleanly by RunControl stop", s->exe[i]);
+    }
+out:
+    if (s->pp > 0)
+        dds_delete(s->pp);
+    if (roudi > 0) {
+        kill(roudi, SIGTERM);
+        waitpid(roudi, NULL, 0);
+    }
+    if (failures) {
+        printf("service logs (tails):\n");
+        for (int i = 0; i < NSVC; i++) {
+            char cmd[700];
+            snprintf(cmd, sizeof cmd, "tail -n 5 %s", s->log[i]);
+            if (system(cmd) < 0)
+                break;
+        }
+    }
+    return failures ? 1 : 0;
+}
+
+int main(int argc, char **argv)
+{
+    if (argc < 2) {
+        fprintf(stderr, "usage: stack_test up|kill-gateway ...\n");
+        return 2;
+    }
+    if (strcmp(argv[1], "up") == 0)
+        return scenario_up(argc, argv);
+    if (strcmp(argv[1], "kill-gateway") == 0)
+        return scenario_kill(argc, argv);
+    fprintf(stderr, "stack_test: unknown scenario %s\n", argv[1]);
+    return 2;
+}

@@ -1,0 +1,333 @@
+/* Replay: a recording generated offline by the step functions in lockstep (DESIGN.md's cycle:
+ * rig-sim -> rack-fusion -> vehicle-gateway -> shaper -> controllers -> rig-sim), written by the
+ * recorder's own HDF5 writer with the stamping the DDS shells do, then each service replayed
+ * from the file must reproduce its recorded outputs exactly. Two live misses are staged, of the
+ * kind the recording shows: rack-fusion misses RigSensors of one cycle (no RackState, hence no
+ * gateway, shaper output for it; the controllers run with NULL target and rack; rig-sim holds
+ * the DriverCommand), and the right controller misses its ActuatorFeedback trigger once (no
+ * right command: rig-sim holds it). A tampered recording must be reported as different. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <cmocka.h>
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "actuator-controller/actuator-controller.h"
+#include "core/params.h"
+#include "rack-fusion/rack-fusion.h"
+#include "recorder/recorder.h"
+#include "recorder/recorder_h5.h"
+#include "rig-sim/rig-sim.h"
+#include "shaper/shaper.h"
+#include "tools/recording.h"
+#include "vehicle-gateway/vehicle-gateway.h"
+
+#define MANOEUVRE "weave60"
+#define CYCLES 1500u
+#define MISS_RIGHT 777u     /* the right controller misses its trigger of this cycle */
+#define MISS_FUSION 600u    /* rack-fusion misses RigSensors of this cycle */
+
+static char g_path[64];
+
+static void rec_add(epsil_recorder *r, epsil_rec_h5 *h, epsil_rec_topic t, const void *sample)
+{
+    int full = epsil_recorder_add(r, t, sample);
+    assert_true(full >= 0);
+    if (full) {
+        size_t n;
+        const void *rows = epsil_recorder_rows(r, t, &n);
+        epsil_error err = { 0 };
+        assert_int_equal(epsil_rec_h5_append(h, t, rows, n, &err), 0);
+        epsil_recorder_clear(r, t);
+    }
+}
+
+static char *params_ini(const epsil_params *p)
+{
+    char *buf = NULL;
+    size_t len = 0;
+    FILE *f = open_memstream(&buf, &len);
+    epsil_params_write(p, f);
+    fclose(f);
+    return buf;
+}
+
+/* The chain in lockstep, every sample stamped as the shells stamp it, into the recorder file. */
+static int generate(void **state)
+{
+    (void)state;
+    snprintf(g_path, sizeof g_path, "/tmp/test_replay_XXXXXX");
+    int fd = mkstemp(g_path);
+    if (fd < 0)
+        return -1;
+    close(fd);
+    epsil_params p;
+    epsil_params_defaults(&p);
+    epsil_error err = { 0 };
+    epsil_rigsim *rig = NULL;
+    epsil_fusion *fu = NULL;
+    epsil_gateway *gw = NULL;
+    epsil_shaper *sh = NULL;
+    epsil_actctl *ctl[2] = { NULL, NULL };
+    if (epsil_rigsim_new(&p, &rig, &err) < 0 || epsil_fusion_new(&p, &fu, &err) < 0 ||
+        epsil_gateway_new(&p, MANOEUVRE, 0, &gw, &err) < 0 || epsil_shaper_new(&p, &sh, &err) < 0 ||
+        epsil_actctl_new(&p, 0, &ctl[0], &err) < 0 || epsil_actctl_new(&p, 1, &ctl[1], &err) < 0) {
+        fprintf(stderr, "generate: %s\n", err.msg);
+        return -1;
+    }
+    char *ini = params_ini(&p);
+    epsil_rec_h5_meta meta = { .config_ini = ini, .build_rev = EPSIL_BUILD_REV, .created_utc = "",
+                               .source = "test_replay_chain", .profile = "", .period_s = p.sim.dt_s,
+                               .chunk_rows = 256 };
+    epsil_rec_h5 *h = NULL;
+    epsil_recorder *r = NULL;
+    if (epsil_rec_h5_create(g_path, &meta, &h, &err) < 0 || epsil_recorder_new(256, &r, &err) < 0) {
+        fprintf(stderr, "generate: %s\n", err.msg);
+        return -1;
+    }
+    /* the run is armed at t = 0 with the manoeuvre (the controllers' shell sees one disarmed
+     * cycle first: the arm edge) */
+    epsil_RunControl run;
+    memset(&run, 0, sizeof run);
+    run.command = 1;
+    snprintf(run.manoeuvre, sizeof run.manoeuvre, "%s", MANOEUVRE);
+    rec_add(r, h, EPSIL_REC_RUN_CONTROL, &run);
+
+    epsil_RigSensors sens;
+    epsil_ActuatorFeedback fb[2];
+    epsil_DriverCommand drv;
+    memset(&drv, 0, sizeof drv);
+    epsil_rigsim_sample(rig, &sens, fb);
+    epsil_gateway_first_command(gw, &drv);
+    drv.seq = 0;
+    rec_add(r, h, EPSIL_REC_DRIVER_COMMAND, &drv);
+    epsil_ActuatorCommand cmd[2];
+    memset(cmd, 0, sizeof cmd);
+    epsil_DriverCommand drv_next = drv;
+    for (uint64_t k = 0; k < CYCLES; k++) {
+        assert_int_equal(sens.seq, k);
+        const int miss_fusion = k == MISS_FUSION, miss_right = k == MISS_RIGHT;
+        rec_add(r, h, EPSIL_REC_RIG_SENSORS, &sens);
+        fb[0].side = 0;
+        fb[1].side = 1;
+        rec_add(r, h, EPSIL_REC_ACTUATOR_FEEDBACK, &fb[0]);
+        rec_add(r, h, EPSIL_REC_ACTUATOR_FEEDBACK, &fb[1]);
+
+        epsil_RackState rack;
+        epsil_TieRodCommand trc;
+        memset(&rack, 0, sizeof rack);
+        memset(&trc, 0, sizeof trc);
+        if (!miss_fusion) {
+            assert_int_equal(epsil_fusion_step(fu, &sens, &fb[0], &fb[1], &rack), 0);
+            rack.seq = k;
+            rack.t_source_ns = sens.t_source_ns;
+            rec_add(r, h, EPSIL_REC_RACK_STATE, &rack);
+
+            epsil_TieRodTarget trt;
+            epsil_VehicleState veh;
+            memset(&trt, 0, sizeof trt);
+            memset(&veh, 0, sizeof veh);
+            memset(&drv_next, 0, sizeof drv_next);
+            assert_int_equal(epsil_gateway_step(gw, &rack, &trt, &veh, &drv_next), 0);
+            trt.seq = veh.seq = k;
+            drv_next.seq = k + 1;
+            trt.t_source_ns = veh.t_source_ns = drv_next.t_source_ns = rack.t_source_ns;
+            rec_add(r, h, EPSIL_REC_TIEROD_TARGET, &trt);
+            rec_add(r, h, EPSIL_REC_VEHICLE_STATE, &veh);
+            rec_add(r, h, EPSIL_REC_DRIVER_COMMAND, &drv_next);
+
+            assert_int_equal(epsil_shaper_step(sh, &trt, &rack, &trc), 0);
+            rec_add(r, h, EPSIL_REC_TIEROD_COMMAND, &trc);
+        }
+        const epsil_ActuatorCommand *cmd_in[2] = { &cmd[0], &cmd[1] };
+        for (int s = 0; s < 2; s++) {
+            if (s == 1 && miss_right) {
+                cmd_in[1] = NULL;   /* no right command for k: rig-sim holds the previous */
+                continue;
+            }
+            epsil_actctl_inputs in = { .target = miss_fusion ? NULL : &trc, .rack = miss_fusion ? NULL : &rack,
+                                       .fb = &fb[s], .arm = k == 0 ? 0 : 1 };
+            memset(&cmd[s], 0, sizeof cmd[s]);
+            assert_int_equal(epsil_actctl_step(ctl[s], &in, &cmd[s]), 0);
+            cmd[s].side = (uint8_t)s;
+            rec_add(r, h, EPSIL_REC_ACTUATOR_COMMAND, &cmd[s]);
+        }
+        /* rig-sim uses the newest DriverCommand: for k+1, or the one before when it is missing */
+        if (epsil_rigsim_step(rig, cmd_in[0], cmd_in[1], &drv_next, &sens, fb, &err) < 0) {
+            fprintf(stderr, "generate: %s\n", err.msg);
+            return -1;
+        }
+        if (k % 500 == 499)
+            assert_int_equal(epsil_rec_h5_checkpoint(h, r, &err), 0);
+    }
+    assert_int_equal(epsil_rec_h5_checkpoint(h, r, &err), 0);
+    assert_int_equal(epsil_rec_h5_close(h, &err), 0);
+    epsil_recorder_free(r);
+    free(ini);
+    epsil_rigsim_free(rig);
+    epsil_fusion_free(fu);
+    epsil_gateway_free(gw);
+    epsil_shaper_free(sh);
+    epsil_actctl_free(ctl[0]);
+    epsil_actctl_free(ctl[1]);
+    return 0;
+}
+
+static int cleanup(void **state)
+{
+    (void)state;
+    if (getenv("EPSIL_REPLAY_KEEP")) /* debugging: keep the generated recording */
+        print_message("recording kept: %s\n", g_path);
+    else
+        unlink(g_path);
+    return 0;
+}
+
+static void replay_one(const char *service, uint64_t min_null_inputs, uint64_t min_cycles)
+{
+    epsil_error err = { 0 };
+    epsil_recording *r = NULL;
+    assert_int_equal(epsil_recording_load(g_path, &r, &err), 0);
+    epsil_params p;
+    assert_int_equal(epsil_recording_params(r, &p, &err), 0);
+    epsil_replay_result res;
+    int rc = epsil_replay_service(r, service, &p, NULL, &res, &err);
+    if (rc < 0)
+        fail_msg("%s: %s", service, err.msg);
+    for (size_t i = 0; i < res.nfields; i++)
+        if (res.fields[i].mismatches)
+            print_message("%s: %s.%s max |diff| %g in %llu cycles\n", service, res.fields[i].topic,
+                          res.fields[i].field, res.fields[i].max_abs_diff,
+                          (unsigned long long)res.fields[i].mismatches);
+    assert_true(res.cycles >= min_cycles);
+    assert_true(res.compared >= min_cycles);
+    assert_int_equal(res.mismatch_cycles, 0);
+    assert_true(res.null_inputs >= min_null_inputs);
+    for (size_t i = 0; i < res.nfields; i++)
+        assert_true(res.fields[i].max_abs_diff == 0.0);
+    epsil_recording_free(r);
+}
+
+static void test_replay_rig_sim(void **state)
+{
+    (void)state;
+    replay_one("rig-sim", 1, CYCLES);   /* the right command of MISS_RIGHT: late, held */
+}
+
+static void test_replay_rack_fusion(void **state)
+{
+    (void)state;
+    replay_one("rack-fusion", 0, CYCLES - 1);   /* it did not run at MISS_FUSION */
+}
+
+static void test_replay_vehicle_gateway(void **state)
+{
+    (void)state;
+    replay_one("vehicle-gateway", 0, CYCLES - 1);
+}
+
+static void test_replay_shaper(void **state)
+{
+    (void)state;
+    replay_one("shaper", 0, CYCLES - 1);
+}
+
+static void test_replay_controllers(void **state)
+{
+    (void)state;
+    replay_one("actuator-controller:left", 2, CYCLES);       /* NULL target and rack at MISS_FUSION */
+    replay_one("actuator-controller:right", 2, CYCLES - 1);  /* ... and no trigger at MISS_RIGHT */
+}
+
+/* A recorded output that the step does not reproduce is reported, at its cycle, with its size;
+ * a tolerance above it accepts it. */
+static void test_replay_detects_difference(void **state)
+{
+    (void)state;
+    epsil_error err = { 0 };
+    epsil_recording *r = NULL;
+    assert_int_equal(epsil_recording_load(g_path, &r, &err), 0);
+    epsil_params p;
+    assert_int_equal(epsil_recording_params(r, &p, &err), 0);
+    const uint64_t k = 1200;
+    epsil_RackState *rack = (epsil_RackState *)epsil_recording_find(r, EPSIL_REC_RACK_STATE, 0, k);
+    assert_non_null(rack);
+    rack->rack_pos_m += 1e-3;
+    epsil_replay_result res;
+    assert_int_equal(epsil_replay_service(r, "rack-fusion", &p, NULL, &res, &err), 0);
+    assert_int_equal(res.mismatch_cycles, 1);
+    assert_int_equal(res.first_mismatch_seq, k);
+    int seen = 0;
+    for (size_t i = 0; i < res.nfields; i++) {
+        if (strcmp(res.fields[i].field, "rack_pos_m") == 0) {
+            seen = 1;
+            assert_float_equal(res.fields[i].max_abs_diff, 1e-3, 1e-9);
+            assert_int_equal(res.fields[i].mismatches, 1);
+        } else {
+            assert_true(res.fields[i].max_abs_diff == 0.0);
+        }
+    }
+    assert_true(seen);
+    epsil_replay_opts o = { .tolerance = 1.01e-3, .default_arm = 1 };
+    assert_int_equal(epsil_replay_service(r, "rack-fusion", &p, &o, &res, &err), 0);
+    assert_int_equal(res.mismatch_cycles, 0);
+    epsil_recording_free(r);
+}
+
+/* Replaying with other parameters than the recorded ones is not identical (the comparison is
+ * not vacuous): rig-sim with another noise seed and a stiffer torsion bar. */
+static void test_replay_other_params_differ(void **state)
+{
+    (void)state;
+    epsil_error err = { 0 };
+    epsil_recording *r = NULL;
+    assert_int_equal(epsil_recording_load(g_path, &r, &err), 0);
+    epsil_params p;
+    assert_int_equal(epsil_recording_params(r, &p, &err), 0);
+    p.sim.seed += 1;
+    p.steering.k1_Nm_per_rad *= 1.5;
+    epsil_replay_result res;
+    assert_int_equal(epsil_replay_service(r, "rig-sim", &p, NULL, &res, &err), 0);
+    assert_true(res.mismatch_cycles > 0);
+    epsil_recording_free(r);
+}
+
+/* The recording joins into DESIGN.md's run format. */
+static void test_recording_to_table(void **state)
+{
+    (void)state;
+    epsil_error err = { 0 };
+    epsil_run_table *t = NULL;
+    assert_int_equal(epsil_recording_to_table(g_path, &t, &err), 0);
+    assert_int_equal(epsil_run_validate(t, NULL, &err), 0);
+    assert_int_equal(t->nrows, CYCLES);
+    static const char *const optional[] = { "tierod_perp_left_N", "tierod_perp_right_N", "force_target_left_N",
+                                            "force_target_right_N", "current_left_A", "current_right_A",
+                                            "act_pos_left_m", "act_pos_right_m", "lat_acc_mps2" };
+    for (size_t i = 0; i < sizeof optional / sizeof optional[0]; i++)
+        assert_true(epsil_run_table_find(t, optional[i]) >= 0);
+    assert_string_equal(epsil_run_table_meta(t, "missing_cycles.tierod_force_right_N"), "0");
+    assert_string_equal(epsil_run_table_meta(t, "missing_cycles.rack_pos_m"), "1");
+    assert_string_equal(epsil_run_table_meta(t, "missing_cycles.force_target_right_N"), "1");
+    assert_string_equal(epsil_run_table_meta(t, "manoeuvre"), MANOEUVRE);
+    epsil_run_table_free(t);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_replay_rig_sim),
+        cmocka_unit_test(test_replay_rack_fusion),
+        cmocka_unit_test(test_replay_vehicle_gateway),
+        cmocka_unit_test(test_replay_shaper),
+        cmocka_unit_test(test_replay_controllers),
+        cmocka_unit_test(test_replay_detects_difference),
+        cmocka_unit_test(test_replay_other_params_differ),
+        cmocka_unit_test(test_recording_to_table),
+    };
+    return cmocka_run_group_tests(tests, generate, cleanup);
+}

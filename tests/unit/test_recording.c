@@ -1,0 +1,175 @@
+/* tools/recording + epsil export: a synthetic recorder file (known values per cycle) joins on
+ * seq into DESIGN.md's run format; a lost sample holds the previous value and is counted; a
+ * missing required topic is an error naming it. */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <cmocka.h>
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "io/runfile.h"
+#include "recorder/recorder.h"
+#include "recorder/recorder_h5.h"
+#include "tools/epsil.h"
+#include "tools/recording.h"
+
+#define K0 10u
+#define K1 109u
+#define LOST_RIGHT 50u
+
+static double val(uint64_t k, double scale) { return scale * sin(0.01 * (double)k) + 0.001 * scale; }
+
+static void add(epsil_recorder *r, epsil_rec_h5 *h, epsil_rec_topic t, const void *s)
+{
+    int full = epsil_recorder_add(r, t, s);
+    assert_true(full >= 0);
+    if (full) {
+        size_t n;
+        const void *rows = epsil_recorder_rows(r, t, &n);
+        assert_int_equal(epsil_rec_h5_append(h, t, rows, n, NULL), 0);
+        epsil_recorder_clear(r, t);
+    }
+}
+
+static void write_synthetic(const char *path, int with_rack, int with_rig)
+{
+    epsil_rec_h5_meta meta = { .config_ini = "[sim]\n", .build_rev = "test", .source = "test", .period_s = 0.001 };
+    epsil_rec_h5 *h = NULL;
+    epsil_recorder *r = NULL;
+    epsil_error err = { 0 };
+    assert_int_equal(epsil_rec_h5_create(path, &meta, &h, &err), 0);
+    assert_int_equal(epsil_recorder_new(32, &r, &err), 0);
+    for (uint64_t k = K0; k <= K1; k++) {
+        epsil_RigSensors s = { .seq = k, .sw_angle_rad = val(k, 1.0), .sw_torque_Nm = val(k, 3.0),
+                               .rack_pos_laser_m = val(k, 0.05), .vehicle_speed_mps = 20.0 };
+        if (with_rig)
+            add(r, h, EPSIL_REC_RIG_SENSORS, &s);
+        epsil_RackState rs = { .seq = k, .rack_pos_m = val(k, 0.04) };
+        if (with_rack)
+            add(r, h, EPSIL_REC_RACK_STATE, &rs);
+        for (uint8_t side = 0; side < 2; side++) {
+            double sg = side ? -1.0 : 1.0;
+            epsil_ActuatorFeedback fb = { .side = side, .seq = k, .rod_pos_m = sg * val(k, 0.02),
+                                          .loadcell_force_N = sg * val(k, 1000.0), .current_A = sg * val(k, 2.0),
+                                          .tierod_perp_N = val(k, 100.0) };
+            if (!(side == 1 && k == LOST_RIGHT))
+                add(r, h, EPSIL_REC_ACTUATOR_FEEDBACK, &fb);
+            epsil_ActuatorCommand c = { .side = side, .seq = k, .force_target_N = sg * val(k, 900.0) };
+            add(r, h, EPSIL_REC_ACTUATOR_COMMAND, &c);
+        }
+        epsil_VehicleState v = { .seq = k, .lat_acc_mps2 = val(k, 4.0) };
+        add(r, h, EPSIL_REC_VEHICLE_STATE, &v);
+    }
+    assert_int_equal(epsil_rec_h5_checkpoint(h, r, &err), 0);
+    assert_int_equal(epsil_rec_h5_close(h, &err), 0);
+    epsil_recorder_free(r);
+}
+
+static void temp_path(char *buf, size_t len, const char *tag)
+{
+    snprintf(buf, len, "/tmp/test_recording_%s_XXXXXX", tag);
+    int fd = mkstemp(buf);
+    assert_true(fd >= 0);
+    close(fd);
+}
+
+static void test_export_columns(void **state)
+{
+    (void)state;
+    char h5[64], csv[80];
+    temp_path(h5, sizeof h5, "h5");
+    snprintf(csv, sizeof csv, "%s.csv", h5);
+    write_synthetic(h5, 1, 1);
+    char *argv[] = { "export", h5, "--csv", csv, NULL };
+    assert_int_equal(epsil_cmd_export(4, argv), 0);
+
+    epsil_run_table *t = NULL;
+    epsil_error err = { 0 };
+    assert_int_equal(epsil_run_read_csv(csv, &t, &err), 0);
+    assert_int_equal(epsil_run_validate(t, NULL, &err), 0);   /* the required DESIGN columns */
+    static const char *const cols[] = { "t_s", "sw_angle_rad", "sw_torque_Nm", "rack_pos_m", "tierod_force_left_N",
+                                        "tierod_force_right_N", "vehicle_speed_mps", "tierod_perp_left_N",
+                                        "tierod_perp_right_N", "force_target_left_N", "force_target_right_N",
+                                        "current_left_A", "current_right_A", "act_pos_left_m", "act_pos_right_m",
+                                        "lat_acc_mps2" };
+    assert_int_equal(t->ncols, sizeof cols / sizeof cols[0]);
+    for (size_t c = 0; c < t->ncols; c++)
+        assert_string_equal(t->names[c], cols[c]);
+    assert_int_equal(t->nrows, K1 - K0 + 1);
+    const double *ts = epsil_run_table_column(t, "t_s");
+    const double *sw = epsil_run_table_column(t, "sw_angle_rad");
+    const double *rack = epsil_run_table_column(t, "rack_pos_m");
+    const double *fr = epsil_run_table_column(t, "tierod_force_right_N");
+    const double *tg = epsil_run_table_column(t, "force_target_left_N");
+    const double *la = epsil_run_table_column(t, "lat_acc_mps2");
+    for (uint64_t k = K0; k <= K1; k++) {
+        size_t i = (size_t)(k - K0);
+        assert_float_equal(ts[i], (double)k * 0.001, 1e-12);         /* t_s = k * 1 ms */
+        assert_float_equal(sw[i], val(k, 1.0), 1e-8);
+        assert_float_equal(rack[i], val(k, 0.04), 1e-9);              /* the fused one, not the laser */
+        assert_float_equal(tg[i], val(k, 900.0), 1e-5);
+        assert_float_equal(la[i], val(k, 4.0), 1e-7);
+        uint64_t kr = k == LOST_RIGHT ? k - 1 : k;                    /* lost: previous value held */
+        assert_float_equal(fr[i], -val(kr, 1000.0), 1e-5);
+    }
+    assert_string_equal(epsil_run_table_meta(t, "missing_cycles.tierod_force_right_N"), "1");
+    assert_string_equal(epsil_run_table_meta(t, "missing_cycles.tierod_force_left_N"), "0");
+    assert_string_equal(epsil_run_table_meta(t, "seq_gaps_total"), "1");
+    assert_string_equal(epsil_run_table_meta(t, "seq0"), "10");
+    epsil_run_table_free(t);
+    unlink(csv);
+    unlink(h5);
+}
+
+static void test_fallbacks_and_errors(void **state)
+{
+    (void)state;
+    char h5[64];
+    temp_path(h5, sizeof h5, "norack");
+    write_synthetic(h5, 0, 1);
+    epsil_run_table *t = NULL;
+    epsil_error err = { 0 };
+    assert_int_equal(epsil_recording_to_table(h5, &t, &err), 0);
+    const double *rack = epsil_run_table_column(t, "rack_pos_m");
+    assert_float_equal(rack[0], val(K0, 0.05), 1e-12);   /* no RackState: the rack laser */
+    epsil_run_table_free(t);
+    unlink(h5);
+
+    temp_path(h5, sizeof h5, "norig");
+    write_synthetic(h5, 1, 0);
+    epsil_error err2 = { 0 };
+    assert_true(epsil_recording_to_table(h5, &t, &err2) < 0);
+    assert_non_null(strstr(err2.msg, "RigSensors"));
+    assert_non_null(strstr(err2.msg, "sw_angle_rad"));
+    unlink(h5);
+
+    /* not a recorder file */
+    char csv[64];
+    temp_path(csv, sizeof csv, "csv");
+    FILE *f = fopen(csv, "w");
+    fputs("t_s,x\n0,1\n", f);
+    fclose(f);
+    epsil_error err3 = { 0 };
+    assert_true(epsil_recording_to_table(csv, &t, &err3) < 0);
+    assert_non_null(strstr(err3.msg, csv));
+    assert_int_equal(epsil_recording_is_recorder_file(csv), 0);
+    unlink(csv);
+    char *argv[] = { "export", "/nonexistent.h5", "--csv", "/tmp/x.csv", NULL };
+    assert_int_equal(epsil_cmd_export(4, argv), 1);
+    char *argv2[] = { "export", "/nonexistent.h5", NULL };
+    assert_int_equal(epsil_cmd_export(2, argv2), 2);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_export_columns),
+        cmocka_unit_test(test_fallbacks_and_errors),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
