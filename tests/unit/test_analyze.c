@@ -62,13 +62,44 @@ static epsil_run_table *synthetic(double noise_N, uint64_t seed)
     return t;
 }
 
+/* eq. 19 on the raw channels: these tests check the algebra against closed forms; the default
+ * 30 Hz force low-pass (thesis 5.1) is checked in test_filter_removes_noise */
+static int analyze_raw(const epsil_run_table *t, epsil_analyze_result *r, epsil_error *err)
+{
+    epsil_analyze_options o;
+    epsil_analyze_defaults(&o);
+    o.force_cutoff_Hz = 0.0;
+    return epsil_analyze_table_opts(t, &o, r, err);
+}
+
+static void test_filter_removes_noise(void **state)
+{
+    (void)state;
+    /* white load-cell noise at 1 kHz and no tracking error otherwise: the 30 Hz zero-phase
+     * filter (|H|^2 of a 2nd-order Butterworth: equivalent noise bandwidth below 2 fc) leaves
+     * at most sqrt(2 * 30 / 500) of the raw sigma */
+    epsil_run_table *t = synthetic(NOISE_N, 7);
+    double *lc = epsil_run_table_column_mut(t, "tierod_force_left_N");
+    const double *tg = epsil_run_table_column(t, "force_target_left_N");
+    rng = 99;
+    for (size_t i = 0; i < t->nrows; i++)
+        lc[i] = tg[i] + NOISE_N * gauss();
+    epsil_analyze_result raw, filt;
+    epsil_error err = { 0 };
+    assert_int_equal(analyze_raw(t, &raw, &err), 0);
+    assert_int_equal(epsil_analyze_table(t, &filt, &err), 0);
+    assert_true(filt.left.sigma < sqrt(2.0 * 30.0 / 500.0) * raw.left.sigma);
+    assert_true(filt.left.sigma > 0.1 * raw.left.sigma);
+    epsil_run_table_free(t);
+}
+
 static void test_known_inertia_error(void **state)
 {
     (void)state;
     epsil_run_table *t = synthetic(NOISE_N, 2024);
     epsil_analyze_result r;
     epsil_error err = { 0 };
-    assert_int_equal(epsil_analyze_table(t, &r, &err), 0);
+    assert_int_equal(analyze_raw(t, &r, &err), 0);
     double k = K_REL / amax();
     double var_a = 0.5 * (pow(A1 * w1() * w1(), 2) + pow(A2 * w2() * w2(), 2));
     double var_x = 0.5 * (A1 * A1 + A2 * A2);
@@ -115,7 +146,7 @@ static void test_perfect_tracking(void **state)
     memcpy(l, tl, t->nrows * sizeof(double));
     epsil_analyze_result r;
     epsil_error err = { 0 };
-    assert_int_equal(epsil_analyze_table(t, &r, &err), 0);
+    assert_int_equal(analyze_raw(t, &r, &err), 0);
     assert_true(r.left.sigma == 0.0 && r.left.mean == 0.0);
     assert_true(r.left.slope_vs_acc == 0.0 && r.left.inertia_kg == 0.0);
     epsil_run_table_free(t);
@@ -129,7 +160,7 @@ static void test_outputs(void **state)
     epsil_run_table *t = synthetic(NOISE_N, 7);
     epsil_analyze_result r;
     epsil_error err = { 0 };
-    assert_int_equal(epsil_analyze_table(t, &r, &err), 0);
+    assert_int_equal(analyze_raw(t, &r, &err), 0);
     char plots[256], json[256];
     const char *keep = getenv("EPSIL_PLOT_DIR");
     snprintf(plots, sizeof plots, "%s", keep ? keep : dir);
@@ -178,7 +209,7 @@ static void test_bad_input(void **state)
     /* target zero throughout: eq. 19 undefined */
     double *tr = epsil_run_table_column_mut(t, "force_target_right_N");
     memset(tr, 0, t->nrows * sizeof(double));
-    assert_true(epsil_analyze_table(t, &r, &err) < 0);
+    assert_true(analyze_raw(t, &r, &err) < 0);
     assert_non_null(strstr(err.msg, "force_target_right_N"));
     epsil_run_table_free(t);
     /* missing column */
@@ -191,7 +222,7 @@ static void test_bad_input(void **state)
         epsil_run_table_append_row(t, row, &err);
     }
     err = (epsil_error){ 0 };
-    assert_true(epsil_analyze_table(t, &r, &err) < 0);
+    assert_true(analyze_raw(t, &r, &err) < 0);
     assert_non_null(strstr(err.msg, "missing required column 'force_target_left_N'"));
     epsil_run_table_free(t);
 }
@@ -207,6 +238,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_known_inertia_error),
+        cmocka_unit_test(test_filter_removes_noise),
         cmocka_unit_test(test_perfect_tracking),
         cmocka_unit_test(test_outputs),
         cmocka_unit_test(test_bad_input),

@@ -1,5 +1,5 @@
 /* The lockstep chain: the closed loop tracks the vehicle's tie-rod forces on a weave (eq. 19
- * relative error sigma <= 1 % per actuator, the issue's target), the run is deterministic for a
+ * relative error sigma <= 1 % and |skewness| <= 0.2 per actuator, the issue's targets), the run is deterministic for a
  * seed, and a bad manoeuvre is refused with its name in the error. */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -10,31 +10,8 @@
 #include <math.h>
 #include <string.h>
 
+#include "io/analyze.h"
 #include "tools/lockstep.h"
-
-static void rel_error_stats(const epsil_run_table *t, const char *target, const char *meas,
-                            double *mean, double *sigma, double *skew)
-{
-    const double *a = epsil_run_table_column(t, target), *b = epsil_run_table_column(t, meas);
-    assert_non_null(a);
-    assert_non_null(b);
-    double peak = 0;
-    for (size_t i = 0; i < t->nrows; i++)
-        peak = fmax(peak, fabs(a[i]));
-    assert_true(peak > 100.0); /* the manoeuvre loads the tie rods */
-    double s1 = 0, s2 = 0, s3 = 0;
-    const size_t n = t->nrows;
-    for (size_t i = 0; i < n; i++)
-        s1 += (a[i] - b[i]) / peak;
-    *mean = s1 / (double)n;
-    for (size_t i = 0; i < n; i++) {
-        const double d = (a[i] - b[i]) / peak - *mean;
-        s2 += d * d;
-        s3 += d * d * d;
-    }
-    *sigma = sqrt(s2 / (double)n);
-    *skew = (s3 / (double)n) / pow(*sigma, 3);
-}
 
 static void weave_tracks(void **state)
 {
@@ -52,13 +29,16 @@ static void weave_tracks(void **state)
     assert_int_equal(t->nrows, 10000);
     assert_int_equal(res.fsm_final[0], 10);
     assert_int_equal(res.fsm_final[1], 10);
-    double m, s, k;
-    rel_error_stats(t, "force_target_left_N", "tierod_force_left_N", &m, &s, &k);
-    print_message("left: mean %.4f sigma %.4f skew %.3f\n", m, s, k);
-    assert_true(s <= 0.01);
-    rel_error_stats(t, "force_target_right_N", "tierod_force_right_N", &m, &s, &k);
-    print_message("right: mean %.4f sigma %.4f skew %.3f\n", m, s, k);
-    assert_true(s <= 0.01);
+    /* eq. 19 as the bench reports it (epsil analyze: forces low-passed at 30 Hz, thesis 5.1) */
+    epsil_analyze_result an;
+    assert_int_equal(epsil_analyze_table(t, &an, &err), 0);
+    print_message("left: mean %.5f sigma %.5f skew %.3f; right: mean %.5f sigma %.5f skew %.3f\n",
+                  an.left.mean, an.left.sigma, an.left.skewness, an.right.mean, an.right.sigma,
+                  an.right.skewness);
+    assert_true(an.left.max_target_N > 100.0); /* the manoeuvre loads the tie rods */
+    assert_true(an.left.sigma <= 0.01 && an.right.sigma <= 0.01);
+    assert_true(fabs(an.left.skewness) <= 0.2 && fabs(an.right.skewness) <= 0.2);
+    assert_true(fabs(an.left.mean) < 0.005 && fabs(an.right.mean) < 0.005);
     /* the controllers do work against a mismatched plant: the feed-forward is not the answer */
     const double *fsm = epsil_run_table_column(t, "fsm_left");
     for (size_t i = 0; i < t->nrows; i++)

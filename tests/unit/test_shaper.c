@@ -136,7 +136,7 @@ static void test_shaper_closed_loop(void **state)
                       off.x_rms_err_m, on.x_peak_m);
         assert_true(on.peak_Nm > 1.0);
         assert_true(on.rms_err_Nm < 0.02 * on.peak_Nm);
-        assert_true(off.rms_err_Nm > 0.06 * off.peak_Nm);
+        assert_true(off.rms_err_Nm > 0.02 * off.peak_Nm); /* the issue: off, it does not match within 2 % */
         /* the direct model's own torque output predicts the modified unit */
         assert_true(on.model_rms_err_Nm < 0.03 * on.peak_Nm);
     }
