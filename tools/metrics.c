@@ -1,0 +1,163 @@
+/* On-centre metrics. See metrics.h. */
+#include "tools/metrics.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define RAD2DEG (180.0 / M_PI)
+
+void epsil_metrics_defaults(epsil_metrics_options *o)
+{
+    o->feel_window_mps2 = 0.5;
+    o->lin_window_g = 0.15;
+    o->sens_window_g = 0.2;
+    o->stiff_frac = 0.2;
+    o->zero_torque_frac = 0.2;
+    o->rate_frac = 0.1;
+    o->rate_window_s = 0.05;
+    o->min_points = 20;
+}
+
+int epsil_metrics_branches(const double *t, const double *a, size_t n, const epsil_metrics_options *o,
+                           signed char *br)
+{
+    if (n < 3)
+        return -EINVAL;
+    double dt = (t[n - 1] - t[0]) / (double)(n - 1);
+    size_t hw = (size_t)fmax(1.0, nearbyint(0.5 * o->rate_window_s / dt));
+    double *r = malloc(n * sizeof *r);
+    if (!r)
+        return -ENOMEM;
+    double rmax = 0.0;
+    for (size_t i = 0; i < n; i++) {
+        size_t lo = i >= hw ? i - hw : 0, hi = i + hw < n ? i + hw : n - 1;
+        r[i] = (a[hi] - a[lo]) / (t[hi] - t[lo]);
+        rmax = fmax(rmax, fabs(r[i]));
+    }
+    for (size_t i = 0; i < n; i++)
+        br[i] = fabs(r[i]) <= o->rate_frac * rmax ? 0 : (r[i] > 0 ? 1 : -1);
+    free(r);
+    return 0;
+}
+
+/* y = slope x + intercept per branch over |w| <= wmax (w the window variable) */
+static void fit(const double *x, const double *y, const double *w, double wmax, const signed char *br, size_t n,
+                size_t min_pts, epsil_metrics_line out[2])
+{
+    for (int b = 0; b < 2; b++) {
+        int want = b == 0 ? 1 : -1;
+        double sx = 0, sy = 0, sxx = 0, sxy = 0;
+        size_t m = 0;
+        for (size_t i = 0; i < n; i++) {
+            if (br[i] != want || !(fabs(w[i]) <= wmax))
+                continue;
+            sx += x[i];
+            sy += y[i];
+            m++;
+        }
+        out[b].n = m;
+        out[b].slope = out[b].intercept = NAN;
+        if (m < min_pts || m < 2)
+            continue;
+        double mx = sx / (double)m, my = sy / (double)m;
+        for (size_t i = 0; i < n; i++) {
+            if (br[i] != want || !(fabs(w[i]) <= wmax))
+                continue;
+            sxx += (x[i] - mx) * (x[i] - mx);
+            sxy += (x[i] - mx) * (y[i] - my);
+        }
+        if (!(sxx > 0.0))
+            continue;
+        out[b].slope = sxy / sxx;
+        out[b].intercept = my - out[b].slope * mx;
+    }
+}
+
+static double mean2(double a, double b) { return 0.5 * (a + b); }
+
+int epsil_metrics_compute(const double *t, const double *swa, const double *swt, const double *ay,
+                          const double *spd, size_t n, const epsil_metrics_options *o, epsil_metrics *m,
+                          epsil_error *err)
+{
+    memset(m, 0, sizeof *m);
+    if (n < 100)
+        return epsil_fail(err, -EINVAL, "metrics: %zu samples (need at least 100)", n);
+    static const char *const names[5] = {"t_s", "sw_angle_rad", "sw_torque_Nm", "lat_acc_mps2", "vehicle_speed_mps"};
+    const double *cols[5] = {t, swa, swt, ay, spd};
+    for (int c = 0; c < 5; c++) {
+        if (!cols[c])
+            continue;
+        for (size_t i = 0; i < n; i++)
+            if (!isfinite(cols[c][i]))
+                return epsil_fail(err, -EINVAL, "metrics: column %s: non-finite value at sample %zu", names[c], i);
+    }
+    for (size_t i = 1; i < n; i++)
+        if (!(t[i] > t[i - 1]))
+            return epsil_fail(err, -EINVAL, "metrics: column t_s: time does not increase at sample %zu", i);
+    double amin = INFINITY, amax = -INFINITY;
+    for (size_t i = 0; i < n; i++) {
+        amin = fmin(amin, swa[i]);
+        amax = fmax(amax, swa[i]);
+        m->ay_max_mps2 = fmax(m->ay_max_mps2, fabs(ay[i]));
+        m->angle_max_deg = fmax(m->angle_max_deg, fabs(swa[i]) * RAD2DEG);
+        m->torque_max_Nm = fmax(m->torque_max_Nm, fabs(swt[i]));
+        m->speed_mean_mps += spd ? spd[i] / (double)n : 0.0;
+    }
+    if (!(amin < 0.0 && amax > 0.0))
+        return epsil_fail(err, -EINVAL,
+                          "metrics: the steering angle stays on one side of zero (%.3g .. %.3g rad): not a weave "
+                          "or ramp through centre", amin, amax);
+    signed char *br = malloc(n);
+    if (!br)
+        return epsil_fail(err, -ENOMEM, "metrics: out of memory");
+    int rc = epsil_metrics_branches(t, swa, n, o, br);
+    if (rc < 0) {
+        free(br);
+        return epsil_fail(err, rc, "metrics: branch split failed");
+    }
+    m->n = n;
+    for (size_t i = 0; i < n; i++) {
+        if (br[i] > 0)
+            m->n_branch[0]++;
+        else if (br[i] < 0)
+            m->n_branch[1]++;
+    }
+    size_t mp = o->min_points;
+    double g = EPSIL_G_MPS2;
+    double *deg = malloc(n * sizeof *deg);
+    if (!deg) {
+        free(br);
+        return epsil_fail(err, -ENOMEM, "metrics: out of memory");
+    }
+    for (size_t i = 0; i < n; i++)
+        deg[i] = swa[i] * RAD2DEG;
+    fit(ay, swt, ay, o->feel_window_mps2, br, n, mp, m->feel);
+    fit(ay, swt, ay, o->lin_window_g * g, br, n, mp, m->lin);
+    double tz = o->zero_torque_frac * m->torque_max_Nm;
+    fit(swt, ay, swt, tz, br, n, mp, m->ret_ay);
+    fit(swt, deg, swt, tz, br, n, mp, m->ret_angle);
+    double amax_abs = fmax(-amin, amax) * RAD2DEG;
+    fit(deg, swt, deg, o->stiff_frac * amax_abs, br, n, mp, m->stiff);
+    fit(deg, ay, ay, o->sens_window_g * g, br, n, mp, m->sens);
+    free(deg);
+    free(br);
+
+    m->torque_at_0g_Nm = mean2(m->feel[0].intercept, m->feel[1].intercept);
+    m->torque_hysteresis_0g_Nm = fabs(m->feel[0].intercept - m->feel[1].intercept);
+    m->on_centre_gradient_Nm_per_g = g * mean2(m->feel[0].slope, m->feel[1].slope);
+    m->gradient_015g_Nm_per_g = g * mean2(m->lin[0].slope, m->lin[1].slope);
+    m->torque_linearity = m->gradient_015g_Nm_per_g / m->on_centre_gradient_Nm_per_g;
+    m->returnability_ay_mps2 = mean2(m->ret_ay[0].intercept, m->ret_ay[1].intercept);
+    m->returnability_ay_hysteresis_mps2 = fabs(m->ret_ay[0].intercept - m->ret_ay[1].intercept);
+    m->angle_at_0T_deg = mean2(m->ret_angle[0].intercept, m->ret_angle[1].intercept);
+    m->deadband_deg = fabs(m->ret_angle[0].intercept - m->ret_angle[1].intercept);
+    m->torque_stiffness_Nm_per_deg = mean2(m->stiff[0].slope, m->stiff[1].slope);
+    double sl = mean2(m->sens[0].slope, m->sens[1].slope); /* m/s^2 per deg */
+    m->sensitivity_g_per_100deg = sl * 100.0 / g;
+    m->sens_angle_02g_deg = 2.0 * o->sens_window_g * g / sl;
+    /* angle at ay = 0 per branch: ay = s deg + c -> deg = -c / s */
+    double d0 = -m->sens[0].intercept / m->sens[0].slope, d1 = -m->sens[1].intercept / m->sens[1].slope;
+    m->angle_hysteresis_0g_deg = fabs(d0 - d1);
+    return 0;
+}
