@@ -26,7 +26,8 @@ static void usage(FILE *f)
             "  --plots DIR    write PNG plots into DIR (created if missing)\n"
             "  --json FILE    write the numbers as JSON (FILE '-' for stdout, then no summary)\n"
             "  --cutoff HZ    zero-phase low-pass of position/speed/acceleration (default 20)\n"
-            "  --force-cutoff HZ  low-pass target and load cell before eq. 19 (default: none)\n"
+            "  --force-cutoff HZ  zero-phase low-pass of target and load cell before eq. 19 (default 30 Hz,\n"
+            "                     as the thesis filtered its channels; 0 = raw)\n"
             "  --range R      histogram over [-R, R] of the relative error (default: data p0.5..p99.5)\n"
             "  --bins N       histogram bins (default: Freedman-Diaconis)\n"
             "\n"
@@ -66,8 +67,13 @@ int epsil_cmd_analyze(int argc, char **argv)
             if (parse_double(a, argv[++i], &opt.cutoff_Hz) < 0)
                 return 2;
         } else if (strcmp(a, "--force-cutoff") == 0 && has_val) {
-            if (parse_double(a, argv[++i], &opt.force_cutoff_Hz) < 0)
+            /* 0 = raw channels */
+            if (strcmp(argv[i + 1], "0") == 0) {
+                opt.force_cutoff_Hz = 0.0;
+                i++;
+            } else if (parse_double(a, argv[++i], &opt.force_cutoff_Hz) < 0) {
                 return 2;
+            }
         } else if (strcmp(a, "--range") == 0 && has_val) {
             if (parse_double(a, argv[++i], &opt.hist_range) < 0)
                 return 2;

@@ -107,21 +107,29 @@ int epsil_lockstep_run(const epsil_params *p, const char *manoeuvre, double dura
 
     /* The vehicle's forces at the start (a throwaway gateway stepped once from the initial
      * rack state): the pre-roll holds them so the run starts with the bench already tracking
-     * them instead of with a step from zero. */
+     * them instead of with a step from zero. The rack state comes from a throwaway fusion too, so
+     * the chain's fusion steps once per cycle from cycle 0, as the distributed services do
+     * (epsil-vehicle-gateway --lockstep computes the same hold from RackState[0]). */
     epsil_TieRodCommand hold;
     memset(&hold, 0, sizeof hold);
     {
         epsil_gateway *peek = NULL;
+        epsil_fusion *peek_fu = NULL;
         if ((rc = epsil_gateway_new(p, manoeuvre, duration_s, &peek, err)) < 0)
             goto done;
+        if ((rc = epsil_fusion_new(p, &peek_fu, err)) < 0) {
+            epsil_gateway_free(peek);
+            goto done;
+        }
         epsil_DriverCommand d0;
-        epsil_fusion_step(c.fusion, &sens, &fb[0], &fb[1], &rack);
+        epsil_fusion_step(peek_fu, &sens, &fb[0], &fb[1], &rack);
         epsil_gateway_first_command(peek, &d0);
         if (epsil_gateway_step(peek, &rack, &target, &veh, &d0) == 0) {
             hold.force_left_N = target.force_left_N;
             hold.force_right_N = target.force_right_N;
         }
         epsil_gateway_free(peek);
+        epsil_fusion_free(peek_fu);
         memset(&target, 0, sizeof target);
     }
 

@@ -290,9 +290,31 @@ int epsil_lowpass_zero_phase(const double *in, double *out, size_t n, double fc_
     double *e = malloc(m * sizeof(double));
     if (!e)
         return -ENOMEM;
+    /* odd reflection about the edge value of a least-squares line through the first (last)
+     * ~fs/fc samples, not about the raw edge sample: reflecting about in[0] doubles that one
+     * sample's noise into the whole padding and leaves a transient of ~2 sigma_noise at the
+     * run's start, which alone sets the skewness of a well-tracked run */
+    size_t w = (size_t)ceil(fs_Hz / fc_Hz);
+    if (w < 2)
+        w = 2;
+    if (w > n)
+        w = n;
+    double edge[2];
+    for (int s = 0; s < 2; s++) {
+        double sx = 0, sy = 0, sxx = 0, sxy = 0;
+        for (size_t j = 0; j < w; j++) {
+            double y = s == 0 ? in[j] : in[n - 1 - j];
+            sx += (double)j;
+            sy += y;
+            sxx += (double)j * (double)j;
+            sxy += (double)j * y;
+        }
+        double den = (double)w * sxx - sx * sx;
+        edge[s] = den > 0.0 ? (sy * sxx - sx * sxy) / den : sy / (double)w;
+    }
     for (size_t i = 0; i < pad; i++) {
-        e[i] = 2.0 * in[0] - in[pad - i];
-        e[pad + n + i] = 2.0 * in[n - 1] - in[n - 2 - i];
+        e[i] = 2.0 * edge[0] - in[pad - i];
+        e[pad + n + i] = 2.0 * edge[1] - in[n - 2 - i];
     }
     memcpy(e + pad, in, n * sizeof(double));
     biquad q;

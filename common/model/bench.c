@@ -85,14 +85,15 @@ void epsil_bench_deriv(const epsil_bench_model *m, double t, const double *y,
         double q = ys[EPSIL_BENCH_Q], qd = ys[EPSIL_BENCH_QD];
         double za = ys[EPSIL_BENCH_ZA], cur = ys[EPSIL_BENCH_I];
         double s_lim = 1.1 * m->stroke_max_m;
-        double th = epsil_rig_theta(g, s > s_lim ? s_lim : (s < -s_lim ? -s_lim : s));
+        epsil_rig_kin kin;
+        epsil_rig_kin_of_rod(g, s > s_lim ? s_lim : (s < -s_lim ? -s_lim : s), &kin);
         double pen = fabs(s) - m->stroke_max_m, F_stop = 0.0;
         if (pen > 0.0) {
             F_stop = m->rod_stop_N_per_m * pen + m->rod_stop_Ns_per_m * fabs(sd) * (s * sd > 0.0);
             F_stop = s > 0.0 ? F_stop : -F_stop;
         }
-        double eta = epsil_rig_eta_theta(g, th);
-        double pp = epsil_rig_tierod_pos(g, th);
+        double eta = kin.eta;
+        double pp = kin.tierod_pos_m;
         double pd = sd / eta;
         double F_ch = m->k_chain_N_per_m * (pp - q) + m->c_chain_Ns_per_m * (pd - qd);
         double F_lc = m->k_lc_N_per_m * (q + x) + m->c_lc_Ns_per_m * (qd + v);
@@ -101,7 +102,7 @@ void epsil_bench_deriv(const epsil_bench_model *m, double t, const double *y,
         double F_act = epsil_actuator_force(a, cur, s);
         double sdd = (F_act - F_fr - F_ch / eta - F_stop) / a->mass_kg;
         double qdd = (F_ch - F_lc) / m->m_side_kg;
-        double perp = fabs(F_lc * tan(epsil_rig_tierod_angle(g, th)));
+        double perp = fabs(F_lc * kin.tan_phi);
         F_rack += F_lc;
         F_perp += perp;
         if (dy) {
@@ -120,7 +121,7 @@ void epsil_bench_deriv(const epsil_bench_model *m, double t, const double *y,
             out->rod_force_N[i] = F_act;
             out->rod_friction_N[i] = F_fr;
             out->rod_acc_mps2[i] = sdd;
-            out->theta_rad[i] = th;
+            out->theta_rad[i] = epsil_rig_kin_theta(&kin);
             out->eta[i] = eta;
             out->tierod_pos_m[i] = pp;
         }
@@ -152,90 +153,420 @@ void epsil_bench_deriv(const epsil_bench_model *m, double t, const double *y,
     }
 }
 
-/* position / velocity pairs integrated by velocity Verlet */
-static const int pos_idx[] = {EPSIL_BENCH_TH1, EPSIL_BENCH_TH2,
-                              EPSIL_BENCH_IDX(0, EPSIL_BENCH_S), EPSIL_BENCH_IDX(0, EPSIL_BENCH_Q),
-                              EPSIL_BENCH_IDX(1, EPSIL_BENCH_S), EPSIL_BENCH_IDX(1, EPSIL_BENCH_Q)};
-#define NPOS ((int)(sizeof pos_idx / sizeof pos_idx[0]))
+/* ---- fixed-step integrator ------------------------------------------------------------------
+ * The scheme (see bench.h) evaluates the right-hand side twice per sub-step at the same
+ * positions: after the drift (velocities at the half step) and in the corrector (predicted end
+ * velocities). The evaluation is therefore split into the position-dependent part (robot
+ * reference, rocker kinematics, springs, end stops, assist demand), computed once per sub-step,
+ * and the velocity-dependent part (dampers, friction), computed twice. The terms are those of
+ * epsil_bench_deriv, epsil_steering_deriv (angle drive) and model/actuator.c, written out here
+ * with the parameters in local copies (only the accelerations are formed: the first-order states
+ * are updated exactly), so the results agree with them to rounding; epsil_bench_deriv stays the
+ * reference (CVODE; test_bench compares both integrators). Libm calls avoided exactly:
+ *  - Stribeck exponentials exp(-(v/vs)^2): 0 where the term cannot change the rounded friction
+ *    level; otherwise from the previous one times exp(-(r^2 - r_prev^2)) by its series when the
+ *    exponent change is small (a fresh exp() at the start of every period);
+ *  - bristle updates exp(-lambda h) by their series when lambda h < 0.05 (truncation < 6e-18). */
 
-static double lugre_z_update(const epsil_friction_rack_params *fr, double z, double v,
-                             double F_perp, double h)
+/* exp(-x) = 1 - x q(x), q(x) = (1 - e^-x) / x by its series for |x| < 0.05: to x^4 / 5! below
+ * 1e-3, to x^8 / 9! above (truncation < 1e-17 relative either way, below rounding) */
+static inline double q_series(double x)
 {
-    double g = epsil_lugre_g(fr, v, F_perp);
-    if (g < 1e-9)
-        return z;
-    double lh = fr->sigma0_N_per_m * fabs(v) / g * h;
-    double e = exp(-lh);
-    double phi = lh > 1e-8 ? (1.0 - e) / lh : 1.0 - 0.5 * lh;
+    double q;
+    if (fabs(x) < 1e-3) {
+        q = 1.0 - x * (1.0 / 5.0);
+    } else {
+        q = 1.0 - x * (1.0 / 9.0);
+        q = 1.0 - x * (1.0 / 8.0) * q;
+        q = 1.0 - x * (1.0 / 7.0) * q;
+        q = 1.0 - x * (1.0 / 6.0) * q;
+        q = 1.0 - x * (1.0 / 5.0) * q;
+    }
+    q = 1.0 - x * (1.0 / 4.0) * q;
+    q = 1.0 - x * (1.0 / 3.0) * q;
+    return 1.0 - x * 0.5 * q;
+}
+
+/* Exact bristle-type update z' = v - lambda z over h at frozen v, lambda h = lh >= 0:
+ * z e^-lh + v h (1 - e^-lh) / lh. */
+static inline double bristle_update(double z, double v, double h, double lh)
+{
+    double e, phi;
+    if (lh < 0.05) {
+        phi = q_series(lh);
+        e = 1.0 - lh * phi;
+    } else {
+        e = exp(-lh);
+        phi = (1.0 - e) / lh;
+    }
     return z * e + v * h * phi;
 }
 
-long epsil_bench_step_fixed(const epsil_bench_model *m, double *y, const epsil_bench_input *in,
+/* A Stribeck exponential E = exp(-r^2), r = v / vs, of a level Fc + load + dF E. skip: |dF| <=
+ * Fc, so that for r^2 > 42 |dF| E < 2^-60 Fc cannot change the rounded level (E = 0 is as
+ * exact). r2, E: the last value (E < 0: none yet), updated by stribeck_at. */
+typedef struct stribeck {
+    double inv_vs, r2, E;
+    int skip;
+} stribeck;
+
+static inline double stribeck_at(stribeck *S, double v)
+{
+    double r = v * S->inv_vs;
+    double r2 = r * r;
+    double E;
+    if (r2 > 42.0 && S->skip) {
+        E = 0.0;
+    } else {
+        double d = r2 - S->r2;
+        E = (S->E > 0.0 && fabs(d) < 0.05) ? S->E * (1.0 - d * q_series(d)) : exp(-r2);
+    }
+    S->r2 = r2;
+    S->E = E;
+    return E;
+}
+
+typedef struct fside {         /* per side, local copies */
+    double k_act, inv_mass, Fc, dF, visc, quad, vpk, sig0, sig1, ripA, ripP;
+    double i_lim, e_cur;
+    stribeck E;
+} fside;
+
+typedef struct fmodel {
+    int ideal;
+    double wn, zeta;
+    double rp, k1, c1, c2, inv_I2, bl_w, x_stop, rp_kstop, fx_off, fx_A, fx_P, fx_ph;
+    double gain, Tmax, th_sat, as_n, as_k, Tsat, s_speed;
+    int pow_int, pow_n, pow_half;
+    double rFc, rdF, rsig0, rsig1, rsig2, romega;
+    double kch, cch, klc, clc, inv_mside, smax, slim, kstop, cstop;
+    stribeck Er;
+    fside a[2];
+    epsil_rig_kin_prep kp;
+} fmodel;
+
+static void fmodel_init(fmodel *F, const epsil_bench_model *m, const epsil_bench_input *in, double h)
+{
+    const epsil_steering_model *e = &m->eps;
+    F->ideal = m->robot_wn_rad_per_s <= 0.0;
+    F->wn = m->robot_wn_rad_per_s;
+    F->zeta = m->robot_zeta;
+    F->rp = e->st.rp_m_per_rad;
+    F->k1 = e->st.k1_Nm_per_rad;
+    F->c1 = e->st.c1_Nms_per_rad;
+    F->c2 = e->st.c2_Nms_per_rad;
+    F->inv_I2 = 1.0 / e->st.I2_kgm2;
+    F->bl_w = e->fx.backlash_width_rad;
+    F->x_stop = e->st.x_stop_m;
+    F->rp_kstop = e->st.rp_m_per_rad * e->st.k_stop_N_per_m;
+    F->fx_off = e->fx.asymmetry_offset_N;
+    F->fx_A = e->fx.ripple_amplitude_N;
+    F->fx_P = e->fx.ripple_period_m;
+    F->fx_ph = e->fx.ripple_phase_rad;
+    F->gain = e->fx.assist_gain_scale;
+    F->Tmax = e->as.Tmax_Nm;
+    F->th_sat = e->as.theta_sat_rad;
+    F->as_n = e->as.n;
+    F->as_k = e->as.k_Nm_per_rad;
+    F->Tsat = e->as.Tmax_Nm - e->as.k_Nm_per_rad * e->as.theta_sat_rad;
+    if (F->Tsat < 0.0)
+        F->Tsat = 0.0;
+    F->s_speed = 1.0 / (1.0 + fabs(in->speed_mps) / e->as.v_ref_mps);
+    double n2 = 2.0 * e->as.n;
+    F->pow_int = n2 == floor(n2) && n2 <= 20.0;
+    F->pow_n = (int)e->as.n;
+    F->pow_half = n2 - 2.0 * F->pow_n > 0.5;
+    F->rFc = e->fr.Fc_N;
+    F->rdF = e->fr.Fs_N - e->fr.Fc_N;
+    F->rsig0 = e->fr.sigma0_N_per_m;
+    F->rsig1 = e->fr.sigma1_Ns_per_m;
+    F->rsig2 = e->fr.sigma2_Ns_per_m;
+    F->romega = e->fr.omega;
+    F->Er = (stribeck){ 1.0 / e->fr.vs_m_per_s, 0.0, -1.0, fabs(F->rdF) <= F->rFc };
+    F->kch = m->k_chain_N_per_m;
+    F->cch = m->c_chain_Ns_per_m;
+    F->klc = m->k_lc_N_per_m;
+    F->clc = m->c_lc_Ns_per_m;
+    F->inv_mside = 1.0 / m->m_side_kg;
+    F->smax = m->stroke_max_m;
+    F->slim = 1.1 * m->stroke_max_m;
+    F->kstop = m->rod_stop_N_per_m;
+    F->cstop = m->rod_stop_Ns_per_m;
+    epsil_rig_kin_prepare(&m->geom, &F->kp);
+    for (int i = 0; i < 2; i++) {
+        const epsil_actuator_model *a = &m->act[i];
+        fside *S = &F->a[i];
+        S->k_act = a->k_act_N_per_A;
+        S->inv_mass = 1.0 / a->mass_kg;
+        S->Fc = a->Fc_N;
+        S->dF = a->Fs_N - a->Fc_N;
+        S->visc = a->visc_Ns_per_m;
+        S->quad = a->quad_Ns2_per_m2;
+        S->vpk = a->quad_Ns2_per_m2 > 0.0 ? a->visc_Ns_per_m / (2.0 * a->quad_Ns2_per_m2) : INFINITY;
+        S->sig0 = a->sigma0_N_per_m;
+        S->sig1 = a->sigma1_Ns_per_m;
+        S->ripA = a->ripple_amplitude_N;
+        S->ripP = a->ripple_period_m;
+        S->i_lim = epsil_actuator_current_limit(a, in->i_cmd_A[i]);
+        S->e_cur = exp(-h / a->current_tau_s);
+        S->E = (stribeck){ 1.0 / a->vs_m_per_s, 0.0, -1.0, fabs(S->dF) <= S->Fc };
+    }
+}
+
+static inline double sgnd(double x) { return (x > 0.0) - (x < 0.0); }
+
+typedef struct side_pos {
+    epsil_rig_kin k;
+    double inv_eta;
+    double F_ch_spring, F_lc_spring, F_act, pen;
+} side_pos;
+
+typedef struct bench_pos {      /* position-dependent terms at one instant */
+    double r, rd, rdd, th1;     /* robot reference and wheel angle */
+    double x, th_tb, Tk, Th, F_fx, a_dem;
+    side_pos sd[2];
+} bench_pos;
+
+static inline void eval_pos(const fmodel *F, double t, const double *y, const epsil_bench_input *in,
+                            bench_pos *P)
+{
+    double tau = t - in->t_ref_s;
+    P->r = in->sw_ref_rad + in->sw_ref_rate_rad_per_s * tau + 0.5 * in->sw_ref_acc_rad_per_s2 * tau * tau;
+    P->rd = in->sw_ref_rate_rad_per_s + in->sw_ref_acc_rad_per_s2 * tau;
+    P->rdd = in->sw_ref_acc_rad_per_s2;
+    P->th1 = F->ideal ? P->r : y[EPSIL_BENCH_TH1];
+    double x = F->rp * y[EPSIL_BENCH_TH2];
+    P->x = x;
+    double th_tb = P->th1 - y[EPSIL_BENCH_TH2];                 /* backlash (steering.c) */
+    if (F->bl_w > 0.0) {
+        double a = fabs(th_tb) - 0.5 * F->bl_w;
+        th_tb = a > 0.0 ? sgnd(th_tb) * a : 0.0;
+    }
+    P->th_tb = th_tb;
+    P->Tk = F->k1 * th_tb;
+    double es = fabs(x) - F->x_stop;                             /* end stop */
+    P->Th = es > 0.0 ? F->rp_kstop * es * sgnd(x) : 0.0;
+    double ffx = F->fx_off;                                      /* [effects] force */
+    if (F->fx_A != 0.0)
+        ffx += F->fx_A * sin(2.0 * M_PI * x / F->fx_P + F->fx_ph);
+    P->F_fx = ffx;
+    double a_map = 0.0;                                          /* epsil_assist_map */
+    double th = fabs(th_tb);
+    if (th != 0.0) {
+        double rr = th / F->th_sat, mag;
+        if (rr >= 1.0) {
+            mag = F->Tmax;
+        } else {
+            double pw;
+            if (F->pow_int) {
+                pw = 1.0;
+                for (int i = 0; i < F->pow_n; i++)
+                    pw *= rr;
+                if (F->pow_half)
+                    pw *= sqrt(rr);
+            } else {
+                pw = pow(rr, F->as_n);
+            }
+            mag = F->Tsat * pw + F->as_k * th;
+            if (mag > F->Tmax)
+                mag = F->Tmax;
+        }
+        a_map = F->s_speed * sgnd(th_tb) * mag;
+    }
+    P->a_dem = F->gain * a_map;
+    for (int i = 0; i < 2; i++) {
+        const double *ys = y + EPSIL_BENCH_IDX(i, 0);
+        const fside *A = &F->a[i];
+        side_pos *S = &P->sd[i];
+        double s = ys[EPSIL_BENCH_S], q = ys[EPSIL_BENCH_Q];
+        epsil_rig_kin_of_rod_prep(&F->kp, s > F->slim ? F->slim : (s < -F->slim ? -F->slim : s), &S->k);
+        S->inv_eta = 1.0 / S->k.eta;
+        S->pen = fabs(s) - F->smax;
+        S->F_ch_spring = F->kch * (S->k.tierod_pos_m - q);
+        S->F_lc_spring = F->klc * (q + x);
+        S->F_act = A->k_act * ys[EPSIL_BENCH_I] + (A->ripA == 0.0 ? 0.0 : A->ripA * sin(2.0 * M_PI * s / A->ripP));
+    }
+}
+
+/* Accelerations at the positions of P and the velocities of y into acc[6] (w1', w2', then per
+ * side s'', q''); the Stribeck exponentials from E_act / E_rack when given (>= 0). Returns the
+ * perpendicular tie-rod load. out (may be NULL): the outputs of epsil_bench_deriv. */
+static inline double eval_vel(fmodel *F, const double *y, const bench_pos *P, const double *E_act,
+                              double E_rack, double *acc, epsil_bench_output *out)
+{
+    double w1, a1;
+    if (F->ideal) {
+        w1 = P->rd;
+        a1 = P->rdd;
+    } else {
+        w1 = y[EPSIL_BENCH_W1];
+        a1 = P->rdd + 2.0 * F->zeta * F->wn * (P->rd - w1) + F->wn * F->wn * (P->r - P->th1);
+    }
+    double w2 = y[EPSIL_BENCH_W2];
+    double v = F->rp * w2;
+    double F_rack = 0.0, F_perp = 0.0;
+    for (int i = 0; i < 2; i++) {
+        const double *ys = y + EPSIL_BENCH_IDX(i, 0);
+        fside *A = &F->a[i];
+        const side_pos *S = &P->sd[i];
+        double s = ys[EPSIL_BENCH_S], sd = ys[EPSIL_BENCH_SD], qd = ys[EPSIL_BENCH_QD];
+        double za = ys[EPSIL_BENCH_ZA];
+        double F_stop = 0.0;
+        if (S->pen > 0.0) {
+            F_stop = F->kstop * S->pen + F->cstop * fabs(sd) * (s * sd > 0.0);
+            F_stop = s > 0.0 ? F_stop : -F_stop;
+        }
+        double eta = S->k.eta;
+        double pd = sd * S->inv_eta;
+        double F_ch = S->F_ch_spring + F->cch * (pd - qd);
+        double F_lc = S->F_lc_spring + F->clc * (qd + v);
+        double Ea = E_act ? E_act[i] : stribeck_at(&A->E, sd);
+        double g = A->Fc + A->dF * Ea;
+        double dza = g < 1e-9 ? 0.0 : sd - A->sig0 * fabs(sd) * za / g;
+        double av = fabs(sd);                                    /* epsil_actuator_viscous */
+        if (av > A->vpk)
+            av = A->vpk;
+        double fv = A->visc * av - A->quad * av * av;
+        double F_fr = A->sig0 * za + A->sig1 * dza + (sd >= 0.0 ? fv : -fv);
+        double sdd = (S->F_act - F_fr - F_ch * S->inv_eta - F_stop) * A->inv_mass;
+        double qdd = (F_ch - F_lc) * F->inv_mside;
+        double perp = fabs(F_lc * S->k.tan_phi);
+        acc[2 + 2 * i] = sdd;
+        acc[3 + 2 * i] = qdd;
+        F_rack += F_lc;
+        F_perp += perp;
+        if (out) {
+            out->tierod_force_N[i] = F_lc;
+            out->tierod_perp_N[i] = perp;
+            out->chain_force_N[i] = F_ch;
+            out->rod_force_N[i] = S->F_act;
+            out->rod_friction_N[i] = F_fr;
+            out->rod_acc_mps2[i] = sdd;
+            out->theta_rad[i] = epsil_rig_kin_theta(&S->k);
+            out->eta[i] = eta;
+            out->tierod_pos_m[i] = S->k.tierod_pos_m;
+        }
+    }
+    double T_tb = P->Tk + F->c1 * (w1 - w2);
+    double Er = E_rack >= 0.0 ? E_rack : stribeck_at(&F->Er, v);
+    double g = F->rFc + F->romega * (F_perp > 0.0 ? F_perp : 0.0) + F->rdF * Er;
+    double z = y[EPSIL_BENCH_Z];
+    double dz = g < 1e-9 ? 0.0 : v - F->rsig0 * fabs(v) * z / g;
+    double F_fric = F->rsig0 * z + F->rsig1 * dz + F->rsig2 * v;
+    double a2 = (T_tb - F->c2 * w2 + y[EPSIL_BENCH_TA] - F->rp * (F_rack + F_fric + P->F_fx) - P->Th) * F->inv_I2;
+    acc[0] = a1;
+    acc[1] = a2;
+    if (out) {
+        out->F_rack_N = F_rack;
+        out->F_perp_N = F_perp;
+        out->sw_angle_rad = P->th1;
+        out->sw_rate_rad_per_s = w1;
+        out->st = (epsil_steering_output){ 0 };
+        out->st.T_tb_Nm = T_tb;
+        out->st.th_tb_rad = P->th_tb;
+        out->st.x_m = P->x;
+        out->st.v_mps = v;
+        out->st.a_mps2 = F->rp * a2;
+        out->st.F_fric_N = F_fric;
+        out->st.Ta_Nm = y[EPSIL_BENCH_TA];
+        out->st.a_demand_Nm = P->a_dem;
+        out->st.Th_Nm = P->Th;
+    }
+    return F_perp;
+}
+
+long epsil_bench_step_fixed(const epsil_bench_model *m, double *y_io, const epsil_bench_input *in,
                             double t0, double dt, int nsub, epsil_bench_output *out)
 {
     if (nsub < 1)
         nsub = 1;
-    double h = dt / nsub;
-    double dy[EPSIL_BENCH_NSTATE];
-    epsil_bench_output o;
+    const double h = dt / nsub, inv_h = 1.0 / h;
+    fmodel F;
+    fmodel_init(&F, m, in, h);
+    double y[EPSIL_BENCH_NSTATE];
+    memcpy(y, y_io, sizeof y);
+    double acc[6];
+    bench_pos P;
     long nf = 0;
-    int ideal = m->robot_wn_rad_per_s <= 0.0;
-    double rp = m->eps.st.rp_m_per_rad;
-    double tau_a = m->eps.as.tau_a_s;
-    double e_lag = exp(-h / tau_a);
-    epsil_bench_deriv(m, t0, y, in, dy, &o);
+    const double tau_a = m->eps.as.tau_a_s;
+    const double e_lag = exp(-h / tau_a);
+    enum { TH1 = EPSIL_BENCH_TH1, W1 = EPSIL_BENCH_W1, W2 = EPSIL_BENCH_W2 };
+    /* velocity entries, each following its position */
+    static const int vel[6] = { EPSIL_BENCH_W1, EPSIL_BENCH_W2,
+                                EPSIL_BENCH_IDX(0, EPSIL_BENCH_SD), EPSIL_BENCH_IDX(0, EPSIL_BENCH_QD),
+                                EPSIL_BENCH_IDX(1, EPSIL_BENCH_SD), EPSIL_BENCH_IDX(1, EPSIL_BENCH_QD) };
+    eval_pos(&F, t0, y, in, &P);
+    double F_perp = eval_vel(&F, y, &P, NULL, -1.0, acc, NULL);
+    double a_dem = P.a_dem;
     nf++;
     for (int k = 0; k < nsub; k++) {
-        double t = t0 + k * h;
-        /* half kick, drift */
-        for (int j = 0; j < NPOS; j++) {
-            int ip = pos_idx[j];
-            y[ip + 1] += 0.5 * h * dy[ip + 1];
-            y[ip] += h * y[ip + 1];
+        const double t = t0 + k * h;
+        /* half kick, drift (velocity Verlet on the pairs th1/w1, th2/w2, s/s', q/q') */
+        for (int j = 0; j < 6; j++) {
+            y[vel[j]] += 0.5 * h * acc[j];
+            y[vel[j] - 1] += h * y[vel[j]];
         }
-        /* first-order stiff states at the half-step speeds */
-        y[EPSIL_BENCH_Z] = lugre_z_update(&m->eps.fr, y[EPSIL_BENCH_Z], rp * y[EPSIL_BENCH_W2],
-                                          o.F_perp_N, h);
+        /* first-order stiff states at the half-step speeds (exact exponential updates); their
+         * Stribeck exponentials are those of the evaluation that follows (same speeds) */
+        double E_act[2];
+        const double v = F.rp * y[W2];
+        const double E_rack = stribeck_at(&F.Er, v);
+        {
+            double g = F.rFc + F.romega * (F_perp > 0.0 ? F_perp : 0.0) + F.rdF * E_rack;
+            if (g >= 1e-9)
+                y[EPSIL_BENCH_Z] = bristle_update(y[EPSIL_BENCH_Z], v, h, F.rsig0 * fabs(v) / g * h);
+        }
         /* assist lag: predicted with the demand frozen, corrected below with the demand
          * varying linearly over the sub-step (the assist loop has a high gain: a frozen demand
          * makes the scheme first order) */
-        double a0 = o.st.a_demand_Nm, Ta0 = y[EPSIL_BENCH_TA];
+        const double a0 = a_dem, Ta0 = y[EPSIL_BENCH_TA];
         y[EPSIL_BENCH_TA] = a0 + (Ta0 - a0) * e_lag;
         for (int i = 0; i < 2; i++) {
             double *ys = y + EPSIL_BENCH_IDX(i, 0);
-            ys[EPSIL_BENCH_ZA] = epsil_actuator_z_update(&m->act[i], ys[EPSIL_BENCH_ZA], ys[EPSIL_BENCH_SD], h);
-            ys[EPSIL_BENCH_I] = epsil_actuator_current_update(&m->act[i], ys[EPSIL_BENCH_I], in->i_cmd_A[i], h);
+            fside *A = &F.a[i];
+            const double sd = ys[EPSIL_BENCH_SD];
+            E_act[i] = stribeck_at(&A->E, sd);
+            const double g = A->Fc + A->dF * E_act[i];
+            if (g >= 1e-9)
+                ys[EPSIL_BENCH_ZA] = bristle_update(ys[EPSIL_BENCH_ZA], sd, h, A->sig0 * fabs(sd) / g * h);
+            ys[EPSIL_BENCH_I] = A->i_lim + (ys[EPSIL_BENCH_I] - A->i_lim) * A->e_cur;
         }
-        if (ideal) {
-            double tau = t + h - in->t_ref_s;
-            y[EPSIL_BENCH_TH1] = in->sw_ref_rad + in->sw_ref_rate_rad_per_s * tau
-                                 + 0.5 * in->sw_ref_acc_rad_per_s2 * tau * tau;
-            y[EPSIL_BENCH_W1] = in->sw_ref_rate_rad_per_s + in->sw_ref_acc_rad_per_s2 * tau;
+        if (F.ideal) {
+            const double tau = t + h - in->t_ref_s;
+            y[TH1] = in->sw_ref_rad + in->sw_ref_rate_rad_per_s * tau + 0.5 * in->sw_ref_acc_rad_per_s2 * tau * tau;
+            y[W1] = in->sw_ref_rate_rad_per_s + in->sw_ref_acc_rad_per_s2 * tau;
         }
         /* forces at the new positions, second half kick; the velocity-dependent (dissipative)
          * forces see a predicted end velocity (one corrector pass: second order with damping,
          * identical to velocity Verlet for conservative forces) */
-        double vh[NPOS];
-        epsil_bench_deriv(m, t + h, y, in, dy, &o);
+        eval_pos(&F, t + h, y, in, &P);
+        eval_vel(&F, y, &P, E_act, E_rack, acc, NULL);
         nf++;
+        a_dem = P.a_dem;
         {
-            double sl = (o.st.a_demand_Nm - a0) * tau_a; /* slope x tau */
-            y[EPSIL_BENCH_TA] = o.st.a_demand_Nm - sl / h + (Ta0 - a0 + sl / h) * e_lag;
+            const double sl = (a_dem - a0) * tau_a; /* slope x tau */
+            y[EPSIL_BENCH_TA] = a_dem - sl * inv_h + (Ta0 - a0 + sl * inv_h) * e_lag;
         }
-        for (int j = 0; j < NPOS; j++) {
-            int ip = pos_idx[j];
-            vh[j] = y[ip + 1];
-            y[ip + 1] = vh[j] + 0.5 * h * dy[ip + 1];
+        double vh[6];
+        for (int j = 0; j < 6; j++) {
+            vh[j] = y[vel[j]];
+            y[vel[j]] = vh[j] + 0.5 * h * acc[j];
         }
-        epsil_bench_deriv(m, t + h, y, in, dy, &o);
+        F_perp = eval_vel(&F, y, &P, NULL, -1.0, acc, NULL);
         nf++;
-        for (int j = 0; j < NPOS; j++)
-            y[pos_idx[j] + 1] = vh[j] + 0.5 * h * dy[pos_idx[j] + 1];
-        if (ideal)
-            y[EPSIL_BENCH_W1] = in->sw_ref_rate_rad_per_s + in->sw_ref_acc_rad_per_s2 * (t + h - in->t_ref_s);
+        for (int j = 0; j < 6; j++)
+            y[vel[j]] = vh[j] + 0.5 * h * acc[j];
+        if (F.ideal)
+            y[W1] = in->sw_ref_rate_rad_per_s + in->sw_ref_acc_rad_per_s2 * (t + h - in->t_ref_s);
     }
+    memcpy(y_io, y, sizeof y);
     if (out) {
-        epsil_bench_deriv(m, t0 + dt, y, in, NULL, out);
+        /* the positions are those of the last evaluation: only the velocity part is new */
+        eval_vel(&F, y, &P, NULL, -1.0, acc, out);
+        const epsil_steering_model *e = &m->eps;
+        double w1 = out->sw_rate_rad_per_s;
+        out->st.Tf1_Nm = e->fc.Tc_Nm * tanh(w1 / e->fc.w_smooth_rad_per_s);
+        out->st.T_sw_Nm = e->st.I1_kgm2 * acc[0] + e->st.c0_Nms_per_rad * w1 + out->st.T_tb_Nm + out->st.Tf1_Nm;
         nf++;
     }
     return nf;

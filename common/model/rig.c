@@ -94,12 +94,16 @@ double epsil_rig_eta(const epsil_rig_geom *g, double p_m)
 
 double epsil_rig_eta_of_rod(const epsil_rig_geom *g, double xact_m)
 {
-    return epsil_rig_eta_theta(g, epsil_rig_theta(g, xact_m));
+    epsil_rig_kin k;
+    epsil_rig_kin_of_rod(g, xact_m, &k);
+    return k.eta;
 }
 
 double epsil_rig_rod_to_tierod(const epsil_rig_geom *g, double xact_m)
 {
-    return epsil_rig_tierod_pos(g, epsil_rig_theta(g, xact_m));
+    epsil_rig_kin k;
+    epsil_rig_kin_of_rod(g, xact_m, &k);
+    return k.tierod_pos_m;
 }
 
 double epsil_rig_tierod_to_rod(const epsil_rig_geom *g, double p_m)
@@ -115,4 +119,64 @@ double epsil_rig_tierod_angle(const epsil_rig_geom *g, double theta_rad)
     if (s < -1.0)
         s = -1.0;
     return asin(s);
+}
+
+/* eq. 1 solved for cos(alpha) and the rest by trigonometric identities (no libm calls but
+ * sqrt): what the plant's right-hand side evaluates ~20 times per millisecond. */
+void epsil_rig_kin_prepare(const epsil_rig_geom *g, epsil_rig_kin_prep *kp)
+{
+    kp->g = *g;
+    kp->ROA = g->R_m * g->OA_m;
+    kp->R2_OA2 = g->R_m * g->R_m + g->OA_m * g->OA_m;
+    kp->inv_2ROA = 1.0 / (2.0 * g->R_m * g->OA_m);
+    kp->cos_gamma = g->R_m / g->OA_m;
+    kp->sin_gamma = g->L_m / g->OA_m;
+    kp->inv_L_tr = 1.0 / g->L_tr_m;
+}
+
+void epsil_rig_kin_of_rod_prep(const epsil_rig_kin_prep *kp, double xact_m, epsil_rig_kin *k)
+{
+    const epsil_rig_geom *g = &kp->g;
+    double ac = g->L_m + xact_m;
+    double c = (kp->R2_OA2 - ac * ac) * kp->inv_2ROA;
+    int clamped = 0;
+    if (c > 1.0) {
+        c = 1.0;
+        clamped = 1;
+    }
+    if (c < -1.0) {
+        c = -1.0;
+        clamped = 1;
+    }
+    const double sa = sqrt((1.0 - c) * (1.0 + c));     /* sin(alpha), alpha in [0, pi] */
+    if (clamped) {                                      /* AC of the clamped angle */
+        double d2 = kp->R2_OA2 - 2.0 * kp->ROA * c;
+        ac = sqrt(d2 > 0.0 ? d2 : 0.0);
+    } else {
+        ac = fabs(ac);
+    }
+    k->cos_theta = c * kp->cos_gamma + sa * kp->sin_gamma;
+    k->sin_theta = sa * kp->cos_gamma - c * kp->sin_gamma;
+    k->ratio_m_per_rad = ac > 0.0 ? kp->ROA * sa / ac : 0.0;
+    k->eta = k->ratio_m_per_rad / (g->r_out_m * k->cos_theta);
+    k->tierod_pos_m = g->r_out_m * k->sin_theta;
+    double s = (g->h0_m - g->r_out_m * (1.0 - k->cos_theta)) * kp->inv_L_tr;
+    if (s > 1.0)
+        s = 1.0;
+    if (s < -1.0)
+        s = -1.0;
+    const double cphi = sqrt((1.0 - s) * (1.0 + s));
+    k->tan_phi = cphi > 0.0 ? s / cphi : copysign(1.633123935319537e16, s); /* tan(asin(+-1)) */
+}
+
+void epsil_rig_kin_of_rod(const epsil_rig_geom *g, double xact_m, epsil_rig_kin *k)
+{
+    epsil_rig_kin_prep kp;
+    epsil_rig_kin_prepare(g, &kp);
+    epsil_rig_kin_of_rod_prep(&kp, xact_m, k);
+}
+
+double epsil_rig_kin_theta(const epsil_rig_kin *k)
+{
+    return atan2(k->sin_theta, k->cos_theta);
 }

@@ -58,4 +58,25 @@ double epsil_rig_tierod_to_rod(const epsil_rig_geom *g, double p_m);
 /* tie-rod misalignment phi(theta) to the rack axis and tan(phi) */
 double epsil_rig_tierod_angle(const epsil_rig_geom *g, double theta_rad);
 
+/* Everything the plant needs at one rod stroke, without trigonometric calls: from eq. 1,
+ * cos(alpha) = (R^2 + OA^2 - (L + X)^2) / (2 R OA), sin(alpha) = sqrt(1 - cos^2), and theta =
+ * alpha - gamma with cos(gamma) = R / OA, sin(gamma) = L / OA. Same values (to rounding) as
+ * epsil_rig_theta followed by epsil_rig_eta_theta, _tierod_pos, tan(_tierod_angle). */
+typedef struct epsil_rig_kin {
+    double cos_theta, sin_theta;
+    double ratio_m_per_rad;   /* dX_act/dtheta */
+    double eta;               /* F_tierod / F_rod */
+    double tierod_pos_m;      /* p = r_out sin theta */
+    double tan_phi;           /* tie-rod misalignment, tan(phi(theta)) */
+} epsil_rig_kin;
+void epsil_rig_kin_of_rod(const epsil_rig_geom *g, double xact_m, epsil_rig_kin *k);
+/* The same with the geometry's constant ratios computed once (fewer divisions per call). */
+typedef struct epsil_rig_kin_prep {
+    epsil_rig_geom g;
+    double inv_2ROA, cos_gamma, sin_gamma, inv_L_tr, R2_OA2, ROA;
+} epsil_rig_kin_prep;
+void epsil_rig_kin_prepare(const epsil_rig_geom *g, epsil_rig_kin_prep *kp);
+void epsil_rig_kin_of_rod_prep(const epsil_rig_kin_prep *kp, double xact_m, epsil_rig_kin *k);
+double epsil_rig_kin_theta(const epsil_rig_kin *k); /* theta [rad] (one atan2) */
+
 #endif

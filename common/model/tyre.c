@@ -419,9 +419,11 @@ static double sgn(double x)
     return x > 0 ? 1.0 : (x < 0 ? -1.0 : 0.0);
 }
 
-/* the tyre as the file describes it (no mirroring) */
+/* the tyre as the file describes it (no mirroring); want_mz = 0: Fy only (the rest zero).
+ * Exact identities instead of libm calls: sin(2 atan x) = 2x / (1 + x^2),
+ * cos(atan x) = 1 / sqrt(1 + x^2); cos(alpha) once. */
 static void eval_file_side(const epsil_tyre_coeffs *c, double alpha, double Fz, double gamma,
-                           epsil_tyre_out *o)
+                           epsil_tyre_out *o, int want_mz)
 {
     memset(o, 0, sizeof *o);
     if (!(Fz > 0))
@@ -439,14 +441,19 @@ static void eval_file_side(const epsil_tyre_coeffs *c, double alpha, double Fz, 
     double Ey = (c->PEY1 + c->PEY2 * dfz) * (1.0 - (c->PEY3 + c->PEY4 * gy) * sgn(ay)) * c->LEY;
     if (Ey > 1.0)
         Ey = 1.0;
-    const double Ky = c->PKY1 * Fz0 * sin(2.0 * atan(Fz / (c->PKY2 * Fz0))) * (1.0 - c->PKY3 * fabs(gy)) * c->LKY;
+    const double xk = Fz / (c->PKY2 * Fz0);
+    const double Ky = c->PKY1 * Fz0 * (2.0 * xk / (1.0 + xk * xk)) * (1.0 - c->PKY3 * fabs(gy)) * c->LKY;
     double By = 0.0;
     if (Cy * Dy != 0.0)
         By = Ky / (Cy * Dy);
     const double Bya = By * ay;
     const double Fy = Dy * sin(Cy * atan(Bya - Ey * (Bya - atan(Bya)))) + SVy;
+    o->Fy_N = Fy;
+    if (!want_mz)
+        return;
 
     /* aligning torque */
+    const double ca = cos(alpha);
     const double SHt = c->QHZ1 + c->QHZ2 * dfz + (c->QHZ3 + c->QHZ4 * dfz) * gz;
     const double at = alpha + SHt;
     const double Bt = (c->QBZ1 + c->QBZ2 * dfz + c->QBZ3 * dfz * dfz) * (1.0 + c->QBZ4 * gz + c->QBZ5 * fabs(gz)) *
@@ -458,14 +465,14 @@ static void eval_file_side(const epsil_tyre_coeffs *c, double alpha, double Fz, 
     if (Et > 1.0)
         Et = 1.0;
     const double Bta = Bt * at;
-    const double trail = Dt * cos(Ct * atan(Bta - Et * (Bta - atan(Bta)))) * cos(alpha);
+    const double trail = Dt * cos(Ct * atan(Bta - Et * (Bta - atan(Bta)))) * ca;
     const double SHf = SHy + (Ky != 0.0 ? SVy / Ky : 0.0);
     const double ar = alpha + SHf;
     const double Br = c->QBZ9 * c->LKY / c->LMUY + c->QBZ10 * By * Cy;
     const double Dr = Fz * ((c->QDZ6 + c->QDZ7 * dfz) * c->LRES + (c->QDZ8 + c->QDZ9 * dfz) * gz) * c->R0 * c->LMUY;
-    const double Mzr = Dr * cos(atan(Br * ar)) * cos(alpha);
+    const double Bar = Br * ar;
+    const double Mzr = Dr / sqrt(1.0 + Bar * Bar) * ca;
 
-    o->Fy_N = Fy;
     o->trail_m = trail;
     o->Mzr_Nm = Mzr;
     o->Mz_Nm = -trail * Fy + Mzr;
@@ -475,9 +482,9 @@ void epsil_tyre_eval(const epsil_tyre *t, double alpha_rad, double Fz_N, double 
                      epsil_tyre_side side, epsil_tyre_out *out)
 {
     if (side == t->c.file_side) {
-        eval_file_side(&t->c, alpha_rad, Fz_N, gamma_rad, out);
+        eval_file_side(&t->c, alpha_rad, Fz_N, gamma_rad, out, 1);
     } else {
-        eval_file_side(&t->c, -alpha_rad, Fz_N, -gamma_rad, out);
+        eval_file_side(&t->c, -alpha_rad, Fz_N, -gamma_rad, out, 1);
         out->Fy_N = -out->Fy_N;
         out->Mz_Nm = -out->Mz_Nm;
         out->Mzr_Nm = -out->Mzr_Nm;
@@ -487,8 +494,12 @@ void epsil_tyre_eval(const epsil_tyre *t, double alpha_rad, double Fz_N, double 
 double epsil_tyre_fy(const epsil_tyre *t, double alpha_rad, double Fz_N, epsil_tyre_side side)
 {
     epsil_tyre_out o;
-    epsil_tyre_eval(t, alpha_rad, Fz_N, 0.0, side, &o);
-    return o.Fy_N;
+    if (side == t->c.file_side) {
+        eval_file_side(&t->c, alpha_rad, Fz_N, 0.0, &o, 0);
+        return o.Fy_N;
+    }
+    eval_file_side(&t->c, -alpha_rad, Fz_N, -0.0, &o, 0);
+    return -o.Fy_N;
 }
 
 double epsil_tyre_cornering_stiffness(const epsil_tyre *t, double Fz_N)

@@ -1,6 +1,7 @@
 /* CVODE integration of the bench plant. See rig-sim_extra.h. */
 #include "rig-sim/rig-sim_extra.h"
 
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 
@@ -18,8 +19,12 @@ struct epsil_bench_cvode {
     N_Vector y, atol;
     SUNMatrix A;
     SUNLinearSolver LS;
-    int initialized;
+    int initialized;         /* CVODE holds a valid history ending at t_end with state y_end */
+    double t_end;
+    double y_end[EPSIL_BENCH_NSTATE];
     long nfe_done, nst_done; /* counts of integrations before the last ReInit */
+    long n_reinit;           /* restarts (CVodeReInit); CVODE counters reset at each */
+    double t0, i0[2], ic[2]; /* period start, drive currents then, limited commands */
     char last_msg[200];      /* CVODE's last error message (kept, not printed) */
 };
 
@@ -34,10 +39,27 @@ static void err_handler(int code, const char *module, const char *function, char
 static const double state_scale[EPSIL_BENCH_SIDE0] = {1.0, 10.0, 1.0, 10.0, 1e-3, 10.0};
 static const double side_scale[EPSIL_BENCH_NSIDE] = {0.1, 1.0, 0.1, 1.0, 1e-3, 10.0};
 
+/* The drive current loop i' = (sat(i_cmd) - i) / tau is linear with the command held over the
+ * period: its exact solution i(t) = ic + (i0 - ic) exp(-(t - t0) / tau) is what the rest of the
+ * plant sees (the current's own components are carried along but never read, nor error
+ * controlled: the fast current transient after each command step would otherwise set CVODE's
+ * step size every period). */
+static double current_at(const epsil_bench_cvode *c, int i, double t)
+{
+    return c->ic[i] + (c->i0[i] - c->ic[i]) * exp(-(t - c->t0) / c->m->act[i].current_tau_s);
+}
+
 static int rhs(sunrealtype t, N_Vector y, N_Vector ydot, void *ud)
 {
     epsil_bench_cvode *c = ud;
-    epsil_bench_deriv(c->m, t, N_VGetArrayPointer(y), c->in, N_VGetArrayPointer(ydot), NULL);
+    double yl[EPSIL_BENCH_NSTATE];
+    const double *yv = N_VGetArrayPointer(y);
+    for (int i = 0; i < EPSIL_BENCH_NSTATE; i++)
+        yl[i] = yv[i];
+    for (int i = 0; i < 2; i++)
+        yl[EPSIL_BENCH_IDX(i, EPSIL_BENCH_I)] = current_at(c, i, t);
+    double *dy = N_VGetArrayPointer(ydot);
+    epsil_bench_deriv(c->m, t, yl, c->in, dy, NULL);
     return 0;
 }
 
@@ -79,6 +101,8 @@ int epsil_bench_cvode_new(const epsil_bench_model *m, double rtol, double atol, 
         y[i] = 0.0;
         at[i] = atol * (i < EPSIL_BENCH_SIDE0 ? state_scale[i]
                                                : side_scale[(i - EPSIL_BENCH_SIDE0) % EPSIL_BENCH_NSIDE]);
+        if (i >= EPSIL_BENCH_SIDE0 && (i - EPSIL_BENCH_SIDE0) % EPSIL_BENCH_NSIDE == EPSIL_BENCH_I)
+            at[i] = 1e6; /* the current is solved exactly (rhs), its component is not used */
     }
     c->mem = CVodeCreate(CV_BDF, c->ctx);
     if (!c->mem)
@@ -108,7 +132,7 @@ fail:
 static void count(epsil_bench_cvode *c, long *nfe, long *nst)
 {
     long nf = 0, nfl = 0, ns = 0;
-    if (c->initialized) {
+    if (c->n_reinit > 0) {
         CVodeGetNumRhsEvals(c->mem, &nf);
         CVodeGetNumLinRhsEvals(c->mem, &nfl);
         CVodeGetNumSteps(c->mem, &ns);
@@ -117,20 +141,55 @@ static void count(epsil_bench_cvode *c, long *nfe, long *nst)
     *nst = ns;
 }
 
+/* Does the caller's state continue the integration (same time, same state)? With the ideal robot
+ * the wheel angle and rate are not read by the right-hand side (they follow the reference and
+ * are overwritten after each period), so they do not count. */
+static int continues(const epsil_bench_cvode *c, const double *y, double t0, double dt)
+{
+    /* t0 as the caller computes it (k dt) may differ from the last t0 + dt by rounding */
+    if (!c->initialized || !(fabs(t0 - c->t_end) <= 1e-6 * dt))
+        return 0;
+    int ideal = c->m->robot_wn_rad_per_s <= 0.0;
+    for (int i = 0; i < EPSIL_BENCH_NSTATE; i++) {
+        if (ideal && (i == EPSIL_BENCH_TH1 || i == EPSIL_BENCH_W1))
+            continue;
+        if (i >= EPSIL_BENCH_SIDE0 && (i - EPSIL_BENCH_SIDE0) % EPSIL_BENCH_NSIDE == EPSIL_BENCH_I)
+            continue; /* not CVODE state: each period starts from the caller's current (i0) */
+        if (y[i] != c->y_end[i])
+            return 0;
+    }
+    return 1;
+}
+
 int epsil_bench_cvode_step(epsil_bench_cvode *c, double *y, const epsil_bench_input *in, double t0,
                            double dt, epsil_bench_output *out, epsil_error *err)
 {
-    long nfe, nst;
-    count(c, &nfe, &nst);
-    c->nfe_done += nfe;
-    c->nst_done += nst;
     double *yv = N_VGetArrayPointer(c->y);
-    for (int i = 0; i < EPSIL_BENCH_NSTATE; i++)
-        yv[i] = y[i];
     c->in = in;
-    if (CVodeReInit(c->mem, t0, c->y) != CV_SUCCESS)
-        return epsil_fail(err, -EINVAL, "rig-sim: CVodeReInit failed at t=%g s", t0);
-    c->initialized = 1;
+    /* The commands are held over a period and change at its boundaries: the current command
+     * enters only i' (the current is a lagged state) and the robot reference only w1', so the
+     * solution stays continuous and only its derivative has a kink there. Each period stops
+     * exactly at its boundary (CVodeSetStopTime: no step straddles a kink) and the next one
+     * continues from CVODE's history (order, step size, Jacobian) under its error test; a
+     * restart (CVodeReInit) only when the state was not left by the previous period (first
+     * call, a failure, a caller that moved the state or the time). */
+    if (!continues(c, y, t0, dt)) {
+        long nfe, nst;
+        count(c, &nfe, &nst);
+        c->nfe_done += nfe;
+        c->nst_done += nst;
+        for (int i = 0; i < EPSIL_BENCH_NSTATE; i++)
+            yv[i] = y[i];
+        if (CVodeReInit(c->mem, t0, c->y) != CV_SUCCESS)
+            return epsil_fail(err, -EINVAL, "rig-sim: CVodeReInit failed at t=%g s", t0);
+        c->n_reinit++;
+    }
+    c->t0 = t0;
+    for (int i = 0; i < 2; i++) {
+        c->i0[i] = y[EPSIL_BENCH_IDX(i, EPSIL_BENCH_I)];
+        c->ic[i] = epsil_actuator_current_limit(&c->m->act[i], in->i_cmd_A[i]);
+    }
+    c->initialized = 0; /* until this period succeeds */
     double tend = t0 + dt;
     CVodeSetStopTime(c->mem, tend);
     sunrealtype tret = t0;
@@ -149,7 +208,11 @@ int epsil_bench_cvode_step(epsil_bench_cvode *c, double *y, const epsil_bench_in
             break;
     }
     for (int i = 0; i < EPSIL_BENCH_NSTATE; i++)
-        y[i] = yv[i];
+        y[i] = c->y_end[i] = yv[i];
+    for (int i = 0; i < 2; i++)
+        y[EPSIL_BENCH_IDX(i, EPSIL_BENCH_I)] = c->ic[i] + (c->i0[i] - c->ic[i]) * exp(-dt / c->m->act[i].current_tau_s);
+    c->t_end = tend;
+    c->initialized = 1;
     if (c->m->robot_wn_rad_per_s <= 0.0) {
         double tau = tend - in->t_ref_s;
         y[EPSIL_BENCH_TH1] = in->sw_ref_rad + in->sw_ref_rate_rad_per_s * tau + 0.5 * in->sw_ref_acc_rad_per_s2 * tau * tau;

@@ -4,10 +4,11 @@
  * built from the rig-sim rack laser with a state-variable differentiator (control/filters.h),
  * and in a second variant taken from rack-fusion.
  * Checks: eq. 19 relative error (target - load cell) / max|target| with sigma < 1 % and
- * |skewness| <= 0.2 per actuator (weave and a faster profile), the FSM reaching 10 in exactly
- * 4 fsm_step_cycles cycles, the safe ramp after stale targets (current ~0 within
- * ramp_time_s + 5 ms of the fault, state leaves 10 and does not re-arm by itself), NaN /
- * out-of-range / repeated-seq targets rejected, the current never beyond i_limit_A; and the
+ * |skewness| <= 0.2 per actuator (weave, a faster profile, and a low-speed large-angle
+ * "chicane" where the EPS boost is high; there a 5 ms assist lag must ring), the FSM
+ * reaching 10 in exactly 4 fsm_step_cycles cycles, the safe ramp after stale targets (current
+ * ~0 within ramp_time_s + 5 ms of the fault, state leaves 10 and does not re-arm by itself),
+ * NaN / out-of-range / repeated-seq targets rejected, the current never beyond i_limit_A; and the
  * rocker correction against the virtual-work ratio of the rig kinematics. */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -228,18 +229,13 @@ static profile fast = {
     .k_spring_N_per_m = 1e5, .duration_s = 6.0, .settle_s = 1.0, .speed_mps = 20.0,
 };
 
-/* The bench of the tests: project defaults, [truth] mismatch on, except the EPS assist map.
- * WORKAROUND (reported to the lead): with the default [assist] theta_sat_rad = 0.07 the
- * progressive assist slope (~2000 N m/rad at theta_sat, 18x the torsion bar) behind its 20 ms
- * lag makes the EPS ring once the tie-rod force is prescribed (what a perfect force controller
- * does): steering model alone, angle-driven 30 deg weave, 1500 N per tie rod, c2 = 0.3: rack
- * speed rms 40 mm/s instead of 3.5 mm/s; this closed loop then measures sigma = 33 %. No force
- * controller can track through that, so the tests use theta_sat_rad = 0.3, which keeps the EPS
- * stable up to 2500 N per tie rod (0.15 is stable at 1500 N but leaves sigma 0.5 %). */
+/* The bench of the tests: the project defaults, [truth] mismatch on. (An earlier default EPS,
+ * theta_sat_rad 0.07 behind a 20 ms lag, then 0.15 behind 5 ms, rang at 18-50 Hz by itself once
+ * the tie-rod forces were prescribed, and these tests had to use theta_sat_rad = 0.3; with the
+ * ~1 ms assist lag of a real EPS ([assist] tau_a_s) the defaults are stable.) */
 static void bench_params(epsil_params *p)
 {
     epsil_params_defaults(p);
-    p->assist.theta_sat_rad = 0.3;
 }
 
 static void check_truth_mismatch(const epsil_params *p)
@@ -285,6 +281,35 @@ static void closed_loop_fast(void **state)
     loop_stats st;
     run_profile(&p, &fast, &st);
     report_and_check("fast 2 Hz", &p, &st);
+}
+
+/* Low speed, large steering angle: the Monza chicane regime (9 m/s, 120 deg of wheel at up to
+ * 6.6 rad/s, ~1000 N per tie rod from the aligning stiffness), where the assist speed factor
+ * s(v) is high and the torsion bar works towards theta_sat: the EPS boost B = s(v) a'(th_tb) / k1
+ * reaches ~3-4 (th_tb ~0.1 rad). Without friction the rack's assist loop,
+ * I2 th2'' + c2 th2' + k1 (1 + B / (1 + tau_a s)) th2 = 0, is stable only for
+ * B < (I2 + c2 tau_a)(c2 + k1 tau_a) / (tau_a I2 k1) - 1 (Routh-Hurwitz): ~3 with the ~1 ms lag
+ * of a real EPS (the rack friction adds the rest), ~1.4 with 5 ms. So the default bench tracks,
+ * and the same bench with a 5 ms assist lag rings (the chicane instability of that default). */
+static const profile chicane = {
+    .sw_amp_rad = 120 * DEG, .sw_freq_hz = 0.5, .F_amp_N = 200.0, .F_freq_hz = 0.5,
+    .k_spring_N_per_m = 6e4, .duration_s = 8.0, .settle_s = 2.0, .speed_mps = 9.0,
+};
+
+static void closed_loop_low_speed_chicane(void **state)
+{
+    (void)state;
+    epsil_params p;
+    bench_params(&p);
+    check_truth_mismatch(&p);
+    loop_stats st;
+    run_profile(&p, &chicane, &st);
+    report_and_check("chicane 9 m/s", &p, &st);
+    p.assist.tau_a_s = 0.005;
+    run_profile(&p, &chicane, &st);
+    print_message("chicane 9 m/s, 5 ms assist lag: sigma %.2f %% / %.2f %%\n", 100 * st.sigma[0],
+                  100 * st.sigma[1]);
+    assert_true(st.sigma[0] > 0.02 && st.sigma[1] > 0.02);
 }
 
 /* The same with the RackState of rack-fusion (Kalman filter of laser + encoders). */
@@ -519,6 +544,7 @@ int main(void)
         cmocka_unit_test(rocker_correction_virtual_work),
         cmocka_unit_test(closed_loop_weave),
         cmocka_unit_test(closed_loop_fast),
+        cmocka_unit_test(closed_loop_low_speed_chicane),
         cmocka_unit_test(closed_loop_with_rack_fusion),
         cmocka_unit_test(stale_target_ramps_to_zero),
         cmocka_unit_test(bad_targets_rejected),
