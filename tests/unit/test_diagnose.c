@@ -1,0 +1,252 @@
+/* epsil diagnose (steering level) on runs from the generator: a truth model = base model + one
+ * hidden catalogue effect (or two, or none) with the sensor noise of appendix D. Checks that
+ * the hidden effect is named first, its parameter recovered within 20 % of the truth drawn by
+ * the generator, with a positive held-out gain; that a clean run gives no finding; that bad
+ * input is refused with a message naming the column or cause. Runs are 25 s, seeded. */
+#include <math.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include <cjson/cJSON.h>
+#include <cmocka.h>
+
+#include "core/params.h"
+#include "tools/diagnose.h"
+#include "tools/generator.h"
+
+static int make(int e0, int e1, unsigned long seed, int manoeuvre, double dur, epsil_gen_run *g)
+{
+    epsil_params base;
+    epsil_params_defaults(&base);
+    epsil_gen_config cfg;
+    epsil_gen_config_default(&cfg);
+    cfg.seed = seed;
+    cfg.duration_s = dur;
+    cfg.manoeuvre = manoeuvre;
+    cfg.effect[0] = e0;
+    cfg.effect[1] = e1;
+    epsil_error err = { 0 };
+    int rc = epsil_gen_make(&base, &cfg, g, &err);
+    if (rc < 0)
+        fprintf(stderr, "generator: %s\n", err.msg);
+    return rc;
+}
+
+static void diagnose(const epsil_gen_run *g, epsil_diag_result *r)
+{
+    epsil_params base;
+    epsil_params_defaults(&base);
+    epsil_diag_options opt;
+    epsil_diag_options_default(&opt);
+    epsil_error err = { 0 };
+    int rc = epsil_diagnose_steering(&base, &g->run, &opt, r, &err);
+    if (rc < 0)
+        fprintf(stderr, "diagnose: %s\n", err.msg);
+    assert_int_equal(rc, 0);
+}
+
+/* one hidden effect: named first, parameter within 20 %, positive held-out gain */
+static void check_effect(int effect, unsigned long seed, int manoeuvre)
+{
+    epsil_gen_run g;
+    assert_int_equal(make(effect, EPSIL_GEN_NONE, seed, manoeuvre, 25.0, &g), 0);
+    epsil_diag_result r;
+    diagnose(&g, &r);
+    printf("  %-20s truth %.5g -> %s %.5g (gain %.1f %%)\n", epsil_diag_effect_name(effect),
+           g.effects[0].params[0], r.nfindings ? epsil_diag_effect_name(r.findings[0].effect) : "none",
+           r.nfindings ? r.findings[0].params[0] : 0.0, r.nfindings ? r.findings[0].gain_pct : 0.0);
+    assert_true(r.nfindings >= 1);
+    assert_string_equal(epsil_diag_effect_name(r.findings[0].effect), epsil_diag_effect_name(effect));
+    double pe = epsil_gen_param_error(&g.effects[0], &r.findings[0], 0);
+    assert_true(pe <= 0.20);
+    assert_true(r.findings[0].gain_pct > 0.0);
+    if (effect == EPSIL_FX_DELAY)
+        assert_string_equal(r.findings[0].channel, g.effects[0].channel);
+    /* the held-out residual after the finding is smaller on the weighted sum of channels */
+    double b = 0, a = 0;
+    for (int c = 0; c < EPSIL_DIAG_NCH; c++) {
+        double w = 1.0 / (r.noise[c] * r.noise[c]);
+        b += w * r.findings[0].rmse_heldout_before[c] * r.findings[0].rmse_heldout_before[c];
+        a += w * r.findings[0].rmse_heldout_after[c] * r.findings[0].rmse_heldout_after[c];
+    }
+    assert_true(a < b);
+    epsil_diag_result_free(&r);
+    epsil_gen_free(&g);
+}
+
+static void t_assist_lag(void **s) { (void)s; check_effect(EPSIL_FX_ASSIST_LAG, 3, EPSIL_GEN_MULTISINE); }
+static void t_assist_gain(void **s) { (void)s; check_effect(EPSIL_FX_ASSIST_GAIN, 3, EPSIL_GEN_MULTISINE); }
+static void t_rack_inertia(void **s) { (void)s; check_effect(EPSIL_FX_RACK_INERTIA, 7, EPSIL_GEN_MULTISINE); }
+static void t_column_inertia(void **s) { (void)s; check_effect(EPSIL_FX_COLUMN_INERTIA, 3, EPSIL_GEN_MULTISINE); }
+static void t_coulomb(void **s) { (void)s; check_effect(EPSIL_FX_COULOMB_FRICTION, 3, EPSIL_GEN_MULTISINE); }
+static void t_stiction(void **s) { (void)s; check_effect(EPSIL_FX_STICTION, 3, EPSIL_GEN_MULTISINE); }
+static void t_load_friction(void **s) { (void)s; check_effect(EPSIL_FX_LOAD_FRICTION, 3, EPSIL_GEN_MULTISINE); }
+static void t_ripple(void **s) { (void)s; check_effect(EPSIL_FX_POSITION_RIPPLE, 4, EPSIL_GEN_MULTISINE); }
+static void t_torsion(void **s) { (void)s; check_effect(EPSIL_FX_TORSION_STIFFNESS, 4, EPSIL_GEN_MULTISINE); }
+static void t_backlash(void **s) { (void)s; check_effect(EPSIL_FX_BACKLASH, 4, EPSIL_GEN_MULTISINE); }
+static void t_delay(void **s) { (void)s; check_effect(EPSIL_FX_DELAY, 3, EPSIL_GEN_MULTISINE); }
+static void t_presliding(void **s) { (void)s; check_effect(EPSIL_FX_PRESLIDING, 4, EPSIL_GEN_MULTISINE); }
+static void t_asymmetry(void **s) { (void)s; check_effect(EPSIL_FX_DIRECTION_ASYMMETRY, 3, EPSIL_GEN_MULTISINE); }
+
+/* the truth equals the model: nothing to find, the residual is at the noise floor */
+static void t_clean(void **s)
+{
+    (void)s;
+    for (int m = 0; m < EPSIL_GEN_NMAN; m++) {
+        epsil_gen_run g;
+        assert_int_equal(make(EPSIL_GEN_NONE, EPSIL_GEN_NONE, 11 + (unsigned long)m, m, 25.0, &g), 0);
+        epsil_diag_result r;
+        diagnose(&g, &r);
+        assert_int_equal(r.nfindings, 0);
+        /* baseline torque rmse within 30 % of the torque noise floor */
+        assert_true(r.baseline_rmse[0] < 1.3 * r.noise[0]);
+        char *js = epsil_diag_result_json(&r);
+        cJSON *root = cJSON_Parse(js);
+        assert_non_null(root);
+        assert_string_equal(cJSON_GetObjectItem(root, "level")->valuestring, "steering");
+        assert_non_null(cJSON_GetObjectItem(cJSON_GetObjectItem(root, "baseline"), "rmse"));
+        assert_int_equal(cJSON_GetArraySize(cJSON_GetObjectItem(root, "findings")), 0);
+        assert_non_null(cJSON_GetObjectItem(root, "unexplained"));
+        cJSON_Delete(root);
+        free(js);
+        epsil_diag_result_free(&r);
+        epsil_gen_free(&g);
+    }
+}
+
+static int has_effect(const epsil_diag_result *r, int e, const epsil_gen_effect *truth)
+{
+    for (int i = 0; i < r->nfindings; i++)
+        if (r->findings[i].effect == e)
+            return epsil_gen_param_error(truth, &r->findings[i], 0) <= 0.20;
+    return 0;
+}
+
+/* two simultaneous effects: both found; the extended model written and reloaded explains the
+ * run (a second diagnose against it finds nothing more) */
+static void t_two_effects(void **s)
+{
+    (void)s;
+    epsil_gen_run g;
+    assert_int_equal(make(EPSIL_FX_ASSIST_GAIN, EPSIL_FX_POSITION_RIPPLE, 5, EPSIL_GEN_MULTISINE, 25.0, &g), 0);
+    epsil_diag_result r;
+    diagnose(&g, &r);
+    for (int i = 0; i < r.nfindings; i++)
+        printf("  finding %d: %s %.5g\n", i + 1, epsil_diag_effect_name(r.findings[i].effect),
+               r.findings[i].params[0]);
+    printf("  truth: %s %.5g, %s %.5g\n", epsil_diag_effect_name(g.effects[0].effect), g.effects[0].params[0],
+           epsil_diag_effect_name(g.effects[1].effect), g.effects[1].params[0]);
+    assert_true(has_effect(&r, g.effects[0].effect, &g.effects[0]));
+    assert_true(has_effect(&r, g.effects[1].effect, &g.effects[1]));
+
+    char path[] = "/tmp/epsil_test_diagnose_XXXXXX";
+    int fd = mkstemp(path);
+    assert_true(fd >= 0);
+    close(fd);
+    epsil_error err = { 0 };
+    assert_int_equal(epsil_params_write_file(&r.extended, path, &err), 0);
+    epsil_params ext;
+    epsil_params_defaults(&ext);
+    assert_int_equal(epsil_params_load(&ext, path, &err), 0);
+    remove(path);
+    assert_true(fabs(ext.effects.assist_gain_scale - r.extended.effects.assist_gain_scale) < 1e-6);
+    epsil_diag_options opt;
+    epsil_diag_options_default(&opt);
+    epsil_diag_result r2;
+    assert_int_equal(epsil_diagnose_steering(&ext, &g.run, &opt, &r2, &err), 0);
+    assert_int_equal(r2.nfindings, 0);
+    epsil_diag_result_free(&r2);
+    epsil_diag_result_free(&r);
+    epsil_gen_free(&g);
+}
+
+static void expect_error(const epsil_params *p, const epsil_diag_run *run, const char *needle)
+{
+    epsil_diag_options opt;
+    epsil_diag_options_default(&opt);
+    epsil_diag_result r;
+    epsil_error err = { 0 };
+    int rc = epsil_diagnose_steering(p, run, &opt, &r, &err);
+    printf("  refused: %s\n", err.msg);
+    assert_true(rc < 0);
+    assert_int_equal(r.nfindings, 0);
+    assert_non_null(strstr(err.msg, needle));
+}
+
+static void t_bad_input(void **s)
+{
+    (void)s;
+    epsil_params base;
+    epsil_params_defaults(&base);
+    epsil_gen_run g;
+    assert_int_equal(make(EPSIL_GEN_NONE, EPSIL_GEN_NONE, 2, EPSIL_GEN_WEAVE, 8.0, &g), 0);
+    epsil_diag_run run = g.run;
+
+    run.tierod_force_right_N = NULL; /* missing column */
+    expect_error(&base, &run, "tierod_force_right_N");
+    run = g.run;
+
+    double keep = g.col[2][1234]; /* NaN in the torque */
+    g.col[2][1234] = NAN;
+    expect_error(&base, &run, "sw_torque_Nm");
+    g.col[2][1234] = keep;
+
+    keep = g.col[0][500]; /* non-uniform time */
+    g.col[0][500] += 0.0004;
+    expect_error(&base, &run, "t_s");
+    g.col[0][500] = g.col[0][499]; /* non-monotonic */
+    expect_error(&base, &run, "t_s");
+    g.col[0][500] = keep;
+
+    /* degrees (x3 to exceed the wheel's range) in the radian column */
+    for (size_t i = 0; i < g.n; i++)
+        g.col[1][i] *= 180.0 / M_PI * 3.0;
+    expect_error(&base, &run, "sw_angle_rad");
+    for (size_t i = 0; i < g.n; i++)
+        g.col[1][i] /= 180.0 / M_PI * 3.0;
+
+    run.n = 3000; /* 3 s: too short */
+    expect_error(&base, &run, "at least");
+    run = g.run;
+
+    epsil_params bad = base; /* a model that cannot be simulated at 0.1 ms */
+    bad.steering.I2_kgm2 = 1e-6;
+    bad.steering.k1_Nm_per_rad = 1e5;
+    bad.assist.Tmax_Nm = 0.0;
+    bad.assist.k_Nm_per_rad = 0.0;
+    expect_error(&bad, &run, "diverges");
+
+    bad = base; /* out of range */
+    bad.friction_rack.Fc_N = -5.0;
+    expect_error(&bad, &run, "Fc_N");
+    epsil_gen_free(&g);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(t_bad_input),
+        cmocka_unit_test(t_clean),
+        cmocka_unit_test(t_assist_lag),
+        cmocka_unit_test(t_assist_gain),
+        cmocka_unit_test(t_rack_inertia),
+        cmocka_unit_test(t_column_inertia),
+        cmocka_unit_test(t_coulomb),
+        cmocka_unit_test(t_stiction),
+        cmocka_unit_test(t_load_friction),
+        cmocka_unit_test(t_ripple),
+        cmocka_unit_test(t_torsion),
+        cmocka_unit_test(t_backlash),
+        cmocka_unit_test(t_delay),
+        cmocka_unit_test(t_presliding),
+        cmocka_unit_test(t_asymmetry),
+        cmocka_unit_test(t_two_effects),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}

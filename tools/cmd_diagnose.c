@@ -1,0 +1,328 @@
+/* epsil diagnose RUN --params MODEL.ini [--level steering] [--json FILE] [--out-params FILE]
+ *                  [--plots DIR] [--report FILE] [--verbose]
+ * What the model gets wrong on a measured run, the cause from the catalogue, and the gain
+ * (DESIGN.md "Measured runs, simulation error and diagnose"). Library part: diagnose.c. */
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+#include "core/params.h"
+#include "io/plot.h"
+#include "io/runfile.h"
+#include "tools/diagnose.h"
+#include "tools/epsil.h"
+
+static void usage(FILE *f)
+{
+    fprintf(f,
+            "usage: epsil diagnose RUN --params MODEL.ini [--level steering] [--json FILE]\n"
+            "                      [--out-params FILE] [--plots DIR] [--report FILE] [--verbose]\n"
+            "  RUN              measured run (CSV or HDF5, DESIGN.md run format)\n"
+            "  --params FILE    model the run is compared against (layered over the defaults)\n"
+            "  --level steering steering level: th1, tie-rod forces, speed -> T_sw, x (default)\n"
+            "  --json FILE      findings as JSON (level, baseline, findings, unexplained)\n"
+            "  --out-params F   extended model (model + findings), complete parameter file;\n"
+            "                   default: next to the JSON (NAME.params.ini)\n"
+            "  --plots DIR      PNG plots: residual before/after, residual vs variables, spectrum\n"
+            "  --report FILE    markdown report linking the plots\n");
+}
+
+/* a required column that is absent: name it, and a same-stem column with another unit if any */
+static int missing_column(const epsil_run_table *t, const char *name, epsil_error *err)
+{
+    const char *us = strrchr(name, '_');
+    size_t stem = us ? (size_t)(us - name) : strlen(name);
+    for (size_t c = 0; c < t->ncols; c++)
+        if (strncmp(t->names[c], name, stem) == 0 && t->names[c][stem] == '_')
+            return epsil_fail(err, -EINVAL,
+                              "%s: column '%s' has the wrong unit or name: expected '%s' (SI)",
+                              t->source ? t->source : "run", t->names[c], name);
+    return epsil_fail(err, -EINVAL, "%s: missing column '%s'", t->source ? t->source : "run", name);
+}
+
+static int run_from_table(const epsil_run_table *t, epsil_diag_run *r, epsil_error *err)
+{
+    static const char *const req[] = { "t_s", "sw_angle_rad", "sw_torque_Nm", "rack_pos_m",
+        "tierod_force_left_N", "tierod_force_right_N", "vehicle_speed_mps" };
+    for (size_t k = 0; k < sizeof req / sizeof req[0]; k++)
+        if (epsil_run_table_find(t, req[k]) < 0)
+            return missing_column(t, req[k], err);
+    int rc = epsil_run_check(t, err);
+    if (rc < 0)
+        return rc;
+    memset(r, 0, sizeof *r);
+    r->n = t->nrows;
+    r->t_s = epsil_run_table_column(t, "t_s");
+    r->sw_angle_rad = epsil_run_table_column(t, "sw_angle_rad");
+    r->sw_torque_Nm = epsil_run_table_column(t, "sw_torque_Nm");
+    r->rack_pos_m = epsil_run_table_column(t, "rack_pos_m");
+    r->tierod_force_left_N = epsil_run_table_column(t, "tierod_force_left_N");
+    r->tierod_force_right_N = epsil_run_table_column(t, "tierod_force_right_N");
+    r->vehicle_speed_mps = epsil_run_table_column(t, "vehicle_speed_mps");
+    r->tierod_perp_left_N = epsil_run_table_column(t, "tierod_perp_left_N");
+    r->tierod_perp_right_N = epsil_run_table_column(t, "tierod_perp_right_N");
+    r->row_line = t->row_line;
+    return 0;
+}
+
+static int write_text(const char *path, const char *text, epsil_error *err)
+{
+    char tmp[4096];
+    int rc = epsil_atomic_tmp_path(path, tmp, sizeof tmp, err);
+    if (rc < 0)
+        return rc;
+    FILE *f = fopen(tmp, "w");
+    if (!f)
+        return epsil_fail(err, -errno, "%s: cannot write: %s", tmp, strerror(errno));
+    int bad = fputs(text, f) < 0;
+    bad |= fclose(f) != 0;
+    if (bad) {
+        remove(tmp);
+        return epsil_fail(err, -EIO, "%s: write failed", path);
+    }
+    return epsil_atomic_commit(tmp, path, err);
+}
+
+static int plot_series(const char *dir, const char *file, const char *title, const char *xl,
+                       const char *yl, const double *x, const double *y0, const double *y1,
+                       size_t n, int scatter, epsil_error *err)
+{
+    char path[4096];
+    snprintf(path, sizeof path, "%s/%s", dir, file);
+    epsil_plot *p = epsil_plot_new(900, 560);
+    if (!p)
+        return epsil_fail(err, -ENOMEM, "out of memory");
+    epsil_plot_title(p, title);
+    epsil_plot_labels(p, xl, yl);
+    int rc = scatter ? epsil_plot_scatter(p, x, y0, n, "before") : epsil_plot_line(p, x, y0, n, "before");
+    if (rc >= 0 && y1)
+        rc = scatter ? epsil_plot_scatter(p, x, y1, n, "after") : epsil_plot_line(p, x, y1, n, "after");
+    if (rc >= 0)
+        rc = epsil_plot_write(p, path, err);
+    epsil_plot_free(p);
+    return rc < 0 ? rc : 0;
+}
+
+static int make_plots(const epsil_diag_result *r, const char *dir, epsil_error *err)
+{
+    if (mkdir(dir, 0777) < 0 && errno != EEXIST)
+        return epsil_fail(err, -errno, "%s: cannot create directory: %s", dir, strerror(errno));
+    size_t n = r->n;
+    int rc = 0;
+    rc = plot_series(dir, "residual_torque.png", "Steering-wheel torque residual (measured - model)",
+                     "time [s]", "torque residual [N.m]", r->t_s, r->res_before[0], r->res_after[0],
+                     n, 0, err);
+    if (rc >= 0)
+        rc = plot_series(dir, "residual_rack.png", "Rack position residual (measured - model)",
+                         "time [s]", "rack position residual [m]", r->t_s, r->res_before[1],
+                         r->res_after[1], n, 0, err);
+    const struct { const char *file, *title, *xl; const double *x; } vs[] = {
+        { "residual_vs_position.png", "Torque residual vs rack position", "rack position [m]", r->x_m },
+        { "residual_vs_speed.png", "Torque residual vs rack speed", "rack speed [m/s]", r->v_mps },
+        { "residual_vs_acceleration.png", "Torque residual vs rack acceleration", "rack acceleration [m/s^2]", r->a_mps2 },
+        { "residual_vs_force.png", "Torque residual vs rack force", "tie-rod force sum [N]", r->F_rack_N },
+    };
+    for (size_t k = 0; k < sizeof vs / sizeof vs[0] && rc >= 0; k++)
+        rc = plot_series(dir, vs[k].file, vs[k].title, vs[k].xl, "torque residual [N.m]", vs[k].x,
+                         r->res_before[0], r->res_after[0], n, 1, err);
+    if (rc >= 0) {
+        size_t N = 1;
+        while (N < n)
+            N <<= 1;
+        size_t nf = N / 2 + 1; /* every FFT bin */
+        double *f = malloc(nf * sizeof *f), *a0 = malloc(nf * sizeof *a0), *a1 = malloc(nf * sizeof *a1);
+        if (!f || !a0 || !a1) {
+            rc = epsil_fail(err, -ENOMEM, "out of memory");
+        } else {
+            double dt = n > 1 ? (r->t_s[n - 1] - r->t_s[0]) / (double)(n - 1) : 1e-3;
+            epsil_diag_spectrum(r->res_before[0], n, dt, nf, f, a0);
+            epsil_diag_spectrum(r->res_after[0], n, dt, nf, f, a1);
+            size_t m = 0; /* show up to 20 Hz */
+            while (m < nf && f[m] <= 20.0)
+                m++;
+            rc = plot_series(dir, "spectrum.png", "Spectrum of the torque residual", "frequency [Hz]",
+                             "amplitude [N.m]", f, a0, a1, m, 0, err);
+        }
+        free(f);
+        free(a0);
+        free(a1);
+    }
+    return rc;
+}
+
+static char *report_md(const epsil_diag_result *r, const char *run, const char *model,
+                       const char *plots)
+{
+    size_t cap = 16384, len = 0;
+    char *s = malloc(cap);
+    if (!s)
+        return NULL;
+#define ADD(...) do { if (len < cap) len += (size_t)snprintf(s + len, cap - len, __VA_ARGS__); } while (0)
+    ADD("# Diagnose: %s\n\nModel: `%s`, level: steering.\n\n", run, model);
+    ADD("## Baseline\n\n| channel | rmse | noise floor |\n|---|---|---|\n");
+    for (int c = 0; c < EPSIL_DIAG_NCH; c++)
+        ADD("| %s | %.4g | %.3g |\n", epsil_diag_channel_names[c], r->baseline_rmse[c], r->noise[c]);
+    ADD("\n## Findings\n\n");
+    if (!r->nfindings)
+        ADD("None: no catalogue effect cuts the held-out error significantly.\n");
+    else
+        ADD("| # | effect | parameters | held-out rmse T_sw before -> after | rack before -> after | gain |\n"
+            "|---|---|---|---|---|---|\n");
+    for (int i = 0; i < r->nfindings; i++) {
+        const epsil_diag_finding *f = &r->findings[i];
+        ADD("| %d | %s | ", i + 1, epsil_diag_effect_name(f->effect));
+        for (int j = 0; j < f->nparams; j++)
+            ADD("%s = %.5g ", f->param_names[j], f->params[j]);
+        if (f->effect == EPSIL_FX_DELAY)
+            ADD("channel = %s", f->channel);
+        ADD("| %.4g -> %.4g | %.4g -> %.4g | %.1f %% |\n", f->rmse_heldout_before[0],
+            f->rmse_heldout_after[0], f->rmse_heldout_before[1], f->rmse_heldout_after[1], f->gain_pct);
+    }
+    ADD("\n## Unexplained\n\n");
+    for (int c = 0; c < EPSIL_DIAG_NCH; c++) {
+        int k = r->after.top_var[c];
+        ADD("- %s: rmse %.4g (noise %.3g), dominant frequency %.3g Hz, correlates most with %s (%.2f)\n",
+            epsil_diag_channel_names[c], r->after.rmse[c], r->noise[c], r->after.dominant_freq_hz[c],
+            epsil_diag_var_names[k], r->after.corr[c][k]);
+    }
+    if (plots) {
+        ADD("\n## Plots\n\n");
+        const char *const files[] = { "residual_torque.png", "residual_rack.png", "residual_vs_position.png",
+            "residual_vs_speed.png", "residual_vs_acceleration.png", "residual_vs_force.png", "spectrum.png" };
+        for (size_t k = 0; k < sizeof files / sizeof files[0]; k++)
+            ADD("![%s](%s/%s)\n\n", files[k], plots, files[k]);
+    }
+#undef ADD
+    return s;
+}
+
+int epsil_cmd_diagnose(int argc, char **argv)
+{
+    const char *run_path = NULL, *model_path = NULL, *json_path = NULL, *plots = NULL;
+    const char *report = NULL, *out_params = NULL, *level = "steering";
+    int verbose = 0;
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        int has = i + 1 < argc;
+        if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
+            usage(stdout);
+            return 0;
+        } else if (strcmp(a, "--params") == 0 && has) {
+            model_path = argv[++i];
+        } else if (strcmp(a, "--level") == 0 && has) {
+            level = argv[++i];
+        } else if (strcmp(a, "--json") == 0 && has) {
+            json_path = argv[++i];
+        } else if (strcmp(a, "--plots") == 0 && has) {
+            plots = argv[++i];
+        } else if (strcmp(a, "--report") == 0 && has) {
+            report = argv[++i];
+        } else if (strcmp(a, "--out-params") == 0 && has) {
+            out_params = argv[++i];
+        } else if (strcmp(a, "--verbose") == 0) {
+            verbose = 1;
+        } else if (a[0] == '-') {
+            fprintf(stderr, "epsil diagnose: unknown or incomplete option '%s'\n", a);
+            usage(stderr);
+            return 2;
+        } else if (!run_path) {
+            run_path = a;
+        } else {
+            fprintf(stderr, "epsil diagnose: unexpected argument '%s'\n", a);
+            return 2;
+        }
+    }
+    if (!run_path || !model_path) {
+        fprintf(stderr, "epsil diagnose: %s\n", !run_path ? "RUN missing" : "--params MODEL.ini missing");
+        usage(stderr);
+        return 2;
+    }
+    if (strcmp(level, "steering") != 0) {
+        fprintf(stderr, "epsil diagnose: level '%s' not available (steering only%s)\n", level,
+                strcmp(level, "actuator") == 0 ? "; the actuator level is not implemented yet" : "");
+        return 2;
+    }
+    epsil_error err = { 0 };
+    epsil_params model;
+    epsil_params_defaults(&model);
+    if (epsil_params_load(&model, model_path, &err) < 0) {
+        fprintf(stderr, "epsil diagnose: %s\n", err.msg);
+        return 1;
+    }
+    epsil_run_table *t = NULL;
+    if (epsil_run_read(run_path, &t, &err) < 0) {
+        fprintf(stderr, "epsil diagnose: %s\n", err.msg);
+        return 1;
+    }
+    epsil_diag_run run;
+    if (run_from_table(t, &run, &err) < 0) {
+        fprintf(stderr, "epsil diagnose: %s\n", err.msg);
+        epsil_run_table_free(t);
+        return 1;
+    }
+    epsil_diag_options opt;
+    epsil_diag_options_default(&opt);
+    opt.keep_series = plots != NULL;
+    opt.verbose = verbose;
+    epsil_diag_result res;
+    if (epsil_diagnose_steering(&model, &run, &opt, &res, &err) < 0) {
+        fprintf(stderr, "epsil diagnose: %s: %s\n", run_path, err.msg);
+        epsil_run_table_free(t);
+        return 1;
+    }
+    int status = 0;
+    epsil_diag_result_print(&res, stdout);
+    char defparams[4096];
+    if (!out_params && json_path) {
+        snprintf(defparams, sizeof defparams, "%s", json_path);
+        char *dot = strrchr(defparams, '.'), *slash = strrchr(defparams, '/');
+        if (dot && (!slash || dot > slash))
+            *dot = '\0';
+        strncat(defparams, ".params.ini", sizeof defparams - strlen(defparams) - 1);
+        out_params = defparams;
+    }
+    if (json_path) {
+        char *js = epsil_diag_result_json(&res);
+        size_t l = js ? strlen(js) : 0;
+        char *js2 = js ? malloc(l + 2) : NULL;
+        if (js2) {
+            memcpy(js2, js, l);
+            js2[l] = '\n';
+            js2[l + 1] = '\0';
+        }
+        if (!js2 || write_text(json_path, js2, &err) < 0) {
+            fprintf(stderr, "epsil diagnose: %s\n", js2 ? err.msg : "out of memory");
+            status = 1;
+        }
+        free(js);
+        free(js2);
+    }
+    if (out_params) {
+        if (epsil_params_write_file(&res.extended, out_params, &err) < 0) {
+            fprintf(stderr, "epsil diagnose: %s\n", err.msg);
+            status = 1;
+        } else {
+            printf("extended model: %s\n", out_params);
+        }
+    }
+    if (plots && status == 0) {
+        if (make_plots(&res, plots, &err) < 0) {
+            fprintf(stderr, "epsil diagnose: plots: %s\n", err.msg);
+            status = 1;
+        }
+    }
+    if (report && status == 0) {
+        char *md = report_md(&res, run_path, model_path, plots);
+        if (!md || write_text(report, md, &err) < 0) {
+            fprintf(stderr, "epsil diagnose: %s\n", md ? err.msg : "out of memory");
+            status = 1;
+        }
+        free(md);
+    }
+    epsil_diag_result_free(&res);
+    epsil_run_table_free(t);
+    return status;
+}

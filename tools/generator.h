@@ -1,0 +1,66 @@
+/* Test-case generator for diagnose: measured runs from a truth model = base model + hidden
+ * effects of the catalogue, with a seeded manoeuvre, a simple vehicle law for the tie-rod
+ * forces (F = K x + c v) and the sensors of thesis appendix D ([sensors]: noise, resolution).
+ * Pure: no file I/O except epsil_gen_write_csv. */
+#ifndef EPSIL_TOOLS_GENERATOR_H
+#define EPSIL_TOOLS_GENERATOR_H
+
+#include <stddef.h>
+
+#include "core/error.h"
+#include "core/params.h"
+#include "tools/diagnose.h"
+
+enum { EPSIL_GEN_WEAVE = 0, EPSIL_GEN_MULTISINE = 1, EPSIL_GEN_RAMPS = 2, EPSIL_GEN_NMAN = 3 };
+extern const char *const epsil_gen_manoeuvre_names[EPSIL_GEN_NMAN];
+
+#define EPSIL_GEN_RANDOM (-1) /* draw from the seed */
+#define EPSIL_GEN_NONE (-2)   /* no effect (clean run) */
+
+typedef struct epsil_gen_config {
+    unsigned long seed;
+    double duration_s;   /* run length (default 30) */
+    double dt_s;         /* sample step (default 1 ms) */
+    int nsub;            /* model sub-steps per sample (10) */
+    int effect[2];       /* epsil_diag_effect, EPSIL_GEN_RANDOM or EPSIL_GEN_NONE */
+    int manoeuvre;       /* EPSIL_GEN_* or EPSIL_GEN_RANDOM */
+    int perp;            /* write tierod_perp_* columns (1) */
+    int noise;           /* apply sensor noise and resolution (1) */
+} epsil_gen_config;
+
+void epsil_gen_config_default(epsil_gen_config *c);
+
+typedef struct epsil_gen_effect {
+    int effect;                              /* epsil_diag_effect, -1 none */
+    int nparams;
+    double params[EPSIL_DIAG_MAX_PARAMS];    /* in diagnose's reporting convention */
+    char channel[32];                        /* delay */
+} epsil_gen_effect;
+
+typedef struct epsil_gen_run {
+    epsil_diag_run run;      /* views into the owned columns below */
+    size_t n;
+    double *col[9];          /* t, angle, torque, rack, F_left, F_right, speed, perp_left, perp_right */
+    epsil_params truth;      /* base + hidden effects */
+    int neffects;
+    epsil_gen_effect effects[2];
+    int manoeuvre;
+    double speed_mps, K_N_per_m, c_Ns_per_m, amplitude_rad, freq_hz;
+} epsil_gen_run;
+
+/* Generate a run from `base` (the model diagnose will be given) per cfg. */
+int epsil_gen_make(const epsil_params *base, const epsil_gen_config *cfg, epsil_gen_run *out,
+                   epsil_error *err);
+void epsil_gen_free(epsil_gen_run *g);
+
+/* Draw the hidden effect's truth values (seeded) and apply them to p. */
+void epsil_gen_draw_effect(int effect, unsigned long *rng, const epsil_params *base,
+                           epsil_params *p, epsil_gen_effect *fx);
+
+/* Write the run as CSV in the run format (metadata: seed, manoeuvre, hidden effects). */
+int epsil_gen_write_csv(const epsil_gen_run *g, const char *path, epsil_error *err);
+
+/* Relative error of a diagnosed parameter vs the truth (primary parameter by default). */
+double epsil_gen_param_error(const epsil_gen_effect *truth, const epsil_diag_finding *f, int j);
+
+#endif
