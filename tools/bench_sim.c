@@ -172,7 +172,7 @@ int epsil_bench_integrators(FILE *out)
                 1e3 * cpu, 1e3 * wall, BS_N / cpu);
     }
     fprintf(out, "(cvode: BDF, dense direct solver, difference-quotient Jacobian, atol = 1e-3 rtol x state "
-                 "scale, CVodeReInit every 1 ms period; periods/s of CPU time)\n");
+                 "scale, re-initialised only after a state jump, the drive current solved exactly per period; periods/s of CPU time)\n");
     rc = bs_rigsim_rate(out, "fixed");
     if (rc == 0)
         rc = bs_rigsim_rate(out, "cvode");
