@@ -16,13 +16,15 @@
 
 static void usage(FILE *f, const char *name, unsigned opts)
 {
-    fprintf(f, "usage: epsil-%s [--config FILE] [--profile shm|net] [--domain N]%s%s%s [--rt-priority N] [--cpu N]\n",
+    fprintf(f, "usage: epsil-%s [--config FILE] [--profile shm|net] [--domain N]%s%s%s [--rt-priority N] [--cpu N] [--lockstep]\n",
             name, opts & EPSIL_SVC_OPT_SIDE ? " --side left|right" : "",
             opts & EPSIL_SVC_OPT_MANOEUVRE ? " [--manoeuvre NAME] [--duration S]" : "",
             opts & EPSIL_SVC_OPT_OUT ? " --out FILE.h5" : "");
     fprintf(f, "  --config FILE    parameters (INI) over the defaults (epsil params)\n"
                "  --profile P      shm: iceoryx zero-copy (RouDi must run), net: UDP (default shm)\n"
                "  --domain N       DDS domain id (default 0)\n"
+               "  --lockstep       deterministic: rig-sim steps when the commands of the cycle are in\n"
+               "                   (bounded 5 s), no clock pacing; same answer as epsil sim\n"
                "Logs go to stderr; SIGTERM/SIGINT or a RunControl stop end the service.\n");
 }
 
@@ -39,6 +41,7 @@ int epsil_svc_parse(int argc, char **argv, const char *name, unsigned opts, epsi
         { "manoeuvre", required_argument, 0, 'm' }, { "duration", required_argument, 0, 't' },
         { "out", required_argument, 0, 'o' },      { "rt-priority", required_argument, 0, 'r' },
         { "cpu", required_argument, 0, 'u' },      { "help", no_argument, 0, 'h' },
+        { "lockstep", no_argument, 0, 'L' },
         { 0, 0, 0, 0 },
     };
     optind = 1;
@@ -88,6 +91,7 @@ int epsil_svc_parse(int argc, char **argv, const char *name, unsigned opts, epsi
             break;
         case 'r': a->rt_priority = atoi(optarg); break;
         case 'u': a->cpu = atoi(optarg); break;
+        case 'L': a->lockstep = 1; break;
         case 'h': usage(stdout, name, opts); return 1;
         default: goto bad;
         }
@@ -116,6 +120,7 @@ int epsil_svc_init(epsil_svc *s, const char *name, int instance, const epsil_svc
     snprintf(s->name, sizeof s->name, "%s", name);
     s->instance = (uint8_t)(instance < 0 ? 0 : instance);
     s->domain = a->domain;
+    s->lockstep = a->lockstep;
     s->sigfd = -1;
     s->pp = s->rc_reader = s->status_writer = 0;
     s->t_start_ns = epsil_now_ns();
@@ -295,6 +300,8 @@ void epsil_svc_fini(epsil_svc *s)
 int64_t epsil_svc_companion_deadline(const epsil_svc *s, int64_t t_source_ns, double fraction)
 {
     int64_t now = epsil_now_ns();
+    if (s->lockstep)
+        return now + EPSIL_LOCKSTEP_WAIT_NS;
     int64_t budget = (int64_t)(fraction * (double)s->period_ns);
     int64_t age = now - t_source_ns;
     if (age >= 0 && age < s->period_ns)
@@ -332,4 +339,39 @@ const void *epsil_svc_wait_trigger(epsil_svc *s, epsil_input *in, int key, int64
             nap = 1000;
         epsil_nap(nap);
     }
+}
+
+void epsil_preroll_init(epsil_preroll *pr, double dt_s)
+{
+    memset(pr, 0, sizeof *pr);
+    pr->dt_s = dt_s;
+}
+
+int epsil_preroll_step(epsil_preroll *pr, uint64_t k, int state_l, int state_r)
+{
+    if (pr->done)
+        return 1;
+    const int active = state_l == 10 && state_r == 10;
+    if (active && !pr->have_active) {
+        pr->have_active = 1;
+        pr->active_at = k;
+    }
+    /* the same test as tools/lockstep.c's pre-roll loop */
+    if (active && (double)(k - pr->active_at) * pr->dt_s >= EPSIL_LOCKSTEP_SETTLE_S) {
+        pr->done = 1;
+        pr->start_cycle = k;
+        return 1;
+    }
+    return 0;
+}
+
+int epsil_svc_wait_armed(epsil_svc *s, int64_t timeout_ns)
+{
+    int64_t until = epsil_now_ns() + timeout_ns;
+    while (!s->armed && !s->stop && epsil_now_ns() < until) {
+        epsil_svc_poll(s);
+        if (!s->armed)
+            epsil_nap(1000000LL);
+    }
+    return s->armed;
 }

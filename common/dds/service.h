@@ -40,6 +40,7 @@ typedef struct epsil_svc_args {
     const char *out;          /* --out FILE (recorder) */
     int rt_priority;          /* --rt-priority N (SCHED_FIFO, 0 = off) */
     int cpu;                  /* --cpu N (pin, -1 = off) */
+    int lockstep;             /* --lockstep: deterministic, data-paced cycles (see below) */
 } epsil_svc_args;
 
 /* Parse argv. Returns 0 to run, 1 when --help was printed (exit 0), 2 on a usage error (printed
@@ -70,7 +71,34 @@ typedef struct epsil_svc {
     double cpu_us_per_cycle;
     int64_t next_poll_ns, last_trigger_ns;
     int stats_reset;              /* set at the first arm: mains zero their own counters (then clear it) */
+    int lockstep;                 /* --lockstep given */
 } epsil_svc;
+
+/* --lockstep (same answer as `epsil sim`, tools/lockstep.c): rig-sim does not pace on the clock,
+ * it starts cycle 0 once armed and steps k -> k+1 when both ActuatorCommand[k] and
+ * DriverCommand[k+1] are there (bounded by EPSIL_LOCKSTEP_WAIT_NS, then it holds and counts a
+ * late cycle); every companion wait is bounded by EPSIL_LOCKSTEP_WAIT_NS instead of a fraction
+ * of the period; the controllers take the arm as it is from cycle 0 (no edge cycle) and the
+ * vehicle-gateway (and the shaper, if enabled) hold the pre-roll of tools/lockstep.c (initial
+ * vehicle forces, manoeuvre at its start) until both controllers are in state 10 plus 0.5 s. */
+#define EPSIL_LOCKSTEP_WAIT_NS 5000000000LL
+#define EPSIL_LOCKSTEP_SETTLE_S 0.5
+
+/* Pre-roll of the lockstep tool, fed with the controllers' FSM states of cycle k-1 (from
+ * ActuatorCommand[k-1]; k = 0: none). Pure bookkeeping. */
+typedef struct epsil_preroll {
+    double dt_s;
+    int have_active;
+    uint64_t active_at;
+    int done;
+    uint64_t start_cycle;         /* first cycle of the manoeuvre once done */
+} epsil_preroll;
+void epsil_preroll_init(epsil_preroll *pr, double dt_s);
+/* Cycle k with the states after the controllers' step k-1 (state_l/r < 0: unknown, e.g. k = 0).
+ * Returns 1 from the first cycle of the manoeuvre on (as tools/lockstep.c breaks its pre-roll). */
+int epsil_preroll_step(epsil_preroll *pr, uint64_t k, int state_l, int state_r);
+/* In lockstep mode, poll the service (bounded) until it is armed. Returns 1 if armed. */
+int epsil_svc_wait_armed(epsil_svc *s, int64_t timeout_ns);
 
 /* Block SIGTERM/SIGINT into a signalfd, load the parameters, create the participant (profile,
  * domain), the RunControl reader and the ServiceStatus writer. Returns 0 or negative errno. */

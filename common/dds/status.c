@@ -1,6 +1,7 @@
 #include "dds/status.h"
 
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <sys/resource.h>
 #include <unistd.h>
@@ -18,9 +19,26 @@ double epsil_cpu_time_s(void)
            ru.ru_stime.tv_usec * 1e-6;
 }
 
+/* The process's own resident memory: RssAnon + RssFile from /proc/self/status, without RssShmem
+ * (under shm the iceoryx pool RouDi maps into every participant shows up there: counting it would
+ * charge each service with the whole host's shared pool). Falls back to statm's resident size. */
 double epsil_rss_MB(void)
 {
-    FILE *f = fopen("/proc/self/statm", "r");
+    FILE *f = fopen("/proc/self/status", "r");
+    if (f) {
+        char line[256];
+        long anon_kB = -1, file_kB = -1;
+        while (fgets(line, sizeof line, f)) {
+            if (strncmp(line, "RssAnon:", 8) == 0)
+                anon_kB = atol(line + 8);
+            else if (strncmp(line, "RssFile:", 8) == 0)
+                file_kB = atol(line + 8);
+        }
+        fclose(f);
+        if (anon_kB >= 0 && file_kB >= 0)
+            return (double)(anon_kB + file_kB) / 1024.0;
+    }
+    f = fopen("/proc/self/statm", "r");
     if (!f)
         return 0.0;
     long pages_total = 0, pages_rss = 0;

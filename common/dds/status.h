@@ -15,7 +15,8 @@ typedef struct epsil_status_counters {
     uint8_t state;         /* FSM state (controllers) or EPSIL_SVC_STATE_* */
 } epsil_status_counters;
 
-/* Process CPU time (user + system, s) and resident set (MB). */
+/* Process CPU time (user + system, s) and resident set (MB: anonymous + file pages, without the
+ * shared-memory pool iceoryx maps into every participant). */
 double epsil_cpu_time_s(void);
 double epsil_rss_MB(void);
 

@@ -13,6 +13,30 @@
 #define TAG "actuator-controller"
 #define NAP_NS 10000LL
 #define COMPANION_FRACTION 0.85
+#define LATE_MAX_CYCLES 2 /* a companion up to this many cycles behind still counts as fresh */
+
+/* The companion for cycle k: the sample of k, else (not --lockstep) the newest one if it is at most
+ * LATE_MAX_CYCLES behind and was not used yet. Under load an upstream service can run a cycle or
+ * two behind for a while; its 1-2 ms old target is data, holding an older one and counting a miss
+ * every cycle tripped the stale limit on scheduling bursts while the chain was alive. The monitor
+ * still counts the late arrival as a deadline miss. */
+static const void *companion(const epsil_input *in, uint64_t k, int lockstep, uint64_t *used, int *have_used)
+{
+    const void *x = epsil_input_get(in, 0, k);
+    if (!x && !lockstep) {
+        const void *l = epsil_input_latest(in, 0);
+        if (l) {
+            uint64_t q = epsil_sample_seq(in->topic, l);
+            if (q <= k && q + LATE_MAX_CYCLES >= k && (!*have_used || q > *used))
+                x = l;
+        }
+    }
+    if (x) {
+        *used = epsil_sample_seq(in->topic, x);
+        *have_used = 1;
+    }
+    return x;
+}
 
 int main(int argc, char **argv)
 {
@@ -47,7 +71,8 @@ int main(int argc, char **argv)
     epsil_svc_ready(&s);
     s.counters.state = (uint8_t)epsil_actctl_state(ctl);
 
-    uint64_t arms_seen = 0;
+    uint64_t arms_seen = 0, used_tgt = 0, used_rack = 0;
+    int have_tgt = 0, have_rack = 0;
     int edge = 0;
     int last_state = -1;
     int exit_code = 0;
@@ -60,18 +85,26 @@ int main(int argc, char **argv)
         epsil_input *comp[2] = { &in_tgt, &in_rack };
         epsil_inputs_wait(comp, 2, k, epsil_svc_companion_deadline(&s, fb->t_source_ns, COMPANION_FRACTION), NAP_NS);
         epsil_actctl_inputs in = {
-            .target = epsil_input_get(&in_tgt, 0, k),
-            .rack = epsil_input_get(&in_rack, 0, k),
+            .target = companion(&in_tgt, k, s.lockstep, &used_tgt, &have_tgt),
+            .rack = companion(&in_rack, k, s.lockstep, &used_rack, &have_rack),
             .fb = fb,
             .arm = s.armed,
         };
         /* a new arm is presented as an edge: arm low for a cycle, then rising on the first cycle
          * whose inputs are all fresh (an edge on a stale cycle would be refused and lost) */
-        if (s.arm_count != arms_seen) {
+        if (s.lockstep) {
+            /* as tools/lockstep.c: armed from cycle 0 on (rig-sim starts cycle 0 after the arm) */
+            if (!s.armed)
+                epsil_svc_wait_armed(&s, EPSIL_LOCKSTEP_WAIT_NS);
+            in.arm = s.armed;
+            arms_seen = s.arm_count;
+        } else if (s.arm_count != arms_seen) {
             arms_seen = s.arm_count;
             edge = 1;
         }
-        if (edge == 1) {
+        if (s.lockstep) {
+            /* no edge cycle */
+        } else if (edge == 1) {
             in.arm = 0;
             edge = 2;
         } else if (edge == 2) {

@@ -1,6 +1,10 @@
 /* epsil-rig-sim: the clock master. Every period: take ActuatorCommand[k] (non-blocking; a side
  * whose command for k is not there is late: hold), step the plant to k+1, stamp t_source_ns and
- * publish RigSensors[k+1] + ActuatorFeedback[k+1] (left, right). */
+ * publish RigSensors[k+1] + ActuatorFeedback[k+1] (left, right). Between publishing and the next
+ * tick it polls for the commands with short naps, so the monitor's ActuatorCommand latency is
+ * the chain's (rig-sim -> ... -> controllers -> rig-sim), not the wait until the tick.
+ * --lockstep: no clock; cycle 0 starts once armed, and k -> k+1 waits (bounded, 5 s) for both
+ * ActuatorCommand[k] and DriverCommand[k+1] (dds/service.h). */
 #include <stdio.h>
 #include <string.h>
 
@@ -10,6 +14,15 @@
 #include "rig-sim/rig-sim.h"
 
 #define TAG "rig-sim"
+#define NAP_NS 20000LL
+#define TICK_MARGIN_NS 60000LL   /* stop watching for commands this long before the tick */
+#define ARM_SETTLE_NS 500000000LL /* lockstep: after the arm, let it reach every service */
+
+/* Both commands of cycle k (and, lockstep, the driver command for k+1) are kept. */
+static int cycle_inputs_in(const epsil_input *cmd, const epsil_input *drv, uint64_t k, int need_drv)
+{
+    return epsil_input_get(cmd, 0, k) && epsil_input_get(cmd, 1, k) && (!need_drv || epsil_input_get(drv, 0, k + 1));
+}
 
 int main(int argc, char **argv)
 {
@@ -51,6 +64,15 @@ int main(int argc, char **argv)
     uint64_t timer_late_base = 0;
 
     epsil_svc_ready(&s);
+    if (s.lockstep) {
+        epsil_info(TAG, "lockstep: waiting for the arm");
+        while (!s.armed && epsil_svc_poll(&s))
+            epsil_nap(1000000LL);
+        int64_t until = epsil_now_ns() + ARM_SETTLE_NS;
+        while (epsil_now_ns() < until && epsil_svc_poll(&s))
+            epsil_nap(1000000LL);
+        epsil_info(TAG, "lockstep: armed, cycle 0");
+    }
     s.counters.state = EPSIL_SVC_STATE_RUNNING;
     epsil_period per;
     epsil_period_init(&per, s.period_ns, epsil_now_ns());
@@ -68,7 +90,36 @@ int main(int argc, char **argv)
 
     int exit_code = 0;
     while (epsil_svc_poll(&s)) {
-        epsil_period_wait(&per);
+        if (s.lockstep) {
+            int64_t until = epsil_now_ns() + EPSIL_LOCKSTEP_WAIT_NS, next_svc = epsil_now_ns() + s.period_ns;
+            for (;;) {
+                int64_t now = epsil_now_ns();
+                epsil_input_poll(&in_cmd, now);
+                epsil_input_poll(&in_drv, now);
+                if (cycle_inputs_in(&in_cmd, &in_drv, k, 1) || now >= until)
+                    break;
+                if (now >= next_svc) {
+                    if (!epsil_svc_poll(&s))
+                        break;
+                    next_svc = now + s.period_ns;
+                }
+                epsil_nap(NAP_NS / 2);
+            }
+            if (s.stop)
+                break;
+        } else {
+            for (;;) {
+                int64_t now = epsil_now_ns();
+                epsil_input_poll(&in_cmd, now);
+                epsil_input_poll(&in_drv, now);
+                int64_t left = per.next_ns - TICK_MARGIN_NS - now;
+                if (cycle_inputs_in(&in_cmd, &in_drv, k, 0) || left <= 0 ||
+                    !(epsil_input_latest(&in_cmd, 0) && epsil_input_latest(&in_cmd, 1)))
+                    break; /* (no controller up yet: nothing to watch for) */
+                epsil_nap(left < NAP_NS ? left : NAP_NS);
+            }
+            epsil_period_wait(&per);
+        }
         int64_t t0 = epsil_now_ns();
         epsil_input_poll(&in_cmd, t0);
         epsil_input_poll(&in_drv, t0);
@@ -83,7 +134,9 @@ int main(int argc, char **argv)
         }
         if (late) /* counted once the controllers are up: before that holding is the start-up */
             s.counters.late_cycles++;
-        const epsil_DriverCommand *d = epsil_input_latest(&in_drv, 0);
+        const epsil_DriverCommand *d = s.lockstep ? epsil_input_get(&in_drv, 0, k + 1) : NULL;
+        if (!d)
+            d = epsil_input_latest(&in_drv, 0);
         if (d)
             drv = *d;
         rc = epsil_rigsim_step(rig, cmd[0], cmd[1], &drv, &sens, fb, &err);

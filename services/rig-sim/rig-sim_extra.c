@@ -161,6 +161,22 @@ static int continues(const epsil_bench_cvode *c, const double *y, double t0, dou
     return 1;
 }
 
+/* CVodeReInit from the caller's state y at t0 (counters of the finished segment kept). */
+static int restart(epsil_bench_cvode *c, const double *y, double t0, epsil_error *err)
+{
+    double *yv = N_VGetArrayPointer(c->y);
+    long nfe, nst;
+    count(c, &nfe, &nst);
+    c->nfe_done += nfe;
+    c->nst_done += nst;
+    for (int i = 0; i < EPSIL_BENCH_NSTATE; i++)
+        yv[i] = y[i];
+    if (CVodeReInit(c->mem, t0, c->y) != CV_SUCCESS)
+        return epsil_fail(err, -EINVAL, "rig-sim: CVodeReInit failed at t=%g s", t0);
+    c->n_reinit++;
+    return 0;
+}
+
 int epsil_bench_cvode_step(epsil_bench_cvode *c, double *y, const epsil_bench_input *in, double t0,
                            double dt, epsil_bench_output *out, epsil_error *err)
 {
@@ -173,16 +189,11 @@ int epsil_bench_cvode_step(epsil_bench_cvode *c, double *y, const epsil_bench_in
      * continues from CVODE's history (order, step size, Jacobian) under its error test; a
      * restart (CVodeReInit) only when the state was not left by the previous period (first
      * call, a failure, a caller that moved the state or the time). */
+    int restarted = 0;
     if (!continues(c, y, t0, dt)) {
-        long nfe, nst;
-        count(c, &nfe, &nst);
-        c->nfe_done += nfe;
-        c->nst_done += nst;
-        for (int i = 0; i < EPSIL_BENCH_NSTATE; i++)
-            yv[i] = y[i];
-        if (CVodeReInit(c->mem, t0, c->y) != CV_SUCCESS)
-            return epsil_fail(err, -EINVAL, "rig-sim: CVodeReInit failed at t=%g s", t0);
-        c->n_reinit++;
+        if (restart(c, y, t0, err) < 0)
+            return err ? err->code : -EINVAL;
+        restarted = 1;
     }
     c->t0 = t0;
     for (int i = 0; i < 2; i++) {
@@ -191,21 +202,31 @@ int epsil_bench_cvode_step(epsil_bench_cvode *c, double *y, const epsil_bench_in
     }
     c->initialized = 0; /* until this period succeeds */
     double tend = t0 + dt;
-    CVodeSetStopTime(c->mem, tend);
-    sunrealtype tret = t0;
-    int flag = CV_SUCCESS;
-    while (tret < tend) {
-        flag = CVode(c->mem, tend, c->y, &tret, CV_NORMAL);
-        if (flag < 0) {
-            char *name = CVodeGetReturnFlagName(flag); /* allocated by CVODE */
-            int rc = epsil_fail(err, -EIO, "rig-sim: CVODE failed at t=%.9g s: %s (%s) ([sim] "
-                                "integrator=cvode; try integrator=fixed or looser cvode_rtol)",
-                                (double)tret, name ? name : "?", c->last_msg);
-            free(name);
-            return rc;
+    for (;;) {
+        CVodeSetStopTime(c->mem, tend);
+        sunrealtype tret = t0;
+        int flag = CV_SUCCESS;
+        while (tret < tend) {
+            flag = CVode(c->mem, tend, c->y, &tret, CV_NORMAL);
+            if (flag < 0 || flag == CV_TSTOP_RETURN)
+                break;
         }
-        if (flag == CV_TSTOP_RETURN)
+        if (flag >= 0)
             break;
+        /* A continued history can be wrong for the new period (a drive trip, a re-arm: a
+         * large kink): restart once from the period's start state before giving up. */
+        if (!restarted) {
+            if (restart(c, y, t0, err) < 0)
+                return err ? err->code : -EINVAL;
+            restarted = 1;
+            continue;
+        }
+        char *name = CVodeGetReturnFlagName(flag); /* allocated by CVODE */
+        int rc = epsil_fail(err, -EIO, "rig-sim: CVODE failed at t=%.9g s: %s (%s) ([sim] "
+                            "integrator=cvode; try integrator=fixed or looser cvode_rtol)",
+                            (double)tret, name ? name : "?", c->last_msg);
+        free(name);
+        return rc;
     }
     for (int i = 0; i < EPSIL_BENCH_NSTATE; i++)
         y[i] = c->y_end[i] = yv[i];

@@ -1,10 +1,14 @@
 /* epsil-shaper: TieRodTarget[k] (trigger) + RackState[k] -> TieRodCommand[k] (pass-through when
- * [shaper] enabled = 0). A RackState for k still missing at the deadline is passed as NULL. */
+ * [shaper] enabled = 0). A RackState for k still missing at the deadline is passed as NULL.
+ * --lockstep with the shaper enabled: during the pre-roll (until both controllers are in state 10
+ * plus 0.5 s, from ActuatorCommand[k-1], as the gateway decides it) the targets pass through and
+ * the models are not stepped, as in tools/lockstep.c. */
 #include <string.h>
 
 #include "core/clock.h"
 #include "core/log.h"
 #include "dds/service.h"
+#include "epsil_rig.h"
 #include "shaper/shaper.h"
 
 #define TAG "shaper"
@@ -38,6 +42,16 @@ int main(int argc, char **argv)
         epsil_svc_fini(&s);
         return 1;
     }
+    epsil_input in_acmd;
+    const int track = s.lockstep && s.params.shaper.enabled;
+    if (track && epsil_svc_input(&s, &in_acmd, EPSIL_T_ACTUATOR_COMMAND, -1, &err) < 0) {
+        epsil_errorf(TAG, "%s", err.msg);
+        epsil_shaper_free(sh);
+        epsil_svc_fini(&s);
+        return 1;
+    }
+    epsil_preroll pr;
+    epsil_preroll_init(&pr, s.params.sim.dt_s);
     epsil_svc_ready(&s);
 
     int exit_code = 0;
@@ -51,7 +65,28 @@ int main(int argc, char **argv)
         epsil_inputs_wait(comp, 1, k, epsil_svc_companion_deadline(&s, tgt->t_source_ns, COMPANION_FRACTION), NAP_NS);
         epsil_TieRodCommand cmd;
         memset(&cmd, 0, sizeof cmd);
-        rc = epsil_shaper_step(sh, tgt, epsil_input_get(&in_rack, 0, k), &cmd);
+        int preroll = 0;
+        if (track && !pr.done) {
+            int st[2] = { -1, -1 };
+            if (k > 0) {
+                epsil_input *c1[1] = { &in_acmd };
+                epsil_inputs_wait(c1, 1, k - 1, epsil_now_ns() + EPSIL_LOCKSTEP_WAIT_NS, NAP_NS);
+                for (int i = 0; i < 2; i++) {
+                    const epsil_ActuatorCommand *c = epsil_input_get(&in_acmd, i, k - 1);
+                    st[i] = c ? c->fsm_state : -1;
+                }
+            }
+            preroll = !epsil_preroll_step(&pr, k, st[0], st[1]);
+        } else if (track) {
+            epsil_input_poll(&in_acmd, epsil_now_ns());
+        }
+        if (preroll) {
+            cmd.force_left_N = tgt->force_left_N;
+            cmd.force_right_N = tgt->force_right_N;
+            rc = 0;
+        } else {
+            rc = epsil_shaper_step(sh, tgt, epsil_input_get(&in_rack, 0, k), &cmd);
+        }
         if (rc < 0) {
             epsil_errorf(TAG, "shaper step %llu failed: %d", (unsigned long long)k, rc);
             exit_code = 1;

@@ -1,13 +1,18 @@
 /* epsil-vehicle-gateway: RackState[k] -> TieRodTarget[k], VehicleState[k], DriverCommand[k+1].
  * The manoeuvre starts at the first RunControl arm (its manoeuvre name, if given, replaces
  * --manoeuvre); before that the gateway answers every cycle with zero forces and the
- * manoeuvre's first steering-robot command, so the chain is live while the controllers arm. */
+ * manoeuvre's first steering-robot command, so the chain is live while the controllers arm.
+ * --lockstep: the pre-roll of tools/lockstep.c instead: from cycle 0 (rig-sim starts it after the
+ * arm) the targets hold the vehicle's initial forces (a throwaway gateway stepped once on
+ * RackState[0]) with the manoeuvre at its start, until both controllers report state 10
+ * (ActuatorCommand[k-1]) plus 0.5 s; the manoeuvre's first step is on that cycle. */
 #include <stdio.h>
 #include <string.h>
 
 #include "core/clock.h"
 #include "core/log.h"
 #include "dds/service.h"
+#include "epsil_rig.h"
 #include "vehicle-gateway/vehicle-gateway.h"
 
 #define TAG "vehicle-gateway"
@@ -52,13 +57,27 @@ int main(int argc, char **argv)
     epsil_svc_ready(&s);
     epsil_info(TAG, "manoeuvre %s (%.1f s), waiting for arm", manoeuvre, epsil_gateway_duration(gw));
 
-    int running = 0;
+    int running = 0, switched = 0;
     int exit_code = 0;
+    epsil_input in_acmd;
+    if (s.lockstep && epsil_svc_input(&s, &in_acmd, EPSIL_T_ACTUATOR_COMMAND, -1, &err) < 0) {
+        epsil_errorf(TAG, "%s", err.msg);
+        epsil_svc_fini(&s);
+        epsil_gateway_free(gw);
+        return 1;
+    }
+    epsil_preroll pr;
+    epsil_preroll_init(&pr, s.params.sim.dt_s);
+    int have_hold = 0;
+    double hold_N[2] = { 0.0, 0.0 };
     for (;;) {
         const epsil_RackState *rack = epsil_svc_wait_trigger(&s, &in_rack, 0, NAP_NS);
         if (!rack)
             break;
-        if (!running && s.armed) {
+        if (s.lockstep && !s.armed)
+            epsil_svc_wait_armed(&s, EPSIL_LOCKSTEP_WAIT_NS);
+        if (!switched && s.armed) {
+            switched = 1;
             if (s.rc.manoeuvre[0] && strcmp(s.rc.manoeuvre, manoeuvre) != 0) {
                 epsil_gateway *g2 = NULL;
                 double dur = s.rc.duration_s > 0 ? s.rc.duration_s : args.duration_s;
@@ -71,10 +90,50 @@ int main(int argc, char **argv)
                     gw = g2;
                     snprintf(manoeuvre, sizeof manoeuvre, "%s", s.rc.manoeuvre);
                     epsil_gateway_first_command(gw, &drv0);
+                    args.duration_s = dur;
                 }
             }
-            running = 1;
-            epsil_info(TAG, "manoeuvre %s started", manoeuvre);
+            if (!s.lockstep) {
+                running = 1;
+                epsil_info(TAG, "manoeuvre %s started", manoeuvre);
+            }
+        }
+        if (s.lockstep && !have_hold) {
+            /* tools/lockstep.c: a throwaway gateway stepped once from the first rack state */
+            epsil_gateway *peek = NULL;
+            if (epsil_gateway_new(&s.params, manoeuvre, args.duration_s, &peek, &err) == 0) {
+                epsil_DriverCommand d0;
+                epsil_TieRodTarget t0;
+                epsil_VehicleState v0;
+                memset(&t0, 0, sizeof t0);
+                memset(&v0, 0, sizeof v0);
+                epsil_gateway_first_command(peek, &d0);
+                if (epsil_gateway_step(peek, rack, &t0, &v0, &d0) == 0) {
+                    hold_N[0] = t0.force_left_N;
+                    hold_N[1] = t0.force_right_N;
+                }
+                epsil_gateway_free(peek);
+            }
+            have_hold = 1;
+            epsil_info(TAG, "lockstep: pre-roll from cycle %llu holds %.1f / %.1f N", (unsigned long long)rack->seq,
+                       hold_N[0], hold_N[1]);
+        }
+        if (s.lockstep && running)
+            epsil_input_poll(&in_acmd, epsil_now_ns()); /* keep the row's counts live */
+        if (s.lockstep && !running) {
+            int st[2] = { -1, -1 };
+            if (rack->seq > 0) {
+                epsil_input *comp[1] = { &in_acmd };
+                epsil_inputs_wait(comp, 1, rack->seq - 1, epsil_now_ns() + EPSIL_LOCKSTEP_WAIT_NS, NAP_NS);
+                for (int i = 0; i < 2; i++) {
+                    const epsil_ActuatorCommand *c = epsil_input_get(&in_acmd, i, rack->seq - 1);
+                    st[i] = c ? c->fsm_state : -1;
+                }
+            }
+            if (epsil_preroll_step(&pr, rack->seq, st[0], st[1])) {
+                running = 1;
+                epsil_info(TAG, "manoeuvre %s started (lockstep, cycle %llu)", manoeuvre, (unsigned long long)rack->seq);
+            }
         }
         int64_t t0 = epsil_now_ns();
         uint64_t k = rack->seq;
@@ -91,6 +150,10 @@ int main(int argc, char **argv)
                 exit_code = 1;
                 break;
             }
+        } else if (s.lockstep) {
+            drv = drv0; /* the pre-roll: initial forces, nothing else (tools/lockstep.c's hold) */
+            tgt.force_left_N = hold_N[0];
+            tgt.force_right_N = hold_N[1];
         } else {
             drv = drv0;
             tgt.vehicle_speed_mps = drv0.vehicle_speed_mps;

@@ -46,3 +46,45 @@ test('security', test_security,
   args : ['--script', meson.project_source_root() / 'scripts' / 'make-security.sh',
           '--deploy', meson.project_source_root() / 'deploy', '--domain', '71'],
   suite : 'integration', timeout : 120, is_parallel : false)
+
+# same answer two ways (helper Q, issue item 9): the services with --lockstep over DDS, recorded
+# and exported, against `epsil sim` on the same manoeuvre and seed, cycle by cycle (no tolerance).
+# net always; shm too (it starts iox-roudi itself when none is running).
+if _have_stack and 'recorder' in service_exes
+  test_same_answer = executable('test_same_answer', 'test_same_answer.c',
+    include_directories : top_inc,
+    dependencies : [tools_dep])
+  foreach p : [['net', '66'], ['shm', '67']]
+    test('same-answer' + (p[0] == 'net' ? '' : '-shm'), test_same_answer,
+      args : ['--epsil', epsil_exe.full_path(), '--profile', p[0], '--domain', p[1]],
+      env : ['EPSIL_SERVICES_DIR=' + (meson.project_build_root() / 'services')],
+      depends : [epsil_exe] + _svc_deps,
+      suite : 'integration', timeout : 300, is_parallel : false)
+  endforeach
+endif
+
+# three hosts in network namespaces (helper R): `epsil up --hosts deploy/hosts/three-hosts.ini`
+# for 30 s (recording complete, misses counted, nothing left behind), then one run per fault
+# class (netem loss on the vehicle host's link, SIGKILL / SIGSTOP / restart of vehicle-gateway):
+# safe state, misses reported, gap recorded, recovery by re-arm. Needs root and iproute2 (skip).
+if _have_stack
+  netns_test = executable('netns_test', 'netns_test.c',
+    include_directories : top_inc,
+    dependencies : [core_dep, cjson_dep, m_dep])
+  _hosts_ini = meson.project_source_root() / 'deploy' / 'hosts' / 'three-hosts.ini'
+  test('netns-three-hosts-30s', netns_test,
+    args : ['layout', '--epsil', epsil_exe.full_path(), '--hosts', _hosts_ini, '--domain', '81', '--duration', '30'],
+    depends : [epsil_exe] + _svc_deps,
+    suite : 'integration', timeout : 180, is_parallel : false)
+  foreach f : [['netem-loss', 'netem:vehicle:loss=1', '10', '82', '25'],
+               ['netem-delay', 'netem:vehicle:delay=2,jitter=1', '5', '86', '20'],
+               ['kill-gateway', 'kill:vehicle-gateway', '2', '83', '20'],
+               ['stop-gateway', 'stop:vehicle-gateway', '2', '84', '20'],
+               ['restart-gateway', 'restart:vehicle-gateway', '0', '85', '20']]
+    test('netns-fault-' + f[0], netns_test,
+      args : ['fault', '--epsil', epsil_exe.full_path(), '--hosts', _hosts_ini, '--fault', f[1], '--for', f[2],
+              '--domain', f[3], '--duration', f[4]],
+      depends : [epsil_exe] + _svc_deps,
+      suite : 'integration', timeout : 240, is_parallel : false)
+  endforeach
+endif

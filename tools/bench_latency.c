@@ -1,0 +1,651 @@
+/* epsil bench latency / epsil bench deadline: the service stack on this host (tools/stack.h)
+ * measured against a baseline taken in the same run.
+ *
+ * latency: the stack runs for --duration; the monitors' latency histograms (ServiceStatus, from
+ * t_source_ns, which every hop carries from rig-sim's publish) give each input's p50/p99/max as
+ * the cumulative latency from rig-sim to that arrival; divided by the hops on the way it is
+ * compared with `ddsperf ping 1000Hz` / `ddsperf pong` run at the same time on the same profile
+ * (ddsperf's printed latency, per second; the median of those seconds). The chain is rig-sim's
+ * ActuatorCommand/L,R row: command arrival at rig-sim relative to the RigSensors t_source_ns of
+ * the same cycle (rig-sim watches for the commands between publish and tick), against 1 ms.
+ *
+ * deadline: for each profile (shm, net) and each scheduling (default, SCHED_FIFO --fifo PRIO),
+ * the stack runs for --duration next to a bare 1 kHz clock_nanosleep(CLOCK_MONOTONIC,
+ * TIMER_ABSTIME) loop (a child process, same scheduling): the deadline-miss rate of every input
+ * (misses / (samples + misses)) and its ratio to the bare loop's > 1 ms-late rate, rig-sim's late
+ * cycles, and each service's RSS and CPU per cycle. */
+#include <cjson/cJSON.h>
+#include <errno.h>
+#include <math.h>
+#include <sched.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "core/clock.h"
+#include "core/error.h"
+#include "dds/endpoint.h"
+#include "dds/profile.h"
+#include "dds/status.h"
+#include "tools/bench.h"
+#include "tools/stack.h"
+
+#define DDSPERF "/usr/bin/ddsperf"
+
+typedef struct bopts {
+    const char *profile;   /* shm | net | both */
+    double duration_s;
+    int fifo;              /* SCHED_FIFO priority; latency: 0 = default scheduling */
+    int domain;
+    const char *json;
+    const char *config;
+    const char *run_dir;
+    const char *manoeuvre;
+    int no_ddsperf;
+} bopts;
+
+static int parse(int argc, char **argv, bopts *o, double def_duration, const char *what)
+{
+    memset(o, 0, sizeof *o);
+    o->duration_s = def_duration;
+    o->domain = 150 + (int)(getpid() % 60);
+    o->manoeuvre = "weave60";
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
+        if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
+            printf("usage: epsil bench %s [--profile shm|net|both] [--duration S] [--fifo PRIO] [--domain N]\n"
+                   "                 [--json FILE] [--config FILE] [--run-dir DIR] [--manoeuvre NAME]%s\n",
+                   what, strcmp(what, "latency") == 0 ? " [--no-ddsperf]" : "");
+            return 1;
+        }
+        if (strcmp(a, "--no-ddsperf") == 0) {
+            o->no_ddsperf = 1;
+            continue;
+        }
+        if (!v) {
+            fprintf(stderr, "epsil bench %s: %s needs a value\n", what, a);
+            return 2;
+        }
+        char *end = NULL;
+        if (strcmp(a, "--profile") == 0) o->profile = v;
+        else if (strcmp(a, "--duration") == 0) {
+            o->duration_s = strtod(v, &end);
+            if (*end || o->duration_s < 2) {
+                fprintf(stderr, "epsil bench %s: --duration %s: expected seconds >= 2\n", what, v);
+                return 2;
+            }
+        } else if (strcmp(a, "--fifo") == 0) o->fifo = atoi(v);
+        else if (strcmp(a, "--domain") == 0) o->domain = atoi(v);
+        else if (strcmp(a, "--json") == 0) o->json = v;
+        else if (strcmp(a, "--config") == 0) o->config = v;
+        else if (strcmp(a, "--run-dir") == 0) o->run_dir = v;
+        else if (strcmp(a, "--manoeuvre") == 0) o->manoeuvre = v;
+        else {
+            fprintf(stderr, "epsil bench %s: unknown option '%s'\n", what, a);
+            return 2;
+        }
+        i++;
+    }
+    if (o->domain < 0 || o->domain > 220) {
+        fprintf(stderr, "epsil bench %s: --domain must be 0..220 (N..N+12 are used)\n", what);
+        return 2;
+    }
+    return 0;
+}
+
+/* Hops from rig-sim's publish to the arrival of a topic (t_source_ns is carried along). */
+static int topic_hops(const char *topic)
+{
+    static const struct { const char *prefix; int hops; } t[] = {
+        { "RigSensors", 1 },   { "ActuatorFeedback", 1 }, { "RackState", 2 }, { "TieRodTarget", 3 },
+        { "DriverCommand", 3 }, { "VehicleState", 3 },     { "TieRodCommand", 4 }, { "ActuatorCommand", 5 },
+    };
+    for (size_t i = 0; i < sizeof t / sizeof t[0]; i++)
+        if (strncmp(topic, t[i].prefix, strlen(t[i].prefix)) == 0)
+            return t[i].hops;
+    return 1;
+}
+
+static void svc_label(const epsil_ServiceStatus *st, char *out, size_t n)
+{
+    if (strcmp(st->service, "actuator-controller") == 0)
+        snprintf(out, n, "controller-%s", st->instance ? "R" : "L");
+    else
+        snprintf(out, n, "%s", st->service);
+}
+
+static void run_dir_for(const bopts *o, const char *tag, char *out, size_t n)
+{
+    if (o->run_dir)
+        snprintf(out, n, "%s/%s", o->run_dir, tag);
+    else
+        snprintf(out, n, "runs/bench-%ld/%s", (long)getpid(), tag);
+}
+
+static void mkdir_p(const char *path)
+{
+    char tmp[4096];
+    snprintf(tmp, sizeof tmp, "%s", path);
+    for (char *q = tmp + 1; *q; q++)
+        if (*q == '/') {
+            *q = 0;
+            mkdir(tmp, 0777);
+            *q = '/';
+        }
+    mkdir(tmp, 0777);
+}
+
+/* ---- ddsperf ------------------------------------------------------------------------------ */
+
+typedef struct ddsperf_result {
+    int ok;
+    int seconds;
+    double p50_us, p90_us, p99_us, max_us;
+} ddsperf_result;
+
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return x < y ? -1 : x > y;
+}
+
+static double median(double *v, int n)
+{
+    if (n <= 0)
+        return NAN;
+    qsort(v, (size_t)n, sizeof *v, cmp_double);
+    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+/* The per-second lines "... 50% Xus 90% Yus 99% Zus max Wus cnt N" of a ddsperf ping log. The
+ * first second (discovery, warm-up) is skipped when there are more. */
+static void ddsperf_parse(const char *log, ddsperf_result *r)
+{
+    memset(r, 0, sizeof *r);
+    FILE *f = fopen(log, "r");
+    if (!f)
+        return;
+    double p50[4096], p90[4096], p99[4096], mx = 0;
+    int n = 0;
+    char line[1024];
+    while (fgets(line, sizeof line, f) && n < 4096) {
+        char *a = strstr(line, " 50% "), *b = strstr(line, " 90% "), *c = strstr(line, " 99% "),
+             *d = strstr(line, " max ");
+        if (!a || !b || !c || !d)
+            continue;
+        p50[n] = atof(a + 5);
+        p90[n] = atof(b + 5);
+        p99[n] = atof(c + 5);
+        double m = atof(d + 5);
+        if (m > mx && n > 0)
+            mx = m;
+        n++;
+    }
+    fclose(f);
+    int skip = n > 2 ? 1 : 0;
+    if (n - skip <= 0)
+        return;
+    r->ok = 1;
+    r->seconds = n - skip;
+    r->p50_us = median(p50 + skip, n - skip);
+    r->p90_us = median(p90 + skip, n - skip);
+    r->p99_us = median(p99 + skip, n - skip);
+    r->max_us = mx;
+}
+
+typedef struct ddsperf_run {
+    pid_t ping, pong;
+    char log_ping[4200], log_pong[4200];
+} ddsperf_run;
+
+static int ddsperf_start(ddsperf_run *d, epsil_profile p, int domain, double duration_s, int fifo,
+                         const char *dir, epsil_error *err)
+{
+    memset(d, 0, sizeof *d);
+    if (access(DDSPERF, X_OK) != 0)
+        return epsil_fail(err, -ENOENT, "%s not installed (apt install cyclonedds-tools)", DDSPERF);
+    char uri[4096];
+    int rc = epsil_profile_uri(p, uri, sizeof uri, err);
+    if (rc < 0)
+        return rc;
+    char dom[16], dur[32], prio[16];
+    snprintf(dom, sizeof dom, "%d", domain);
+    snprintf(dur, sizeof dur, "%.0f", duration_s);
+    snprintf(prio, sizeof prio, "%d", fifo);
+    snprintf(d->log_ping, sizeof d->log_ping, "%s/ddsperf-ping.log", dir);
+    snprintf(d->log_pong, sizeof d->log_pong, "%s/ddsperf-pong.log", dir);
+    unlink(d->log_ping);
+    unlink(d->log_pong);
+    char *pong[16], *ping[20];
+    int n = 0, m = 0;
+    if (fifo > 0) {
+        pong[n++] = "/usr/bin/chrt";
+        pong[n++] = "-f";
+        pong[n++] = prio;
+        ping[m++] = "/usr/bin/chrt";
+        ping[m++] = "-f";
+        ping[m++] = prio;
+    }
+    pong[n++] = DDSPERF;
+    pong[n++] = "-i";
+    pong[n++] = dom;
+    pong[n++] = "-D";
+    pong[n++] = dur;
+    pong[n++] = "pong";
+    pong[n] = NULL;
+    ping[m++] = DDSPERF;
+    ping[m++] = "-i";
+    ping[m++] = dom;
+    ping[m++] = "-D";
+    ping[m++] = dur;
+    ping[m++] = "-Q";
+    ping[m++] = "rss:1";
+    ping[m++] = "ping";
+    ping[m++] = "1000Hz";
+    ping[m] = NULL;
+    d->pong = epsil_stack_spawn(pong, d->log_pong, uri);
+    epsil_nap(200000000LL);
+    d->ping = epsil_stack_spawn(ping, d->log_ping, uri);
+    return d->pong > 0 && d->ping > 0 ? 0 : epsil_fail(err, -errno, "fork ddsperf: %s", strerror(errno));
+}
+
+static void ddsperf_finish(ddsperf_run *d, double timeout_s)
+{
+    int64_t until = epsil_now_ns() + (int64_t)(timeout_s * 1e9);
+    pid_t pids[2] = { d->ping, d->pong };
+    for (int i = 0; i < 2; i++) {
+        if (pids[i] <= 0)
+            continue;
+        int st;
+        while (waitpid(pids[i], &st, WNOHANG) != pids[i]) {
+            if (epsil_now_ns() > until) {
+                kill(pids[i], SIGTERM);
+                waitpid(pids[i], &st, 0);
+                break;
+            }
+            epsil_nap(50000000LL);
+        }
+    }
+}
+
+/* ---- the stack for a while ---------------------------------------------------------------- */
+
+static int run_stack(const bopts *o, const char *profile, int domain, int fifo, const char *dir,
+                     epsil_status_set *final, epsil_error *err)
+{
+    epsil_stack_opts so = {
+        .profile = profile, .domain = domain, .config = o->config, .manoeuvre = o->manoeuvre,
+        .duration_s = o->duration_s + 30.0, .rt_priority = fifo, .run_dir = dir, .ready_timeout_s = 90.0,
+    };
+    epsil_stack *st = NULL;
+    epsil_status_set_init(final);
+    int rc = epsil_stack_start(&so, &st, err);
+    if (rc < 0)
+        return rc;
+    epsil_stack_arm(st, o->manoeuvre, o->duration_s + 30.0);
+    int64_t until = epsil_now_ns() + (int64_t)(o->duration_s * 1e9);
+    while (epsil_now_ns() < until && rc == 0) {
+        epsil_nap(100000000LL);
+        rc = epsil_stack_poll(st, err);
+    }
+    epsil_error e2 = { 0 };
+    int rc2 = epsil_stack_stop(st, rc == 0 ? err : &e2);
+    *final = *epsil_stack_statuses(st);
+    epsil_stack_free(st);
+    return rc < 0 ? rc : rc2;
+}
+
+static int fifo_allowed(int prio)
+{
+    struct sched_param sp = { .sched_priority = prio };
+    int pol = sched_getscheduler(0);
+    struct sched_param old;
+    sched_getparam(0, &old);
+    if (sched_setscheduler(0, SCHED_FIFO, &sp) != 0)
+        return 0;
+    sched_setscheduler(0, pol, &old);
+    return 1;
+}
+
+/* ---- latency ------------------------------------------------------------------------------- */
+
+static cJSON *latency_one(const bopts *o, epsil_profile p, int domain, FILE *out, int *pass)
+{
+    const char *pname = epsil_profile_name(p);
+    char dir[4096];
+    run_dir_for(o, pname, dir, sizeof dir);
+    epsil_error err = { 0 };
+    epsil_status_set set;
+    ddsperf_run dp;
+    ddsperf_result dr = { 0 };
+    int dp_started = 0;
+    /* the stack needs ~1-2 s to come up: ddsperf starts with it and runs the same time */
+    if (!o->no_ddsperf) {
+        mkdir_p(dir); /* the stack creates it too; ddsperf's logs need it first */
+        if (ddsperf_start(&dp, p, domain + 6, o->duration_s + 2.0, o->fifo, dir, &err) == 0)
+            dp_started = 1;
+        else
+            fprintf(stderr, "epsil bench latency: ddsperf: %s\n", err.msg);
+    }
+    int rc = run_stack(o, pname, domain, o->fifo, dir, &set, &err);
+    if (dp_started) {
+        ddsperf_finish(&dp, 10.0);
+        ddsperf_parse(dp.log_ping, &dr);
+    }
+    fprintf(out, "\nprofile %s (domain %d, %.0f s, %s scheduling, logs %s)\n", pname, domain, o->duration_s,
+            o->fifo > 0 ? "SCHED_FIFO" : "default", dir);
+    if (rc < 0)
+        fprintf(out, "  stack: %s\n", err.msg);
+    if (dr.ok)
+        fprintf(out, "  ddsperf ping/pong 1 kHz (%d s): one-hop p50 %.1f us  p90 %.1f us  p99 %.1f us  max %.1f us\n",
+                dr.seconds, dr.p50_us, dr.p90_us, dr.p99_us, dr.max_us);
+    else
+        fprintf(out, "  ddsperf: no result%s\n", o->no_ddsperf ? " (--no-ddsperf)" : "");
+    fprintf(out, "  %-18s %-20s %4s %9s %9s %9s %10s %10s %7s %7s\n", "service", "input", "hops", "p50_us",
+            "p99_us", "max_us", "p50/hop", "p99/hop", "r50", "r99");
+    cJSON *j = cJSON_CreateObject();
+    cJSON_AddStringToObject(j, "profile", pname);
+    cJSON_AddNumberToObject(j, "duration_s", o->duration_s);
+    cJSON_AddBoolToObject(j, "fifo", o->fifo > 0);
+    if (rc < 0)
+        cJSON_AddStringToObject(j, "error", err.msg);
+    if (dr.ok) {
+        cJSON *d = cJSON_AddObjectToObject(j, "ddsperf");
+        cJSON_AddNumberToObject(d, "p50_us", dr.p50_us);
+        cJSON_AddNumberToObject(d, "p90_us", dr.p90_us);
+        cJSON_AddNumberToObject(d, "p99_us", dr.p99_us);
+        cJSON_AddNumberToObject(d, "max_us", dr.max_us);
+    }
+    cJSON *hops = cJSON_AddArrayToObject(j, "hops");
+    double chain_p99 = 0, chain_max = 0, chain_p50 = 0;
+    double worst_r50 = 0, worst_r99 = 0;
+    for (int i = 0; i < set.n; i++) {
+        const epsil_ServiceStatus *st = &set.st[i];
+        char lab[48];
+        svc_label(st, lab, sizeof lab);
+        for (uint32_t k = 0; k < st->n_inputs && k < epsil_STATUS_MAX_INPUTS; k++) {
+            const epsil_InputStatus *in = &st->inputs[k];
+            if (in->samples == 0)
+                continue;
+            int h = topic_hops(in->topic);
+            double r50 = dr.ok ? in->latency_p50_us / h / dr.p50_us : NAN;
+            double r99 = dr.ok ? in->latency_p99_us / h / dr.p99_us : NAN;
+            fprintf(out, "  %-18s %-20s %4d %9.1f %9.1f %9.1f %10.1f %10.1f %7.2f %7.2f\n", lab, in->topic, h,
+                    in->latency_p50_us, in->latency_p99_us, in->latency_max_us, in->latency_p50_us / h,
+                    in->latency_p99_us / h, r50, r99);
+            cJSON *e = cJSON_CreateObject();
+            cJSON_AddStringToObject(e, "service", lab);
+            cJSON_AddStringToObject(e, "input", in->topic);
+            cJSON_AddNumberToObject(e, "hops", h);
+            cJSON_AddNumberToObject(e, "samples", (double)in->samples);
+            cJSON_AddNumberToObject(e, "p50_us", in->latency_p50_us);
+            cJSON_AddNumberToObject(e, "p99_us", in->latency_p99_us);
+            cJSON_AddNumberToObject(e, "max_us", in->latency_max_us);
+            if (dr.ok) {
+                cJSON_AddNumberToObject(e, "ratio_p50", r50);
+                cJSON_AddNumberToObject(e, "ratio_p99", r99);
+                if (r50 > worst_r50)
+                    worst_r50 = r50;
+                if (r99 > worst_r99)
+                    worst_r99 = r99;
+            }
+            cJSON_AddItemToArray(hops, e);
+            if (strcmp(st->service, "rig-sim") == 0 && strncmp(in->topic, "ActuatorCommand", 15) == 0) {
+                if (in->latency_p99_us > chain_p99)
+                    chain_p99 = in->latency_p99_us;
+                if (in->latency_p50_us > chain_p50)
+                    chain_p50 = in->latency_p50_us;
+                if (in->latency_max_us > chain_max)
+                    chain_max = in->latency_max_us;
+            }
+        }
+    }
+    fprintf(out, "  (p/hop = cumulative latency from rig-sim's publish / hops; r = p/hop over ddsperf's; target <= 1.5)\n");
+    fprintf(out, "  worst ratio: p50 %.2f  p99 %.2f  %s\n", worst_r50, worst_r99,
+            dr.ok ? (worst_r99 <= 1.5 && worst_r50 <= 1.5 ? "PASS" : "FAIL") : "n/a");
+    fprintf(out, "  chain rig-sim -> controllers -> rig-sim (ActuatorCommand at rig-sim vs RigSensors t_source): "
+                 "p50 %.1f us  p99 %.1f us  max %.1f us  vs 1000 us: %s\n",
+            chain_p50, chain_p99, chain_max, chain_p99 > 0 && chain_p99 < 1000 ? "PASS" : "FAIL");
+    if (chain_p99 <= 0 || chain_p99 >= 1000 || rc < 0)
+        *pass = 0;
+    cJSON *c = cJSON_AddObjectToObject(j, "chain");
+    cJSON_AddNumberToObject(c, "p50_us", chain_p50);
+    cJSON_AddNumberToObject(c, "p99_us", chain_p99);
+    cJSON_AddNumberToObject(c, "max_us", chain_max);
+    cJSON_AddNumberToObject(j, "worst_ratio_p50", worst_r50);
+    cJSON_AddNumberToObject(j, "worst_ratio_p99", worst_r99);
+    return j;
+}
+
+static int write_json(const char *path, cJSON *root)
+{
+    char *txt = cJSON_Print(root);
+    FILE *f = txt ? fopen(path, "w") : NULL;
+    int rc = 0;
+    if (!f || fputs(txt, f) < 0 || fputc('\n', f) < 0)
+        rc = -1;
+    if (f && fclose(f) != 0)
+        rc = -1;
+    if (rc < 0)
+        fprintf(stderr, "epsil bench: cannot write %s\n", path);
+    free(txt);
+    return rc;
+}
+
+static int profiles_of(const char *name, epsil_profile *ps)
+{
+    if (!name || strcmp(name, "both") == 0) {
+        ps[0] = EPSIL_PROFILE_SHM;
+        ps[1] = EPSIL_PROFILE_NET;
+        return 2;
+    }
+    epsil_error err = { 0 };
+    if (epsil_profile_parse(name, &ps[0], &err) < 0) {
+        fprintf(stderr, "epsil bench: %s\n", err.msg);
+        return -1;
+    }
+    return 1;
+}
+
+int epsil_bench_latency(int argc, char **argv, FILE *out)
+{
+    bopts o;
+    int prc = parse(argc, argv, &o, 20.0, "latency");
+    if (prc)
+        return prc == 1 ? 0 : 2;
+    epsil_profile ps[2];
+    int np = profiles_of(o.profile ? o.profile : "both", ps);
+    if (np < 0)
+        return 2;
+    if (o.fifo > 0 && !fifo_allowed(o.fifo)) {
+        fprintf(stderr, "epsil bench latency: SCHED_FIFO %d not permitted: default scheduling\n", o.fifo);
+        o.fifo = 0;
+    }
+    fprintf(out, "epsil bench latency: %.0f s per profile, manoeuvre %s\n", o.duration_s, o.manoeuvre);
+    cJSON *root = cJSON_CreateObject();
+    cJSON_AddStringToObject(root, "bench", "latency");
+    cJSON *arr = cJSON_AddArrayToObject(root, "runs");
+    int pass = 1;
+    for (int i = 0; i < np; i++)
+        cJSON_AddItemToArray(arr, latency_one(&o, ps[i], o.domain + 7 * i, out, &pass));
+    int rc = 0;
+    if (o.json && write_json(o.json, root) < 0)
+        rc = 1;
+    cJSON_Delete(root);
+    return rc ? rc : (pass ? 0 : 1);
+}
+
+/* ---- deadline ------------------------------------------------------------------------------ */
+
+typedef struct bare_result {
+    uint64_t cycles, late;
+    double max_late_us;
+} bare_result;
+
+/* The bare loop in a child (same scheduling class as the services): results through a pipe. */
+static pid_t bare_start(double duration_s, int fifo, int *rfd)
+{
+    int fds[2];
+    if (pipe(fds) != 0)
+        return -1;
+    pid_t pid = fork();
+    if (pid != 0) {
+        close(fds[1]);
+        *rfd = fds[0];
+        return pid;
+    }
+    close(fds[0]);
+    if (fifo > 0) {
+        struct sched_param sp = { .sched_priority = fifo };
+        sched_setscheduler(0, SCHED_FIFO, &sp);
+    }
+    epsil_period per;
+    int64_t t0 = epsil_now_ns();
+    epsil_period_init(&per, 1000000LL, t0);
+    int64_t end = t0 + (int64_t)(duration_s * 1e9);
+    while (epsil_now_ns() < end)
+        epsil_period_wait(&per);
+    bare_result r = { per.cycles, per.late, (double)per.max_late_ns * 1e-3 };
+    ssize_t w = write(fds[1], &r, sizeof r);
+    _exit(w == (ssize_t)sizeof r ? 0 : 1);
+}
+
+static int bare_finish(pid_t pid, int rfd, bare_result *r)
+{
+    memset(r, 0, sizeof *r);
+    int st;
+    waitpid(pid, &st, 0);
+    ssize_t n = read(rfd, r, sizeof *r);
+    close(rfd);
+    return n == (ssize_t)sizeof *r ? 0 : -1;
+}
+
+static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain, FILE *out, int *pass)
+{
+    const char *pname = epsil_profile_name(p);
+    char tag[64], dir[4096];
+    snprintf(tag, sizeof tag, "%s-%s", pname, fifo > 0 ? "fifo" : "default");
+    run_dir_for(o, tag, dir, sizeof dir);
+    epsil_error err = { 0 };
+    epsil_status_set set;
+    int rfd = -1;
+    /* the bare loop runs the stack's whole measured span (arm to stop) plus the start-up */
+    pid_t bare = bare_start(o->duration_s + 1.0, fifo, &rfd);
+    int rc = run_stack(o, pname, domain, fifo, dir, &set, &err);
+    bare_result br;
+    int brc = bare > 0 ? bare_finish(bare, rfd, &br) : -1;
+    double bare_rate = brc == 0 && br.cycles ? (double)br.late / (double)br.cycles : NAN;
+    /* a ratio against a zero floor: the floor is taken as one late wake-up in the run */
+    double floor_rate = brc == 0 && br.cycles ? fmax((double)br.late, 1.0) / (double)br.cycles : NAN;
+    fprintf(out, "\n%s, %s scheduling (domain %d, %.0f s, logs %s)\n", pname,
+            fifo > 0 ? "SCHED_FIFO" : "default", domain, o->duration_s, dir);
+    if (rc < 0)
+        fprintf(out, "  stack: %s\n", err.msg);
+    fprintf(out, "  bare 1 kHz clock_nanosleep loop: %llu cycles, %llu > 1 ms late = %.4f %% (max %.0f us)\n",
+            (unsigned long long)br.cycles, (unsigned long long)br.late, 100.0 * bare_rate, br.max_late_us);
+    fprintf(out, "  %-18s %-20s %10s %8s %9s %7s\n", "service", "input", "samples", "misses", "rate_%", "ratio");
+    cJSON *j = cJSON_CreateObject();
+    cJSON_AddStringToObject(j, "profile", pname);
+    cJSON_AddStringToObject(j, "scheduling", fifo > 0 ? "fifo" : "default");
+    cJSON_AddNumberToObject(j, "duration_s", o->duration_s);
+    if (rc < 0)
+        cJSON_AddStringToObject(j, "error", err.msg);
+    cJSON *b = cJSON_AddObjectToObject(j, "bare_loop");
+    cJSON_AddNumberToObject(b, "cycles", (double)br.cycles);
+    cJSON_AddNumberToObject(b, "late", (double)br.late);
+    cJSON_AddNumberToObject(b, "late_rate", bare_rate);
+    cJSON_AddNumberToObject(b, "max_late_us", br.max_late_us);
+    cJSON *topics = cJSON_AddArrayToObject(j, "topics");
+    cJSON *svcs = cJSON_AddArrayToObject(j, "services");
+    double worst = 0;
+    for (int i = 0; i < set.n; i++) {
+        const epsil_ServiceStatus *st = &set.st[i];
+        char lab[48];
+        svc_label(st, lab, sizeof lab);
+        for (uint32_t k = 0; k < st->n_inputs && k < epsil_STATUS_MAX_INPUTS; k++) {
+            const epsil_InputStatus *in = &st->inputs[k];
+            if (strcmp(in->topic, "DriverCommand") == 0 && in->samples == 0)
+                continue;
+            double tot = (double)(in->samples + in->deadline_misses);
+            double rate = tot > 0 ? (double)in->deadline_misses / tot : 0.0;
+            double ratio = rate / floor_rate;
+            if (ratio > worst)
+                worst = ratio;
+            fprintf(out, "  %-18s %-20s %10llu %8llu %9.4f %7.2f\n", lab, in->topic,
+                    (unsigned long long)in->samples, (unsigned long long)in->deadline_misses, 100.0 * rate, ratio);
+            cJSON *e = cJSON_CreateObject();
+            cJSON_AddStringToObject(e, "service", lab);
+            cJSON_AddStringToObject(e, "input", in->topic);
+            cJSON_AddNumberToObject(e, "samples", (double)in->samples);
+            cJSON_AddNumberToObject(e, "deadline_misses", (double)in->deadline_misses);
+            cJSON_AddNumberToObject(e, "dds_deadline_misses", (double)in->dds_deadline_misses);
+            cJSON_AddNumberToObject(e, "miss_rate", rate);
+            cJSON_AddNumberToObject(e, "ratio_to_bare", ratio);
+            cJSON_AddItemToArray(topics, e);
+        }
+    }
+    fprintf(out, "  %-18s %10s %8s %8s %9s %10s %6s %6s\n", "service", "cycles", "late", "overrun", "rss_MB",
+            "cpu_us/cyc", "state", "rss");
+    int rss_ok = 1;
+    for (int i = 0; i < set.n; i++) {
+        const epsil_ServiceStatus *st = &set.st[i];
+        char lab[48];
+        svc_label(st, lab, sizeof lab);
+        int ok = st->rss_MB < 20.0;
+        rss_ok &= ok;
+        fprintf(out, "  %-18s %10llu %8llu %8llu %9.1f %10.1f %6u %6s\n", lab, (unsigned long long)st->cycles,
+                (unsigned long long)st->late_cycles, (unsigned long long)st->overruns, st->rss_MB,
+                st->cpu_us_per_cycle, (unsigned)st->state, ok ? "ok" : ">20MB");
+        cJSON *e = cJSON_CreateObject();
+        cJSON_AddStringToObject(e, "service", lab);
+        cJSON_AddNumberToObject(e, "cycles", (double)st->cycles);
+        cJSON_AddNumberToObject(e, "late_cycles", (double)st->late_cycles);
+        cJSON_AddNumberToObject(e, "overruns", (double)st->overruns);
+        cJSON_AddNumberToObject(e, "timer_late", (double)st->timer_late);
+        cJSON_AddNumberToObject(e, "rss_MB", st->rss_MB);
+        cJSON_AddNumberToObject(e, "cpu_us_per_cycle", st->cpu_us_per_cycle);
+        cJSON_AddNumberToObject(e, "state", st->state);
+        cJSON_AddItemToArray(svcs, e);
+    }
+    fprintf(out, "  worst miss-rate ratio to the bare loop %.2f (target <= 1.5): %s; RSS < 20 MB: %s\n", worst,
+            worst <= 1.5 ? "PASS" : "FAIL", rss_ok ? "PASS" : "FAIL");
+    cJSON_AddNumberToObject(j, "worst_ratio", worst);
+    if (rc < 0 || worst > 1.5 || !rss_ok)
+        *pass = 0;
+    return j;
+}
+
+int epsil_bench_deadline(int argc, char **argv, FILE *out)
+{
+    bopts o;
+    int prc = parse(argc, argv, &o, 600.0, "deadline");
+    if (prc)
+        return prc == 1 ? 0 : 2;
+    epsil_profile ps[2];
+    int np = profiles_of(o.profile ? o.profile : "both", ps);
+    if (np < 0)
+        return 2;
+    int prio = o.fifo > 0 ? o.fifo : 50;
+    int fifo_ok = fifo_allowed(prio);
+    if (!fifo_ok)
+        fprintf(stderr, "epsil bench deadline: SCHED_FIFO %d not permitted: only default scheduling\n", prio);
+    fprintf(out, "epsil bench deadline: %.0f s per run, manoeuvre %s, SCHED_FIFO priority %d\n", o.duration_s,
+            o.manoeuvre, prio);
+    cJSON *root = cJSON_CreateObject();
+    cJSON_AddStringToObject(root, "bench", "deadline");
+    cJSON *arr = cJSON_AddArrayToObject(root, "runs");
+    int pass = 1, run = 0;
+    for (int i = 0; i < np; i++)
+        for (int f = 0; f < (fifo_ok ? 2 : 1); f++, run++)
+            cJSON_AddItemToArray(arr, deadline_one(&o, ps[i], f ? prio : 0, o.domain + 7 * run, out, &pass));
+    int rc = 0;
+    if (o.json && write_json(o.json, root) < 0)
+        rc = 1;
+    cJSON_Delete(root);
+    return rc ? rc : (pass ? 0 : 1);
+}

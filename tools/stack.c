@@ -1,0 +1,432 @@
+#include "tools/stack.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <libgen.h>
+#include <limits.h>
+#include <sched.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/prctl.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "core/clock.h"
+#include "dds/endpoint.h"
+#include "dds/profile.h"
+#include "dds/service.h"
+
+enum { ST_RIG, ST_FUSION, ST_GATEWAY, ST_SHAPER, ST_CTL_L, ST_CTL_R, ST_RECORDER, ST_N };
+
+static const struct {
+    const char *dir, *service;
+    int instance;
+    const char *label;
+} spec[ST_N] = {
+    { "rig-sim", "rig-sim", 0, "rig-sim" },
+    { "rack-fusion", "rack-fusion", 0, "rack-fusion" },
+    { "vehicle-gateway", "vehicle-gateway", 0, "vehicle-gateway" },
+    { "shaper", "shaper", 0, "shaper" },
+    { "actuator-controller", "actuator-controller", 0, "actuator-controller-left" },
+    { "actuator-controller", "actuator-controller", 1, "actuator-controller-right" },
+    { "recorder", "recorder", 0, "recorder" },
+};
+
+typedef struct stack_child {
+    pid_t pid;
+    int exited, status, present;
+    char exe[PATH_MAX];
+} stack_child;
+
+struct epsil_stack {
+    epsil_stack_opts o;
+    char services_dir[PATH_MAX];
+    char run_dir[PATH_MAX];
+    stack_child ch[ST_N];
+    pid_t roudi;
+    dds_entity_t pp, w_rc, r_st;
+    uint64_t rc_seq;
+    epsil_status_set set;
+};
+
+pid_t epsil_stack_spawn(char *const argv[], const char *log, const char *env_uri)
+{
+    pid_t pid = fork();
+    if (pid != 0)
+        return pid;
+    sigset_t none;
+    sigemptyset(&none);
+    sigprocmask(SIG_SETMASK, &none, NULL);
+    setpgid(0, 0);
+    prctl(PR_SET_PDEATHSIG, SIGTERM);
+    if (env_uri)
+        setenv("CYCLONEDDS_URI", env_uri, 1);
+    int fd = open(log, O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
+    if (fd >= 0) {
+        dup2(fd, 1);
+        dup2(fd, 2);
+    }
+    int nul = open("/dev/null", O_RDONLY);
+    if (nul >= 0)
+        dup2(nul, 0);
+    execv(argv[0], argv);
+    _exit(127);
+}
+
+static int find_services_dir(char *out, size_t n)
+{
+    const char *env = getenv("EPSIL_SERVICES_DIR");
+    if (env && *env) {
+        snprintf(out, n, "%s", env);
+        return 0;
+    }
+    char self[PATH_MAX];
+    ssize_t len = readlink("/proc/self/exe", self, sizeof self - 1);
+    if (len <= 0)
+        return -errno;
+    self[len] = 0;
+    char *dir = dirname(self);
+    /* build tree: BUILD/tools/epsil, BUILD/tests/X/Y; installed: side by side */
+    const char *cand[] = { "%s/../services", "%s/../../services", "%s" };
+    for (size_t i = 0; i < sizeof cand / sizeof cand[0]; i++) {
+        char probe[PATH_MAX + 64];
+        snprintf(out, n, cand[i], dir);
+        snprintf(probe, sizeof probe, "%s/rig-sim/epsil-rig-sim", out);
+        if (access(probe, X_OK) == 0)
+            return 0;
+        snprintf(probe, sizeof probe, "%s/epsil-rig-sim", out);
+        if (access(probe, X_OK) == 0)
+            return 0;
+    }
+    return -ENOENT;
+}
+
+int epsil_stack_exe(const epsil_stack *st, const char *name, char *out, size_t outlen)
+{
+    snprintf(out, outlen, "%s/%s/epsil-%s", st->services_dir, name, name);
+    if (access(out, X_OK) == 0)
+        return 0;
+    snprintf(out, outlen, "%s/epsil-%s", st->services_dir, name);
+    return access(out, X_OK) == 0 ? 0 : -ENOENT;
+}
+
+static int mkdir_p(const char *path)
+{
+    char tmp[PATH_MAX];
+    snprintf(tmp, sizeof tmp, "%s", path);
+    for (char *p = tmp + 1; *p; p++) {
+        if (*p == '/') {
+            *p = 0;
+            if (mkdir(tmp, 0777) != 0 && errno != EEXIST)
+                return -errno;
+            *p = '/';
+        }
+    }
+    if (mkdir(tmp, 0777) != 0 && errno != EEXIST)
+        return -errno;
+    return 0;
+}
+
+static void reap(epsil_stack *st)
+{
+    for (int i = 0; i < ST_N; i++) {
+        stack_child *c = &st->ch[i];
+        if (c->pid <= 0 || c->exited)
+            continue;
+        int s;
+        if (waitpid(c->pid, &s, WNOHANG) == c->pid) {
+            c->exited = 1;
+            c->status = s;
+        }
+    }
+}
+
+static void write_rc(epsil_stack *st, int command, const char *manoeuvre, double duration_s)
+{
+    epsil_RunControl rc;
+    memset(&rc, 0, sizeof rc);
+    rc.seq = st->rc_seq++;
+    rc.t_source_ns = epsil_now_ns();
+    rc.command = (uint8_t)command;
+    snprintf(rc.manoeuvre, sizeof rc.manoeuvre, "%s", manoeuvre ? manoeuvre : "");
+    rc.duration_s = duration_s;
+    dds_write(st->w_rc, &rc);
+}
+
+static int start_roudi(epsil_stack *st, epsil_error *err)
+{
+    if (epsil_roudi_running())
+        return 0; /* someone else's: used, left alone */
+    char deploy[PATH_MAX], toml[PATH_MAX + 16], log[PATH_MAX + 16];
+    snprintf(log, sizeof log, "%s/iox-roudi.log", st->run_dir);
+    char *argv_r[4] = { "/usr/bin/iox-roudi", NULL, NULL, NULL };
+    if (epsil_deploy_dir(deploy, sizeof deploy, NULL) == 0) {
+        snprintf(toml, sizeof toml, "%s/roudi.toml", deploy);
+        if (access(toml, R_OK) == 0) {
+            argv_r[1] = "-c";
+            argv_r[2] = toml;
+        }
+    }
+    st->roudi = epsil_stack_spawn(argv_r, log, NULL);
+    int64_t until = epsil_now_ns() + 10000000000LL;
+    while (!epsil_roudi_running() && epsil_now_ns() < until) {
+        int s;
+        if (waitpid(st->roudi, &s, WNOHANG) == st->roudi) {
+            st->roudi = 0;
+            break;
+        }
+        epsil_nap(20000000LL);
+    }
+    if (!epsil_roudi_running())
+        return epsil_fail(err, -EHOSTDOWN, "iox-roudi did not come up (log %s)", log);
+    return 0;
+}
+
+int epsil_stack_start(const epsil_stack_opts *o, epsil_stack **out, epsil_error *err)
+{
+    *out = NULL;
+    epsil_stack *st = calloc(1, sizeof *st);
+    if (!st)
+        return epsil_fail(err, -ENOMEM, "out of memory");
+    st->o = *o;
+    if (!st->o.profile)
+        st->o.profile = "shm";
+    if (st->o.ready_timeout_s <= 0)
+        st->o.ready_timeout_s = 30.0;
+    st->rc_seq = 1;
+    epsil_status_set_init(&st->set);
+    snprintf(st->run_dir, sizeof st->run_dir, "%s", o->run_dir ? o->run_dir : ".");
+    epsil_profile prof;
+    int rc = epsil_profile_parse(st->o.profile, &prof, err);
+    if (rc < 0)
+        goto fail;
+    if ((rc = mkdir_p(st->run_dir)) < 0) {
+        epsil_fail(err, rc, "cannot create %s: %s", st->run_dir, strerror(-rc));
+        goto fail;
+    }
+    if (o->services_dir)
+        snprintf(st->services_dir, sizeof st->services_dir, "%s", o->services_dir);
+    else if ((rc = find_services_dir(st->services_dir, sizeof st->services_dir)) < 0) {
+        epsil_fail(err, rc, "service executables not found next to this program (set EPSIL_SERVICES_DIR)");
+        goto fail;
+    }
+    for (int i = 0; i < ST_N; i++) {
+        if (i == ST_RECORDER && !o->record)
+            continue;
+        if (epsil_stack_exe(st, spec[i].dir, st->ch[i].exe, sizeof st->ch[i].exe) < 0) {
+            rc = epsil_fail(err, -ENOENT, "epsil-%s not found in %s (build it first)", spec[i].dir, st->services_dir);
+            goto fail;
+        }
+        st->ch[i].present = 1;
+    }
+    if (prof == EPSIL_PROFILE_SHM && (rc = start_roudi(st, err)) < 0)
+        goto fail;
+    if (o->rt_priority > 0) { /* our DDS threads must keep up with FIFO services (statuses, acks) */
+        struct sched_param sp = { .sched_priority = o->rt_priority > 1 ? o->rt_priority - 1 : 1 };
+        sched_setscheduler(0, SCHED_FIFO, &sp);
+    }
+    /* RunControl and ServiceStatus travel over UDP under both profiles (dds/qos.h): a net
+     * participant keeps this process off iceoryx */
+    st->pp = epsil_participant_create(EPSIL_PROFILE_NET, o->domain, err);
+    if (st->pp < 0) {
+        rc = st->pp;
+        st->pp = 0;
+        goto fail;
+    }
+    st->w_rc = epsil_writer_create(st->pp, prof, EPSIL_T_RUN_CONTROL, err);
+    st->r_st = epsil_reader_create(st->pp, prof, EPSIL_T_SERVICE_STATUS, err);
+    if (st->w_rc < 0 || st->r_st < 0) {
+        rc = -EIO;
+        goto fail;
+    }
+    char dom[16], dur[32], prio[16];
+    snprintf(dom, sizeof dom, "%d", o->domain);
+    snprintf(dur, sizeof dur, "%g", o->duration_s);
+    snprintf(prio, sizeof prio, "%d", o->rt_priority);
+    for (int i = 0; i < ST_N; i++) {
+        if (!st->ch[i].present)
+            continue;
+        char *av[24];
+        int n = 0;
+        av[n++] = st->ch[i].exe;
+        av[n++] = "--profile";
+        av[n++] = (char *)st->o.profile;
+        av[n++] = "--domain";
+        av[n++] = dom;
+        if (o->config) {
+            av[n++] = "--config";
+            av[n++] = (char *)o->config;
+        }
+        if (i != ST_RECORDER) {
+            if (o->rt_priority > 0) {
+                av[n++] = "--rt-priority";
+                av[n++] = prio;
+            }
+            if (o->lockstep)
+                av[n++] = "--lockstep";
+        }
+        if (i == ST_CTL_L || i == ST_CTL_R) {
+            av[n++] = "--side";
+            av[n++] = i == ST_CTL_L ? "left" : "right";
+        }
+        if (i == ST_GATEWAY) {
+            if (o->manoeuvre) {
+                av[n++] = "--manoeuvre";
+                av[n++] = (char *)o->manoeuvre;
+            }
+            if (o->duration_s > 0) {
+                av[n++] = "--duration";
+                av[n++] = dur;
+            }
+        }
+        if (i == ST_RECORDER) {
+            av[n++] = "--out";
+            av[n++] = (char *)o->record;
+        }
+        av[n] = NULL;
+        char log[PATH_MAX + 64];
+        snprintf(log, sizeof log, "%s/%s.log", st->run_dir, spec[i].label);
+        unlink(log);
+        st->ch[i].pid = epsil_stack_spawn(av, log, NULL);
+        if (st->ch[i].pid < 0) {
+            rc = epsil_fail(err, -errno, "fork %s: %s", spec[i].label, strerror(errno));
+            goto fail;
+        }
+    }
+    int64_t until = epsil_now_ns() + (int64_t)(st->o.ready_timeout_s * 1e9);
+    for (;;) {
+        epsil_status_set_poll(&st->set, st->r_st, epsil_now_ns());
+        reap(st);
+        int ready = 1;
+        for (int i = 0; i < ST_N; i++) {
+            if (!st->ch[i].present)
+                continue;
+            if (st->ch[i].exited) {
+                rc = epsil_fail(err, -ECHILD, "%s exited during start-up (log %s/%s.log)", spec[i].label,
+                                st->run_dir, spec[i].label);
+                goto fail;
+            }
+            if (!epsil_status_set_find(&st->set, spec[i].service, spec[i].instance))
+                ready = 0;
+        }
+        if (ready)
+            break;
+        if (epsil_now_ns() > until) {
+            rc = epsil_fail(err, -ETIMEDOUT, "services not ready after %.0f s (logs in %s)", st->o.ready_timeout_s,
+                            st->run_dir);
+            goto fail;
+        }
+        epsil_nap(50000000LL);
+    }
+    *out = st;
+    return 0;
+fail:
+    epsil_stack_stop(st, NULL);
+    epsil_stack_free(st);
+    return rc < 0 ? rc : -EIO;
+}
+
+int epsil_stack_arm(epsil_stack *st, const char *manoeuvre, double duration_s)
+{
+    write_rc(st, EPSIL_RC_ARM, manoeuvre, duration_s);
+    return 0;
+}
+
+int epsil_stack_poll(epsil_stack *st, epsil_error *err)
+{
+    if (st->r_st > 0)
+        epsil_status_set_poll(&st->set, st->r_st, epsil_now_ns());
+    reap(st);
+    for (int i = 0; i < ST_N; i++)
+        if (st->ch[i].present && st->ch[i].exited)
+            return epsil_fail(err, -ECHILD, "%s died during the run (log %s/%s.log)", spec[i].label, st->run_dir,
+                              spec[i].label);
+    return 0;
+}
+
+const epsil_status_set *epsil_stack_statuses(const epsil_stack *st)
+{
+    return &st->set;
+}
+
+static int all_exited(const epsil_stack *st)
+{
+    for (int i = 0; i < ST_N; i++)
+        if (st->ch[i].pid > 0 && !st->ch[i].exited)
+            return 0;
+    return 1;
+}
+
+static void signal_all(epsil_stack *st, int sig)
+{
+    for (int i = 0; i < ST_N; i++)
+        if (st->ch[i].pid > 0 && !st->ch[i].exited)
+            kill(st->ch[i].pid, sig);
+}
+
+int epsil_stack_stop(epsil_stack *st, epsil_error *err)
+{
+    if (!st)
+        return 0;
+    if (st->w_rc > 0)
+        write_rc(st, EPSIL_RC_STOP, st->o.manoeuvre, st->o.duration_s);
+    int64_t t0 = epsil_now_ns();
+    int termed = 0, killed = 0;
+    while (!all_exited(st)) {
+        reap(st);
+        if (st->r_st > 0)
+            epsil_status_set_poll(&st->set, st->r_st, epsil_now_ns());
+        int64_t el = epsil_now_ns() - t0;
+        if (!termed && (el > 3000000000LL || st->w_rc <= 0)) {
+            signal_all(st, SIGTERM);
+            termed = 1;
+        }
+        if (!killed && el > 8000000000LL) {
+            signal_all(st, SIGKILL);
+            killed = 1;
+        }
+        epsil_nap(20000000LL);
+    }
+    epsil_nap(100000000LL);
+    if (st->r_st > 0)
+        epsil_status_set_poll(&st->set, st->r_st, epsil_now_ns());
+    int rc = 0;
+    for (int i = 0; i < ST_N; i++) {
+        stack_child *c = &st->ch[i];
+        if (c->pid > 0 && c->exited && !(WIFEXITED(c->status) && WEXITSTATUS(c->status) == 0)) {
+            if (rc == 0)
+                epsil_fail(err, -ECHILD, "%s ended with %s %d (log %s/%s.log)", spec[i].label,
+                           WIFSIGNALED(c->status) ? "signal" : "status",
+                           WIFSIGNALED(c->status) ? WTERMSIG(c->status) : WEXITSTATUS(c->status), st->run_dir,
+                           spec[i].label);
+            rc = -ECHILD;
+        }
+        c->pid = 0;
+    }
+    if (st->pp > 0)
+        dds_delete(st->pp);
+    st->pp = st->w_rc = st->r_st = 0;
+    if (st->roudi > 0) {
+        kill(st->roudi, SIGTERM);
+        int64_t until = epsil_now_ns() + 5000000000LL;
+        int s;
+        while (waitpid(st->roudi, &s, WNOHANG) != st->roudi) {
+            if (epsil_now_ns() > until) {
+                kill(st->roudi, SIGKILL);
+                waitpid(st->roudi, &s, 0);
+                break;
+            }
+            epsil_nap(20000000LL);
+        }
+        st->roudi = 0;
+    }
+    return rc;
+}
+
+void epsil_stack_free(epsil_stack *st)
+{
+    free(st);
+}

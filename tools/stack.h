@@ -1,0 +1,55 @@
+/* A reusable launcher of the whole service stack on this host (what `epsil up` does, for the
+ * benchmarks and tests): iox-roudi for shm (deploy/roudi.toml; an already running one is used and
+ * left alone), the six services and optionally the recorder, each in its own process group with
+ * its log in run_dir, readiness from ServiceStatus, RunControl arm / stop, and a clean stop
+ * (RunControl stop, SIGTERM, SIGKILL, RouDi last).
+ *
+ *   epsil_stack *st; epsil_stack_start(&opts, &st, &err);
+ *   epsil_stack_arm(st, "weave60", 5.0);
+ *   while (...) { epsil_stack_poll(st, &err); ... epsil_stack_statuses(st) ... }
+ *   epsil_stack_stop(st, &err); epsil_stack_free(st); */
+#ifndef EPSIL_TOOLS_STACK_H
+#define EPSIL_TOOLS_STACK_H
+
+#include <sys/types.h>
+
+#include "core/error.h"
+#include "dds/status.h"
+
+typedef struct epsil_stack_opts {
+    const char *profile;       /* shm | net (default shm) */
+    int domain;
+    const char *config;        /* --config for every service, or NULL */
+    const char *manoeuvre;     /* vehicle-gateway --manoeuvre (NULL: its default) */
+    double duration_s;         /* vehicle-gateway --duration (<= 0: the manoeuvre's own) */
+    int rt_priority;           /* > 0: every service --rt-priority N (this process: N-1) */
+    int lockstep;              /* every service --lockstep */
+    const char *run_dir;       /* logs go to run_dir/NAME.log (created) */
+    const char *record;        /* recorder --out path, or NULL: no recorder */
+    const char *services_dir;  /* build tree's services/ or the install dir; NULL: found next to
+                                * this executable ($EPSIL_SERVICES_DIR first) */
+    double ready_timeout_s;    /* <= 0: 30 s */
+} epsil_stack_opts;
+
+typedef struct epsil_stack epsil_stack;
+
+/* Start everything and wait until each service has published a ServiceStatus. On failure every
+ * started process is stopped again. Returns 0 or negative errno (err names the service/log). */
+int epsil_stack_start(const epsil_stack_opts *o, epsil_stack **out, epsil_error *err);
+/* RunControl arm with this manoeuvre and duration (NULL / 0: the gateway's own). */
+int epsil_stack_arm(epsil_stack *st, const char *manoeuvre, double duration_s);
+/* Take pending statuses, reap children. Returns 0, or -ECHILD when a service died (err names it). */
+int epsil_stack_poll(epsil_stack *st, epsil_error *err);
+const epsil_status_set *epsil_stack_statuses(const epsil_stack *st);
+/* The path of the executable epsil-NAME in the stack's services dir. Returns 0 or -ENOENT. */
+int epsil_stack_exe(const epsil_stack *st, const char *name, char *out, size_t outlen);
+/* RunControl stop, wait (3 s), SIGTERM, SIGKILL (8 s), then RouDi if we started it; the last
+ * statuses are taken. Returns 0 when every service exited with status 0, else -ECHILD. */
+int epsil_stack_stop(epsil_stack *st, epsil_error *err);
+void epsil_stack_free(epsil_stack *st);
+
+/* fork + exec argv (argv[0] a path) with stdout/stderr to log (appended), its own process group,
+ * SIGTERM when this process dies; env_uri non-NULL: CYCLONEDDS_URI for the child. */
+pid_t epsil_stack_spawn(char *const argv[], const char *log, const char *env_uri);
+
+#endif
