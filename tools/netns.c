@@ -325,7 +325,9 @@ static int create(epsil_hosts *h, const char *tag, epsil_error *err)
     RUN(err, IP_BIN, "-n", br, "link", "set", "br0", "up");
     for (int i = 0; i < h->n; i++) {
         epsil_host *x = &h->host[i];
-        snprintf(x->ns, sizeof x->ns, "%s%s-%s", EPSIL_NETNS_PREFIX, tag, x->name);
+        char nsbuf[sizeof x->ns]; /* via a local: gcc -O0 -Wrestrict cannot tell tag from h */
+        snprintf(nsbuf, sizeof nsbuf, "%s%s-%s", EPSIL_NETNS_PREFIX, tag, x->name);
+        memcpy(x->ns, nsbuf, sizeof nsbuf);
         if ((rc = netns_add(x->ns, err)) < 0)
             return rc;
         char port[16], cidr[24];
