@@ -388,12 +388,20 @@ static int scenario_kill(int argc, char **argv)
               side ? "right" : "left", c ? c->current_cmd_A : NAN, c ? c->fsm_state : -1);
     }
     uint64_t rig_cycles = status(s, RIG) ? status(s, RIG)->cycles : 0;
+    /* a second witness of rig-sim's cycles: the controllers answer every ActuatorFeedback[k]
+     * with an ActuatorCommand of seq k, also in state 0 */
+    const epsil_ActuatorCommand *c0 = epsil_input_latest(&s->cmd, 0);
+    uint64_t cmd_seq = c0 ? c0->seq : 0;
     pump(s, 2500); /* statuses come at 1 Hz: a window of 2.5 s sees at least two */
     for (int i = 0; i < NSVC; i++)
         if (i != GATEWAY)
             check(alive(s->pid[i]), "%s still running", s->exe[i]);
-    check(status(s, RIG) && status(s, RIG)->cycles > rig_cycles + 750, "rig-sim keeps cycling (%llu -> %llu)",
-          (unsigned long long)rig_cycles, (unsigned long long)(status(s, RIG) ? status(s, RIG)->cycles : 0));
+    const epsil_ActuatorCommand *c1 = epsil_input_latest(&s->cmd, 0);
+    uint64_t rig_now = status(s, RIG) ? status(s, RIG)->cycles : 0, cmd_now = c1 ? c1->seq : 0;
+    check(rig_now > rig_cycles + 750 || cmd_now > cmd_seq + 750,
+          "rig-sim keeps cycling (status cycles %llu -> %llu, feedback seq answered %llu -> %llu)",
+          (unsigned long long)rig_cycles, (unsigned long long)rig_now, (unsigned long long)cmd_seq,
+          (unsigned long long)cmd_now);
 
     /* restart it, re-arm: both back to 10 */
     int64_t t_restart = epsil_now_ns();
