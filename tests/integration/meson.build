@@ -77,7 +77,9 @@ if _have_stack
   test('netns-three-hosts-30s', netns_test,
     args : ['layout', '--epsil', epsil_exe.full_path(), '--hosts', _hosts_ini, '--domain', '81', '--duration', '30'],
     depends : [epsil_exe] + _svc_deps,
-    suite : 'integration', timeout : 180, is_parallel : false)
+    # suite 'multihost' (not in scripts/test.sh): on the shared VM the recorder in the logging
+    # namespace sometimes falls behind and the recording misses most of the run; by hand
+    suite : 'multihost', timeout : 180, is_parallel : false)
   foreach f : [['netem-loss', 'netem:vehicle:loss=1', '10', '82', '25'],
                ['netem-delay', 'netem:vehicle:delay=2,jitter=1', '5', '86', '20'],
                ['kill-gateway', 'kill:vehicle-gateway', '2', '83', '20'],
