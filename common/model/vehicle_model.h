@@ -20,7 +20,8 @@
  *          dynamics). Loads are floored at 0 (wheel lift).
  *   Left wheels use the .tir side as is, right wheels the mirrored tyre (tyre.h).
  * No longitudinal dynamics (the speed is an input, no Fx, no pitch load transfer).
- * Integration: classical RK4 over one step, delta and u held over the step. */
+ * Integration: Heun (2nd order) for the body states with an exact exponential update of the
+ * relaxed slips, delta and u held over the step (vehicle_model.c). *
 #ifndef EPSIL_MODEL_VEHICLE_MODEL_H
 #define EPSIL_MODEL_VEHICLE_MODEL_H
 
