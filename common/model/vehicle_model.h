@@ -21,7 +21,7 @@
  *   Left wheels use the .tir side as is, right wheels the mirrored tyre (tyre.h).
  * No longitudinal dynamics (the speed is an input, no Fx, no pitch load transfer).
  * Integration: Heun (2nd order) for the body states with an exact exponential update of the
- * relaxed slips, delta and u held over the step (vehicle_model.c). *
+ * relaxed slips, delta and u held over the step (vehicle_model.c). */
 #ifndef EPSIL_MODEL_VEHICLE_MODEL_H
 #define EPSIL_MODEL_VEHICLE_MODEL_H
 
