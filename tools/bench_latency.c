@@ -127,19 +127,6 @@ static void run_dir_for(const bopts *o, const char *tag, char *out, size_t n)
         snprintf(out, n, "runs/bench-%ld/%s", (long)getpid(), tag);
 }
 
-static void mkdir_p(const char *path)
-{
-    char tmp[4096];
-    snprintf(tmp, sizeof tmp, "%s", path);
-    for (char *q = tmp + 1; *q; q++)
-        if (*q == '/') {
-            *q = 0;
-            mkdir(tmp, 0777);
-            *q = '/';
-        }
-    mkdir(tmp, 0777);
-}
-
 /* ---- ddsperf ------------------------------------------------------------------------------ */
 
 typedef struct ddsperf_result {
@@ -326,7 +313,7 @@ static cJSON *latency_one(const bopts *o, epsil_profile p, int domain, FILE *out
     int dp_started = 0;
     /* the stack needs ~1-2 s to come up: ddsperf starts with it and runs the same time */
     if (!o->no_ddsperf) {
-        mkdir_p(dir); /* the stack creates it too; ddsperf's logs need it first */
+        epsil_mkdir_p(dir); /* the stack creates it too; ddsperf's logs need it first */
         if (ddsperf_start(&dp, p, domain + 6, o->duration_s + 2.0, o->fifo, dir, &err) == 0)
             dp_started = 1;
         else

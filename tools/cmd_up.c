@@ -31,6 +31,7 @@
 #include "io/analyze.h"
 #include "io/progress.h"
 #include "tools/epsil.h"
+#include "tools/stack.h"
 #include "tools/netns.h"
 #include "tools/recording.h"
 #include "vehicle-gateway/vehicle-gateway.h"
@@ -136,23 +137,6 @@ static int find_exe(const char *name, char *out, size_t outlen)
         return 0;
     snprintf(out, outlen, "%s/epsil-%s", dir, name); /* installed side by side */
     return access(out, X_OK) == 0 ? 0 : -ENOENT;
-}
-
-static int mkdir_p(const char *path)
-{
-    char tmp[PATH_MAX];
-    snprintf(tmp, sizeof tmp, "%s", path);
-    for (char *p = tmp + 1; *p; p++) {
-        if (*p == '/') {
-            *p = 0;
-            if (mkdir(tmp, 0777) != 0 && errno != EEXIST)
-                return -errno;
-            *p = '/';
-        }
-    }
-    if (mkdir(tmp, 0777) != 0 && errno != EEXIST)
-        return -errno;
-    return 0;
 }
 
 /* fork + exec with stdout/stderr to logpath, own process group, TERM on parent death. */
@@ -1140,7 +1124,7 @@ int epsil_cmd_up(int argc, char **argv)
         strftime(stamp, sizeof stamp, "%Y%m%d-%H%M%S", &tm);
         snprintf(run_dir, sizeof u->run_dir, "runs/up-%s", stamp);
     }
-    if (mkdir_p(run_dir) < 0) {
+    if (epsil_mkdir_p(run_dir) < 0) {
         fprintf(stderr, "epsil up: cannot create %s: %s\n", run_dir, strerror(errno));
         free(u);
         return 1;

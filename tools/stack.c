@@ -113,7 +113,7 @@ int epsil_stack_exe(const epsil_stack *st, const char *name, char *out, size_t o
     return access(out, X_OK) == 0 ? 0 : -ENOENT;
 }
 
-static int mkdir_p(const char *path)
+int epsil_mkdir_p(const char *path)
 {
     char tmp[PATH_MAX];
     snprintf(tmp, sizeof tmp, "%s", path);
@@ -203,7 +203,7 @@ int epsil_stack_start(const epsil_stack_opts *o, epsil_stack **out, epsil_error 
     int rc = epsil_profile_parse(st->o.profile, &prof, err);
     if (rc < 0)
         goto fail;
-    if ((rc = mkdir_p(st->run_dir)) < 0) {
+    if ((rc = epsil_mkdir_p(st->run_dir)) < 0) {
         epsil_fail(err, rc, "cannot create %s: %s", st->run_dir, strerror(-rc));
         goto fail;
     }

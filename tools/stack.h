@@ -48,6 +48,9 @@ int epsil_stack_exe(const epsil_stack *st, const char *name, char *out, size_t o
 int epsil_stack_stop(epsil_stack *st, epsil_error *err);
 void epsil_stack_free(epsil_stack *st);
 
+/* mkdir -p: create path and its parents (0777 less umask); 0 or negative errno. */
+int epsil_mkdir_p(const char *path);
+
 /* fork + exec argv (argv[0] a path) with stdout/stderr to log (appended), its own process group,
  * SIGTERM when this process dies; env_uri non-NULL: CYCLONEDDS_URI for the child. */
 pid_t epsil_stack_spawn(char *const argv[], const char *log, const char *env_uri);
