@@ -21,6 +21,7 @@ void epsil_period_init(epsil_period *p, int64_t period_ns, int64_t start_ns)
     p->next_ns = start_ns + period_ns;
     p->cycles = 0;
     p->late = 0;
+    p->missed = 0;
     p->max_late_ns = 0;
 }
 
@@ -33,8 +34,10 @@ int64_t epsil_period_wait(epsil_period *p)
     int64_t late = now - p->next_ns;
     if (late < 0)
         late = 0;
-    if (late > p->period_ns)
+    if (late > p->period_ns) {
         p->late++;
+        p->missed += (uint64_t)(late / p->period_ns);
+    }
     if (late > p->max_late_ns)
         p->max_late_ns = late;
     p->cycles++;
@@ -57,7 +60,9 @@ int epsil_rt_setup(int fifo_priority, int cpu)
         struct sched_param sp = { .sched_priority = fifo_priority };
         if (sched_setscheduler(0, SCHED_FIFO, &sp) != 0)
             return -errno;
-        mlockall(MCL_CURRENT | MCL_FUTURE);
+        /* lock pages as they are touched: locking every mapping up front (Cyclone's thread
+         * stacks, the iceoryx segment) made each service's RSS 85 MB */
+        mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT);
     }
     return 0;
 }

@@ -12,6 +12,8 @@ typedef struct epsil_period {
     int64_t next_ns;        /* absolute deadline of the next wake-up */
     uint64_t cycles;
     uint64_t late;          /* wake-ups later than one period after their deadline */
+    uint64_t missed;        /* whole periods those late wake-ups left without a cycle (a wake-up
+                             * 13.4 ms late: 13), the unit a deadline monitor counts in */
     int64_t max_late_ns;
 } epsil_period;
 

@@ -5,7 +5,11 @@
 #include <stddef.h>
 #include <stdio.h>
 #include <string.h>
+#include <limits.h>
+#include <linux/futex.h>
+#include <sys/syscall.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "core/clock.h"
 #include "epsil_control.h"
@@ -189,8 +193,32 @@ int epsil_sample_valid(epsil_topic_id id, const void *s)
     }
 }
 
+void epsil_wake_init(epsil_wake *w)
+{
+    atomic_init(&w->arrivals, 0);
+    atomic_init(&w->sleeping, 0);
+}
+
+static long futex(_Atomic uint32_t *addr, int op, uint32_t val, const struct timespec *ts)
+{
+    return syscall(SYS_futex, (uint32_t *)addr, op, val, ts, NULL, 0);
+}
+
+/* Runs on a Cyclone thread: count, and a futex wake only if the service sleeps on this input.
+ * Ordering (all seq_cst): listener  arrivals++ ; load sleeping   vs   waiter  store sleeping ;
+ * futex checks arrivals. Either the listener sees the sleeper or the futex sees the count. */
+static void on_data_available(dds_entity_t reader, void *arg)
+{
+    (void)reader;
+    epsil_input *in = arg;
+    epsil_wake *w = in->wake;
+    atomic_fetch_add(&w->arrivals, 1);
+    if (atomic_load(&w->sleeping) && atomic_load(&in->wanted))
+        futex(&w->arrivals, FUTEX_WAKE_PRIVATE, INT_MAX, NULL);
+}
+
 int epsil_input_open(epsil_input *in, dds_entity_t pp, epsil_profile p, epsil_topic_id id, int only_key,
-                     epsil_monitor *mon, int64_t period_ns, epsil_error *err)
+                     epsil_monitor *mon, int64_t period_ns, epsil_wake *wake, epsil_error *err)
 {
     memset(in, 0, sizeof *in);
     const epsil_topic_info *t = epsil_topic_get(id);
@@ -213,8 +241,18 @@ int epsil_input_open(epsil_input *in, dds_entity_t pp, epsil_profile p, epsil_to
             return epsil_fail(err, idx, "monitor full adding %s", name);
         in->mon_idx[k] = idx;
     }
+    in->wake = wake;
+    atomic_init(&in->wanted, 0);
     in->reader = epsil_reader_create(pp, p, id, err);
-    return in->reader < 0 ? in->reader : 0;
+    if (in->reader < 0 || !wake)
+        return in->reader < 0 ? in->reader : 0;
+    dds_listener_t *l = dds_create_listener(in);
+    dds_lset_data_available(l, on_data_available);
+    dds_return_t lr = dds_set_listener(in->reader, l);
+    dds_delete_listener(l);
+    if (lr != DDS_RETCODE_OK)
+        return epsil_fail(err, -EIO, "dds_set_listener %s: %s", t->name, dds_strretcode(lr));
+    return 0;
 }
 
 int epsil_input_poll(epsil_input *in, int64_t now_ns)
@@ -223,6 +261,8 @@ int epsil_input_poll(epsil_input *in, int64_t now_ns)
     void *ptrs[8] = { 0 };
     dds_sample_info_t infos[8];
     int accepted = 0;
+    if (in->wake)
+        in->seen = atomic_load(&in->wake->arrivals);
     for (;;) {
         dds_return_t n = dds_take_mask(in->reader, ptrs, infos, 8, 8, EPSIL_TAKE_MASK);
         if (n <= 0)
@@ -308,23 +348,51 @@ void epsil_nap(int64_t ns)
     clock_nanosleep(CLOCK_MONOTONIC, 0, &ts, NULL);
 }
 
-int epsil_inputs_wait(epsil_input *const *ins, int n, uint64_t seq, int64_t deadline_ns, int64_t nap_ns)
+int epsil_inputs_block(epsil_input *const *ins, int n, int64_t timeout_ns)
 {
+    if (timeout_ns < 0)
+        timeout_ns = 0;
+    struct timespec ts = { .tv_sec = timeout_ns / 1000000000LL, .tv_nsec = timeout_ns % 1000000000LL };
+    epsil_wake *w = n > 0 ? ins[0]->wake : NULL;
+    if (!w) {
+        clock_nanosleep(CLOCK_MONOTONIC, 0, &ts, NULL);
+        return 0;
+    }
+    /* the oldest poll's snapshot: an arrival after it may not have been taken */
+    uint32_t now_count = atomic_load(&w->arrivals), snap = ins[0]->seen;
+    for (int i = 1; i < n; i++)
+        if (now_count - ins[i]->seen > now_count - snap)
+            snap = ins[i]->seen;
+    for (int i = 0; i < n; i++)
+        atomic_store(&ins[i]->wanted, 1);
+    atomic_store(&w->sleeping, 1);
+    long r = futex(&w->arrivals, FUTEX_WAIT_PRIVATE, snap, &ts); /* EAGAIN at once if counted since */
+    int e = r < 0 ? errno : 0;
+    atomic_store(&w->sleeping, 0);
+    for (int i = 0; i < n; i++)
+        atomic_store(&ins[i]->wanted, 0);
+    return !(r < 0 && e == ETIMEDOUT);
+}
+
+int epsil_inputs_wait(epsil_input *const *ins, int n, uint64_t seq, int64_t deadline_ns)
+{
+    epsil_input *pending[8];
     for (;;) {
         int64_t now = epsil_now_ns();
-        int all = 1;
+        int np = 0;
         for (int i = 0; i < n; i++) {
             if (!has_all(ins[i], seq)) {
                 epsil_input_poll(ins[i], now);
-                if (!has_all(ins[i], seq))
-                    all = 0;
+                if (!has_all(ins[i], seq) && np < 8)
+                    pending[np++] = ins[i];
             }
         }
-        if (all)
+        if (np == 0)
             return 1;
         if (now >= deadline_ns)
             return 0;
-        int64_t left = deadline_ns - now;
-        epsil_nap(left < nap_ns ? left : nap_ns);
+        /* all are needed: sleep on the first pending one only (callers list the last to arrive
+         * first), so the earlier arrivals do not each cost a wake-up */
+        epsil_inputs_block(pending, 1, deadline_ns - now);
     }
 }

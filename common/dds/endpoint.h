@@ -6,6 +6,7 @@
 #define EPSIL_DDS_ENDPOINT_H
 
 #include <stddef.h>
+#include <stdatomic.h>
 #include <stdint.h>
 
 #include <dds/dds.h>
@@ -72,6 +73,16 @@ int64_t epsil_sample_t_source(epsil_topic_id id, const void *sample);
 /* 1 if every floating-point field of a control sample is finite (side in 0..1 for keyed). */
 int epsil_sample_valid(epsil_topic_id id, const void *sample);
 
+/* One per waiting thread (a service): the data-available listeners of its inputs count arrivals
+ * here and wake the thread with a futex only when it sleeps on one of the inputs it wants. A
+ * wait costs one futex syscall and one wake-up per awaited arrival, nothing per other arrival
+ * (on this paravirtualised VM every kernel entry costs several microseconds). */
+typedef struct epsil_wake {
+    _Atomic uint32_t arrivals;
+    _Atomic int sleeping;
+} epsil_wake;
+void epsil_wake_init(epsil_wake *w);
+
 typedef struct epsil_input {
     dds_entity_t reader;
     epsil_topic_id topic;
@@ -83,12 +94,16 @@ typedef struct epsil_input {
     int fresh[2];                         /* kept sample not consumed yet (epsil_input_take_new) */
     unsigned char buf[2][EPSIL_SAMPLE_MAX];
     uint64_t dds_missed_total;
+    epsil_wake *wake;                     /* the waiting thread's (NULL: poll only) */
+    _Atomic int wanted;                   /* the thread sleeps until this input has data */
+    uint32_t seen;                        /* wake->arrivals when the last poll began */
 } epsil_input;
 
 /* Create the reader and its monitor row(s) ("Topic" or "Topic/L", "Topic/R"); only_key: keyed
- * topics, -1 for both sides or the side to keep (the other is ignored). */
+ * topics, -1 for both sides or the side to keep (the other is ignored). wake: the thread's wake
+ * word (outlives the reader; NULL: no listener, epsil_inputs_block only sleeps). */
 int epsil_input_open(epsil_input *in, dds_entity_t pp, epsil_profile p, epsil_topic_id id, int only_key,
-                     epsil_monitor *mon, int64_t period_ns, epsil_error *err);
+                     epsil_monitor *mon, int64_t period_ns, epsil_wake *wake, epsil_error *err);
 /* Take everything pending (never blocks): each sample is checked (valid, newer seq) and counted by
  * the monitor; accepted ones replace the kept sample of their key. Returns samples accepted. */
 int epsil_input_poll(epsil_input *in, int64_t now_ns);
@@ -101,9 +116,16 @@ const void *epsil_input_take_new(epsil_input *in, int key);
 /* DDS requested-deadline-missed status into the monitor (net profile; no-op otherwise). */
 void epsil_input_dds_status(epsil_input *in);
 
-/* Poll the inputs until each has a sample for cycle seq (keys: all kept ones) or until
- * deadline_ns (CLOCK_MONOTONIC), napping nap_ns between tries. Returns 1 if all arrived. */
-int epsil_inputs_wait(epsil_input *const *ins, int n, uint64_t seq, int64_t deadline_ns, int64_t nap_ns);
+/* Sleep until one of the inputs (all with the same wake) may have data its last epsil_input_poll
+ * did not take (an arrival counted since the oldest of their polls: nothing is lost, a wake may
+ * be spurious), or for timeout_ns (futex: CLOCK_MONOTONIC; Cyclone's own waitset timeouts
+ * follow CLOCK_REALTIME). The readers' data-available listeners run on Cyclone's receive (UDP)
+ * or iceoryx listener (shm) threads. Returns 1 when woken by data, 0 on timeout. */
+int epsil_inputs_block(epsil_input *const *ins, int n, int64_t timeout_ns);
+/* Take from the inputs until each has a sample for cycle seq (keys: all kept ones) or until
+ * deadline_ns (CLOCK_MONOTONIC), sleeping on the first still missing one in between (list the
+ * input expected last first: one wake-up per cycle). Returns 1 if all arrived. */
+int epsil_inputs_wait(epsil_input *const *ins, int n, uint64_t seq, int64_t deadline_ns);
 
 /* Sleep ns on CLOCK_MONOTONIC (short polling naps). */
 void epsil_nap(int64_t ns);

@@ -125,6 +125,7 @@ int epsil_svc_init(epsil_svc *s, const char *name, int instance, const epsil_svc
     s->pp = s->rc_reader = s->status_writer = 0;
     s->t_start_ns = epsil_now_ns();
     epsil_monitor_init(&s->mon);
+    epsil_wake_init(&s->wake);
     int rc = epsil_profile_parse(a->profile, &s->profile, err);
     if (rc < 0)
         return rc;
@@ -132,7 +133,7 @@ int epsil_svc_init(epsil_svc *s, const char *name, int instance, const epsil_svc
     if (a->config && (rc = epsil_params_load(&s->params, a->config, err)) < 0)
         return rc;
     s->period_ns = (int64_t)(s->params.sim.dt_s * 1e9 + 0.5);
-    /* the polling naps are tens of us: the default 50 us timer slack would dominate them */
+    /* the companion deadlines are fractions of a period: the default 50 us slack would blur them */
     prctl(PR_SET_TIMERSLACK, 1UL, 0, 0, 0);
     /* block before DDS starts its threads so they inherit the mask and signals reach the fd */
     sigset_t set;
@@ -168,7 +169,7 @@ int epsil_svc_input(epsil_svc *s, epsil_input *in, epsil_topic_id id, int only_k
 {
     if (s->n_inputs >= EPSIL_MON_MAX_INPUTS)
         return epsil_fail(err, -ENOSPC, "too many inputs");
-    int rc = epsil_input_open(in, s->pp, s->profile, id, only_key, &s->mon, s->period_ns, err);
+    int rc = epsil_input_open(in, s->pp, s->profile, id, only_key, &s->mon, s->period_ns, &s->wake, err);
     if (rc < 0)
         return rc;
     s->inputs[s->n_inputs++] = in;
@@ -292,6 +293,7 @@ void epsil_svc_fini(epsil_svc *s)
         dds_delete(s->pp);
         s->pp = 0;
     }
+
     if (s->sigfd >= 0)
         close(s->sigfd);
     s->sigfd = -1;
@@ -309,10 +311,7 @@ int64_t epsil_svc_companion_deadline(const epsil_svc *s, int64_t t_source_ns, do
     return now + budget / 4;
 }
 
-#define EPSIL_TRIGGER_EARLY_NS 150000LL  /* start polling this long before the expected arrival */
-#define EPSIL_TRIGGER_IDLE_NAP_NS 250000LL
-
-const void *epsil_svc_wait_trigger(epsil_svc *s, epsil_input *in, int key, int64_t nap_ns)
+const void *epsil_svc_wait_trigger(epsil_svc *s, epsil_input *in, int key)
 {
     for (;;) {
         int64_t now = epsil_now_ns();
@@ -327,17 +326,9 @@ const void *epsil_svc_wait_trigger(epsil_svc *s, epsil_input *in, int key, int64
             s->last_trigger_ns = now;
             return x;
         }
-        int64_t nap = nap_ns;
-        int64_t expect = s->last_trigger_ns + s->period_ns - EPSIL_TRIGGER_EARLY_NS;
-        if (s->last_trigger_ns == 0 || now - s->last_trigger_ns > 3 * s->period_ns)
-            nap = EPSIL_TRIGGER_IDLE_NAP_NS; /* silent input: no need to spin */
-        else if (now < expect)
-            nap = expect - now;
-        if (now + nap > s->next_poll_ns)
-            nap = s->next_poll_ns - now;
-        if (nap < 1000)
-            nap = 1000;
-        epsil_nap(nap);
+        /* blocks on the arrival; wakes once a period for signals, RunControl and the status */
+        epsil_input *one[1] = { in };
+        epsil_inputs_block(one, 1, s->next_poll_ns - now);
     }
 }
 

@@ -61,6 +61,7 @@ typedef struct epsil_svc {
     uint64_t arm_count;           /* arm commands received (edges) */
     epsil_RunControl rc;          /* last RunControl received */
     epsil_monitor mon;
+    epsil_wake wake;              /* the inputs' listeners wake the service's thread here */
     epsil_input *inputs[EPSIL_MON_MAX_INPUTS]; /* for the DDS deadline status (net) */
     int n_inputs;
     epsil_status_counters counters;
@@ -116,11 +117,10 @@ void epsil_svc_publish_status(epsil_svc *s);
 /* Last status, STOPPING, delete the participant. */
 void epsil_svc_fini(epsil_svc *s);
 
-/* Wait for the next sample of a trigger input (key: its side, 0 if unkeyed), polling without
- * blocking: sleeps until shortly before the expected arrival (last arrival + period), then naps
- * nap_ns between takes; backs off when the input has been silent for several periods. Runs
- * epsil_svc_poll about once a period. Returns the sample, or NULL when the service must stop. */
-const void *epsil_svc_wait_trigger(epsil_svc *s, epsil_input *in, int key, int64_t nap_ns);
+/* Wait for the next sample of a trigger input (key: its side, 0 if unkeyed): blocks on its
+ * arrival (epsil_inputs_block), waking at least once a period to run epsil_svc_poll. Returns
+ * the sample, or NULL when the service must stop. */
+const void *epsil_svc_wait_trigger(epsil_svc *s, epsil_input *in, int key);
 
 /* Deadline for the companions of a trigger sample stamped t_source_ns: t_source + fraction of the
  * period when the stamp is from this clock (same host), else now + fraction/4 of a period. */

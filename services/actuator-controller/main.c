@@ -11,7 +11,6 @@
 #include "dds/service.h"
 
 #define TAG "actuator-controller"
-#define NAP_NS 10000LL
 #define COMPANION_FRACTION 0.85
 #define LATE_MAX_CYCLES 2 /* a companion up to this many cycles behind still counts as fresh */
 
@@ -77,13 +76,13 @@ int main(int argc, char **argv)
     int last_state = -1;
     int exit_code = 0;
     for (;;) {
-        const epsil_ActuatorFeedback *fb = epsil_svc_wait_trigger(&s, &in_fb, side, NAP_NS);
+        const epsil_ActuatorFeedback *fb = epsil_svc_wait_trigger(&s, &in_fb, side);
         if (!fb)
             break;
         int64_t t0 = epsil_now_ns();
         uint64_t k = fb->seq;
         epsil_input *comp[2] = { &in_tgt, &in_rack };
-        epsil_inputs_wait(comp, 2, k, epsil_svc_companion_deadline(&s, fb->t_source_ns, COMPANION_FRACTION), NAP_NS);
+        epsil_inputs_wait(comp, 2, k, epsil_svc_companion_deadline(&s, fb->t_source_ns, COMPANION_FRACTION));
         epsil_actctl_inputs in = {
             .target = companion(&in_tgt, k, s.lockstep, &used_tgt, &have_tgt),
             .rack = companion(&in_rack, k, s.lockstep, &used_rack, &have_rack),

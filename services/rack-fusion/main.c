@@ -9,7 +9,6 @@
 #include "rack-fusion/rack-fusion.h"
 
 #define TAG "rack-fusion"
-#define NAP_NS 10000LL
 #define COMPANION_FRACTION 0.30 /* of the period after the sensors' stamp */
 
 int main(int argc, char **argv)
@@ -43,13 +42,13 @@ int main(int argc, char **argv)
 
     int exit_code = 0;
     for (;;) {
-        const epsil_RigSensors *sens = epsil_svc_wait_trigger(&s, &in_sens, 0, NAP_NS);
+        const epsil_RigSensors *sens = epsil_svc_wait_trigger(&s, &in_sens, 0);
         if (!sens)
             break;
         int64_t t0 = epsil_now_ns();
         uint64_t k = sens->seq;
         epsil_input *comp[1] = { &in_fb };
-        epsil_inputs_wait(comp, 1, k, epsil_svc_companion_deadline(&s, sens->t_source_ns, COMPANION_FRACTION), NAP_NS);
+        epsil_inputs_wait(comp, 1, k, epsil_svc_companion_deadline(&s, sens->t_source_ns, COMPANION_FRACTION));
         epsil_RackState rack;
         memset(&rack, 0, sizeof rack);
         rc = epsil_fusion_step(fu, sens, epsil_input_get(&in_fb, 0, k), epsil_input_get(&in_fb, 1, k), &rack);

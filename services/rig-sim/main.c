@@ -1,8 +1,8 @@
 /* epsil-rig-sim: the clock master. Every period: take ActuatorCommand[k] (non-blocking; a side
  * whose command for k is not there is late: hold), step the plant to k+1, stamp t_source_ns and
  * publish RigSensors[k+1] + ActuatorFeedback[k+1] (left, right). Between publishing and the next
- * tick it polls for the commands with short naps, so the monitor's ActuatorCommand latency is
- * the chain's (rig-sim -> ... -> controllers -> rig-sim), not the wait until the tick.
+ * tick it blocks on the commands' arrival, so the monitor's ActuatorCommand latency is the
+ * chain's (rig-sim -> ... -> controllers -> rig-sim), not the wait until the tick.
  * --lockstep: no clock; cycle 0 starts once armed, and k -> k+1 waits (bounded, 5 s) for both
  * ActuatorCommand[k] and DriverCommand[k+1] (dds/service.h). */
 #include <stdio.h>
@@ -14,7 +14,6 @@
 #include "rig-sim/rig-sim.h"
 
 #define TAG "rig-sim"
-#define NAP_NS 20000LL
 #define TICK_MARGIN_NS 60000LL   /* stop watching for commands this long before the tick */
 #define ARM_SETTLE_NS 500000000LL /* lockstep: after the arm, let it reach every service */
 
@@ -103,7 +102,8 @@ int main(int argc, char **argv)
                         break;
                     next_svc = now + s.period_ns;
                 }
-                epsil_nap(NAP_NS / 2);
+                epsil_input *both[2] = { &in_cmd, &in_drv };
+                epsil_inputs_block(both, 2, next_svc - now);
             }
             if (s.stop)
                 break;
@@ -116,7 +116,8 @@ int main(int argc, char **argv)
                 if (cycle_inputs_in(&in_cmd, &in_drv, k, 0) || left <= 0 ||
                     !(epsil_input_latest(&in_cmd, 0) && epsil_input_latest(&in_cmd, 1)))
                     break; /* (no controller up yet: nothing to watch for) */
-                epsil_nap(left < NAP_NS ? left : NAP_NS);
+                epsil_input *one[1] = { &in_cmd };
+                epsil_inputs_block(one, 1, left);
             }
             epsil_period_wait(&per);
         }

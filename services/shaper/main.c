@@ -12,7 +12,6 @@
 #include "shaper/shaper.h"
 
 #define TAG "shaper"
-#define NAP_NS 10000LL
 #define COMPANION_FRACTION 0.65
 
 int main(int argc, char **argv)
@@ -56,13 +55,13 @@ int main(int argc, char **argv)
 
     int exit_code = 0;
     for (;;) {
-        const epsil_TieRodTarget *tgt = epsil_svc_wait_trigger(&s, &in_tgt, 0, NAP_NS);
+        const epsil_TieRodTarget *tgt = epsil_svc_wait_trigger(&s, &in_tgt, 0);
         if (!tgt)
             break;
         int64_t t0 = epsil_now_ns();
         uint64_t k = tgt->seq;
         epsil_input *comp[1] = { &in_rack };
-        epsil_inputs_wait(comp, 1, k, epsil_svc_companion_deadline(&s, tgt->t_source_ns, COMPANION_FRACTION), NAP_NS);
+        epsil_inputs_wait(comp, 1, k, epsil_svc_companion_deadline(&s, tgt->t_source_ns, COMPANION_FRACTION));
         epsil_TieRodCommand cmd;
         memset(&cmd, 0, sizeof cmd);
         int preroll = 0;
@@ -70,7 +69,7 @@ int main(int argc, char **argv)
             int st[2] = { -1, -1 };
             if (k > 0) {
                 epsil_input *c1[1] = { &in_acmd };
-                epsil_inputs_wait(c1, 1, k - 1, epsil_now_ns() + EPSIL_LOCKSTEP_WAIT_NS, NAP_NS);
+                epsil_inputs_wait(c1, 1, k - 1, epsil_now_ns() + EPSIL_LOCKSTEP_WAIT_NS);
                 for (int i = 0; i < 2; i++) {
                     const epsil_ActuatorCommand *c = epsil_input_get(&in_acmd, i, k - 1);
                     st[i] = c ? c->fsm_state : -1;

@@ -16,7 +16,6 @@
 #include "vehicle-gateway/vehicle-gateway.h"
 
 #define TAG "vehicle-gateway"
-#define NAP_NS 10000LL
 
 int main(int argc, char **argv)
 {
@@ -71,7 +70,7 @@ int main(int argc, char **argv)
     int have_hold = 0;
     double hold_N[2] = { 0.0, 0.0 };
     for (;;) {
-        const epsil_RackState *rack = epsil_svc_wait_trigger(&s, &in_rack, 0, NAP_NS);
+        const epsil_RackState *rack = epsil_svc_wait_trigger(&s, &in_rack, 0);
         if (!rack)
             break;
         if (s.lockstep && !s.armed)
@@ -124,7 +123,7 @@ int main(int argc, char **argv)
             int st[2] = { -1, -1 };
             if (rack->seq > 0) {
                 epsil_input *comp[1] = { &in_acmd };
-                epsil_inputs_wait(comp, 1, rack->seq - 1, epsil_now_ns() + EPSIL_LOCKSTEP_WAIT_NS, NAP_NS);
+                epsil_inputs_wait(comp, 1, rack->seq - 1, epsil_now_ns() + EPSIL_LOCKSTEP_WAIT_NS);
                 for (int i = 0; i < 2; i++) {
                     const epsil_ActuatorCommand *c = epsil_input_get(&in_acmd, i, rack->seq - 1);
                     st[i] = c ? c->fsm_state : -1;

@@ -346,7 +346,7 @@ static int scenario_kill(int argc, char **argv)
     s->w_rc = epsil_writer_create(s->pp, prof, EPSIL_T_RUN_CONTROL, &err);
     s->r_st = epsil_reader_create(s->pp, prof, EPSIL_T_SERVICE_STATUS, &err);
     epsil_monitor_init(&s->mon);
-    epsil_input_open(&s->cmd, s->pp, prof, EPSIL_T_ACTUATOR_COMMAND, -1, &s->mon, 1000000, &err);
+    epsil_input_open(&s->cmd, s->pp, prof, EPSIL_T_ACTUATOR_COMMAND, -1, &s->mon, 1000000, NULL, &err);
     epsil_status_set_init(&s->st);
 
     for (int i = 0; i < NSVC; i++)
