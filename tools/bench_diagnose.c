@@ -38,6 +38,8 @@ int epsil_bench_diagnose(int ncases, FILE *out)
     int n_eff = 0, n_ok = 0, n_p10 = 0, n_p20 = 0, n_clean = 0, n_false = 0, n_err = 0, n_any = 0;
     double gain_sum = 0.0, cut_sum = 0.0, t_sum = 0.0;
     int n_cut = 0;
+    int conf[EPSIL_FX_COUNT][EPSIL_FX_COUNT + 1]; /* truth x top finding (last: none) */
+    memset(conf, 0, sizeof conf);
     const double dur = 20.0;
     fprintf(out, "bench diagnose: %d generated cases of %.0f s (1 kHz, sensor noise of appendix D), "
                  "one hidden effect or none (every 14th case)\n", ncases, dur);
@@ -92,6 +94,13 @@ int epsil_bench_diagnose(int ncases, FILE *out)
                 ex += pow(r.baseline_rmse[c] / r.noise[c], 2) / EPSIL_DIAG_NCH;
             int excited = sqrt(ex) > opt.min_excess;
             n_exc += excited;
+            int top = r.nfindings > 0 ? r.findings[0].effect : EPSIL_FX_COUNT;
+            conf[e][top]++;
+            if (top != e)
+                fprintf(out, "  miss: case %d %s (%s, truth %.4g, baseline %.2f x noise) -> %s%s\n", i,
+                        epsil_diag_effect_name(e), epsil_gen_manoeuvre_names[g.manoeuvre],
+                        g.effects[0].params[0], sqrt(ex), top < EPSIL_FX_COUNT ? epsil_diag_effect_name(top) : "none",
+                        excited ? "" : " (not excited)");
             if (r.nfindings > 0 && r.findings[0].effect == e) {
                 n_exc_ok += excited;
                 n_ok++;
@@ -112,6 +121,19 @@ int epsil_bench_diagnose(int ncases, FILE *out)
         fprintf(out, "  %-20s %6d %8.0f%% %8.0f%%\n", epsil_diag_effect_name(e), per_eff[e],
                 per_eff[e] ? 100.0 * per_ok[e] / per_eff[e] : 0.0,
                 per_ok[e] ? 100.0 * per_p10[e] / per_ok[e] : 0.0);
+    fprintf(out, "confusion (truth: top findings other than the truth):\n");
+    for (int e = 0; e < EPSIL_FX_COUNT; e++) {
+        int any = 0;
+        for (int k = 0; k <= EPSIL_FX_COUNT; k++)
+            if (k != e && conf[e][k]) {
+                if (!any)
+                    fprintf(out, "  %-20s ->", epsil_diag_effect_name(e));
+                any = 1;
+                fprintf(out, " %s %d", k < EPSIL_FX_COUNT ? epsil_diag_effect_name(k) : "none", conf[e][k]);
+            }
+        if (any)
+            fprintf(out, "\n");
+    }
     fprintf(out, "correct top effect: %d/%d = %.1f %% (some finding: %.1f %%)\n", n_ok, n_eff,
             n_eff ? 100.0 * n_ok / n_eff : 0.0, n_eff ? 100.0 * n_any / n_eff : 0.0);
     fprintf(out, "correct top effect where the manoeuvre excites it (baseline above 1.15 x noise): "

@@ -55,7 +55,9 @@ struct epsil_actctl {
     epsil_RackState rack;
     epsil_ActuatorFeedback fb;
     unsigned miss_target, miss_rack, miss_fb; /* consecutive */
+    int why_target, why_rack, why_fb;          /* EPSIL_ACTCTL_MISS_* of the last miss */
     uint64_t rejected;
+    epsil_actctl_trip trip;                    /* the last trip to 0 */
 
     /* output shaping */
     double fade;             /* 0..1 fade-in of the target in state 10 */
@@ -131,6 +133,16 @@ static int seq_new(int have, uint64_t last, uint64_t seq)
     return !have || seq > last;
 }
 
+/* Why an input is stale this cycle: absent, a repeated/old seq, or invalid content. */
+static int miss_why(const void *x, int ok_content, int ok_seq)
+{
+    if (!x)
+        return EPSIL_ACTCTL_MISS_ABSENT;
+    if (!ok_content)
+        return EPSIL_ACTCTL_MISS_INVALID;
+    return ok_seq ? EPSIL_ACTCTL_MISS_NONE : EPSIL_ACTCTL_MISS_OLD_SEQ;
+}
+
 /* Each input: accepted (held, miss count cleared) or stale (NULL or rejected: miss counted). */
 static int target_ok(const epsil_actctl *c, const epsil_TieRodCommand *t)
 {
@@ -163,6 +175,10 @@ static void accept_inputs(epsil_actctl *c, const epsil_actctl_inputs *in)
     } else {
         c->rejected += t != NULL;
         c->miss_target++;
+        c->why_target = !t ? EPSIL_ACTCTL_MISS_ABSENT
+                           : miss_why(t, isfinite(c->side == 0 ? t->force_left_N : t->force_right_N) &&
+                                             fabs(c->side == 0 ? t->force_left_N : t->force_right_N) <= c->cp.force_limit_N,
+                                      seq_new(c->have_target, c->seq_target, t->seq));
     }
     const epsil_RackState *k = in->rack;
     if (k && rack_ok(c, k)) {
@@ -174,6 +190,8 @@ static void accept_inputs(epsil_actctl *c, const epsil_actctl_inputs *in)
     } else {
         c->rejected += k != NULL;
         c->miss_rack++;
+        c->why_rack = !k ? EPSIL_ACTCTL_MISS_ABSENT
+                         : (seq_new(c->have_rack, c->seq_rack, k->seq) ? EPSIL_ACTCTL_MISS_INVALID : EPSIL_ACTCTL_MISS_OLD_SEQ);
     }
     const epsil_ActuatorFeedback *b = in->fb;
     if (b && fb_ok(c, b)) {
@@ -185,6 +203,8 @@ static void accept_inputs(epsil_actctl *c, const epsil_actctl_inputs *in)
     } else {
         c->rejected += b != NULL;
         c->miss_fb++;
+        c->why_fb = !b ? EPSIL_ACTCTL_MISS_ABSENT
+                       : (seq_new(c->have_fb, c->seq_fb, b->seq) ? EPSIL_ACTCTL_MISS_INVALID : EPSIL_ACTCTL_MISS_OLD_SEQ);
     }
 }
 
@@ -225,6 +245,26 @@ int epsil_actctl_step(epsil_actctl *c, const epsil_actctl_inputs *in, epsil_Actu
 
     double i_cmd = 0.0;
     if (tripped) {
+        epsil_actctl_trip *tr = &c->trip;
+        tr->count++;
+        tr->from_state = prev_state;
+        tr->fault = c->fsm.last_fault;
+        tr->seq = in->fb ? in->fb->seq : c->seq_fb;
+        tr->miss[0] = c->miss_target;
+        tr->miss[1] = c->miss_rack;
+        tr->miss[2] = c->miss_fb;
+        tr->why[0] = c->why_target;
+        tr->why[1] = c->why_rack;
+        tr->why[2] = c->why_fb;
+        tr->have[0] = c->have_target;
+        tr->have[1] = c->have_rack;
+        tr->have[2] = c->have_fb;
+        tr->stale_limit = c->cp.stale_limit_cycles;
+        tr->drive_fault = c->have_fb && c->fb.drive_fault;
+        tr->rod_pos_m = c->fb.rod_pos_m;
+        tr->stroke_limit_m = c->cp.stroke_limit_m;
+        tr->target_N = c->target_N;
+        tr->force_limit_N = c->cp.force_limit_N;
         c->ramping = 1;
         int n = (int)ceil(c->cp.ramp_time_s / c->dt_s - 1e-9);
         c->ramp_step_A = n > 0 ? c->i_last_A / n : c->i_last_A;
@@ -277,4 +317,57 @@ int epsil_actctl_step(epsil_actctl *c, const epsil_actctl_inputs *in, epsil_Actu
     cmd->fsm_state = (uint8_t)c->fsm.state;
     cmd->misses = misses;
     return 0;
+}
+
+const epsil_actctl_trip *epsil_actctl_last_trip(const epsil_actctl *c)
+{
+    return c && c->trip.count ? &c->trip : NULL;
+}
+
+static const char *why_name(int why)
+{
+    switch (why) {
+    case EPSIL_ACTCTL_MISS_ABSENT: return "not arrived";
+    case EPSIL_ACTCTL_MISS_OLD_SEQ: return "repeated or old seq";
+    case EPSIL_ACTCTL_MISS_INVALID: return "invalid content";
+    default: return "ok";
+    }
+}
+
+int epsil_actctl_trip_format(const epsil_actctl_trip *t, char *buf, size_t n)
+{
+    static const char *const names[3] = { "TieRodCommand", "RackState", "ActuatorFeedback" };
+    size_t len = 0;
+    int w = snprintf(buf, n, "state %d at cycle %llu:", t->from_state, (unsigned long long)t->seq);
+    len = w > 0 ? (size_t)w : 0;
+#define ADD(...)                                                                                   \
+    do {                                                                                           \
+        if (len < n) {                                                                             \
+            int k_ = snprintf(buf + len, n - len, __VA_ARGS__);                                    \
+            len += k_ > 0 ? (size_t)k_ : 0;                                                        \
+        }                                                                                          \
+    } while (0)
+    if (t->fault & EPSIL_FSM_FAULT_STALE) {
+        ADD(" stale input:");
+        for (int i = 0; i < 3; i++) {
+            if (!t->have[i])
+                ADD(" %s never received;", names[i]);
+            else if (t->miss[i] > (unsigned)t->stale_limit)
+                ADD(" %s %u consecutive misses > limit %d (last: %s);", names[i], t->miss[i], t->stale_limit,
+                    why_name(t->why[i]));
+        }
+    }
+    if (t->fault & EPSIL_FSM_FAULT_SENSOR)
+        ADD(" sensor check:%s%s", t->drive_fault ? " drive fault;" : "",
+            !t->have[1] || !t->have[2] ? " feedback or rack state missing;" : "");
+    if (t->fault & EPSIL_FSM_FAULT_STROKE)
+        ADD(" stroke |%.4f| m > limit %.4f m;", t->rod_pos_m, t->stroke_limit_m);
+    if (t->fault & EPSIL_FSM_FAULT_TARGET)
+        ADD(" target |%.0f| N > limit %.0f N;", t->target_N, t->force_limit_N);
+    if (t->fault & EPSIL_FSM_FAULT_DISARM)
+        ADD(" disarmed;");
+#undef ADD
+    if (len > 0 && len < n && buf[len - 1] == ';')
+        buf[--len] = 0;
+    return (int)len;
 }

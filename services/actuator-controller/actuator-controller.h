@@ -5,6 +5,7 @@
 #ifndef EPSIL_SERVICE_ACTUATOR_CONTROLLER_H
 #define EPSIL_SERVICE_ACTUATOR_CONTROLLER_H
 
+#include <stddef.h>
 #include <stdint.h>
 
 #include "epsil_control.h"
@@ -24,5 +25,27 @@ int epsil_actctl_new(const epsil_params *p, int side, epsil_actctl **ret, epsil_
 void epsil_actctl_free(epsil_actctl *c);
 int epsil_actctl_step(epsil_actctl *c, const epsil_actctl_inputs *in, epsil_ActuatorCommand *cmd);
 int epsil_actctl_state(const epsil_actctl *c);
+
+/* Why the last trip to state 0 happened (the checks of control/fsm.h that failed, with the
+ * numbers behind them), for the log and the status: a bench engineer must see at once whether
+ * it was a late target, a stroke limit or a drive fault. */
+enum { EPSIL_ACTCTL_MISS_NONE = 0, EPSIL_ACTCTL_MISS_ABSENT, EPSIL_ACTCTL_MISS_OLD_SEQ, EPSIL_ACTCTL_MISS_INVALID };
+typedef struct epsil_actctl_trip {
+    uint64_t count;           /* trips so far */
+    uint64_t seq;             /* cycle of the last one */
+    int from_state;
+    unsigned fault;           /* EPSIL_FSM_FAULT_* bits */
+    unsigned miss[3];         /* consecutive misses: target, rack, feedback */
+    int why[3];               /* EPSIL_ACTCTL_MISS_* of each input's last miss */
+    int have[3];              /* ever received */
+    int stale_limit;
+    int drive_fault;
+    double rod_pos_m, stroke_limit_m, target_N, force_limit_N;
+} epsil_actctl_trip;
+/* NULL until the first trip. */
+const epsil_actctl_trip *epsil_actctl_last_trip(const epsil_actctl *c);
+/* One line, e.g. "state 10 at cycle 1305: stale input: TieRodCommand 6 consecutive misses >
+ * limit 5 (last: not arrived)". Returns its length. */
+int epsil_actctl_trip_format(const epsil_actctl_trip *t, char *buf, size_t n);
 
 #endif

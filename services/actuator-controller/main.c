@@ -8,6 +8,7 @@
 #include "actuator-controller/actuator-controller.h"
 #include "core/clock.h"
 #include "core/log.h"
+#include "control/fsm.h"
 #include "dds/service.h"
 
 #define TAG "actuator-controller"
@@ -74,6 +75,7 @@ int main(int argc, char **argv)
     int have_tgt = 0, have_rack = 0;
     int edge = 0;
     int last_state = -1;
+    uint64_t trips_logged = 0;
     int exit_code = 0;
     for (;;) {
         const epsil_ActuatorFeedback *fb = epsil_svc_wait_trigger(&s, &in_fb, side);
@@ -132,6 +134,16 @@ int main(int argc, char **argv)
             epsil_info(TAG, "side %s: state %d -> %d (cycle %llu)", side ? "right" : "left", last_state, st,
                        (unsigned long long)k);
             last_state = st;
+            const epsil_actctl_trip *trip = epsil_actctl_last_trip(ctl);
+            if (trip && trip->count != trips_logged) {
+                char why[320];
+                epsil_actctl_trip_format(trip, why, sizeof why);
+                if (trip->fault == EPSIL_FSM_FAULT_DISARM)
+                    epsil_info(TAG, "side %s: %s, ramping to zero", side ? "right" : "left", why);
+                else
+                    epsil_warn(TAG, "side %s: tripped to 0, ramping to zero: %s", side ? "right" : "left", why);
+                trips_logged = trip->count;
+            }
         }
         if (epsil_now_ns() - t0 > s.period_ns)
             s.counters.overruns++;

@@ -6,7 +6,7 @@ stack_test = executable('stack_test', 'stack_test.c',
   include_directories : top_inc,
   dependencies : [edds_dep, core_dep, cjson_dep, m_dep])
 
-_svc_needed = ['rig-sim', 'rack-fusion', 'vehicle-gateway', 'shaper', 'actuator-controller']
+_svc_needed = ['rig-sim', 'rack-fusion', 'vehicle-gateway', 'shaper', 'actuator-controller', 'recorder']
 _have_stack = true
 _svc_deps = []
 foreach n : _svc_needed
@@ -16,9 +16,6 @@ foreach n : _svc_needed
     _have_stack = false
   endif
 endforeach
-if 'recorder' in service_exes
-  _svc_deps += service_exes['recorder']
-endif
 
 if _have_stack
   _svc_dir = meson.project_build_root() / 'services'
@@ -32,9 +29,9 @@ if _have_stack
     test('stack-kill-gateway-' + p[0], stack_test,
       args : ['kill-gateway', '--services', _svc_dir, '--profile', p[0], '--domain', p[1]],
       depends : _svc_deps,
-      # suite 'faults' (not in scripts/test.sh): intermittent on the shared VM, where the
-      # controllers sometimes do not reach 10 at the first arm on net; run with --suite faults
-      suite : 'faults', timeout : 180, is_parallel : false)
+      # back in CI since the services block on arrivals instead of polling (8/8 passes with
+      # two other agents building on this 2-core VM); the recorder runs with them
+      suite : 'integration', timeout : 180, is_parallel : false)
   endforeach
 endif
 

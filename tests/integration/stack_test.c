@@ -4,9 +4,11 @@
  *       runs `epsil up` for S seconds (default 5) and checks its JSON: every service reports about
  *       S*1000 cycles and every hop of the chain carried data (the chain is intact).
  *   stack_test kill-gateway --services DIR --profile shm|net --domain N
- *       starts the services, arms them, SIGKILLs vehicle-gateway mid-run: both controllers must
- *       leave state 10 and command zero current while nothing else dies; restarting the gateway
- *       and re-arming through RunControl brings both controllers back to 10.
+ *       starts the services and the recorder, arms them, SIGKILLs vehicle-gateway mid-run: both
+ *       controllers must leave state 10 and reach zero current within the configured stale
+ *       limit + ramp (counted in cycles) while nothing else dies; restarting the gateway and
+ *       re-arming through RunControl brings both controllers back to 10, and the recorder
+ *       counts the silence as a TieRodTarget gap.
  * Exit status 0 pass, 1 fail, 77 skip (binaries missing). */
 #include <cjson/cJSON.h>
 #include <errno.h>
@@ -173,9 +175,9 @@ static int scenario_up(int argc, char **argv)
 
 /* ---- scenario 2: kill vehicle-gateway mid-run ---- */
 
-enum { RIG, FUSION, GATEWAY, SHAPER, CTL_L, CTL_R, NSVC };
+enum { RIG, FUSION, GATEWAY, SHAPER, CTL_L, CTL_R, RECORDER, NSVC };
 static const char *const svc_dir[NSVC] = { "rig-sim", "rack-fusion", "vehicle-gateway", "shaper", "actuator-controller",
-                                           "actuator-controller" };
+                                           "actuator-controller", "recorder" };
 
 typedef struct stack {
     char exe[NSVC][512];
@@ -188,6 +190,9 @@ typedef struct stack {
     epsil_monitor mon;
     epsil_status_set st;
     uint64_t rc_seq;
+    char rec_out[300];
+    int watch;                  /* after the kill: note each side's first zero-current command */
+    uint64_t seq_at_kill[2], seq_zero[2];
 } stack;
 
 static pid_t start_one(stack *s, int i)
@@ -201,13 +206,17 @@ static pid_t start_one(stack *s, int i)
     av[n++] = (char *)s->domain;
     av[n++] = "--config";
     av[n++] = s->config;
-    if (s->rt) {
+    if (s->rt && i != RECORDER) { /* the recorder is no real-time task: it runs at normal priority */
         av[n++] = "--rt-priority";
         av[n++] = (char *)s->rt;
     }
     if (i == CTL_L || i == CTL_R) {
         av[n++] = "--side";
         av[n++] = i == CTL_L ? "left" : "right";
+    }
+    if (i == RECORDER) {
+        av[n++] = "--out";
+        av[n++] = s->rec_out;
     }
     av[n] = NULL;
     return s->pid[i] = spawn(av, s->log[i]);
@@ -220,14 +229,19 @@ static void pump(stack *s, int64_t ms)
         int64_t now = epsil_now_ns();
         epsil_status_set_poll(&s->st, s->r_st, now);
         epsil_input_poll(&s->cmd, now);
-        epsil_nap(10000000LL);
+        for (int side = 0; s->watch && side < 2; side++) {
+            const epsil_ActuatorCommand *c = epsil_input_latest(&s->cmd, side);
+            if (c && !s->seq_zero[side] && c->seq > s->seq_at_kill[side] && c->current_cmd_A == 0.0 && c->fsm_state != 10)
+                s->seq_zero[side] = c->seq;
+        }
+        epsil_nap(5000000LL);
     } while (epsil_now_ns() < until);
 }
 
 static const epsil_ServiceStatus *status(stack *s, int i)
 {
     static const char *const svc[NSVC] = { "rig-sim", "rack-fusion", "vehicle-gateway", "shaper",
-                                           "actuator-controller", "actuator-controller" };
+                                           "actuator-controller", "actuator-controller", "recorder" };
     return epsil_status_set_find(&s->st, svc[i], i == CTL_R ? 1 : 0);
 }
 
@@ -303,13 +317,17 @@ static int scenario_kill(int argc, char **argv)
         struct sched_param sp = { .sched_priority = 5 };
         sched_setscheduler(0, SCHED_FIFO, &sp);
     }
-    /* the fault under test is a dead gateway, not the VM's jitter: tolerate 200 ms of stale
+    /* the fault under test is a dead gateway, not the VM's jitter: tolerate 50 ms of stale
      * inputs (default 5 cycles) so a loaded 2-core machine keeps the controllers at 10 */
+    snprintf(s->rec_out, sizeof s->rec_out, "%s/recording.h5", tmp);
+    const int stale_limit = 50;
+    int ramp_cycles = 0;
     {
         epsil_params p;
         epsil_error e = { 0 };
         epsil_params_defaults(&p);
-        p.controller.stale_limit_cycles = 200;
+        p.controller.stale_limit_cycles = stale_limit;
+        ramp_cycles = (int)ceil(p.controller.ramp_time_s / p.sim.dt_s - 1e-9);
         snprintf(s->config, sizeof s->config, "%s/params.ini", tmp);
         if (epsil_params_write_file(&p, s->config, &e) < 0) {
             printf("FAIL: %s\n", e.msg);
@@ -359,13 +377,23 @@ static int scenario_kill(int argc, char **argv)
             if (!status(s, i))
                 ready = 0;
     }
-    check(ready, "all six services ready");
+    check(ready, "all seven services ready (recorder included)");
     if (!ready)
         goto stop;
     check(arm_until_active(s, 30.0), "both controllers armed to state 10");
     pump(s, 1500);
 
     /* kill the gateway: targets stop, the controllers must ramp to zero and leave 10 */
+    for (int side = 0; side < 2; side++) {
+        const epsil_ActuatorCommand *c = epsil_input_latest(&s->cmd, side);
+        s->seq_at_kill[side] = c ? c->seq : 0;
+    }
+    const epsil_ServiceStatus *rec0 = epsil_status_set_find(&s->st, "recorder", 0);
+    uint64_t gaps_before = 0;
+    for (uint32_t k = 0; rec0 && k < rec0->n_inputs; k++)
+        if (strcmp(rec0->inputs[k].topic, "TieRodTarget") == 0)
+            gaps_before = rec0->inputs[k].seq_gaps;
+    s->watch = 1;
     kill(s->pid[GATEWAY], SIGKILL);
     int st;
     waitpid(s->pid[GATEWAY], &st, 0);
@@ -381,6 +409,17 @@ static int scenario_kill(int argc, char **argv)
     check(left10, "both controllers left state 10 after the gateway died (L %d, R %d)",
           status(s, CTL_L) ? status(s, CTL_L)->state : -1, status(s, CTL_R) ? status(s, CTL_R)->state : -1);
     pump(s, 1500);
+    /* in cycles, from the last command seen before the kill (a lower bound of the kill's cycle)
+     * to the first zero-current command seen (an upper bound of the true one, sampled every
+     * 5 ms): the true time is at most this; configured: stale limit + ramp + a cycle or two of
+     * pipeline, plus the 5 ms sampling of this driver */
+    for (int side = 0; side < 2; side++) {
+        long long dk = s->seq_zero[side] ? (long long)(s->seq_zero[side] - s->seq_at_kill[side]) : -1;
+        long long bound = stale_limit + ramp_cycles + 2 + 10;
+        check(dk > 0 && dk <= bound,
+              "%s controller at zero current %lld cycles after the kill (configured: stale %d + ramp %d cycles; bound %lld)",
+              side ? "right" : "left", dk, stale_limit, ramp_cycles, bound);
+    }
     for (int side = 0; side < 2; side++) {
         const epsil_ActuatorCommand *c = epsil_input_latest(&s->cmd, side);
         check(c && fabs(c->current_cmd_A) < 1e-2 && c->fsm_state != 10,
@@ -413,6 +452,18 @@ static int scenario_kill(int argc, char **argv)
     }
     check(back, "vehicle-gateway restarted and reporting");
     check(arm_until_active(s, 30.0), "both controllers re-armed to state 10 after the restart");
+    /* the recorder noted the gateway's silence as a gap in TieRodTarget's seq (the gateway
+     * numbers its samples by the rig's cycle, so a restart continues at the cycle it joins) */
+    double down_s = (double)(t_restart - t_kill) * 1e-9;
+    pump(s, 1500);
+    rec0 = epsil_status_set_find(&s->st, "recorder", 0);
+    uint64_t gaps_after = 0;
+    for (uint32_t k = 0; rec0 && k < rec0->n_inputs; k++)
+        if (strcmp(rec0->inputs[k].topic, "TieRodTarget") == 0)
+            gaps_after = rec0->inputs[k].seq_gaps;
+    check(rec0 && (double)(gaps_after - gaps_before) >= 0.8 * down_s * 1000.0,
+          "recorder counted the gateway's silence as a TieRodTarget gap (%llu samples for %.1f s down)",
+          (unsigned long long)(gaps_after - gaps_before), down_s);
     for (int i = 0; i < NSVC; i++)
         check(alive(s->pid[i]), "%s running at the end", s->exe[i]);
 

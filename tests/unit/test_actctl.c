@@ -22,6 +22,7 @@
 #include <string.h>
 
 #include "actuator-controller/actuator-controller.h"
+#include "control/fsm.h"
 #include "control/filters.h"
 #include "control/rocker_correction.h"
 #include "rack-fusion/rack-fusion.h"
@@ -521,6 +522,26 @@ static void synthetic_faults(void **state)
             assert_int_equal(synth_step(c, k++, 0, p.controller.stroke_limit_m * 1.01, 0, 1, &cmd), 0);
         } else {
             assert_int_equal(synth_step(c, k++, 0, 0.0, 0, 0, &cmd), 0);
+        }
+        /* the trip names the failed check and the numbers behind it */
+        const epsil_actctl_trip *tr = epsil_actctl_last_trip(c);
+        assert_non_null(tr);
+        assert_int_equal(tr->count, 1);
+        assert_int_equal(tr->from_state, 10);
+        static const unsigned want[6] = { EPSIL_FSM_FAULT_STALE, EPSIL_FSM_FAULT_STALE, EPSIL_FSM_FAULT_STALE,
+                                          EPSIL_FSM_FAULT_SENSOR, EPSIL_FSM_FAULT_STROKE, EPSIL_FSM_FAULT_DISARM };
+        assert_true(tr->fault & want[kind]);
+        char why[320];
+        epsil_actctl_trip_format(tr, why, sizeof why);
+        static const char *const words[6] = { "TieRodCommand", "RackState", "ActuatorFeedback", "drive fault",
+                                              "stroke", "disarmed" };
+        if (!strstr(why, words[kind]))
+            print_error("kind %d: '%s' lacks '%s'\n", kind, why, words[kind]);
+        assert_non_null(strstr(why, words[kind]));
+        if (kind <= 2) {
+            assert_int_equal(tr->miss[kind], (unsigned)lim + 1);
+            assert_int_equal(tr->why[kind], EPSIL_ACTCTL_MISS_ABSENT);
+            assert_non_null(strstr(why, "not arrived"));
         }
         /* linear ramp from i0: zero after exactly ramp cycles (the first is the fault cycle) */
         cycles_to_0 = 1;
