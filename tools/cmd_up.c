@@ -1417,6 +1417,10 @@ int epsil_cmd_up(int argc, char **argv)
                 const epsil_ServiceStatus *l = ctl_status(u, 0, ft.undo_ns + 100000000LL);
                 const epsil_ServiceStatus *r = ctl_status(u, 1, ft.undo_ns + 100000000LL);
                 if (svc_ok && l && r) {
+                    /* a restart is over at once (kill, then start): its misses are the ones until the
+                     * new gateway reports, which the 1 Hz statuses see, not the instant of the undo */
+                    if (o.fault.kind == FAULT_RESTART)
+                        *s_undo = *stset;
                     if (l->state == 10 && r->state == 10 && o.fault.kind != FAULT_KILL &&
                         o.fault.kind != FAULT_RESTART) {
                         ft.recovered_ns = now; /* rode it out: nothing to re-arm */

@@ -989,7 +989,7 @@ static int rank_effects(ctx *c, const epsil_params *p, const int *excluded, cons
             if (!have_g)
                 continue;
             double rs = dotw(c, c->r, c->S[3]), ss = dotw(c, c->S[3], c->S[3]);
-            cand k = { e, ss > 0 ? rs * rs / ss / c->J0 : 0.0, ss > 0 ? rs / ss * 20.0 : 0.0, -1, 0 };
+            cand k = { e, ss > 0 ? rs * rs / ss / c->J0 : 0.0, ss > 0 ? rs / ss : 0.0, -1, 0 };
             cands[n++] = k;
             continue;
         }
@@ -1007,7 +1007,9 @@ static int rank_effects(ctx *c, const epsil_params *p, const int *excluded, cons
         if (sensitivity(c, p, &q, du, slot) < 0)
             continue;
         double rs = dotw(c, c->r, c->S[slot]), ss = dotw(c, c->S[slot], c->S[slot]);
-        cand k = { e, ss > 0 ? rs * rs / ss / c->J0 : 0.0, ss > 0 ? rs / ss * du : 0.0, -1, 0 };
+        cand k = { e, ss > 0 ? rs * rs / ss / c->J0 : 0.0, ss > 0 ? rs / ss : 0.0, -1, 0 };
+        if (getenv("DIAG_DEBUG"))
+            fprintf(stderr, "  lin %s: expl %.3f beta %.4g du %.4g J0 %.4g\n", FX[e].name, k.explained, k.beta, du, c->J0);
         /* nonlinear effects: the linear share misleads, so the Gauss-Newton step is tried
          * (one more simulation) and the actual drop ranks the effect */
         if (k.explained > 0.01) {
@@ -1042,6 +1044,8 @@ static int rank_effects(ctx *c, const epsil_params *p, const int *excluded, cons
                 step *= 2.0;
             }
             double actual = (c->J0 - Jt) / c->J0;
+            if (getenv("DIAG_DEBUG"))
+                fprintf(stderr, "    step %.4g Jt %.4g actual %.3f\n", ut[0], Jt, actual);
             if (actual > k.explained)
                 k.explained = actual;
             else if (actual < 0.5 * k.explained)

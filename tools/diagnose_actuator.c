@@ -1,0 +1,1483 @@
+/* epsil diagnose, actuator level. See diagnose_actuator.h.
+ *
+ * Method:
+ *  1. every recorded signal passes one zero-phase low-pass (4th-order Butterworth forward and
+ *     backward, band_hz); rod speed and acceleration are central differences of the filtered
+ *     encoder position; the load-cell force is predicted from the filtered current and rod
+ *     motion (the model of the header). The prediction is linear in k_act, M and the ripple
+ *     amplitude A: F = k Ak + M Am + A eta sin(2 pi s / P) + rest, so fits are weighted linear
+ *     least squares (both load cells, weights 1 / noise floor^2), the ripple period P by a scan
+ *     of sin/cos projections over a grid of periods fine enough to keep the phase over the rod
+ *     span, then a golden-section refinement of the phase-0 model ([effects] has no phase);
+ *  2. ranking: the share of the fit-part cost each effect alone removes;
+ *  3. greedy rounds (up to max_findings): every effect not yet found is fitted jointly with
+ *     those found on the first fit_fraction of the run and scored on the held-out rest; the best
+ *     is kept when its held-out cut is at least min_gain_pct and the held-out error before it
+ *     exceeds the noise floor by min_excess. The findings report the final joint fit.
+ * A short guard at both ends (filter edges, unknown initial bristle state) is not scored. */
+#include "tools/diagnose_actuator.h"
+
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include <cjson/cJSON.h>
+
+#include "model/actuator.h"
+#include "model/bench.h"
+#include "model/rig.h"
+#include "tools/diagnose.h"
+
+/* ---------- names ---------- */
+
+typedef struct afxdef {
+    const char *name;
+    int np;
+    const char *pn[EPSIL_DACT_MAX_PARAMS];
+} afxdef;
+
+static const afxdef AFX[EPSIL_AFX_COUNT] = {
+    [EPSIL_AFX_ACTUATOR_MASS] = { "actuator_mass", 1, { "delta_mass_kg" } },
+    [EPSIL_AFX_FORCE_CONSTANT] = { "force_constant", 1, { "k_act_N_per_A" } },
+    [EPSIL_AFX_ACTUATOR_RIPPLE] = { "actuator_ripple", 2, { "amplitude_N", "period_m" } },
+};
+
+const char *const epsil_dact_channel_names[EPSIL_DACT_NCH] = { "tierod_force_left_N",
+                                                               "tierod_force_right_N" };
+const char *const epsil_dact_var_names[EPSIL_DACT_NVAR] = {
+    "rod_position", "rod_speed", "rod_acceleration", "current", "direction_of_motion",
+    "position_periodic"
+};
+const char *const epsil_dact_required_columns[] = {
+    "t_s", "current_left_A", "current_right_A", "act_pos_left_m", "act_pos_right_m",
+    "tierod_force_left_N", "tierod_force_right_N", NULL
+};
+
+const char *epsil_dact_effect_name(int e)
+{
+    return e >= 0 && e < EPSIL_AFX_COUNT ? AFX[e].name : "none";
+}
+
+int epsil_dact_effect_from_name(const char *name)
+{
+    for (int e = 0; e < EPSIL_AFX_COUNT; e++)
+        if (name && strcmp(name, AFX[e].name) == 0)
+            return e;
+    return -1;
+}
+
+void epsil_dact_options_default(epsil_dact_options *o)
+{
+    memset(o, 0, sizeof *o);
+    o->fit_fraction = 0.6;
+    o->min_gain_pct = 10.0;
+    o->min_excess = 1.15;
+    o->max_findings = EPSIL_DACT_MAX_FINDINGS;
+    o->band_hz = 40.0;
+    o->min_duration_s = 5.0;
+    o->period_min_m = 1e-3;
+    o->period_max_m = 0.05;
+}
+
+/* ---------- input ---------- */
+
+static void where(const epsil_dact_run *r, size_t i, char *buf, size_t len)
+{
+    if (r->row_line)
+        snprintf(buf, len, "%s:%zu", r->source ? r->source : "run", r->row_line[i]);
+    else
+        snprintf(buf, len, "%s: row %zu", r->source ? r->source : "run", i + 1);
+}
+
+static const double *col_of(const epsil_dact_run *r, int k)
+{
+    switch (k) {
+    case 0: return r->t_s;
+    case 1: return r->current_A[0];
+    case 2: return r->current_A[1];
+    case 3: return r->act_pos_m[0];
+    case 4: return r->act_pos_m[1];
+    case 5: return r->tierod_force_N[0];
+    default: return r->tierod_force_N[1];
+    }
+}
+
+int epsil_dact_run_from_table(const epsil_run_table *t, epsil_dact_run *r, epsil_error *err)
+{
+    const char *src = t->source ? t->source : "run";
+    memset(r, 0, sizeof *r);
+    for (int k = 0; epsil_dact_required_columns[k]; k++) {
+        const char *name = epsil_dact_required_columns[k];
+        if (epsil_run_table_find(t, name) >= 0)
+            continue;
+        const char *us = strrchr(name, '_');
+        size_t stem = us ? (size_t)(us - name) : strlen(name);
+        for (size_t c = 0; c < t->ncols; c++)
+            if (strncmp(t->names[c], name, stem) == 0 && t->names[c][stem] == '_')
+                return epsil_fail(err, -EINVAL, "%s: column '%s' has the wrong unit or name: "
+                                  "expected '%s' (SI; the actuator level needs %s)", src,
+                                  t->names[c], name, "current, rod position and load-cell force per side");
+        return epsil_fail(err, -EINVAL, "%s: missing column '%s' (the actuator level needs t_s, "
+                          "current_*_A, act_pos_*_m, tierod_force_*_N)", src, name);
+    }
+    r->n = t->nrows;
+    r->t_s = epsil_run_table_column(t, "t_s");
+    r->current_A[0] = epsil_run_table_column(t, "current_left_A");
+    r->current_A[1] = epsil_run_table_column(t, "current_right_A");
+    r->act_pos_m[0] = epsil_run_table_column(t, "act_pos_left_m");
+    r->act_pos_m[1] = epsil_run_table_column(t, "act_pos_right_m");
+    r->tierod_force_N[0] = epsil_run_table_column(t, "tierod_force_left_N");
+    r->tierod_force_N[1] = epsil_run_table_column(t, "tierod_force_right_N");
+    r->row_line = t->row_line;
+    r->source = t->source;
+    char w[320];
+    for (int k = 0; k < 7; k++) {
+        const double *c = col_of(r, k);
+        for (size_t i = 0; i < r->n; i++)
+            if (!isfinite(c[i])) {
+                where(r, i, w, sizeof w);
+                return epsil_fail(err, -EINVAL, "%s: column '%s' is %s", w,
+                                  epsil_dact_required_columns[k], isnan(c[i]) ? "NaN" : "infinite");
+            }
+    }
+    return 0;
+}
+
+int epsil_dact_run_check(const epsil_dact_run *run, const epsil_params *model,
+                         double min_duration_s, epsil_error *err)
+{
+    char w[320];
+    for (int k = 0; k < 7; k++)
+        if (!col_of(run, k))
+            return epsil_fail(err, -EINVAL, "missing column '%s'", epsil_dact_required_columns[k]);
+    if (run->n < 10)
+        return epsil_fail(err, -EINVAL, "%s: %zu samples, too short", run->source ? run->source : "run",
+                          run->n);
+    for (int k = 0; k < 7; k++) {
+        const double *c = col_of(run, k);
+        for (size_t i = 0; i < run->n; i++)
+            if (!isfinite(c[i])) {
+                where(run, i, w, sizeof w);
+                return epsil_fail(err, -EINVAL, "%s: column '%s' is %s", w,
+                                  epsil_dact_required_columns[k], isnan(c[i]) ? "NaN" : "infinite");
+            }
+    }
+    /* unit plausibility: the drive cannot exceed its limit, the rod its end stops */
+    const double ilim = 1.5 * model->actuator.i_max_A + 10.0 * model->sensors.current_noise_A + 0.1;
+    const double slim = 1.5 * model->rig.stroke_max_m;
+    const double flim = 1.5 * model->sensors.loadcell_range_N + 1.0;
+    for (int c = 0; c < EPSIL_DACT_NCH; c++)
+        for (size_t i = 0; i < run->n; i++) {
+            const char *what = NULL, *hint = NULL;
+            double v = 0, lim = 0;
+            int k = 0;
+            if (fabs(run->current_A[c][i]) > ilim) {
+                v = run->current_A[c][i], lim = ilim, k = 1 + c, hint = "mA in an A column?";
+            } else if (fabs(run->act_pos_m[c][i]) > slim) {
+                v = run->act_pos_m[c][i], lim = slim, k = 3 + c, hint = "millimetres in a metre column?";
+            } else if (fabs(run->tierod_force_N[c][i]) > flim) {
+                v = run->tierod_force_N[c][i], lim = flim, k = 5 + c, hint = "kN/N mix-up or counts?";
+            }
+            if (hint) {
+                what = epsil_dact_required_columns[k];
+                where(run, i, w, sizeof w);
+                return epsil_fail(err, -EINVAL, "%s: column '%s': |%g| beyond %g (%s)", w, what, v,
+                                  lim, hint);
+            }
+        }
+    const double *t = run->t_s;
+    double dt = (t[run->n - 1] - t[0]) / (double)(run->n - 1);
+    for (size_t i = 1; i < run->n; i++) {
+        double d = t[i] - t[i - 1];
+        if (!(d > 0.0)) {
+            where(run, i, w, sizeof w);
+            return epsil_fail(err, -EINVAL, "%s: column 't_s': time not strictly increasing", w);
+        }
+        if (fabs(d - dt) > 0.01 * dt) {
+            where(run, i, w, sizeof w);
+            return epsil_fail(err, -EINVAL, "%s: column 't_s': non-uniform sampling (step %.6g s, "
+                              "mean %.6g s)", w, d, dt);
+        }
+    }
+    if (t[run->n - 1] - t[0] < min_duration_s)
+        return epsil_fail(err, -EINVAL, "run lasts %.4g s, the actuator level needs at least %.4g s",
+                          t[run->n - 1] - t[0], min_duration_s);
+    if (dt > 0.005)
+        return epsil_fail(err, -EINVAL, "column 't_s': step %.4g s too coarse (at most 5 ms)", dt);
+    return 0;
+}
+
+/* ---------- signal helpers ---------- */
+
+static void biquad_pass(double *w, size_t m, double K, double Q, int backward)
+{
+    double norm = 1.0 / (1.0 + K / Q + K * K);
+    double b0 = K * K * norm, b1 = 2.0 * b0, b2 = b0;
+    double a1 = 2.0 * (K * K - 1.0) * norm, a2 = (1.0 - K / Q + K * K) * norm;
+    double init = backward ? w[m - 1] : w[0];
+    double x1 = init, x2 = init, y1 = init, y2 = init;
+    for (size_t k = 0; k < m; k++) {
+        size_t i = backward ? m - 1 - k : k;
+        double u = w[i];
+        double v = b0 * u + b1 * x1 + b2 * x2 - a1 * y1 - a2 * y2;
+        x2 = x1;
+        x1 = u;
+        y2 = y1;
+        y1 = v;
+        w[i] = v;
+    }
+}
+
+/* zero-phase 4th-order Butterworth, odd-reflection padding; returns -ENOMEM or 0 */
+static int lowpass(const double *x, double *y, size_t n, double fc, double dt)
+{
+    double K = tan(M_PI * fc * dt);
+    size_t pad = (size_t)(2.0 / (fc * dt));
+    if (pad > n - 1)
+        pad = n - 1;
+    size_t m = n + 2 * pad;
+    double *w = malloc(m * sizeof *w);
+    if (!w)
+        return -ENOMEM;
+    for (size_t i = 0; i < pad; i++) {
+        w[i] = 2.0 * x[0] - x[pad - i];
+        w[n + pad + i] = 2.0 * x[n - 1] - x[n - 2 - i];
+    }
+    memcpy(w + pad, x, n * sizeof *w);
+    for (int dir = 0; dir < 2; dir++) {
+        biquad_pass(w, m, K, 0.54119610, dir);
+        biquad_pass(w, m, K, 1.30656296, dir);
+    }
+    memcpy(y, w + pad, n * sizeof *y);
+    free(w);
+    return 0;
+}
+
+static void deriv(const double *x, double *d, size_t n, double dt)
+{
+    for (size_t i = 1; i + 1 < n; i++)
+        d[i] = (x[i + 1] - x[i - 1]) / (2.0 * dt);
+    d[0] = (-3.0 * x[0] + 4.0 * x[1] - x[2]) / (2.0 * dt);
+    d[n - 1] = (3.0 * x[n - 1] - 4.0 * x[n - 2] + x[n - 3]) / (2.0 * dt);
+}
+
+static double corr(const double *a, const double *b, size_t i0, size_t i1)
+{
+    size_t n = i1 - i0;
+    if (n < 2)
+        return 0.0;
+    double ma = 0, mb = 0;
+    for (size_t i = i0; i < i1; i++) {
+        ma += a[i];
+        mb += b[i];
+    }
+    ma /= (double)n;
+    mb /= (double)n;
+    double sab = 0, saa = 0, sbb = 0;
+    for (size_t i = i0; i < i1; i++) {
+        double u = a[i] - ma, v = b[i] - mb;
+        sab += u * v;
+        saa += u * u;
+        sbb += v * v;
+    }
+    return saa > 0 && sbb > 0 ? sab / sqrt(saa * sbb) : 0.0;
+}
+
+/* Gaussian elimination with partial pivoting, n <= 4; returns -1 if singular */
+static int solve(int n, double A[4][4], double *b, double *x)
+{
+    for (int c = 0; c < n; c++) {
+        int p = c;
+        for (int r = c + 1; r < n; r++)
+            if (fabs(A[r][c]) > fabs(A[p][c]))
+                p = r;
+        if (!(fabs(A[p][c]) > 1e-300))
+            return -1;
+        if (p != c) {
+            for (int k = 0; k < n; k++) {
+                double t = A[c][k];
+                A[c][k] = A[p][k];
+                A[p][k] = t;
+            }
+            double t = b[c];
+            b[c] = b[p];
+            b[p] = t;
+        }
+        for (int r = c + 1; r < n; r++) {
+            double f = A[r][c] / A[c][c];
+            for (int k = c; k < n; k++)
+                A[r][k] -= f * A[c][k];
+            b[r] -= f * b[c];
+        }
+    }
+    for (int r = n - 1; r >= 0; r--) {
+        double s = b[r];
+        for (int k = r + 1; k < n; k++)
+            s -= A[r][k] * x[k];
+        x[r] = s / A[r][r];
+    }
+    for (int r = 0; r < n; r++)
+        if (!isfinite(x[r]))
+            return -1;
+    return 0;
+}
+
+/* ---------- the model on a run ---------- */
+
+typedef struct theta {
+    double k, M, A, P;
+} theta;
+
+typedef struct prep {
+    size_t n, i0, i1, nfit;
+    double dt;
+    double *s[2], *v[2], *a[2], *cur[2], *F[2], *eta[2];
+    double *Ak[2], *Am[2], *rest[2];
+    double *sw[2];         /* rod position, wide band (model nonlinearities) */
+    double *rip[2];        /* LP(eta sin(2 pi s_w / rip_P)): the ripple basis at rip_P */
+    double rip_P;
+    double *work;          /* n scratch */
+    double fc, fw;         /* residual band, wide band */
+    double sigma[2], wgt[2];
+    double span_m;
+    theta th0;
+    double *buf;
+} prep;
+
+static void prep_free(prep *p)
+{
+    free(p->buf);
+    memset(p, 0, sizeof *p);
+}
+
+/* noise power gains: G0 of a white sample through the band filter, G2 of a white position
+ * sample through the wide filter, twice differentiated, then the band filter */
+static int filter_gains(double fc, double fw, double dt, double *G0, double *G2)
+{
+    size_t L = (size_t)(40.0 / (fc * dt)) + 64;
+    double *x = calloc(3 * L, sizeof *x);
+    if (!x)
+        return -ENOMEM;
+    double *y = x + L, *d = y + L;
+    x[L / 2] = 1.0;
+    int rc = lowpass(x, y, L, fc, dt);
+    double g0 = 0, g2 = 0;
+    for (size_t i = 0; i < L; i++)
+        g0 += y[i] * y[i];
+    memset(x, 0, L * sizeof *x);
+    x[L / 2] = 1.0;
+    if (rc == 0)
+        rc = lowpass(x, y, L, fw, dt);
+    deriv(y, d, L, dt);
+    deriv(d, x, L, dt);
+    if (rc == 0)
+        rc = lowpass(x, y, L, fc, dt);
+    for (size_t i = 2; i + 2 < L; i++)
+        g2 += y[i] * y[i];
+    *G0 = g0;
+    *G2 = g2;
+    free(x);
+    return rc;
+}
+
+static int prep_run(prep *pp, const epsil_params *model, const epsil_dact_run *run,
+                    const epsil_dact_options *opt, epsil_error *err)
+{
+    memset(pp, 0, sizeof *pp);
+    size_t n = run->n;
+    pp->n = n;
+    pp->dt = (run->t_s[n - 1] - run->t_s[0]) / (double)(n - 1);
+    const double dt = pp->dt;
+    double fc = opt->band_hz > 0 ? opt->band_hz : 40.0;
+    if (fc > 0.3 / dt)
+        fc = 0.3 / dt;
+    double fw = fmin(0.3 / dt, fmax(150.0, 2.0 * fc));
+    pp->fc = fc;
+    pp->fw = fw;
+    enum { NARR = 11 };
+    pp->buf = malloc(((size_t)NARR * 2 + 3) * n * sizeof(double));
+    if (!pp->buf)
+        return epsil_fail(err, -ENOMEM, "out of memory");
+    double *b = pp->buf;
+    for (int c = 0; c < 2; c++) {
+        double **arr[NARR] = { &pp->s[c], &pp->v[c], &pp->a[c], &pp->cur[c], &pp->F[c], &pp->eta[c],
+                               &pp->Ak[c], &pp->Am[c], &pp->rest[c], &pp->sw[c], &pp->rip[c] };
+        for (int k = 0; k < NARR; k++) {
+            *arr[k] = b;
+            b += n;
+        }
+    }
+    double *tmp = b, *tmp2 = b + n;
+    pp->work = b + 2 * n;
+    pp->rip_P = -1.0;
+    epsil_rig_geom g;
+    int rc = epsil_rig_geom_from_params(&g, &model->rig, err);
+    if (rc < 0)
+        return rc;
+    epsil_rig_kin_prep kp;
+    epsil_rig_kin_prepare(&g, &kp);
+    epsil_actuator_model am;
+    epsil_actuator_model_from_params(&am, model);
+    const double m_side = model->rig.side_mass_kg, smax = model->rig.stroke_max_m;
+    const double kstop = model->rig.rod_stop_N_per_m, cstop = model->rig.rod_stop_Ns_per_m;
+    double smin_all = INFINITY, smax_all = -INFINITY, eta2 = 0.0;
+    for (int c = 0; c < 2; c++) {
+        /* wide band: the model's terms at the run's own bandwidth; each term then passes the
+         * band filter once, like the measured force */
+        double *sw = pp->sw[c], *vw = pp->v[c], *aw = pp->a[c], *eta = pp->eta[c];
+        if (lowpass(run->act_pos_m[c], sw, n, fw, dt) < 0)
+            return epsil_fail(err, -ENOMEM, "out of memory");
+        deriv(sw, vw, n, dt);
+        deriv(vw, aw, n, dt);
+        const double slim = 1.1 * smax;
+        for (size_t i = 0; i < n; i++) {
+            double s = sw[i];
+            epsil_rig_kin k;
+            epsil_rig_kin_of_rod_prep(&kp, s > slim ? slim : (s < -slim ? -slim : s), &k);
+            eta[i] = k.eta;
+            tmp[i] = k.tierod_pos_m;
+            smin_all = fmin(smin_all, s);
+            smax_all = fmax(smax_all, s);
+            eta2 += k.eta * k.eta;
+        }
+        deriv(tmp, tmp2, n, dt);
+        deriv(tmp2, tmp, n, dt); /* p'' */
+        double z = 0.0;
+        for (size_t i = 0; i < n; i++) {
+            double s = sw[i], v = vw[i];
+            double Ffr = epsil_actuator_friction(&am, z, v);
+            double pen = fabs(s) - smax, Fst = 0.0;
+            if (pen > 0.0) {
+                Fst = kstop * pen + cstop * fabs(v) * (s * v > 0.0);
+                Fst = s > 0.0 ? Fst : -Fst;
+            }
+            pp->Ak[c][i] = eta[i] * run->current_A[c][i];
+            pp->Am[c][i] = -eta[i] * aw[i];
+            pp->rest[c][i] = -eta[i] * (Ffr + Fst) - m_side * tmp[i];
+            if (i + 1 < n)
+                z = epsil_actuator_z_update(&am, z, 0.5 * (v + vw[i + 1]), dt);
+        }
+        if (lowpass(pp->Ak[c], pp->Ak[c], n, fc, dt) < 0 || lowpass(pp->Am[c], pp->Am[c], n, fc, dt) < 0 ||
+            lowpass(pp->rest[c], pp->rest[c], n, fc, dt) < 0 ||
+            lowpass(run->tierod_force_N[c], pp->F[c], n, fc, dt) < 0 ||
+            lowpass(run->current_A[c], pp->cur[c], n, fc, dt) < 0 ||
+            lowpass(run->act_pos_m[c], pp->s[c], n, fc, dt) < 0)
+            return epsil_fail(err, -ENOMEM, "out of memory");
+        /* the variables of the structure analysis, in band */
+        deriv(pp->s[c], vw, n, dt);
+        deriv(vw, aw, n, dt);
+    }
+    pp->span_m = smax_all - smin_all;
+    eta2 /= (double)(2 * n);
+    double G0, G2;
+    if (filter_gains(fc, fw, dt, &G0, &G2) < 0)
+        return epsil_fail(err, -ENOMEM, "out of memory");
+    const epsil_sensors_params *S = &model->sensors;
+    double sq = S->encoder_res_m / sqrt(12.0);
+    double eta_r = sqrt(eta2);
+    double var = G0 * (S->loadcell_noise_N * S->loadcell_noise_N +
+                       pow(am.k_act_N_per_A * eta_r * S->current_noise_A, 2)) +
+                 G2 * pow(sq * (eta_r * am.mass_kg + m_side / eta_r), 2);
+    double sig = sqrt(var);
+    if (!(sig > 1e-6))
+        sig = 1e-6;
+    for (int c = 0; c < 2; c++) {
+        pp->sigma[c] = sig;
+        pp->wgt[c] = 1.0 / (sig * sig);
+    }
+    size_t guard = (size_t)ceil(fmax(0.1, 3.0 / fc) / dt);
+    if (2 * guard + 20 > n)
+        return epsil_fail(err, -EINVAL, "run of %zu samples too short for the filter guard", n);
+    pp->i0 = guard;
+    pp->i1 = n - guard;
+    pp->th0 = (theta){ am.k_act_N_per_A, am.mass_kg, am.ripple_amplitude_N, am.ripple_period_m };
+    return 0;
+}
+
+/* the band-filtered ripple basis at period P (cached) */
+static void ripple_cols(prep *pp, double P)
+{
+    if (pp->rip_P == P)
+        return;
+    for (int c = 0; c < 2; c++) {
+        for (size_t i = 0; i < pp->n; i++)
+            pp->rip[c][i] = pp->eta[c][i] * sin(2.0 * M_PI * pp->sw[c][i] / P);
+        if (lowpass(pp->rip[c], pp->rip[c], pp->n, pp->fc, pp->dt) < 0)
+            for (size_t i = 0; i < pp->n; i++) /* no memory: unfiltered */
+                pp->rip[c][i] = pp->eta[c][i] * sin(2.0 * M_PI * pp->sw[c][i] / P);
+    }
+    pp->rip_P = P;
+}
+
+static inline double ripple_basis(double s, double P) { return sin(2.0 * M_PI * s / P); }
+
+static inline double predict(const prep *pp, int c, size_t i, const theta *t)
+{
+    double f = t->k * pp->Ak[c][i] + t->M * pp->Am[c][i] + pp->rest[c][i];
+    if (t->A != 0.0)
+        f += t->A * pp->eta[c][i] * ripple_basis(pp->s[c][i], t->P);
+    return f;
+}
+
+/* per-channel rmse over [a, b) */
+static void rmse_range(const prep *pp, const theta *t, size_t a, size_t b, double *rmse)
+{
+    for (int c = 0; c < 2; c++) {
+        double s = 0;
+        for (size_t i = a; i < b; i++) {
+            double r = pp->F[c][i] - predict(pp, c, i, t);
+            s += r * r;
+        }
+        rmse[c] = b > a ? sqrt(s / (double)(b - a)) : 0.0;
+    }
+}
+
+static double wrmse(const prep *pp, const double *rmse)
+{
+    double J = 0;
+    for (int c = 0; c < 2; c++)
+        J += rmse[c] * rmse[c] * pp->wgt[c];
+    return sqrt(J / 2.0);
+}
+
+static double fit_cost(const prep *pp, const theta *t)
+{
+    double r[2];
+    rmse_range(pp, t, pp->i0, pp->nfit, r);
+    return wrmse(pp, r);
+}
+
+enum { B_K = 1u << EPSIL_AFX_FORCE_CONSTANT, B_M = 1u << EPSIL_AFX_ACTUATOR_MASS,
+       B_R = 1u << EPSIL_AFX_ACTUATOR_RIPPLE };
+
+/* Linear least squares on the fit part for the parameters in S (k, M, A at the period t->P);
+ * the others keep their values in t. Returns 0, or -1 when singular. */
+static int fit_linear(const prep *pp, unsigned S, theta *t)
+{
+    int nr = 0, idx[3];
+    if (S & B_K)
+        idx[nr++] = 0;
+    if (S & B_M)
+        idx[nr++] = 1;
+    if (S & B_R)
+        idx[nr++] = 2;
+    if (!nr)
+        return 0;
+    double A[4][4] = { { 0 } }, bv[4] = { 0 }, x[4] = { 0 };
+    for (int c = 0; c < 2; c++) {
+        const double w = pp->wgt[c];
+        for (size_t i = pp->i0; i < pp->nfit; i++) {
+            double phi[3];
+            double y = pp->F[c][i] - pp->rest[c][i];
+            double rb = (S & B_R) || t->A != 0.0 ? pp->eta[c][i] * ripple_basis(pp->s[c][i], t->P) : 0.0;
+            double full[3] = { pp->Ak[c][i], pp->Am[c][i], rb };
+            double val[3] = { t->k, t->M, t->A };
+            int fr[3] = { !!(S & B_K), !!(S & B_M), !!(S & B_R) };
+            for (int j = 0; j < 3; j++)
+                if (!fr[j])
+                    y -= val[j] * full[j];
+            for (int j = 0; j < nr; j++)
+                phi[j] = full[idx[j]];
+            for (int j = 0; j < nr; j++) {
+                bv[j] += w * phi[j] * y;
+                for (int l = 0; l < nr; l++)
+                    A[j][l] += w * phi[j] * phi[l];
+            }
+        }
+    }
+    if (solve(nr, A, bv, x) < 0)
+        return -1;
+    for (int j = 0; j < nr; j++) {
+        if (idx[j] == 0)
+            t->k = x[j];
+        else if (idx[j] == 1)
+            t->M = x[j];
+        else
+            t->A = x[j];
+    }
+    return 0;
+}
+
+/* Scan of the ripple period: share of the weighted residual (at t, on [a, b), every 4th
+ * sample) that eta (a sin + b cos)(2 pi s / P) explains, over the period grid. */
+static double ripple_scan(const prep *pp, const theta *t, size_t a, size_t b, double Pmin,
+                          double Pmax, double *Pbest, double *Abest)
+{
+    const size_t st = 4;
+    size_t m = 0;
+    for (size_t i = a; i < b; i += st)
+        m++;
+    double *r = malloc(2 * m * sizeof *r);
+    if (!r) {
+        *Pbest = Pmin;
+        *Abest = 0;
+        return 0.0;
+    }
+    double rr = 0;
+    for (int c = 0; c < 2; c++) {
+        size_t j = 0;
+        for (size_t i = a; i < b; i += st, j++) {
+            r[c * m + j] = pp->F[c][i] - predict(pp, c, i, t);
+            rr += pp->wgt[c] * r[c * m + j] * r[c * m + j];
+        }
+    }
+    double span = pp->span_m > 1e-4 ? pp->span_m : 1e-4;
+    double best = 0.0;
+    *Pbest = Pmin;
+    *Abest = 0.0;
+    int npts = 0;
+    for (double P = Pmin; P <= Pmax && npts < 6000; P *= 1.0 + P / (8.0 * span), npts++) {
+        double ss = 0, cc = 0, sc = 0, rs = 0, rc = 0;
+        for (int c = 0; c < 2; c++) {
+            const double w = pp->wgt[c];
+            size_t j = 0;
+            for (size_t i = a; i < b; i += st, j++) {
+                double ph = 2.0 * M_PI * pp->s[c][i] / P, e = pp->eta[c][i];
+                double sn = e * sin(ph), cs = e * cos(ph), y = r[c * m + j];
+                ss += w * sn * sn;
+                cc += w * cs * cs;
+                sc += w * sn * cs;
+                rs += w * y * sn;
+                rc += w * y * cs;
+            }
+        }
+        double det = ss * cc - sc * sc;
+        if (!(det > 1e-12 * ss * cc))
+            continue;
+        double xa = (rs * cc - rc * sc) / det, xb = (rc * ss - rs * sc) / det;
+        double ex = xa * rs + xb * rc;
+        if (ex > best) {
+            best = ex;
+            *Pbest = P;
+            *Abest = hypot(xa, xb);
+        }
+    }
+    free(r);
+    return rr > 0 ? best / rr : 0.0;
+}
+
+/* Fit the set S jointly (from the values in t0; effects outside S keep them). */
+static int fit_set(const prep *pp, unsigned S, const theta *t0, const epsil_dact_options *opt,
+                   theta *out)
+{
+    theta t = *t0;
+    if (!(S & B_R)) {
+        if (fit_linear(pp, S, &t) < 0)
+            return -1;
+        *out = t;
+        return 0;
+    }
+    /* ripple: the others without any ripple, the scan on that residual, then the phase-0 model
+     * refined in P by golden section within one grid step each way */
+    t.A = 0.0;
+    if (fit_linear(pp, S & ~B_R, &t) < 0)
+        return -1;
+    double P, Ascan;
+    ripple_scan(pp, &t, pp->i0, pp->nfit, opt->period_min_m, opt->period_max_m, &P, &Ascan);
+    double span = pp->span_m > 1e-4 ? pp->span_m : 1e-4;
+    double h = 1.5 * P / (8.0 * span);
+    double lo = log(P / (1.0 + h)), hi = log(P * (1.0 + h));
+    const double gr = 0.5 * (sqrt(5.0) - 1.0);
+    theta ta = t, tb = t;
+    double x1 = hi - gr * (hi - lo), x2 = lo + gr * (hi - lo);
+    ta.P = exp(x1);
+    tb.P = exp(x2);
+    int ra = fit_linear(pp, S, &ta), rb = fit_linear(pp, S, &tb);
+    double f1 = ra < 0 ? INFINITY : fit_cost(pp, &ta), f2 = rb < 0 ? INFINITY : fit_cost(pp, &tb);
+    for (int it = 0; it < 40; it++) {
+        if (f1 < f2) {
+            hi = x2;
+            x2 = x1;
+            f2 = f1;
+            x1 = hi - gr * (hi - lo);
+            ta = t;
+            ta.P = exp(x1);
+            f1 = fit_linear(pp, S, &ta) < 0 ? INFINITY : fit_cost(pp, &ta);
+        } else {
+            lo = x1;
+            x1 = x2;
+            f1 = f2;
+            x2 = lo + gr * (hi - lo);
+            tb = t;
+            tb.P = exp(x2);
+            f2 = fit_linear(pp, S, &tb) < 0 ? INFINITY : fit_cost(pp, &tb);
+        }
+    }
+    theta tf = t;
+    tf.P = exp(0.5 * (lo + hi));
+    if (fit_linear(pp, S, &tf) < 0)
+        return -1;
+    *out = tf;
+    return 0;
+}
+
+static int theta_valid(const theta *t)
+{
+    return t->k >= 1.0 && t->k <= 1e5 && t->M >= 0.01 && t->M <= 1e4 && t->A >= 0.0 && t->A <= 1e4 &&
+           t->P >= 1e-5 && t->P <= 1.0 && isfinite(t->k + t->M + t->A + t->P);
+}
+
+/* ---------- structure ---------- */
+
+static void structure(const prep *pp, const theta *t, const epsil_dact_options *opt,
+                      epsil_dact_structure *st, double *res_out[2])
+{
+    memset(st, 0, sizeof *st);
+    size_t n = pp->n, a = pp->i0, b = pp->i1;
+    double *r = malloc(n * sizeof *r), *var = malloc(n * sizeof *var), *mod = malloc(n * sizeof *mod);
+    if (!r || !var || !mod) {
+        free(r);
+        free(var);
+        free(mod);
+        return;
+    }
+    rmse_range(pp, t, a, b, st->rmse);
+    for (int c = 0; c < 2; c++) {
+        st->noise[c] = pp->sigma[c];
+        for (size_t i = 0; i < n; i++) {
+            mod[i] = predict(pp, c, i, t);
+            r[i] = pp->F[c][i] - mod[i];
+        }
+        if (res_out && res_out[c])
+            memcpy(res_out[c], r, n * sizeof *r);
+        const double *vars[4] = { pp->s[c], pp->v[c], pp->a[c], pp->cur[c] };
+        for (int k = 0; k < 4; k++)
+            st->corr[c][k] = corr(r, vars[k], a, b);
+        for (size_t i = 0; i < n; i++)
+            var[i] = (pp->v[c][i] > 0) - (pp->v[c][i] < 0);
+        st->corr[c][EPSIL_DACT_VAR_DIRECTION] = corr(r, var, a, b);
+        /* lag of the measured force behind the model, +-50 ms */
+        int L = (int)(0.05 / pp->dt), bestL = 0;
+        double bestc = -2;
+        for (int l = -L; l <= L; l++) {
+            double sxy = 0, sxx = 0, syy = 0;
+            for (size_t i = a + (size_t)L; i + (size_t)L < b; i += 2) {
+                double x = pp->F[c][i] - 0, y = mod[(size_t)((long)i - l)];
+                sxy += x * y;
+                sxx += x * x;
+                syy += y * y;
+            }
+            double cc = sxx > 0 && syy > 0 ? sxy / sqrt(sxx * syy) : 0;
+            if (cc > bestc) {
+                bestc = cc;
+                bestL = l;
+            }
+        }
+        st->lag_s[c] = bestL * pp->dt;
+        /* dominant frequency of the residual above 0.05 Hz */
+        size_t m = b - a, N = 1;
+        while (N < m)
+            N <<= 1;
+        size_t nf = N / 2 + 1;
+        double *f = malloc(nf * sizeof *f), *mag = malloc(nf * sizeof *mag);
+        if (f && mag) {
+            epsil_diag_spectrum(r + a, m, pp->dt, nf, f, mag);
+            double best = -1;
+            for (size_t k = 0; k < nf; k++)
+                if (f[k] > 0.05 && mag[k] > best) {
+                    best = mag[k];
+                    st->dominant_freq_hz[c] = f[k];
+                }
+        }
+        free(f);
+        free(mag);
+    }
+    double P, A;
+    double ex = ripple_scan(pp, t, a, b, opt->period_min_m, opt->period_max_m, &P, &A);
+    st->periodic_period_m = P;
+    st->periodic_amplitude_N = A;
+    for (int c = 0; c < 2; c++) {
+        st->corr[c][EPSIL_DACT_VAR_PERIODIC] = sqrt(ex > 0 ? ex : 0);
+        int top = 0;
+        for (int k = 1; k < EPSIL_DACT_NVAR; k++)
+            if (fabs(st->corr[c][k]) > fabs(st->corr[c][top]))
+                top = k;
+        st->top_var[c] = top;
+    }
+    double w = wrmse(pp, st->rmse);
+    if (w < opt->min_excess) {
+        snprintf(st->hint, sizeof st->hint, "at the noise floor (%.2f x)", w);
+    } else {
+        static const char *const why[EPSIL_DACT_NVAR] = {
+            "a position-dependent force (rocker geometry, ripple, end stops)",
+            "friction of the actuator (Fc/Fs/visc/quad: not in the actuator catalogue)",
+            "inertia or chain dynamics",
+            "the force constant or the drive (current sensor gain/offset)",
+            "direction-dependent friction of the actuator (Coulomb level)",
+            "a force periodic in the rod position (ripple)",
+        };
+        int top = st->top_var[0];
+        if (fabs(st->corr[1][st->top_var[1]]) > fabs(st->corr[0][top]))
+            top = st->top_var[1];
+        int lagged = fabs(st->lag_s[0]) >= 0.002 || fabs(st->lag_s[1]) >= 0.002;
+        snprintf(st->hint, sizeof st->hint, "%.2f x the noise floor; correlates most with %s: %s%s", w,
+                 epsil_dact_var_names[top], why[top], lagged ? "; the load cells lag the model" : "");
+    }
+    free(r);
+    free(var);
+    free(mod);
+}
+
+/* ---------- diagnose ---------- */
+
+static void set_extended(epsil_params *P, const theta *t, unsigned S)
+{
+    if (S & B_M)
+        P->actuator.mass_kg = t->M;
+    if (S & B_K)
+        P->actuator.k_act_N_per_A = t->k;
+    if (S & B_R) {
+        P->effects.actuator_ripple_amplitude_N = t->A;
+        P->effects.actuator_ripple_period_m = t->P;
+    }
+}
+
+static void report_params(int e, const theta *t, const theta *t0, double *v)
+{
+    switch (e) {
+    case EPSIL_AFX_ACTUATOR_MASS: v[0] = t->M - t0->M; break;
+    case EPSIL_AFX_FORCE_CONSTANT: v[0] = t->k; break;
+    default: v[0] = t->A; v[1] = t->P; break;
+    }
+}
+
+int epsil_diagnose_actuator(const epsil_params *model, const epsil_dact_run *run,
+                            const epsil_dact_options *opt_in, epsil_dact_result *res,
+                            epsil_error *err)
+{
+    epsil_dact_options opt;
+    if (opt_in)
+        opt = *opt_in;
+    else
+        epsil_dact_options_default(&opt);
+    memset(res, 0, sizeof *res);
+    int rc = epsil_dact_run_check(run, model, opt.min_duration_s, err);
+    if (rc < 0)
+        return rc;
+    prep pp;
+    if ((rc = prep_run(&pp, model, run, &opt, err)) < 0) {
+        prep_free(&pp);
+        return rc;
+    }
+    size_t n = pp.n;
+    size_t nfit = (size_t)(opt.fit_fraction * (double)n);
+    if (nfit < pp.i0 + 100 || pp.i1 < nfit + 100) {
+        prep_free(&pp);
+        return epsil_fail(err, -EINVAL, "fit fraction %.3g leaves no fit or held-out part",
+                          opt.fit_fraction);
+    }
+    pp.nfit = nfit;
+    res->band_hz = opt.band_hz;
+    res->n_fit = nfit;
+    const theta t0 = pp.th0;
+    rmse_range(&pp, &t0, pp.i0, pp.i1, res->baseline_rmse);
+    for (int c = 0; c < 2; c++) {
+        res->noise[c] = pp.sigma[c];
+        double s = 0; /* unfiltered load cell against the model (same filtered motion terms) */
+        for (size_t i = pp.i0; i < pp.i1; i++) {
+            double f = predict(&pp, c, i, &t0) + t0.k * pp.eta[c][i] * (run->current_A[c][i] - pp.cur[c][i]);
+            double r = run->tierod_force_N[c][i] - f;
+            s += r * r;
+        }
+        res->baseline_rmse_raw[c] = sqrt(s / (double)(pp.i1 - pp.i0));
+    }
+    double *rb[2] = { NULL, NULL }, *ra[2] = { NULL, NULL };
+    if (opt.keep_series) {
+        res->n = n;
+        for (int c = 0; c < 2; c++) {
+            rb[c] = res->res_before[c] = malloc(n * sizeof(double));
+            ra[c] = res->res_after[c] = malloc(n * sizeof(double));
+            res->pos_m[c] = malloc(n * sizeof(double));
+            res->vel_mps[c] = malloc(n * sizeof(double));
+            res->acc_mps2[c] = malloc(n * sizeof(double));
+            res->cur_A[c] = malloc(n * sizeof(double));
+            if (!rb[c] || !ra[c] || !res->pos_m[c] || !res->vel_mps[c] || !res->acc_mps2[c] || !res->cur_A[c])
+                goto nomem;
+            memcpy(res->pos_m[c], pp.s[c], n * sizeof(double));
+            memcpy(res->vel_mps[c], pp.v[c], n * sizeof(double));
+            memcpy(res->acc_mps2[c], pp.a[c], n * sizeof(double));
+            memcpy(res->cur_A[c], pp.cur[c], n * sizeof(double));
+        }
+        res->t_s = malloc(n * sizeof(double));
+        if (!res->t_s)
+            goto nomem;
+        memcpy(res->t_s, run->t_s, n * sizeof(double));
+    }
+    structure(&pp, &t0, &opt, &res->before, rb);
+
+    /* ranking: each effect alone */
+    {
+        double J0 = fit_cost(&pp, &t0);
+        J0 *= J0;
+        for (int e = 0; e < EPSIL_AFX_COUNT; e++) {
+            theta t;
+            double ex = 0;
+            if (fit_set(&pp, 1u << e, &t0, &opt, &t) == 0) {
+                double J = fit_cost(&pp, &t);
+                ex = J0 > 0 ? 1.0 - J * J / J0 : 0.0;
+            }
+            res->rank[e].effect = e;
+            res->rank[e].explained = ex;
+        }
+        res->nrank = EPSIL_AFX_COUNT;
+        for (int i = 1; i < EPSIL_AFX_COUNT; i++) /* insertion sort, best first */
+            for (int j = i; j > 0 && res->rank[j].explained > res->rank[j - 1].explained; j--) {
+                epsil_dact_rank tr = res->rank[j];
+                res->rank[j] = res->rank[j - 1];
+                res->rank[j - 1] = tr;
+            }
+    }
+
+    unsigned S = 0;
+    theta cur = t0;
+    int maxf = opt.max_findings > EPSIL_DACT_MAX_FINDINGS ? EPSIL_DACT_MAX_FINDINGS : opt.max_findings;
+    for (int round = 0; round < maxf; round++) {
+        double hb[2];
+        rmse_range(&pp, &cur, nfit, pp.i1, hb);
+        double wb = wrmse(&pp, hb);
+        if (wb < opt.min_excess)
+            break;
+        int beste = -1;
+        double bestgain = -1e9, best_after[2] = { 0, 0 };
+        theta bestt = cur;
+        for (int r = 0; r < res->nrank; r++) {
+            int e = res->rank[r].effect;
+            if (S & (1u << e))
+                continue;
+            theta t;
+            if (fit_set(&pp, S | (1u << e), &cur, &opt, &t) < 0 || !theta_valid(&t))
+                continue;
+            double ha[2];
+            rmse_range(&pp, &t, nfit, pp.i1, ha);
+            double gain = 100.0 * (1.0 - wrmse(&pp, ha) / wb);
+            if (opt.verbose)
+                fprintf(stderr, "diagnose actuator: round %d %s: k %.6g M %.5g A %.4g P %.5g, "
+                        "held-out %.4g -> %.4g (%.1f %%)\n", round, AFX[e].name, t.k, t.M, t.A, t.P,
+                        wb, wrmse(&pp, ha), gain);
+            if (gain > bestgain) {
+                bestgain = gain;
+                beste = e;
+                bestt = t;
+                memcpy(best_after, ha, sizeof ha);
+            }
+        }
+        if (beste < 0 || bestgain < opt.min_gain_pct)
+            break;
+        epsil_dact_finding *f = &res->findings[res->nfindings++];
+        f->effect = beste;
+        f->nparams = AFX[beste].np;
+        for (int j = 0; j < f->nparams; j++)
+            f->param_names[j] = AFX[beste].pn[j];
+        memcpy(f->rmse_heldout_before, hb, sizeof hb);
+        memcpy(f->rmse_heldout_after, best_after, sizeof best_after);
+        f->gain_pct = bestgain;
+        S |= 1u << beste;
+        cur = bestt;
+    }
+    for (int i = 0; i < res->nfindings; i++)
+        report_params(res->findings[i].effect, &cur, &t0, res->findings[i].params);
+    res->extended = *model;
+    set_extended(&res->extended, &cur, S);
+    res->controller_mass_eq_kg = model->controller.mass_eq_kg;
+    res->model_mass_kg = t0.M;
+    res->found_mass_kg = (S & B_M) ? cur.M : NAN;
+    structure(&pp, &cur, &opt, &res->after, ra);
+    prep_free(&pp);
+    return 0;
+nomem:
+    prep_free(&pp);
+    epsil_dact_result_free(res);
+    return epsil_fail(err, -ENOMEM, "out of memory");
+}
+
+void epsil_dact_result_free(epsil_dact_result *res)
+{
+    free(res->t_s);
+    res->t_s = NULL;
+    for (int c = 0; c < 2; c++) {
+        double **p[6] = { &res->res_before[c], &res->res_after[c], &res->pos_m[c], &res->vel_mps[c],
+                          &res->acc_mps2[c], &res->cur_A[c] };
+        for (int k = 0; k < 6; k++) {
+            free(*p[k]);
+            *p[k] = NULL;
+        }
+    }
+    res->n = 0;
+}
+
+/* ---------- output ---------- */
+
+static cJSON *ch_obj(const double *v)
+{
+    cJSON *o = cJSON_CreateObject();
+    for (int c = 0; c < 2; c++)
+        cJSON_AddNumberToObject(o, epsil_dact_channel_names[c], v[c]);
+    return o;
+}
+
+char *epsil_dact_result_json(const epsil_dact_result *res)
+{
+    cJSON *root = cJSON_CreateObject();
+    cJSON_AddStringToObject(root, "level", "actuator");
+    cJSON_AddNumberToObject(root, "band_hz", res->band_hz);
+    cJSON *base = cJSON_AddObjectToObject(root, "baseline");
+    cJSON_AddItemToObject(base, "rmse", ch_obj(res->baseline_rmse));
+    cJSON_AddItemToObject(base, "rmse_unfiltered", ch_obj(res->baseline_rmse_raw));
+    cJSON_AddItemToObject(base, "noise_floor", ch_obj(res->noise));
+    cJSON *fa = cJSON_AddArrayToObject(root, "findings");
+    for (int i = 0; i < res->nfindings; i++) {
+        const epsil_dact_finding *f = &res->findings[i];
+        cJSON *o = cJSON_CreateObject();
+        cJSON_AddStringToObject(o, "effect", epsil_dact_effect_name(f->effect));
+        cJSON *pr = cJSON_AddObjectToObject(o, "params");
+        for (int j = 0; j < f->nparams; j++)
+            cJSON_AddNumberToObject(pr, f->param_names[j], f->params[j]);
+        cJSON_AddItemToObject(o, "rmse_heldout_before", ch_obj(f->rmse_heldout_before));
+        cJSON_AddItemToObject(o, "rmse_heldout_after", ch_obj(f->rmse_heldout_after));
+        cJSON_AddNumberToObject(o, "gain_pct", f->gain_pct);
+        cJSON_AddItemToArray(fa, o);
+    }
+    const epsil_dact_structure *s = &res->after;
+    cJSON *un = cJSON_AddObjectToObject(root, "unexplained");
+    cJSON_AddItemToObject(un, "rmse", ch_obj(s->rmse));
+    cJSON_AddItemToObject(un, "dominant_frequency_hz", ch_obj(s->dominant_freq_hz));
+    cJSON *cw = cJSON_AddObjectToObject(un, "correlates_with");
+    for (int c = 0; c < 2; c++) {
+        cJSON *o = cJSON_AddObjectToObject(cw, epsil_dact_channel_names[c]);
+        cJSON_AddStringToObject(o, "variable", epsil_dact_var_names[s->top_var[c]]);
+        cJSON_AddNumberToObject(o, "correlation", s->corr[c][s->top_var[c]]);
+    }
+    cJSON_AddItemToObject(un, "lag_s", ch_obj(s->lag_s));
+    cJSON *per = cJSON_AddObjectToObject(un, "position_periodic");
+    cJSON_AddNumberToObject(per, "period_m", s->periodic_period_m);
+    cJSON_AddNumberToObject(per, "amplitude_N", s->periodic_amplitude_N);
+    cJSON_AddStringToObject(un, "description", s->hint);
+    cJSON *rk = cJSON_AddArrayToObject(root, "ranking");
+    for (int i = 0; i < res->nrank; i++) {
+        cJSON *o = cJSON_CreateObject();
+        cJSON_AddStringToObject(o, "effect", epsil_dact_effect_name(res->rank[i].effect));
+        cJSON_AddNumberToObject(o, "explained", res->rank[i].explained);
+        cJSON_AddItemToArray(rk, o);
+    }
+    if (isfinite(res->found_mass_kg)) {
+        cJSON *cm = cJSON_AddObjectToObject(root, "inertia_compensation");
+        cJSON_AddNumberToObject(cm, "controller_mass_eq_kg", res->controller_mass_eq_kg);
+        cJSON_AddNumberToObject(cm, "model_mass_kg", res->model_mass_kg);
+        cJSON_AddNumberToObject(cm, "actuator_mass_kg", res->found_mass_kg);
+        cJSON_AddNumberToObject(cm, "under_compensated_kg", res->found_mass_kg - res->controller_mass_eq_kg);
+    }
+    char *out = cJSON_Print(root);
+    cJSON_Delete(root);
+    return out;
+}
+
+static void print_structure(const epsil_dact_structure *s, FILE *f)
+{
+    for (int c = 0; c < 2; c++) {
+        fprintf(f, "  %-20s rmse %.4g (noise %.3g), dominant %.3g Hz, lag %+.1f ms, correlates with",
+                epsil_dact_channel_names[c], s->rmse[c], s->noise[c], s->dominant_freq_hz[c],
+                1e3 * s->lag_s[c]);
+        for (int k = 0; k < EPSIL_DACT_NVAR; k++)
+            fprintf(f, " %s %+.2f", epsil_dact_var_names[k], s->corr[c][k]);
+        fprintf(f, "\n");
+    }
+    fprintf(f, "  best position period %.4g mm (%.3g N); %s\n", 1e3 * s->periodic_period_m,
+            s->periodic_amplitude_N, s->hint);
+}
+
+void epsil_dact_result_print(const epsil_dact_result *res, FILE *f)
+{
+    fprintf(f, "diagnose (actuator level, band 0-%.0f Hz): baseline rmse %s %.4g N, %s %.4g N "
+            "(unfiltered %.4g, %.4g N; noise floor %.3g N)\n", res->band_hz,
+            epsil_dact_channel_names[0], res->baseline_rmse[0], epsil_dact_channel_names[1],
+            res->baseline_rmse[1], res->baseline_rmse_raw[0], res->baseline_rmse_raw[1], res->noise[0]);
+    fprintf(f, "residual before:\n");
+    print_structure(&res->before, f);
+    fprintf(f, "ranking (share of the fit-part cost each effect alone explains):");
+    for (int i = 0; i < res->nrank; i++)
+        fprintf(f, " %s %.3f", epsil_dact_effect_name(res->rank[i].effect), res->rank[i].explained);
+    fprintf(f, "\n");
+    if (!res->nfindings)
+        fprintf(f, "findings: none (no effect cuts the held-out error significantly)\n");
+    for (int i = 0; i < res->nfindings; i++) {
+        const epsil_dact_finding *x = &res->findings[i];
+        fprintf(f, "finding %d: %s", i + 1, epsil_dact_effect_name(x->effect));
+        for (int j = 0; j < x->nparams; j++)
+            fprintf(f, " %s=%.5g", x->param_names[j], x->params[j]);
+        fprintf(f, "\n  held-out rmse left %.4g -> %.4g N, right %.4g -> %.4g N, gain %.1f %%\n",
+                x->rmse_heldout_before[0], x->rmse_heldout_after[0], x->rmse_heldout_before[1],
+                x->rmse_heldout_after[1], x->gain_pct);
+    }
+    if (isfinite(res->found_mass_kg))
+        fprintf(f, "inertia compensation: actuator mass %.4g kg (model %.4g kg), controller mass_eq_kg "
+                "%.4g kg: %s by %.3g kg\n", res->found_mass_kg, res->model_mass_kg,
+                res->controller_mass_eq_kg,
+                res->found_mass_kg > res->controller_mass_eq_kg ? "under-compensated" : "over-compensated",
+                fabs(res->found_mass_kg - res->controller_mass_eq_kg));
+    fprintf(f, "unexplained:\n");
+    print_structure(&res->after, f);
+}
+
+/* ---------- generator ---------- */
+
+typedef struct rng {
+    uint64_t s;
+} rng;
+
+static uint64_t rng_next(rng *r)
+{
+    uint64_t z = (r->s += 0x9E3779B97F4A7C15ULL);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+    return z ^ (z >> 31);
+}
+static double unif(rng *r) { return ((double)(rng_next(r) >> 11) + 0.5) * 0x1.0p-53; }
+static double unif_ab(rng *r, double a, double b) { return a + (b - a) * unif(r); }
+static double gauss(rng *r)
+{
+    double u1 = unif(r), u2 = unif(r);
+    return sqrt(-2.0 * log(u1)) * cos(2.0 * M_PI * u2);
+}
+static double quantize(double v, double res) { return res > 0.0 ? res * nearbyint(v / res) : v; }
+static double clampd(double v, double lim) { return v > lim ? lim : (v < -lim ? -lim : v); }
+
+void epsil_dact_gen_config_default(epsil_dact_gen_config *c)
+{
+    memset(c, 0, sizeof *c);
+    c->seed = 1;
+    c->duration_s = 20.0;
+    c->effect[0] = EPSIL_DACT_GEN_RANDOM;
+    c->effect[1] = EPSIL_DACT_GEN_NONE;
+    c->manoeuvre = EPSIL_DACT_GEN_RANDOM;
+    c->noise = 1;
+    c->nsub = 10;
+}
+
+static void draw_effect(int e, rng *r, const epsil_params *base, epsil_params *p,
+                        epsil_dact_gen_effect *fx)
+{
+    memset(fx, 0, sizeof *fx);
+    fx->effect = e;
+    fx->nparams = AFX[e].np;
+    switch (e) {
+    case EPSIL_AFX_ACTUATOR_MASS: { /* mostly heavier than believed (the thesis case) */
+        double frac = unif_ab(r, 0.15, 0.5), sg = unif(r) < 0.25 ? -1.0 : 1.0;
+        fx->params[0] = sg * frac * base->actuator.mass_kg;
+        p->actuator.mass_kg = base->actuator.mass_kg + fx->params[0];
+        break;
+    }
+    case EPSIL_AFX_FORCE_CONSTANT: {
+        double frac = unif_ab(r, 0.04, 0.15), sg = unif(r) < 0.5 ? -1.0 : 1.0;
+        p->actuator.k_act_N_per_A = base->actuator.k_act_N_per_A * (1.0 + sg * frac);
+        fx->params[0] = p->actuator.k_act_N_per_A;
+        break;
+    }
+    default:
+        fx->params[0] = unif_ab(r, 25.0, 80.0);
+        fx->params[1] = exp(unif_ab(r, log(3e-3), log(12e-3)));
+        p->effects.actuator_ripple_amplitude_N = fx->params[0];
+        p->effects.actuator_ripple_period_m = fx->params[1];
+        break;
+    }
+}
+
+typedef struct gen_law {
+    int man;
+    double T;                  /* duration */
+    int nc;
+    double f[6], d[6], ph[6];  /* multisine: rack displacement components */
+    double f0, f1, a0;         /* sweep */
+    double K, c, pre;
+    double dith_f[2][3], dith_a[2][3], dith_ph[2][3];
+} gen_law;
+
+static double envelope(double t) { return t <= 0 ? 0.0 : (t >= 1.0 ? 1.0 : 0.5 * (1.0 - cos(M_PI * t))); }
+
+/* rack position reference at t */
+static double law_x(const gen_law *L, double t)
+{
+    double u = 0.0;
+    if (L->man == EPSIL_DACT_GEN_MULTISINE) {
+        for (int k = 0; k < L->nc; k++)
+            u += L->d[k] * sin(2.0 * M_PI * L->f[k] * t + L->ph[k]);
+    } else {
+        double f = L->f0 + (L->f1 - L->f0) * fmin(t, L->T) / L->T;
+        double w = 2.0 * M_PI * f, D = fmin(0.015, L->a0 / (w * w));
+        u = D * sin(2.0 * M_PI * (L->f0 * t + 0.5 * (L->f1 - L->f0) * t * t / L->T));
+    }
+    return envelope(t) * u;
+}
+
+static double law_dither(const gen_law *L, int side, double t)
+{
+    double u = 0;
+    for (int j = 0; j < 3; j++)
+        u += L->dith_a[side][j] * sin(2.0 * M_PI * L->dith_f[side][j] * t + L->dith_ph[side][j]);
+    return envelope(t) * u;
+}
+
+int epsil_dact_gen_make(const epsil_params *base, const epsil_dact_gen_config *cfg,
+                        epsil_dact_gen_run *g, epsil_error *err)
+{
+    memset(g, 0, sizeof *g);
+    rng r = { cfg->seed * 0x2545F4914F6CDD1DULL + 0x1234567ULL };
+    for (int i = 0; i < 4; i++)
+        rng_next(&r);
+    g->truth = *base;
+    for (int k = 0; k < 2; k++) {
+        int e = cfg->effect[k];
+        if (e == EPSIL_DACT_GEN_NONE)
+            continue;
+        if (e == EPSIL_DACT_GEN_RANDOM || e < 0 || e >= EPSIL_AFX_COUNT)
+            e = (int)(rng_next(&r) % EPSIL_AFX_COUNT);
+        if (g->neffects == 1 && g->effects[0].effect == e)
+            e = (e + 1) % EPSIL_AFX_COUNT;
+        draw_effect(e, &r, base, &g->truth, &g->effects[g->neffects++]);
+    }
+    gen_law L;
+    memset(&L, 0, sizeof L);
+    L.man = cfg->manoeuvre == EPSIL_DACT_GEN_RANDOM || cfg->manoeuvre < 0 || cfg->manoeuvre >= EPSIL_DACT_GEN_NMAN
+                ? (int)(rng_next(&r) % EPSIL_DACT_GEN_NMAN) : cfg->manoeuvre;
+    g->manoeuvre = L.man;
+    L.T = cfg->duration_s > 1.0 ? cfg->duration_s : 20.0;
+    L.nc = 5;
+    for (int k = 0; k < L.nc; k++) {
+        L.f[k] = exp(unif_ab(&r, log(0.3), log(4.0)));
+        double w = 2.0 * M_PI * L.f[k];
+        L.d[k] = fmin(0.01, unif_ab(&r, 0.8, 2.5) / (w * w));
+        L.ph[k] = unif_ab(&r, 0, 2.0 * M_PI);
+    }
+    L.f0 = unif_ab(&r, 0.2, 0.5);
+    L.f1 = unif_ab(&r, 3.0, 5.0);
+    L.a0 = unif_ab(&r, 1.5, 3.0);
+    L.K = unif_ab(&r, 3e4, 8e4);
+    L.c = unif_ab(&r, 200.0, 800.0);
+    L.pre = unif_ab(&r, 100.0, 300.0);
+    for (int s = 0; s < 2; s++)
+        for (int j = 0; j < 3; j++) {
+            L.dith_f[s][j] = unif_ab(&r, 1.0, 12.0);
+            L.dith_a[s][j] = unif_ab(&r, 40.0, 120.0);
+            L.dith_ph[s][j] = unif_ab(&r, 0, 2.0 * M_PI);
+        }
+    epsil_bench_model m;
+    int rc = epsil_bench_model_from_params(&m, &g->truth, 0, err);
+    if (rc < 0)
+        return rc;
+    static const char *const cols[] = {
+        "t_s", "sw_angle_rad", "sw_torque_Nm", "rack_pos_m", "tierod_force_left_N",
+        "tierod_force_right_N", "vehicle_speed_mps", "tierod_perp_left_N", "tierod_perp_right_N",
+        "force_target_left_N", "force_target_right_N", "current_left_A", "current_right_A",
+        "act_pos_left_m", "act_pos_right_m"
+    };
+    enum { NC = 15 };
+    const double dt = base->sim.dt_s > 0 ? base->sim.dt_s : 1e-3;
+    const size_t n = (size_t)llround(L.T / dt);
+    g->table = epsil_run_table_new();
+    if (!g->table)
+        return epsil_fail(err, -ENOMEM, "out of memory");
+    for (int j = 0; j < NC; j++)
+        if ((rc = epsil_run_table_add_column(g->table, cols[j], err)) < 0)
+            goto fail;
+    if ((rc = epsil_run_table_resize(g->table, n, err)) < 0)
+        goto fail;
+    const epsil_sensors_params *S = &base->sensors;
+    const double k_ctl = base->actuator.k_act_N_per_A; /* the drive law believes the base */
+    const double speed = 15.0, rp = base->steering.rp_m_per_rad;
+    const int nsub = cfg->nsub > 0 ? cfg->nsub : 10;
+    double y[EPSIL_BENCH_NSTATE];
+    epsil_bench_state_init(y);
+    epsil_bench_output out;
+    epsil_bench_input in;
+    memset(&in, 0, sizeof in);
+    in.speed_mps = speed;
+    epsil_bench_deriv(&m, 0.0, y, &in, NULL, &out);
+    /* pre-roll 0.5 s at the preload: the run starts settled */
+    const double t_pre = 0.5;
+    const size_t npre = (size_t)llround(t_pre / dt);
+    double Ft[2] = { 0, 0 };
+    for (size_t k = 0; k < npre + n; k++) {
+        double t = (double)k * dt - t_pre; /* recorded time */
+        double x = out.st.x_m, v = out.st.v_mps;
+        for (int s = 0; s < 2; s++)
+            Ft[s] = (s == 0 ? L.pre : -L.pre) + 0.5 * (L.K * x + L.c * v) + law_dither(&L, s, t);
+        if (k >= npre) {
+            size_t i = k - npre;
+            double row[NC];
+            int ns = cfg->noise;
+            row[0] = (double)i * dt;
+            row[1] = ns ? quantize(out.sw_angle_rad + S->sw_angle_noise_rad * gauss(&r), S->sw_angle_res_rad)
+                        : out.sw_angle_rad;
+            row[2] = ns ? clampd(out.st.T_sw_Nm + S->sw_torque_noise_Nm * gauss(&r), S->sw_torque_range_Nm)
+                        : out.st.T_sw_Nm;
+            row[3] = ns ? quantize(out.st.x_m + S->laser_noise_m * gauss(&r), S->laser_res_m) : out.st.x_m;
+            for (int s = 0; s < 2; s++) {
+                const double *ys = y + EPSIL_BENCH_IDX(s, 0);
+                row[4 + s] = ns ? clampd(out.tierod_force_N[s] + S->loadcell_noise_N * gauss(&r),
+                                         1.5 * S->loadcell_range_N)
+                                : out.tierod_force_N[s];
+                row[7 + s] = out.tierod_perp_N[s];
+                row[9 + s] = Ft[s];
+                row[11 + s] = ns ? ys[EPSIL_BENCH_I] + S->current_noise_A * gauss(&r) : ys[EPSIL_BENCH_I];
+                row[13 + s] = ns ? quantize(ys[EPSIL_BENCH_S], S->encoder_res_m) : ys[EPSIL_BENCH_S];
+            }
+            row[6] = speed;
+            for (int j = 0; j < NC; j++)
+                g->table->cols[j][i] = row[j];
+        }
+        /* commands over [t, t + dt]: currents now, wheel reference for t + dt */
+        const double h = 1e-4, te = t + dt;
+        double xr = law_x(&L, te), xp = law_x(&L, te + h), xm = law_x(&L, te - h);
+        in.sw_ref_rad = xr / rp;
+        in.sw_ref_rate_rad_per_s = (xp - xm) / (2.0 * h) / rp;
+        in.sw_ref_acc_rad_per_s2 = (xp - 2.0 * xr + xm) / (h * h) / rp;
+        in.t_ref_s = (double)k * dt + dt;
+        for (int s = 0; s < 2; s++)
+            in.i_cmd_A[s] = Ft[s] / k_ctl;
+        epsil_bench_step_fixed(&m, y, &in, (double)k * dt, dt, nsub, &out);
+        for (int j = 0; j < EPSIL_BENCH_NSTATE; j++)
+            if (!isfinite(y[j])) {
+                rc = epsil_fail(err, -ERANGE, "generator: the bench plant diverged at %.3f s (seed %lu)",
+                                t, cfg->seed);
+                goto fail;
+            }
+    }
+    epsil_run_table_set_meta(g->table, "source", "epsil diagnose actuator generator", err);
+    epsil_run_table_set_metaf(g->table, err, "seed", "%lu", cfg->seed);
+    epsil_run_table_set_meta(g->table, "manoeuvre", L.man == EPSIL_DACT_GEN_MULTISINE ? "multisine" : "sweep", err);
+    for (int k = 0; k < g->neffects; k++) {
+        char key[32];
+        snprintf(key, sizeof key, "hidden_effect_%d", k);
+        const epsil_dact_gen_effect *e = &g->effects[k];
+        if (e->nparams == 2)
+            epsil_run_table_set_metaf(g->table, err, key, "%s %.9g %.9g", AFX[e->effect].name, e->params[0], e->params[1]);
+        else
+            epsil_run_table_set_metaf(g->table, err, key, "%s %.9g", AFX[e->effect].name, e->params[0]);
+    }
+    if ((rc = epsil_dact_run_from_table(g->table, &g->run, err)) < 0)
+        goto fail;
+    return 0;
+fail:
+    epsil_run_table_free(g->table);
+    g->table = NULL;
+    return rc;
+}
+
+void epsil_dact_gen_free(epsil_dact_gen_run *g)
+{
+    epsil_run_table_free(g->table);
+    g->table = NULL;
+}
+
+double epsil_dact_param_error(const epsil_dact_gen_effect *truth, const epsil_params *base,
+                              const epsil_dact_finding *f, int j)
+{
+    if (truth->effect != f->effect || j >= truth->nparams || j >= f->nparams)
+        return INFINITY;
+    double t = truth->params[j], v = f->params[j];
+    if (truth->effect == EPSIL_AFX_FORCE_CONSTANT) {
+        double d = t - base->actuator.k_act_N_per_A;
+        return d != 0.0 ? fabs(v - t) / fabs(d) : fabs(v - t);
+    }
+    return t != 0.0 ? fabs(v - t) / fabs(t) : fabs(v);
+}
+
+/* ---------- bench ---------- */
+
+static double cpu_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+int epsil_bench_diagnose_actuator(int ncases, FILE *out)
+{
+    if (ncases < 60)
+        ncases = 60;
+    epsil_params base;
+    epsil_params_defaults(&base);
+    epsil_dact_options opt;
+    epsil_dact_options_default(&opt);
+    const double dur = 20.0;
+    int per[EPSIL_AFX_COUNT] = { 0 }, ok[EPSIL_AFX_COUNT] = { 0 }, p10[EPSIL_AFX_COUNT] = { 0 };
+    int p20[EPSIL_AFX_COUNT] = { 0 }, ncut[EPSIL_AFX_COUNT] = { 0 };
+    double cut[EPSIL_AFX_COUNT] = { 0 };
+    int n_clean = 0, n_false = 0, n_err = 0;
+    double t_gen = 0, t_diag = 0;
+    fprintf(out, "bench diagnose --level actuator: %d generated cases of %.0f s (bench plant, 1 kHz, "
+                 "sensors of appendix D), one hidden effect or none (every 4th case)\n", ncases, dur);
+    for (int i = 0; i < ncases; i++) {
+        epsil_dact_gen_config cfg;
+        epsil_dact_gen_config_default(&cfg);
+        cfg.seed = 5000u + (unsigned long)i;
+        cfg.duration_s = dur;
+        int slot = i % (EPSIL_AFX_COUNT + 1);
+        cfg.effect[0] = slot == EPSIL_AFX_COUNT ? EPSIL_DACT_GEN_NONE : slot;
+        epsil_dact_gen_run g;
+        epsil_error err = { 0 };
+        double c0 = cpu_s();
+        if (epsil_dact_gen_make(&base, &cfg, &g, &err) < 0) {
+            fprintf(out, "  case %d: generator: %s\n", i, err.msg);
+            n_err++;
+            continue;
+        }
+        double c1 = cpu_s();
+        epsil_dact_result r;
+        int rc = epsil_diagnose_actuator(&base, &g.run, &opt, &r, &err);
+        t_gen += c1 - c0;
+        t_diag += cpu_s() - c1;
+        if (rc < 0) {
+            fprintf(out, "  case %d: diagnose: %s\n", i, err.msg);
+            n_err++;
+            epsil_dact_gen_free(&g);
+            continue;
+        }
+        if (g.neffects == 0) {
+            n_clean++;
+            n_false += r.nfindings > 0;
+        } else {
+            int e = g.effects[0].effect;
+            per[e]++;
+            if (r.nfindings > 0 && r.findings[0].effect == e) {
+                ok[e]++;
+                double pe = epsil_dact_param_error(&g.effects[0], &base, &r.findings[0], 0);
+                p10[e] += pe <= 0.10;
+                p20[e] += pe <= 0.20;
+            }
+            if (r.nfindings > 0) {
+                const epsil_dact_finding *f0 = &r.findings[0], *fl = &r.findings[r.nfindings - 1];
+                double b = 0, a = 0;
+                for (int c = 0; c < 2; c++) {
+                    double w = 1.0 / (r.noise[c] * r.noise[c]);
+                    b += w * f0->rmse_heldout_before[c] * f0->rmse_heldout_before[c];
+                    a += w * fl->rmse_heldout_after[c] * fl->rmse_heldout_after[c];
+                }
+                cut[e] += 100.0 * (1.0 - sqrt(a / b));
+                ncut[e]++;
+            }
+        }
+        epsil_dact_result_free(&r);
+        epsil_dact_gen_free(&g);
+    }
+    fprintf(out, "  %-16s %6s %9s %10s %10s %14s\n", "effect", "cases", "top ok", "param10%",
+            "param20%", "held-out cut");
+    int tot = 0, tok = 0, t10 = 0;
+    for (int e = 0; e < EPSIL_AFX_COUNT; e++) {
+        fprintf(out, "  %-16s %6d %8.0f%% %9.0f%% %9.0f%% %13.1f%%\n", AFX[e].name, per[e],
+                per[e] ? 100.0 * ok[e] / per[e] : 0.0, ok[e] ? 100.0 * p10[e] / ok[e] : 0.0,
+                ok[e] ? 100.0 * p20[e] / ok[e] : 0.0, ncut[e] ? cut[e] / ncut[e] : 0.0);
+        tot += per[e];
+        tok += ok[e];
+        t10 += p10[e];
+    }
+    fprintf(out, "correct top effect: %d/%d = %.1f %%; parameter within 10 %% (of correct): %.1f %% "
+                 "(mass, force constant: of the deviation from the model; ripple: amplitude)\n",
+            tok, tot, tot ? 100.0 * tok / tot : 0.0, tok ? 100.0 * t10 / tok : 0.0);
+    fprintf(out, "false findings on clean runs: %d/%d = %.1f %%\n", n_false, n_clean,
+            n_clean ? 100.0 * n_false / n_clean : 0.0);
+    fprintf(out, "errors: %d; CPU per case: generator %.2f s, diagnose %.2f s\n", n_err,
+            ncases ? t_gen / ncases : 0.0, ncases ? t_diag / ncases : 0.0);
+    return n_err ? 1 : 0;
+}
