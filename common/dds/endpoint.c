@@ -288,9 +288,18 @@ int epsil_input_poll(epsil_input *in, int64_t now_ns)
             if (!epsil_monitor_arrival(in->mon, idx, epsil_sample_seq(in->topic, s), epsil_sample_t_source(in->topic, s),
                                        now_ns))
                 continue;
-            memcpy(in->buf[key], s, t->size);
+            uint64_t seq = epsil_sample_seq(in->topic, s);
+            if (in->have[key] && seq + EPSIL_MON_RESTART_SEQS < in->newest[key]) {
+                /* the source restarted its count (the monitor accepted it): start the ring over */
+                memset(in->slot_used[key], 0, sizeof in->slot_used[key]);
+                in->consumed_any[key] = 0;
+            }
+            int slot = (int)(seq % EPSIL_INPUT_RING);
+            memcpy(in->buf[key][slot], s, t->size);
+            in->slot_seq[key][slot] = seq;
+            in->slot_used[key][slot] = 1;
+            in->newest[key] = seq;
             in->have[key] = 1;
-            in->fresh[key] = 1;
             accepted++;
         }
         dds_return_loan(in->reader, ptrs, n);
@@ -302,22 +311,37 @@ int epsil_input_poll(epsil_input *in, int64_t now_ns)
 
 const void *epsil_input_get(const epsil_input *in, int key, uint64_t seq)
 {
-    if (!in->have[key] || epsil_sample_seq(in->topic, in->buf[key]) != seq)
+    int slot = (int)(seq % EPSIL_INPUT_RING);
+    if (!in->have[key] || !in->slot_used[key][slot] || in->slot_seq[key][slot] != seq)
         return NULL;
-    return in->buf[key];
+    return in->buf[key][slot];
 }
 
 const void *epsil_input_latest(const epsil_input *in, int key)
 {
-    return in->have[key] ? in->buf[key] : NULL;
+    return in->have[key] ? in->buf[key][in->newest[key] % EPSIL_INPUT_RING] : NULL;
 }
 
 const void *epsil_input_take_new(epsil_input *in, int key)
 {
-    if (!in->fresh[key])
+    if (!in->have[key] || (in->consumed_any[key] && in->newest[key] <= in->consumed[key]))
         return NULL;
-    in->fresh[key] = 0;
-    return in->buf[key];
+    /* the oldest kept seq above the last consumed one */
+    int best = -1;
+    for (int i = 0; i < EPSIL_INPUT_RING; i++) {
+        if (!in->slot_used[key][i])
+            continue;
+        uint64_t q = in->slot_seq[key][i];
+        if (in->consumed_any[key] && q <= in->consumed[key])
+            continue;
+        if (best < 0 || q < in->slot_seq[key][best])
+            best = i;
+    }
+    if (best < 0)
+        return NULL;
+    in->consumed[key] = in->slot_seq[key][best];
+    in->consumed_any[key] = 1;
+    return in->buf[key][best];
 }
 
 void epsil_input_dds_status(epsil_input *in)

@@ -83,6 +83,11 @@ typedef struct epsil_wake {
 } epsil_wake;
 void epsil_wake_init(epsil_wake *w);
 
+/* Samples kept per key: a service that falls behind by a few cycles processes each of them in
+ * turn (late, counted by the monitor) instead of skipping cycles, so every cycle k has its
+ * output k and the recording has every cycle of every topic. The control readers keep as many. */
+#define EPSIL_INPUT_RING EPSIL_CONTROL_READER_DEPTH
+
 typedef struct epsil_input {
     dds_entity_t reader;
     epsil_topic_id topic;
@@ -91,8 +96,12 @@ typedef struct epsil_input {
     int mon_idx[2];                       /* monitor row per key (unkeyed: [0]) */
     dds_instance_handle_t ih[2];          /* instance handle per key, to attribute DDS misses */
     int have[2];                          /* a sample was ever kept for that key */
-    int fresh[2];                         /* kept sample not consumed yet (epsil_input_take_new) */
-    unsigned char buf[2][EPSIL_SAMPLE_MAX];
+    uint64_t newest[2];                   /* seq of the newest kept sample */
+    uint64_t consumed[2];                 /* seq of the last one epsil_input_take_new returned */
+    int consumed_any[2];
+    uint64_t slot_seq[2][EPSIL_INPUT_RING];
+    int slot_used[2][EPSIL_INPUT_RING];
+    unsigned char buf[2][EPSIL_INPUT_RING][EPSIL_SAMPLE_MAX]; /* slot seq % EPSIL_INPUT_RING */
     uint64_t dds_missed_total;
     epsil_wake *wake;                     /* the waiting thread's (NULL: poll only) */
     _Atomic int wanted;                   /* the thread sleeps until this input has data */
@@ -105,13 +114,14 @@ typedef struct epsil_input {
 int epsil_input_open(epsil_input *in, dds_entity_t pp, epsil_profile p, epsil_topic_id id, int only_key,
                      epsil_monitor *mon, int64_t period_ns, epsil_wake *wake, epsil_error *err);
 /* Take everything pending (never blocks): each sample is checked (valid, newer seq) and counted by
- * the monitor; accepted ones replace the kept sample of their key. Returns samples accepted. */
+ * the monitor; accepted ones are kept in their key's ring. Returns samples accepted. */
 int epsil_input_poll(epsil_input *in, int64_t now_ns);
-/* The kept sample of key if it is for cycle seq, else NULL. */
+/* The kept sample of key for cycle seq (one of the last EPSIL_INPUT_RING), else NULL. */
 const void *epsil_input_get(const epsil_input *in, int key, uint64_t seq);
 /* The newest kept sample of key, or NULL if none ever. */
 const void *epsil_input_latest(const epsil_input *in, int key);
-/* The kept sample if it arrived since the last call (then marks it consumed), else NULL. */
+/* The oldest kept sample newer than the last one returned (then marks it consumed), else NULL:
+ * in order, none skipped while the ring holds them. */
 const void *epsil_input_take_new(epsil_input *in, int key);
 /* DDS requested-deadline-missed status into the monitor (net profile; no-op otherwise). */
 void epsil_input_dds_status(epsil_input *in);

@@ -10,15 +10,15 @@ dds_qos_t *epsil_qos_new(epsil_profile p, epsil_qos_role role)
     switch (role) {
     case EPSIL_QOS_CONTROL_WRITER:
         dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, 0);
-        dds_qset_history(q, DDS_HISTORY_KEEP_LAST, 1);
+        dds_qset_history(q, DDS_HISTORY_KEEP_LAST, p == EPSIL_PROFILE_SHM ? 1 : EPSIL_NET_WRITER_DEPTH);
         if (p != EPSIL_PROFILE_SHM) /* net, net-secure */
             dds_qset_deadline(q, EPSIL_DDS_DEADLINE_NS);
         break;
     case EPSIL_QOS_CONTROL_READER:
     case EPSIL_QOS_CONTROL_READER_KEYED:
         dds_qset_reliability(q, DDS_RELIABILITY_BEST_EFFORT, 0);
-        dds_qset_history(q, DDS_HISTORY_KEEP_LAST,
-                         role == EPSIL_QOS_CONTROL_READER_KEYED && p == EPSIL_PROFILE_SHM ? 2 : 1);
+        /* the ring of dds/endpoint.h: a service that falls behind still gets every cycle */
+        dds_qset_history(q, DDS_HISTORY_KEEP_LAST, EPSIL_CONTROL_READER_DEPTH);
         if (p != EPSIL_PROFILE_SHM) /* net, net-secure */
             dds_qset_deadline(q, EPSIL_DDS_DEADLINE_NS);
         break;

@@ -28,6 +28,12 @@
 #define EPSIL_DDS_DEADLINE_NS 1000000LL /* net profile, control topics */
 #define EPSIL_STATUS_DEADLINE_NS 5000000000LL
 #define EPSIL_RECORDER_SHM_DEPTH 256
+/* net: control writers keep this many samples per instance so the recorder's reliable reader
+ * can have a lost datagram resent (with 1 the next cycle overwrote it: a gap); the best-effort
+ * control readers only ever see the newest, so their latency is unchanged */
+#define EPSIL_NET_WRITER_DEPTH 32
+/* control readers: samples kept per instance (the ring of epsil_input, dds/endpoint.h) */
+#define EPSIL_CONTROL_READER_DEPTH 8
 
 typedef enum epsil_qos_role {
     EPSIL_QOS_CONTROL_WRITER,
