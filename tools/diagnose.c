@@ -935,8 +935,8 @@ static double ripple_scan(ctx *c, const double *x_m, double *best_expl)
         *best_expl = 0.0;
         return 0.0;
     }
-    /* at least two periods over the travelled range, or a ripple is just an offset */
-    double Pmin = 5e-4, Pmax = fmin(0.2, 0.5 * range);
+    /* at least one period over the travelled range, or a ripple is just an offset */
+    double Pmin = 5e-4, Pmax = fmin(0.2, range);
     c->x_range = range;
     int np = 400;
     for (int k = 0; k < np; k++) {
@@ -1148,7 +1148,11 @@ static void fit_candidate(ctx *c, const cand *k, const epsil_params *p, epsil_pa
             start.effects.ripple_phase_rad = atan2(d[1], d[0]);
         }
         fit_gn(c, e, &start, 4, q, J);
-        if (q->effects.ripple_period_m > 0.5 * c->x_range)
+        if (getenv("DIAG_DEBUG"))
+            fprintf(stderr, "  ripple: scan P %.5g start A %.4g ph %.3f -> A %.4g P %.5g ph %.3f J %.4g (J0 %.4g) range %.4g\n",
+                    k->period_m, start.effects.ripple_amplitude_N, start.effects.ripple_phase_rad,
+                    q->effects.ripple_amplitude_N, q->effects.ripple_period_m, q->effects.ripple_phase_rad, *J, c->J0, c->x_range);
+        if (q->effects.ripple_period_m > 1.2 * c->x_range)
             *J = INFINITY; /* drifted into a constant offset: not a ripple */
         set_base(c, p);
         return;
@@ -1447,8 +1451,11 @@ int epsil_diagnose_steering(const epsil_params *model, const epsil_diag_run *run
             if (opt.verbose)
                 fprintf(stderr, "diagnose: round %d fit %s: J fit %.4g -> %.4g, held-out %.4g -> %.4g (%.1f %%)\n",
                         round, FX[cands[k].effect].name, c.J0, Jf, wb, wa, gain);
-            /* Occam: an extra parameter must earn 2 points of gain */
-            double score = gain - 2.0 * (FX[cands[k].effect].np - 1) * (cands[k].effect != EPSIL_FX_POSITION_RIPPLE);
+            /* Candidates compete on the held-out mean square left (noise included, so the
+             * comparison stays sharp when the best ones both come close to the noise floor,
+             * where their gains differ by a point or two); Occam: each extra parameter must
+             * cut the held-out mean square by 2 % more. */
+            double score = -log(wa * wa) - 0.02 * (FX[cands[k].effect].np - 1);
             if (bestk < 0 || score > bestscore) {
                 bestscore = score;
                 bestgain = gain;

@@ -382,6 +382,24 @@ static int filter_gains(double fc, double fw, double dt, double *G0, double *G2)
     return rc;
 }
 
+/* The drive current between samples: a first-order loop (tau) on a command held over each
+ * sample step, each sample taken at the end of a hold. The rod acceleration from the central
+ * second difference of the position is the triangular average of the true acceleration over
+ * +-dt; the current is averaged with the same kernel so that k i and M s'' stay aligned (with a
+ * fast loop this is (i_k + i_k+1) / 2: the held current leads its sample by half a step). */
+static double current_tri(const double *i, size_t n, size_t k, double dt, double tau)
+{
+    double r = tau > 0 ? exp(-dt / tau) : 0.0;
+    if (r > 0.9 || k == 0 || k + 1 >= n)
+        return i[k];
+    double W = tau * dt - tau * tau * (1.0 - r);        /* int_0^dt (dt - u) e^-u/tau du */
+    double V = tau * tau * (1.0 - r) - tau * dt * r;    /* int_0^dt u e^-u/tau du */
+    double c1 = (i[k + 1] - i[k] * r) / (1.0 - r);      /* command held after sample k */
+    double c0 = (i[k] - i[k - 1] * r) / (1.0 - r);      /* command held before it */
+    double d2 = dt * dt;
+    return 0.5 * c1 + (i[k] - c1) * W / d2 + 0.5 * c0 + (i[k - 1] - c0) * V / d2;
+}
+
 static int prep_run(prep *pp, const epsil_params *model, const epsil_dact_run *run,
                     const epsil_dact_options *opt, epsil_error *err)
 {
@@ -422,6 +440,7 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_dact_run *r
     epsil_actuator_model_from_params(&am, model);
     const double m_side = model->rig.side_mass_kg, smax = model->rig.stroke_max_m;
     const double kstop = model->rig.rod_stop_N_per_m, cstop = model->rig.rod_stop_Ns_per_m;
+    const double kch = model->rig.k_chain_N_per_m;
     double smin_all = INFINITY, smax_all = -INFINITY, eta2 = 0.0;
     for (int c = 0; c < 2; c++) {
         /* wide band: the model's terms at the run's own bandwidth; each term then passes the
@@ -444,7 +463,34 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_dact_run *r
         }
         deriv(tmp, tmp2, n, dt);
         deriv(tmp2, tmp, n, dt); /* p'' */
+        /* the tie-rod end lags the rocker by the chain deflection F_chain / k_chain (F_chain ~
+         * the load-cell force): q'' = p'' - F''/k_chain */
+        if (lowpass(run->tierod_force_N[c], tmp2, n, fw, dt) < 0 || !(pp->work))
+            return epsil_fail(err, -ENOMEM, "out of memory");
+        deriv(tmp2, pp->work, n, dt);
+        deriv(pp->work, tmp2, n, dt);
+        for (size_t i = 0; i < n; i++)
+            tmp[i] -= tmp2[i] / kch;
+        /* initial bristle state from the force balance over the first 50 ms (the rod is near
+         * rest after a hold: the friction carries what the drive and the load cell leave),
+         * within the breakaway level */
         double z = 0.0;
+        {
+            size_t m0 = (size_t)(0.05 / dt) + 1, guard = (size_t)(2.0 / (fc * dt)) + 1;
+            if (guard + m0 > n / 4)
+                guard = 0;
+            if (m0 > n / 4)
+                m0 = n / 4 + 1;
+            double sum = 0, vmax = 0;
+            for (size_t i = guard; i < guard + m0; i++) {
+                sum += am.k_act_N_per_A * run->current_A[c][i] + epsil_actuator_ripple(&am, sw[i])
+                       - am.mass_kg * aw[i] - run->tierod_force_N[c][i] / eta[i];
+                vmax = fmax(vmax, fabs(vw[i]));
+            }
+            double Ff = sum / (double)m0, gmax = fmax(am.Fs_N, am.Fc_N);
+            if (vmax < am.vs_m_per_s && am.sigma0_N_per_m > 0)
+                z = fmax(-gmax, fmin(gmax, Ff)) / am.sigma0_N_per_m;
+        }
         for (size_t i = 0; i < n; i++) {
             double s = sw[i], v = vw[i];
             double Ffr = epsil_actuator_friction(&am, z, v);
@@ -453,7 +499,7 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_dact_run *r
                 Fst = kstop * pen + cstop * fabs(v) * (s * v > 0.0);
                 Fst = s > 0.0 ? Fst : -Fst;
             }
-            pp->Ak[c][i] = eta[i] * run->current_A[c][i];
+            pp->Ak[c][i] = eta[i] * current_tri(run->current_A[c], n, i, dt, am.current_tau_s);
             pp->Am[c][i] = -eta[i] * aw[i];
             pp->rest[c][i] = -eta[i] * (Ffr + Fst) - m_side * tmp[i];
             if (i + 1 < n)
@@ -511,19 +557,25 @@ static void ripple_cols(prep *pp, double P)
     pp->rip_P = P;
 }
 
-static inline double ripple_basis(double s, double P) { return sin(2.0 * M_PI * s / P); }
-
+/* the model's load-cell force (band-filtered); the ripple basis must be cached at t->P */
 static inline double predict(const prep *pp, int c, size_t i, const theta *t)
 {
     double f = t->k * pp->Ak[c][i] + t->M * pp->Am[c][i] + pp->rest[c][i];
     if (t->A != 0.0)
-        f += t->A * pp->eta[c][i] * ripple_basis(pp->s[c][i], t->P);
+        f += t->A * pp->rip[c][i];
     return f;
 }
 
-/* per-channel rmse over [a, b) */
-static void rmse_range(const prep *pp, const theta *t, size_t a, size_t b, double *rmse)
+static void ensure(prep *pp, const theta *t)
 {
+    if (t->A != 0.0)
+        ripple_cols(pp, t->P);
+}
+
+/* per-channel rmse over [a, b) */
+static void rmse_range(prep *pp, const theta *t, size_t a, size_t b, double *rmse)
+{
+    ensure(pp, t);
     for (int c = 0; c < 2; c++) {
         double s = 0;
         for (size_t i = a; i < b; i++) {
@@ -534,7 +586,7 @@ static void rmse_range(const prep *pp, const theta *t, size_t a, size_t b, doubl
     }
 }
 
-static double wrmse(const prep *pp, const double *rmse)
+static double wrmse(prep *pp, const double *rmse)
 {
     double J = 0;
     for (int c = 0; c < 2; c++)
@@ -542,7 +594,7 @@ static double wrmse(const prep *pp, const double *rmse)
     return sqrt(J / 2.0);
 }
 
-static double fit_cost(const prep *pp, const theta *t)
+static double fit_cost(prep *pp, const theta *t)
 {
     double r[2];
     rmse_range(pp, t, pp->i0, pp->nfit, r);
@@ -554,7 +606,7 @@ enum { B_K = 1u << EPSIL_AFX_FORCE_CONSTANT, B_M = 1u << EPSIL_AFX_ACTUATOR_MASS
 
 /* Linear least squares on the fit part for the parameters in S (k, M, A at the period t->P);
  * the others keep their values in t. Returns 0, or -1 when singular. */
-static int fit_linear(const prep *pp, unsigned S, theta *t)
+static int fit_linear(prep *pp, unsigned S, theta *t)
 {
     int nr = 0, idx[3];
     if (S & B_K)
@@ -565,13 +617,15 @@ static int fit_linear(const prep *pp, unsigned S, theta *t)
         idx[nr++] = 2;
     if (!nr)
         return 0;
+    if ((S & B_R) || t->A != 0.0)
+        ripple_cols(pp, t->P);
     double A[4][4] = { { 0 } }, bv[4] = { 0 }, x[4] = { 0 };
     for (int c = 0; c < 2; c++) {
         const double w = pp->wgt[c];
         for (size_t i = pp->i0; i < pp->nfit; i++) {
             double phi[3];
             double y = pp->F[c][i] - pp->rest[c][i];
-            double rb = (S & B_R) || t->A != 0.0 ? pp->eta[c][i] * ripple_basis(pp->s[c][i], t->P) : 0.0;
+            double rb = (S & B_R) || t->A != 0.0 ? pp->rip[c][i] : 0.0;
             double full[3] = { pp->Ak[c][i], pp->Am[c][i], rb };
             double val[3] = { t->k, t->M, t->A };
             int fr[3] = { !!(S & B_K), !!(S & B_M), !!(S & B_R) };
@@ -602,7 +656,7 @@ static int fit_linear(const prep *pp, unsigned S, theta *t)
 
 /* Scan of the ripple period: share of the weighted residual (at t, on [a, b), every 4th
  * sample) that eta (a sin + b cos)(2 pi s / P) explains, over the period grid. */
-static double ripple_scan(const prep *pp, const theta *t, size_t a, size_t b, double Pmin,
+static double ripple_scan(prep *pp, const theta *t, size_t a, size_t b, double Pmin,
                           double Pmax, double *Pbest, double *Abest)
 {
     const size_t st = 4;
@@ -615,6 +669,7 @@ static double ripple_scan(const prep *pp, const theta *t, size_t a, size_t b, do
         *Abest = 0;
         return 0.0;
     }
+    ensure(pp, t);
     double rr = 0;
     for (int c = 0; c < 2; c++) {
         size_t j = 0;
@@ -633,8 +688,11 @@ static double ripple_scan(const prep *pp, const theta *t, size_t a, size_t b, do
         for (int c = 0; c < 2; c++) {
             const double w = pp->wgt[c];
             size_t j = 0;
+            const double vmax = 0.6 * pp->fc * P; /* ripple frequency |v| / P inside the band */
             for (size_t i = a; i < b; i += st, j++) {
-                double ph = 2.0 * M_PI * pp->s[c][i] / P, e = pp->eta[c][i];
+                if (fabs(pp->v[c][i]) > vmax)
+                    continue;
+                double ph = 2.0 * M_PI * pp->sw[c][i] / P, e = pp->eta[c][i];
                 double sn = e * sin(ph), cs = e * cos(ph), y = r[c * m + j];
                 ss += w * sn * sn;
                 cc += w * cs * cs;
@@ -659,7 +717,7 @@ static double ripple_scan(const prep *pp, const theta *t, size_t a, size_t b, do
 }
 
 /* Fit the set S jointly (from the values in t0; effects outside S keep them). */
-static int fit_set(const prep *pp, unsigned S, const theta *t0, const epsil_dact_options *opt,
+static int fit_set(prep *pp, unsigned S, const theta *t0, const epsil_dact_options *opt,
                    theta *out)
 {
     theta t = *t0;
@@ -721,7 +779,7 @@ static int theta_valid(const theta *t)
 
 /* ---------- structure ---------- */
 
-static void structure(const prep *pp, const theta *t, const epsil_dact_options *opt,
+static void structure(prep *pp, const theta *t, const epsil_dact_options *opt,
                       epsil_dact_structure *st, double *res_out[2])
 {
     memset(st, 0, sizeof *st);
@@ -1269,9 +1327,9 @@ int epsil_dact_gen_make(const epsil_params *base, const epsil_dact_gen_config *c
         "t_s", "sw_angle_rad", "sw_torque_Nm", "rack_pos_m", "tierod_force_left_N",
         "tierod_force_right_N", "vehicle_speed_mps", "tierod_perp_left_N", "tierod_perp_right_N",
         "force_target_left_N", "force_target_right_N", "current_left_A", "current_right_A",
-        "act_pos_left_m", "act_pos_right_m"
+        "act_pos_left_m", "act_pos_right_m", "dbg_chain_left_N", "dbg_rodacc_left", "dbg_rodforce_left", "dbg_fric_left", "dbg_eta_left", "dbg_cur_left"
     };
-    enum { NC = 15 };
+    enum { NC = 21 };
     const double dt = base->sim.dt_s > 0 ? base->sim.dt_s : 1e-3;
     const size_t n = (size_t)llround(L.T / dt);
     g->table = epsil_run_table_new();
@@ -1323,6 +1381,7 @@ int epsil_dact_gen_make(const epsil_params *base, const epsil_dact_gen_config *c
                 row[13 + s] = ns ? quantize(ys[EPSIL_BENCH_S], S->encoder_res_m) : ys[EPSIL_BENCH_S];
             }
             row[6] = speed;
+            row[15] = out.chain_force_N[0]; row[16] = out.rod_acc_mps2[0]; row[17] = out.rod_force_N[0]; row[18] = out.rod_friction_N[0]; row[19] = out.eta[0]; row[20] = y[EPSIL_BENCH_IDX(0, EPSIL_BENCH_I)];
             for (int j = 0; j < NC; j++)
                 g->table->cols[j][i] = row[j];
         }

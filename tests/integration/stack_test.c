@@ -169,6 +169,14 @@ static int scenario_up(int argc, char **argv)
         check(samples > 0.5 * expect, "hop %s carried %.0f samples (p50 %.0f us, p99 %.0f us)", h->string, samples,
               num(h, "p50"), num(h, "p99"));
     }
+    /* the recording has every cycle of every topic: the services hand their inputs out in order
+     * (no skipped cycle, dds/endpoint.h) and the recorder is reliable, so a gap by seq is a cycle
+     * lost. Allowed: a ring overflow after a stall of more than 8 ms on this shared VM, at most
+     * 1 in 10^4 samples; the count is printed either way. */
+    const cJSON *rec = cJSON_GetObjectItemCaseSensitive(root, "recorder");
+    double rs = rec ? num(rec, "samples") : 0, rg = rec ? num(rec, "gaps") : -1;
+    check(rec && rs > 8 * 0.7 * expect && rg >= 0 && rg <= 1e-4 * rs,
+          "recording holds every cycle of every topic (%.0f samples, %.0f lost by seq)", rs, rg);
     cJSON_Delete(root);
     return failures ? 1 : 0;
 }
