@@ -3,6 +3,7 @@
 #include <string.h>
 
 #include "tools/bench.h"
+#include "tools/diagnose_actuator.h"
 #include "tools/epsil.h"
 
 static void usage(FILE *f)
@@ -13,7 +14,8 @@ static void usage(FILE *f)
                "  latency    per-hop latency of the services vs ddsperf ping-pong, same profile\n"
                "  deadline   deadline misses at 1 kHz vs a bare clock_nanosleep loop\n"
                "  recorder   recorder throughput to HDF5 (samples/s, gaps)\n"
-               "  diagnose   diagnose accuracy over generated cases [--cases N]\n");
+               "  diagnose   diagnose accuracy over generated cases [--cases N]\n"
+               "             [--actuator-cases N (>= 60)] [--level steering|actuator]\n");
 }
 
 int epsil_cmd_bench(int argc, char **argv)
@@ -27,15 +29,29 @@ int epsil_cmd_bench(int argc, char **argv)
     if (strcmp(name, "sim") == 0) {
         rc = epsil_bench_sim(argc - 1, argv + 1, stdout);
     } else if (strcmp(name, "diagnose") == 0) {
-        int n = 200;
-        for (int i = 2; i + 1 < argc; i++)
+        int n = 200, na = 60;
+        const char *level = "all";
+        for (int i = 2; i + 1 < argc; i++) {
             if (strcmp(argv[i], "--cases") == 0)
                 n = atoi(argv[i + 1]);
-        if (!epsil_bench_diagnose) {
-            fprintf(stderr, "epsil bench: diagnose benchmark not built\n");
-            return 1;
+            else if (strcmp(argv[i], "--actuator-cases") == 0)
+                na = atoi(argv[i + 1]);
+            else if (strcmp(argv[i], "--level") == 0)
+                level = argv[i + 1];
         }
-        rc = epsil_bench_diagnose(n, stdout);
+        rc = 0;
+        if (strcmp(level, "actuator") != 0) {
+            if (!epsil_bench_diagnose) {
+                fprintf(stderr, "epsil bench: diagnose benchmark not built\n");
+                return 1;
+            }
+            rc = epsil_bench_diagnose(n, stdout);
+        }
+        if (strcmp(level, "steering") != 0) {
+            int ra = epsil_bench_diagnose_actuator(na, stdout);
+            if (rc == 0)
+                rc = ra;
+        }
     } else if (strcmp(name, "latency") == 0 && epsil_bench_latency) {
         rc = epsil_bench_latency(argc - 1, argv + 1, stdout);
     } else if (strcmp(name, "deadline") == 0 && epsil_bench_deadline) {

@@ -1221,19 +1221,19 @@ static void draw_effect(int e, rng *r, const epsil_params *base, epsil_params *p
     fx->nparams = AFX[e].np;
     switch (e) {
     case EPSIL_AFX_ACTUATOR_MASS: { /* mostly heavier than believed (the thesis case) */
-        double frac = unif_ab(r, 0.15, 0.5), sg = unif(r) < 0.25 ? -1.0 : 1.0;
+        double frac = unif_ab(r, 0.05, 0.5), sg = unif(r) < 0.25 ? -1.0 : 1.0;
         fx->params[0] = sg * frac * base->actuator.mass_kg;
         p->actuator.mass_kg = base->actuator.mass_kg + fx->params[0];
         break;
     }
     case EPSIL_AFX_FORCE_CONSTANT: {
-        double frac = unif_ab(r, 0.04, 0.15), sg = unif(r) < 0.5 ? -1.0 : 1.0;
+        double frac = unif_ab(r, 0.02, 0.15), sg = unif(r) < 0.5 ? -1.0 : 1.0;
         p->actuator.k_act_N_per_A = base->actuator.k_act_N_per_A * (1.0 + sg * frac);
         fx->params[0] = p->actuator.k_act_N_per_A;
         break;
     }
     default:
-        fx->params[0] = unif_ab(r, 25.0, 80.0);
+        fx->params[0] = unif_ab(r, 10.0, 80.0);
         fx->params[1] = exp(unif_ab(r, log(3e-3), log(12e-3)));
         p->effects.actuator_ripple_amplitude_N = fx->params[0];
         p->effects.actuator_ripple_period_m = fx->params[1];
@@ -1327,9 +1327,9 @@ int epsil_dact_gen_make(const epsil_params *base, const epsil_dact_gen_config *c
         "t_s", "sw_angle_rad", "sw_torque_Nm", "rack_pos_m", "tierod_force_left_N",
         "tierod_force_right_N", "vehicle_speed_mps", "tierod_perp_left_N", "tierod_perp_right_N",
         "force_target_left_N", "force_target_right_N", "current_left_A", "current_right_A",
-        "act_pos_left_m", "act_pos_right_m", "dbg_chain_left_N", "dbg_rodacc_left", "dbg_rodforce_left", "dbg_fric_left", "dbg_eta_left", "dbg_cur_left"
+        "act_pos_left_m", "act_pos_right_m"
     };
-    enum { NC = 21 };
+    enum { NC = 15 };
     const double dt = base->sim.dt_s > 0 ? base->sim.dt_s : 1e-3;
     const size_t n = (size_t)llround(L.T / dt);
     g->table = epsil_run_table_new();
@@ -1381,7 +1381,6 @@ int epsil_dact_gen_make(const epsil_params *base, const epsil_dact_gen_config *c
                 row[13 + s] = ns ? quantize(ys[EPSIL_BENCH_S], S->encoder_res_m) : ys[EPSIL_BENCH_S];
             }
             row[6] = speed;
-            row[15] = out.chain_force_N[0]; row[16] = out.rod_acc_mps2[0]; row[17] = out.rod_force_N[0]; row[18] = out.rod_friction_N[0]; row[19] = out.eta[0]; row[20] = y[EPSIL_BENCH_IDX(0, EPSIL_BENCH_I)];
             for (int j = 0; j < NC; j++)
                 g->table->cols[j][i] = row[j];
         }

@@ -1,5 +1,10 @@
 #include "dds/qos.h"
 
+#include "dds/monitor.h"
+
+_Static_assert(EPSIL_DDS_READER_DEADLINE_NS == EPSIL_DDS_DEADLINE_NS + EPSIL_MON_TOLERANCE_NS,
+               "the DDS readers request the app monitor's deadline");
+
 dds_qos_t *epsil_qos_new(epsil_profile p, epsil_qos_role role)
 {
     dds_qos_t *q = dds_create_qos();
@@ -20,7 +25,7 @@ dds_qos_t *epsil_qos_new(epsil_profile p, epsil_qos_role role)
         /* the ring of dds/endpoint.h: a service that falls behind still gets every cycle */
         dds_qset_history(q, DDS_HISTORY_KEEP_LAST, EPSIL_CONTROL_READER_DEPTH);
         if (p != EPSIL_PROFILE_SHM) /* net, net-secure */
-            dds_qset_deadline(q, EPSIL_DDS_DEADLINE_NS);
+            dds_qset_deadline(q, EPSIL_DDS_READER_DEADLINE_NS);
         break;
     case EPSIL_QOS_RECORDER_READER:
         dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_MSECS(100));

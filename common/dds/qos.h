@@ -25,7 +25,13 @@
 
 #include "dds/profile.h"
 
-#define EPSIL_DDS_DEADLINE_NS 1000000LL /* net profile, control topics */
+#define EPSIL_DDS_DEADLINE_NS 1000000LL /* net profile, control topics: the writers' offer */
+/* ... and what the control readers request: the period plus the app monitor's tolerance
+ * (EPSIL_MON_TOLERANCE_NS), so both count the same event. Requesting exactly 1 ms counted
+ * every arrival a few us later than the previous one + 1 ms: 125 000 "misses" in a 30 s
+ * three-host run (46 % of the samples) against 3 500 arrivals more than 0.5 ms late.
+ * Offered 1 ms <= requested 1.5 ms: the endpoints match. */
+#define EPSIL_DDS_READER_DEADLINE_NS 1500000LL
 #define EPSIL_STATUS_DEADLINE_NS 5000000000LL
 #define EPSIL_RECORDER_SHM_DEPTH 256
 /* net: control writers keep this many samples per instance so the recorder's reliable reader
