@@ -235,9 +235,9 @@ static int ddsperf_start(ddsperf_run *d, epsil_profile p, int domain, double dur
     ping[m++] = "ping";
     ping[m++] = "1000Hz";
     ping[m] = NULL;
-    d->pong = epsil_stack_spawn(pong, d->log_pong, uri);
+    d->pong = epsil_stack_spawn(pong, d->log_pong, "CYCLONEDDS_URI", uri, 1);
     epsil_nap(200000000LL);
-    d->ping = epsil_stack_spawn(ping, d->log_ping, uri);
+    d->ping = epsil_stack_spawn(ping, d->log_ping, "CYCLONEDDS_URI", uri, 1);
     return d->pong > 0 && d->ping > 0 ? 0 : epsil_fail(err, -errno, "fork ddsperf: %s", strerror(errno));
 }
 

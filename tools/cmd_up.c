@@ -139,31 +139,6 @@ static int find_exe(const char *name, char *out, size_t outlen)
     return access(out, X_OK) == 0 ? 0 : -ENOENT;
 }
 
-/* fork + exec with stdout/stderr to logpath, own process group, TERM on parent death. */
-static pid_t spawn(char *const argv[], const char *logpath, const char *dds_config, int append)
-{
-    pid_t pid = fork();
-    if (pid != 0)
-        return pid;
-    if (dds_config)
-        setenv("EPSIL_DDS_CONFIG", dds_config, 1);
-    sigset_t none;
-    sigemptyset(&none);
-    sigprocmask(SIG_SETMASK, &none, NULL);
-    setpgid(0, 0);
-    prctl(PR_SET_PDEATHSIG, SIGTERM);
-    int fd = open(logpath, O_WRONLY | O_CREAT | (append ? O_APPEND : O_TRUNC) | O_CLOEXEC, 0644);
-    if (fd >= 0) {
-        dup2(fd, 1);
-        dup2(fd, 2);
-    }
-    int nul = open("/dev/null", O_RDONLY);
-    if (nul >= 0)
-        dup2(nul, 0);
-    execv(argv[0], argv);
-    _exit(127);
-}
-
 static void reap(child *c, int n)
 {
     for (int i = 0; i < n; i++) {
@@ -694,7 +669,7 @@ static pid_t start_child(up_run *u, int i, int restart)
     }
     c->exited = 0;
     c->status = 0;
-    c->pid = spawn(av, log, u->use_hosts ? u->dds_cfg[c->host] : NULL, restart);
+    c->pid = epsil_stack_spawn(av, log, "EPSIL_DDS_CONFIG", u->use_hosts ? u->dds_cfg[c->host] : NULL, restart);
     if (c->pid < 0)
         fprintf(stderr, "epsil up: fork %s: %s\n", c->label, strerror(errno));
     return c->pid;
@@ -1256,7 +1231,7 @@ int epsil_cmd_up(int argc, char **argv)
                     argv_r[2] = toml;
                 }
             }
-            roudi = spawn(argv_r, log, NULL, 0);
+            roudi = epsil_stack_spawn(argv_r, log, NULL, NULL, 0);
             int64_t until = epsil_now_ns() + 10000000000LL;
             while (!epsil_roudi_running() && epsil_now_ns() < until) {
                 int st;

@@ -1262,7 +1262,7 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_diag_run *r
     if (!pp->th1 || !pp->w1 || !pp->a1 || !pp->F || !pp->Fp || !pp->spd)
         return -ENOMEM;
     /* th1 through a zero-phase low-pass, its rate and acceleration by central differences */
-    double fc = fmin(10.0, 0.2 / pp->dt);
+    double fc = fmin(getenv("DIAG_FC") ? atof(getenv("DIAG_FC")) : 10.0, 0.2 / pp->dt);
     filtfilt(run->sw_angle_rad, pp->th1, n, fc, pp->dt);
     deriv(pp->th1, pp->w1, n, pp->dt);
     deriv(pp->w1, pp->a1, n, pp->dt);
@@ -1273,7 +1273,7 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_diag_run *r
     }
     /* Load-cell noise driven into the model would dither the rack friction (the real rack never
      * felt it): the forces go through the same zero-phase low-pass. */
-    double fcF = fmin(8.0, fc);
+    double fcF = fmin(getenv("DIAG_FCF") ? atof(getenv("DIAG_FCF")) : 8.0, 0.2 / pp->dt);
     filtfilt(pp->F, pp->F, n, fcF, pp->dt);
     filtfilt(pp->Fp, pp->Fp, n, fc, pp->dt);
     filtfilt(pp->spd, pp->spd, n, fc, pp->dt);

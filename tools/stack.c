@@ -52,7 +52,7 @@ struct epsil_stack {
     epsil_status_set set;
 };
 
-pid_t epsil_stack_spawn(char *const argv[], const char *log, const char *env_uri)
+pid_t epsil_stack_spawn(char *const argv[], const char *log, const char *env_name, const char *env_value, int append)
 {
     pid_t pid = fork();
     if (pid != 0)
@@ -62,9 +62,9 @@ pid_t epsil_stack_spawn(char *const argv[], const char *log, const char *env_uri
     sigprocmask(SIG_SETMASK, &none, NULL);
     setpgid(0, 0);
     prctl(PR_SET_PDEATHSIG, SIGTERM);
-    if (env_uri)
-        setenv("CYCLONEDDS_URI", env_uri, 1);
-    int fd = open(log, O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
+    if (env_name && env_value)
+        setenv(env_name, env_value, 1);
+    int fd = open(log, O_WRONLY | O_CREAT | (append ? O_APPEND : O_TRUNC) | O_CLOEXEC, 0644);
     if (fd >= 0) {
         dup2(fd, 1);
         dup2(fd, 2);
@@ -170,7 +170,7 @@ static int start_roudi(epsil_stack *st, epsil_error *err)
             argv_r[2] = toml;
         }
     }
-    st->roudi = epsil_stack_spawn(argv_r, log, NULL);
+    st->roudi = epsil_stack_spawn(argv_r, log, NULL, NULL, 1);
     int64_t until = epsil_now_ns() + 10000000000LL;
     while (!epsil_roudi_running() && epsil_now_ns() < until) {
         int s;
@@ -290,7 +290,7 @@ int epsil_stack_start(const epsil_stack_opts *o, epsil_stack **out, epsil_error 
         char log[PATH_MAX + 64];
         snprintf(log, sizeof log, "%s/%s.log", st->run_dir, spec[i].label);
         unlink(log);
-        st->ch[i].pid = epsil_stack_spawn(av, log, NULL);
+        st->ch[i].pid = epsil_stack_spawn(av, log, NULL, NULL, 1);
         if (st->ch[i].pid < 0) {
             rc = epsil_fail(err, -errno, "fork %s: %s", spec[i].label, strerror(errno));
             goto fail;

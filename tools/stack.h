@@ -51,8 +51,9 @@ void epsil_stack_free(epsil_stack *st);
 /* mkdir -p: create path and its parents (0777 less umask); 0 or negative errno. */
 int epsil_mkdir_p(const char *path);
 
-/* fork + exec argv (argv[0] a path) with stdout/stderr to log (appended), its own process group,
- * SIGTERM when this process dies; env_uri non-NULL: CYCLONEDDS_URI for the child. */
-pid_t epsil_stack_spawn(char *const argv[], const char *log, const char *env_uri);
+/* fork + exec argv (argv[0] a path) with stdout/stderr to log, stdin from /dev/null, its own
+ * process group, SIGTERM when this process dies. env_name/env_value non-NULL: set for the child
+ * (e.g. CYCLONEDDS_URI); append: add to the log (a restart) instead of truncating it. */
+pid_t epsil_stack_spawn(char *const argv[], const char *log, const char *env_name, const char *env_value, int append);
 
 #endif

@@ -1,3 +1,11 @@
+/* epsil diagnose, actuator level, on runs from its generator (the bench plant of model/bench.h
+ * with a truth actuator = base + hidden effect of seeded magnitude, open-loop drive currents,
+ * sensors of appendix D) and on a lockstep run of the whole bench chain whose actuators are
+ * heavier than the model (the thesis case). Checks that the hidden effect is named first, its
+ * parameter recovered within 20 % of the value the generator drew, with a positive held-out
+ * gain; that two effects are both found; that a clean run gives no finding and sits at the noise
+ * floor of [sensors]; that bad input is refused naming the column and line; and the command's
+ * JSON / extended-model files. Seeded, 20 s runs. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -6,118 +14,430 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
+
+#include <cjson/cJSON.h>
 #include <cmocka.h>
 
 #include "core/params.h"
+#include "io/runfile.h"
 #include "tools/diagnose_actuator.h"
-#include "model/rig.h"
+#include "tools/epsil.h"
+#include "tools/lockstep.h"
 
-static void explore(void **state)
+static void make(int e0, int e1, unsigned long seed, int manoeuvre, int noise, epsil_dact_gen_run *g)
 {
-    (void)state;
     epsil_params base;
     epsil_params_defaults(&base);
-    if (getenv("CSV")) {
-        epsil_run_table *t = NULL;
-        epsil_error err = { 0 };
-        assert_int_equal(epsil_run_read(getenv("CSV"), &t, &err), 0);
-        epsil_dact_run run;
-        assert_int_equal(epsil_dact_run_from_table(t, &run, &err), 0);
-        if (getenv("FROMRUN")) {
-            assert_int_equal(epsil_run_table_get_params(t, &base, &err), 0);
-            if (base.sensors.loadcell_noise_N == 0) base.sensors.loadcell_noise_N = 0.5;
-        }
-        epsil_dact_options o;
-        epsil_dact_options_default(&o);
-        if (getenv("BAND")) o.band_hz = atof(getenv("BAND"));
-        o.verbose = 1;
+    epsil_dact_gen_config cfg;
+    epsil_dact_gen_config_default(&cfg);
+    cfg.seed = seed;
+    cfg.duration_s = 20.0;
+    cfg.manoeuvre = manoeuvre;
+    cfg.effect[0] = e0;
+    cfg.effect[1] = e1;
+    cfg.noise = noise;
+    epsil_error err = { 0 };
+    int rc = epsil_dact_gen_make(&base, &cfg, g, &err);
+    if (rc < 0)
+        print_error("generator: %s\n", err.msg);
+    assert_int_equal(rc, 0);
+}
+
+static void diagnose(const epsil_params *model, const epsil_dact_run *run, epsil_dact_result *r)
+{
+    epsil_dact_options opt;
+    epsil_dact_options_default(&opt);
+    epsil_error err = { 0 };
+    int rc = epsil_diagnose_actuator(model, run, &opt, r, &err);
+    if (rc < 0)
+        print_error("diagnose: %s\n", err.msg);
+    assert_int_equal(rc, 0);
+}
+
+static double weighted(const epsil_dact_result *r, const double *rmse)
+{
+    double s = 0;
+    for (int c = 0; c < EPSIL_DACT_NCH; c++)
+        s += rmse[c] * rmse[c] / (r->noise[c] * r->noise[c]);
+    return sqrt(s / EPSIL_DACT_NCH);
+}
+
+/* one hidden effect: named first, parameter within 20 %, positive held-out gain */
+static void check_effect(int effect, unsigned long seed, int manoeuvre)
+{
+    epsil_params base;
+    epsil_params_defaults(&base);
+    epsil_dact_gen_run g;
+    make(effect, EPSIL_DACT_GEN_NONE, seed, manoeuvre, 1, &g);
+    epsil_dact_result r;
+    diagnose(&base, &g.run, &r);
+    print_message("  %-16s truth %.5g %.5g -> %s %.5g %.5g (gain %.1f %%)\n", epsil_dact_effect_name(effect),
+                  g.effects[0].params[0], g.effects[0].params[1],
+                  r.nfindings ? epsil_dact_effect_name(r.findings[0].effect) : "none",
+                  r.nfindings ? r.findings[0].params[0] : 0.0, r.nfindings ? r.findings[0].params[1] : 0.0,
+                  r.nfindings ? r.findings[0].gain_pct : 0.0);
+    assert_true(r.nfindings >= 1);
+    assert_string_equal(epsil_dact_effect_name(r.findings[0].effect), epsil_dact_effect_name(effect));
+    for (int j = 0; j < g.effects[0].nparams; j++)
+        assert_true(epsil_dact_param_error(&g.effects[0], &base, &r.findings[0], j) <= 0.20);
+    assert_true(r.findings[0].gain_pct > 0.0);
+    assert_true(weighted(&r, r.findings[0].rmse_heldout_after) < weighted(&r, r.findings[0].rmse_heldout_before));
+    /* the extended model carries the finding in the named parameter */
+    if (effect == EPSIL_AFX_ACTUATOR_MASS)
+        assert_true(fabs(r.extended.actuator.mass_kg - g.truth.actuator.mass_kg) <= 0.2 * fabs(g.effects[0].params[0]));
+    if (effect == EPSIL_AFX_FORCE_CONSTANT)
+        assert_double_equal(r.extended.actuator.k_act_N_per_A, r.findings[0].params[0], 1e-9);
+    if (effect == EPSIL_AFX_ACTUATOR_RIPPLE)
+        assert_double_equal(r.extended.effects.actuator_ripple_period_m, r.findings[0].params[1], 1e-12);
+    epsil_dact_result_free(&r);
+    epsil_dact_gen_free(&g);
+}
+
+static void mass_found(void **s)
+{
+    (void)s;
+    check_effect(EPSIL_AFX_ACTUATOR_MASS, 11, EPSIL_DACT_GEN_MULTISINE);
+    check_effect(EPSIL_AFX_ACTUATOR_MASS, 12, EPSIL_DACT_GEN_SWEEP);
+}
+
+static void force_constant_found(void **s)
+{
+    (void)s;
+    check_effect(EPSIL_AFX_FORCE_CONSTANT, 21, EPSIL_DACT_GEN_MULTISINE);
+    check_effect(EPSIL_AFX_FORCE_CONSTANT, 22, EPSIL_DACT_GEN_SWEEP);
+}
+
+static void ripple_found(void **s)
+{
+    (void)s;
+    check_effect(EPSIL_AFX_ACTUATOR_RIPPLE, 31, EPSIL_DACT_GEN_MULTISINE);
+    check_effect(EPSIL_AFX_ACTUATOR_RIPPLE, 32, EPSIL_DACT_GEN_SWEEP);
+}
+
+/* Clean runs: no finding, residual at the noise floor. The floor itself against the closed form
+ * of appendix D's noise through the band filter: white noise of the load cell and of the
+ * current (times k_act, eta = 1 at centre) through |H|^2 = 1 / (1 + (f/fc)^8)^2 (4th-order
+ * Butterworth forward and backward), whose noise bandwidth is 0.9486 fc (numerical integral). */
+static void clean_run(void **s)
+{
+    (void)s;
+    epsil_params base;
+    epsil_params_defaults(&base);
+    for (unsigned long seed = 41; seed <= 43; seed++) {
+        epsil_dact_gen_run g;
+        make(EPSIL_DACT_GEN_NONE, EPSIL_DACT_GEN_NONE, seed, EPSIL_DACT_GEN_RANDOM, 1, &g);
         epsil_dact_result r;
-        assert_int_equal(epsil_diagnose_actuator(&base, &run, &o, &r, &err), 0);
-        epsil_dact_result_print(&r, stdout);
+        diagnose(&base, &g.run, &r);
+        print_message("  clean seed %lu: rmse %.3f %.3f N, noise floor %.3f N, findings %d\n", seed,
+                      r.baseline_rmse[0], r.baseline_rmse[1], r.noise[0], r.nfindings);
+        assert_int_equal(r.nfindings, 0);
+        assert_true(weighted(&r, r.baseline_rmse) < 1.15);
+        const epsil_sensors_params *S = &base.sensors;
+        double white = hypot(S->loadcell_noise_N, base.actuator.k_act_N_per_A * S->current_noise_A);
+        double expect = white * sqrt(2.0 * 0.9486 * r.band_hz * base.sim.dt_s);
+        assert_true(fabs(r.noise[0] - expect) < 0.1 * expect);
         epsil_dact_result_free(&r);
-        epsil_run_table_free(t);
-        return;
+        epsil_dact_gen_free(&g);
     }
-    if (getenv("FRICOFF")) { base.actuator.Fc_N = base.actuator.Fs_N = 0; base.actuator.visc_Ns_per_m = 0; base.actuator.quad_Ns2_per_m2 = 0; }
-    const char *s = getenv("SEEDS");
-    int ns = s ? atoi(s) : 4;
-    for (int e = -2; e < 3; e++)
-        for (int k = 0; k < ns; k++) {
-            epsil_dact_gen_config cfg;
-            epsil_dact_gen_config_default(&cfg);
-            cfg.seed = 100 + k;
-            cfg.effect[0] = e;
-            if (getenv("NONOISE")) cfg.noise = 0;
-            if (getenv("ONLY") && atoi(getenv("ONLY")) != e) continue;
-            epsil_dact_gen_run g;
-            epsil_error err = { 0 };
-            int rc = epsil_dact_gen_make(&base, &cfg, &g, &err);
-            if (rc < 0) { printf("gen: %s\n", err.msg); continue; }
-            if (getenv("DBG")) {
-                const epsil_run_table *T = g.table;
-                const double *Fch = epsil_run_table_column(T, "dbg_chain_left_N"), *acc = epsil_run_table_column(T, "dbg_rodacc_left"),
-                    *Fr = epsil_run_table_column(T, "dbg_rodforce_left"), *Ff = epsil_run_table_column(T, "dbg_fric_left"),
-                    *eta = epsil_run_table_column(T, "dbg_eta_left"), *cu = epsil_run_table_column(T, "dbg_cur_left"),
-                    *Flc = epsil_run_table_column(T, "tierod_force_left_N");
-                double M = g.truth.actuator.mass_kg, k = g.truth.actuator.k_act_N_per_A;
-                double e1 = 0, e2 = 0, e3 = 0;
-                for (size_t i = 1000; i < T->nrows; i++) {
-                    double fch = eta[i] * (Fr[i] - Ff[i] - M * acc[i]);
-                    e1 += pow(fch - Fch[i], 2); e2 += pow(Fch[i] - Flc[i], 2); e3 += pow(Fr[i] - k * cu[i], 2);
-                    if (i % 2000 == 0) printf("  i %zu Fch %.3f model %.3f Flc %.3f Fr %.3f kI %.3f fric %.3f acc %.4f\n", i, Fch[i], fch, Flc[i], Fr[i], k*cu[i], Ff[i], acc[i]);
-                }
-                {
-                    epsil_rig_geom gg; epsil_error e0 = {0};
-                    epsil_rig_geom_from_params(&gg, &g.truth.rig, &e0);
-                    size_t N = T->nrows; const double *sp = epsil_run_table_column(T, "act_pos_left_m");
-                    double *pp = malloc(N * sizeof *pp);
-                    for (size_t i = 0; i < N; i++) pp[i] = epsil_rig_rod_to_tierod(&gg, sp[i]);
-                    double ea = 0, eb = 0, cv = 0, vv = 0;
-                    for (size_t i = 1000; i + 1 < N; i++) {
-                        double pdd = (pp[i + 1] - 2 * pp[i] + pp[i - 1]) / 1e-6;
-                        double qdd = (Fch[i] - Flc[i]) / g.truth.rig.side_mass_kg;
-                        double v = (sp[i + 1] - sp[i - 1]) / 2e-3;
-                        double Fdd = (Flc[i + 1] - 2 * Flc[i] + Flc[i - 1]) / 1e-6, Fcdd = (Fch[i + 1] - 2 * Fch[i] + Fch[i - 1]) / 1e-6;
-                        double d = g.truth.rig.side_mass_kg * (pdd - qdd);
-                        if (i % 2000 == 0) printf("   p''-q'' %.4f F''/kch %.4f Fch''/kch %.4f\n", pdd - qdd, Fdd / g.truth.rig.k_chain_N_per_m, Fcdd / g.truth.rig.k_chain_N_per_m);
-                        ea += d * d; eb += qdd * qdd; cv += d * v; vv += v * v;
-                        const double *xr = epsil_run_table_column(T, "rack_pos_m");
-                        double xdd = (xr[i + 1] - 2 * xr[i] + xr[i - 1]) / 1e-6;
-                        if (i % 2000 == 0) printf("   pdd %.4f qdd %.4f acc/eta %.4f -xdd %.4f v %.4f p+x %.6f\n", pdd, qdd, acc[i] / eta[i], -xdd, v, pp[i] + xr[i]);
-                    }
-                    printf("DBG m(p''-q'') rms %.4g (q'' rms %.4g), regression on v: %.4g N s/m\n", sqrt(ea / N), sqrt(eb / N), cv / vv);
-                    free(pp);
-                }
-                printf("DBG rms Fch model err %.4g, Fch-Flc %.4g, Fr-kI %.4g\n", sqrt(e1 / T->nrows), sqrt(e2 / T->nrows), sqrt(e3 / T->nrows));
-            }
-            epsil_dact_options o;
-            epsil_dact_options_default(&o);
-            o.verbose = getenv("VERB") != NULL;
-            o.keep_series = getenv("SERIES") != NULL;
-            if (getenv("BAND")) o.band_hz = atof(getenv("BAND"));
-            epsil_dact_result r;
-            rc = epsil_diagnose_actuator(&base, &g.run, &o, &r, &err);
-            if (rc < 0) { printf("diag: %s\n", err.msg); epsil_dact_gen_free(&g); continue; }
-            printf("effect %s man %d truth %.5g %.5g | base %.3g/%.3g noise %.3g | ", e >= 0 ? epsil_dact_effect_name(e) : "none", g.manoeuvre,
-                   g.neffects ? g.effects[0].params[0] : 0, g.neffects ? g.effects[0].params[1] : 0, r.baseline_rmse[0], r.baseline_rmse[1], r.noise[0]);
+    /* without sensor noise the model reproduces the bench plant: residual far below the floor */
+    epsil_dact_gen_run g;
+    make(EPSIL_DACT_GEN_NONE, EPSIL_DACT_GEN_NONE, 44, EPSIL_DACT_GEN_MULTISINE, 0, &g);
+    epsil_dact_result r;
+    diagnose(&base, &g.run, &r);
+    print_message("  noise-free clean: rmse %.3f %.3f N\n", r.baseline_rmse[0], r.baseline_rmse[1]);
+    assert_int_equal(r.nfindings, 0);
+    assert_true(r.baseline_rmse[0] < 0.2 * r.noise[0] && r.baseline_rmse[1] < 0.2 * r.noise[1]);
+    epsil_dact_result_free(&r);
+    epsil_dact_gen_free(&g);
+}
+
+static void two_effects(void **s)
+{
+    (void)s;
+    epsil_params base;
+    epsil_params_defaults(&base);
+    const int pairs[2][2] = { { EPSIL_AFX_ACTUATOR_MASS, EPSIL_AFX_ACTUATOR_RIPPLE },
+                              { EPSIL_AFX_FORCE_CONSTANT, EPSIL_AFX_ACTUATOR_MASS } };
+    for (int p = 0; p < 2; p++) {
+        epsil_dact_gen_run g;
+        make(pairs[p][0], pairs[p][1], 51 + (unsigned long)p, EPSIL_DACT_GEN_MULTISINE, 1, &g);
+        assert_int_equal(g.neffects, 2);
+        epsil_dact_result r;
+        diagnose(&base, &g.run, &r);
+        assert_true(r.nfindings >= 2);
+        for (int k = 0; k < 2; k++) {
+            int hit = -1;
             for (int i = 0; i < r.nfindings; i++)
-                printf("%s %.5g %.5g gain %.1f; ", epsil_dact_effect_name(r.findings[i].effect), r.findings[i].params[0], r.findings[i].params[1], r.findings[i].gain_pct);
-            printf("| after %.3g %.3g %s\n", r.after.rmse[0], r.after.rmse[1], r.after.hint);
-            if (getenv("PRINT")) epsil_dact_result_print(&r, stdout);
-            if (getenv("SERIES") && r.n) {
-                for (size_t i0 = 0; i0 + 1000 <= r.n; i0 += 1000) {
-                    double q = 0, vv = 0;
-                    for (size_t i = i0; i < i0 + 1000; i++) { q += r.res_after[0][i] * r.res_after[0][i]; vv += r.vel_mps[0][i] * r.vel_mps[0][i]; }
-                    printf("  t %4.0f s rms %.3f  v rms %.4f\n", i0 * 1e-3, sqrt(q / 1000), sqrt(vv / 1000));
-                }
-            }
-            epsil_dact_result_free(&r);
-            epsil_dact_gen_free(&g);
+                if (r.findings[i].effect == g.effects[k].effect)
+                    hit = i;
+            print_message("  pair %d: %s truth %.5g -> %.5g\n", p, epsil_dact_effect_name(g.effects[k].effect),
+                          g.effects[k].params[0], hit >= 0 ? r.findings[hit].params[0] : NAN);
+            assert_true(hit >= 0);
+            for (int j = 0; j < g.effects[k].nparams; j++)
+                assert_true(epsil_dact_param_error(&g.effects[k], &base, &r.findings[hit], j) <= 0.20);
+            assert_true(r.findings[hit].gain_pct > 0.0);
         }
+        epsil_dact_result_free(&r);
+        epsil_dact_gen_free(&g);
+    }
+}
+
+/* a copy of the generated table without one column, or with one value replaced */
+static epsil_run_table *copy_table(const epsil_run_table *t, const char *drop, const char *rename_from,
+                                   const char *rename_to)
+{
+    epsil_error err = { 0 };
+    epsil_run_table *c = epsil_run_table_new();
+    for (size_t j = 0; j < t->ncols; j++) {
+        if (drop && strcmp(t->names[j], drop) == 0)
+            continue;
+        const char *name = rename_from && strcmp(t->names[j], rename_from) == 0 ? rename_to : t->names[j];
+        assert_true(epsil_run_table_add_column(c, name, &err) >= 0);
+    }
+    assert_int_equal(epsil_run_table_resize(c, t->nrows, &err), 0);
+    size_t k = 0;
+    for (size_t j = 0; j < t->ncols; j++) {
+        if (drop && strcmp(t->names[j], drop) == 0)
+            continue;
+        memcpy(c->cols[k++], t->cols[j], t->nrows * sizeof(double));
+    }
+    return c;
+}
+
+static void expect_error(const epsil_run_table *t, const char *const *needles)
+{
+    epsil_params base;
+    epsil_params_defaults(&base);
+    epsil_error err = { 0 };
+    epsil_dact_run run;
+    int rc = epsil_dact_run_from_table(t, &run, &err);
+    epsil_dact_result r;
+    if (rc == 0)
+        rc = epsil_diagnose_actuator(&base, &run, NULL, &r, &err);
+    print_message("  refused: %s\n", err.msg);
+    assert_true(rc < 0);
+    for (int k = 0; needles[k]; k++)
+        assert_non_null(strstr(err.msg, needles[k]));
+}
+
+static void bad_input(void **s)
+{
+    (void)s;
+    epsil_dact_gen_run g;
+    make(EPSIL_AFX_ACTUATOR_MASS, EPSIL_DACT_GEN_NONE, 61, EPSIL_DACT_GEN_MULTISINE, 1, &g);
+    const char *required[] = { "current_left_A", "current_right_A", "act_pos_left_m", "act_pos_right_m",
+                               "tierod_force_left_N", "tierod_force_right_N", "t_s" };
+    for (size_t k = 0; k < sizeof required / sizeof required[0]; k++) {
+        epsil_run_table *t = copy_table(g.table, required[k], NULL, NULL);
+        const char *nd[] = { "missing column", required[k], NULL };
+        expect_error(t, nd);
+        epsil_run_table_free(t);
+    }
+    { /* another unit: named with the expected name */
+        epsil_run_table *t = copy_table(g.table, NULL, "act_pos_left_m", "act_pos_left_mm");
+        const char *nd[] = { "act_pos_left_mm", "act_pos_left_m'", "unit", NULL };
+        expect_error(t, nd);
+        epsil_run_table_free(t);
+    }
+    { /* NaN: column and row */
+        epsil_run_table *t = copy_table(g.table, NULL, NULL, NULL);
+        epsil_run_table_column_mut(t, "current_left_A")[1234] = NAN;
+        const char *nd[] = { "current_left_A", "row 1235", "NaN", NULL };
+        expect_error(t, nd);
+        epsil_run_table_free(t);
+    }
+    { /* millimetres in a metre column */
+        epsil_run_table *t = copy_table(g.table, NULL, NULL, NULL);
+        double *c = epsil_run_table_column_mut(t, "act_pos_right_m");
+        for (size_t i = 0; i < t->nrows; i++)
+            c[i] = 1000.0 * c[i] + 200.0;
+        const char *nd[] = { "act_pos_right_m", "millimetres", NULL };
+        expect_error(t, nd);
+        epsil_run_table_free(t);
+    }
+    { /* non-uniform time */
+        epsil_run_table *t = copy_table(g.table, NULL, NULL, NULL);
+        epsil_run_table_column_mut(t, "t_s")[5000] += 0.0004;
+        const char *nd[] = { "t_s", "non-uniform", "row 5001", NULL };
+        expect_error(t, nd);
+        epsil_run_table_free(t);
+    }
+    /* a CSV with a NaN: refused with file, line and column (the reader's check), exit 1 */
+    char dir[] = "/tmp/epsil_dact_XXXXXX";
+    assert_non_null(mkdtemp(dir));
+    char csv[256], model[256], json[256];
+    snprintf(csv, sizeof csv, "%s/run.csv", dir);
+    snprintf(model, sizeof model, "%s/model.ini", dir);
+    snprintf(json, sizeof json, "%s/out.json", dir);
+    epsil_params base;
+    epsil_params_defaults(&base);
+    epsil_error err = { 0 };
+    assert_int_equal(epsil_params_write_file(&base, model, &err), 0);
+    epsil_run_table *t = copy_table(g.table, NULL, NULL, NULL);
+    epsil_run_table_column_mut(t, "tierod_force_right_N")[77] = NAN;
+    assert_int_equal(epsil_run_write_csv(t, csv, &err), 0);
+    epsil_run_table_free(t);
+    epsil_run_table *rd = NULL;
+    assert_true(epsil_run_read(csv, &rd, &err) < 0);
+    print_message("  csv: %s\n", err.msg);
+    assert_non_null(strstr(err.msg, "tierod_force_right_N"));
+    assert_non_null(strstr(err.msg, "run.csv:"));
+    char *argv[] = { "diagnose", csv, "--params", model, "--level", "actuator", "--json", json, NULL };
+    assert_int_equal(epsil_cmd_diagnose(8, argv), 1);
+    assert_int_not_equal(access(json, F_OK), 0); /* no findings written */
+    /* the same without the current column */
+    t = copy_table(g.table, "current_right_A", NULL, NULL);
+    assert_int_equal(epsil_run_write_csv(t, csv, &err), 0);
+    epsil_run_table_free(t);
+    assert_int_equal(epsil_cmd_diagnose(8, argv), 1);
+    assert_int_not_equal(access(json, F_OK), 0);
+    remove(csv);
+    remove(model);
+    rmdir(dir);
+    epsil_dact_gen_free(&g);
+}
+
+/* the command: JSON per DESIGN.md, extended model usable by diagnose (it explains the run),
+ * report and plots written */
+static void command_files(void **s)
+{
+    (void)s;
+    epsil_dact_gen_run g;
+    make(EPSIL_AFX_ACTUATOR_RIPPLE, EPSIL_DACT_GEN_NONE, 71, EPSIL_DACT_GEN_MULTISINE, 1, &g);
+    char dir[] = "/tmp/epsil_dact_XXXXXX";
+    assert_non_null(mkdtemp(dir));
+    char csv[256], model[256], json[256], ext[256], plots[256], report[256], json2[256], ext2[256];
+    snprintf(csv, sizeof csv, "%s/run.csv", dir);
+    snprintf(model, sizeof model, "%s/model.ini", dir);
+    snprintf(json, sizeof json, "%s/out.json", dir);
+    snprintf(ext, sizeof ext, "%s/out.params.ini", dir);
+    snprintf(plots, sizeof plots, "%s/plots", dir);
+    snprintf(report, sizeof report, "%s/report.md", dir);
+    snprintf(json2, sizeof json2, "%s/again.json", dir);
+    snprintf(ext2, sizeof ext2, "%s/again.params.ini", dir);
+    epsil_params base;
+    epsil_params_defaults(&base);
+    epsil_error err = { 0 };
+    assert_int_equal(epsil_params_write_file(&base, model, &err), 0);
+    assert_int_equal(epsil_run_write_csv(g.table, csv, &err), 0);
+    char *argv[] = { "diagnose", csv, "--params", model, "--level", "actuator", "--json", json,
+                     "--plots", plots, "--report", report, NULL };
+    assert_int_equal(epsil_cmd_diagnose(12, argv), 0);
+    FILE *f = fopen(json, "r");
+    assert_non_null(f);
+    char buf[65536];
+    size_t len = fread(buf, 1, sizeof buf - 1, f);
+    fclose(f);
+    buf[len] = '\0';
+    cJSON *root = cJSON_Parse(buf);
+    assert_non_null(root);
+    assert_string_equal(cJSON_GetObjectItem(root, "level")->valuestring, "actuator");
+    cJSON *base_rmse = cJSON_GetObjectItem(cJSON_GetObjectItem(root, "baseline"), "rmse");
+    assert_non_null(cJSON_GetObjectItem(base_rmse, "tierod_force_left_N"));
+    cJSON *fa = cJSON_GetObjectItem(root, "findings");
+    assert_true(cJSON_GetArraySize(fa) >= 1);
+    cJSON *f0 = cJSON_GetArrayItem(fa, 0);
+    assert_string_equal(cJSON_GetObjectItem(f0, "effect")->valuestring, "actuator_ripple");
+    double A = cJSON_GetObjectItem(cJSON_GetObjectItem(f0, "params"), "amplitude_N")->valuedouble;
+    assert_true(fabs(A - g.effects[0].params[0]) <= 0.2 * g.effects[0].params[0]);
+    assert_non_null(cJSON_GetObjectItem(f0, "rmse_heldout_before"));
+    assert_non_null(cJSON_GetObjectItem(f0, "rmse_heldout_after"));
+    assert_true(cJSON_GetObjectItem(f0, "gain_pct")->valuedouble > 0);
+    assert_non_null(cJSON_GetObjectItem(root, "unexplained"));
+    cJSON_Delete(root);
+    epsil_params extp;
+    epsil_params_defaults(&extp);
+    assert_int_equal(epsil_params_load(&extp, ext, &err), 0);
+    assert_true(fabs(extp.effects.actuator_ripple_amplitude_N - g.effects[0].params[0]) <= 0.2 * g.effects[0].params[0]);
+    assert_int_equal(access(report, F_OK), 0);
+    char png[300];
+    snprintf(png, sizeof png, "%s/residual_vs_position.png", plots);
+    assert_int_equal(access(png, F_OK), 0);
+    /* the extended model explains the run: nothing left to find */
+    char *argv2[] = { "diagnose", csv, "--params", ext, "--level", "actuator", "--json", json2, NULL };
+    assert_int_equal(epsil_cmd_diagnose(8, argv2), 0);
+    f = fopen(json2, "r");
+    assert_non_null(f);
+    len = fread(buf, 1, sizeof buf - 1, f);
+    fclose(f);
+    buf[len] = '\0';
+    root = cJSON_Parse(buf);
+    assert_non_null(root);
+    assert_int_equal(cJSON_GetArraySize(cJSON_GetObjectItem(root, "findings")), 0);
+    cJSON_Delete(root);
+    const char *files[] = { csv, model, json, ext, report, json2, ext2 };
+    for (size_t k = 0; k < sizeof files / sizeof files[0]; k++)
+        remove(files[k]);
+    const char *pngs[] = { "residual_left.png", "residual_right.png", "residual_vs_position.png",
+                           "residual_vs_speed.png", "residual_vs_acceleration.png",
+                           "residual_vs_current.png", "spectrum.png" };
+    for (size_t k = 0; k < sizeof pngs / sizeof pngs[0]; k++) {
+        snprintf(png, sizeof png, "%s/%s", plots, pngs[k]);
+        remove(png);
+    }
+    rmdir(plots);
+    rmdir(dir);
+    epsil_dact_gen_free(&g);
+}
+
+/* The thesis case through the whole bench in lockstep (as epsil sim): the real actuators are
+ * 40 % heavier than the model's 30 kg ([truth] act_mass_scale), the force constant 3 % low (the
+ * default truth), the friction as the model (identified beforehand). A sine sweep, then
+ * diagnose --level actuator against the parameter set: actuator_mass with delta = 0.4 x 30 kg
+ * within 20 %, the force constant within 20 % of its deviation, and the controller's
+ * mass_eq_kg reported as under-compensating. */
+static void thesis_lockstep(void **s)
+{
+    (void)s;
+    epsil_params p;
+    epsil_params_defaults(&p);
+    p.truth.act_mass_scale = 1.4;
+    p.truth.act_friction_scale = 1.0;
+    epsil_run_table *t = epsil_run_table_new();
+    epsil_lockstep_result lr;
+    epsil_error err = { 0 };
+    int rc = epsil_lockstep_run(&p, "sine_sweep", 0.0, t, &lr, NULL, NULL, &err);
+    if (rc < 0)
+        print_error("lockstep: %s\n", err.msg);
+    assert_int_equal(rc, 0);
+    epsil_dact_run run;
+    assert_int_equal(epsil_dact_run_from_table(t, &run, &err), 0);
+    epsil_dact_result r;
+    diagnose(&p, &run, &r);
+    const double delta = (p.truth.act_mass_scale - 1.0) * p.actuator.mass_kg;
+    const double k_true = p.truth.k_act_scale * p.actuator.k_act_N_per_A;
+    int im = -1, ik = -1;
+    for (int i = 0; i < r.nfindings; i++) {
+        print_message("  lockstep finding %d: %s %.5g (gain %.1f %%)\n", i + 1,
+                      epsil_dact_effect_name(r.findings[i].effect), r.findings[i].params[0], r.findings[i].gain_pct);
+        if (r.findings[i].effect == EPSIL_AFX_ACTUATOR_MASS)
+            im = i;
+        if (r.findings[i].effect == EPSIL_AFX_FORCE_CONSTANT)
+            ik = i;
+    }
+    assert_true(im >= 0);
+    assert_true(fabs(r.findings[im].params[0] - delta) <= 0.2 * delta);
+    assert_true(r.findings[im].gain_pct > 0.0);
+    assert_true(ik >= 0);
+    assert_true(fabs(r.findings[ik].params[0] - k_true) <= 0.2 * fabs(k_true - p.actuator.k_act_N_per_A));
+    assert_true(r.found_mass_kg > r.controller_mass_eq_kg); /* 42 kg vs mass_eq_kg 32 kg */
+    assert_true(fabs(r.extended.actuator.mass_kg - p.actuator.mass_kg * p.truth.act_mass_scale) <= 0.2 * delta);
+    epsil_dact_result_free(&r);
+    epsil_run_table_free(t);
 }
 
 int main(void)
 {
-    const struct CMUnitTest tests[] = { cmocka_unit_test(explore) };
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(mass_found),
+        cmocka_unit_test(force_constant_found),
+        cmocka_unit_test(ripple_found),
+        cmocka_unit_test(clean_run),
+        cmocka_unit_test(two_effects),
+        cmocka_unit_test(bad_input),
+        cmocka_unit_test(command_files),
+        cmocka_unit_test(thesis_lockstep),
+    };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
