@@ -197,7 +197,22 @@ void epsil_wake_init(epsil_wake *w)
 {
     atomic_init(&w->arrivals, 0);
     atomic_init(&w->sleeping, 0);
+    pthread_mutex_init(&w->lock, NULL);
 }
+
+void epsil_wake_lock(epsil_wake *w)
+{
+    if (w)
+        pthread_mutex_lock(&w->lock);
+}
+
+void epsil_wake_unlock(epsil_wake *w)
+{
+    if (w)
+        pthread_mutex_unlock(&w->lock);
+}
+
+static int input_take(epsil_input *in, int64_t now_ns);
 
 static long futex(_Atomic uint32_t *addr, int op, uint32_t val, const struct timespec *ts)
 {
@@ -212,6 +227,12 @@ static void on_data_available(dds_entity_t reader, void *arg)
     (void)reader;
     epsil_input *in = arg;
     epsil_wake *w = in->wake;
+    int64_t now = epsil_now_ns();
+    pthread_mutex_lock(&w->lock);
+    int got = input_take(in, now);
+    pthread_mutex_unlock(&w->lock);
+    if (got <= 0)
+        return;
     atomic_fetch_add(&w->arrivals, 1);
     if (atomic_load(&w->sleeping) && atomic_load(&in->wanted))
         futex(&w->arrivals, FUTEX_WAKE_PRIVATE, INT_MAX, NULL);
@@ -257,12 +278,19 @@ int epsil_input_open(epsil_input *in, dds_entity_t pp, epsil_profile p, epsil_to
 
 int epsil_input_poll(epsil_input *in, int64_t now_ns)
 {
+    if (in->wake) { /* the listener took it on arrival */
+        in->seen = atomic_load(&in->wake->arrivals);
+        return 0;
+    }
+    return input_take(in, now_ns);
+}
+
+static int input_take(epsil_input *in, int64_t now_ns)
+{
     const epsil_topic_info *t = &topics[in->topic];
     void *ptrs[8] = { 0 };
     dds_sample_info_t infos[8];
     int accepted = 0;
-    if (in->wake)
-        in->seen = atomic_load(&in->wake->arrivals);
     for (;;) {
         dds_return_t n = dds_take_mask(in->reader, ptrs, infos, 8, 8, EPSIL_TAKE_MASK);
         if (n <= 0)
@@ -309,7 +337,13 @@ int epsil_input_poll(epsil_input *in, int64_t now_ns)
     return accepted;
 }
 
-const void *epsil_input_get(const epsil_input *in, int key, uint64_t seq)
+static const void *copy_out(epsil_input *in, int key, const unsigned char *src)
+{
+    memcpy(in->out[key], src, topics[in->topic].size);
+    return in->out[key];
+}
+
+static const unsigned char *get_locked(const epsil_input *in, int key, uint64_t seq)
 {
     int slot = (int)(seq % EPSIL_INPUT_RING);
     if (!in->have[key] || !in->slot_used[key][slot] || in->slot_seq[key][slot] != seq)
@@ -317,31 +351,47 @@ const void *epsil_input_get(const epsil_input *in, int key, uint64_t seq)
     return in->buf[key][slot];
 }
 
-const void *epsil_input_latest(const epsil_input *in, int key)
+const void *epsil_input_get(epsil_input *in, int key, uint64_t seq)
 {
-    return in->have[key] ? in->buf[key][in->newest[key] % EPSIL_INPUT_RING] : NULL;
+    epsil_wake_lock(in->wake);
+    const unsigned char *x = get_locked(in, key, seq);
+    const void *r = x ? copy_out(in, key, x) : NULL;
+    epsil_wake_unlock(in->wake);
+    return r;
+}
+
+const void *epsil_input_latest(epsil_input *in, int key)
+{
+    epsil_wake_lock(in->wake);
+    const void *r = in->have[key] ? copy_out(in, key, in->buf[key][in->newest[key] % EPSIL_INPUT_RING]) : NULL;
+    epsil_wake_unlock(in->wake);
+    return r;
 }
 
 const void *epsil_input_take_new(epsil_input *in, int key)
 {
-    if (!in->have[key] || (in->consumed_any[key] && in->newest[key] <= in->consumed[key]))
-        return NULL;
-    /* the oldest kept seq above the last consumed one */
-    int best = -1;
-    for (int i = 0; i < EPSIL_INPUT_RING; i++) {
-        if (!in->slot_used[key][i])
-            continue;
-        uint64_t q = in->slot_seq[key][i];
-        if (in->consumed_any[key] && q <= in->consumed[key])
-            continue;
-        if (best < 0 || q < in->slot_seq[key][best])
-            best = i;
+    epsil_wake_lock(in->wake);
+    const void *r = NULL;
+    if (in->have[key] && !(in->consumed_any[key] && in->newest[key] <= in->consumed[key])) {
+        /* the oldest kept seq above the last consumed one */
+        int best = -1;
+        for (int i = 0; i < EPSIL_INPUT_RING; i++) {
+            if (!in->slot_used[key][i])
+                continue;
+            uint64_t q = in->slot_seq[key][i];
+            if (in->consumed_any[key] && q <= in->consumed[key])
+                continue;
+            if (best < 0 || q < in->slot_seq[key][best])
+                best = i;
+        }
+        if (best >= 0) {
+            in->consumed[key] = in->slot_seq[key][best];
+            in->consumed_any[key] = 1;
+            r = copy_out(in, key, in->buf[key][best]);
+        }
     }
-    if (best < 0)
-        return NULL;
-    in->consumed[key] = in->slot_seq[key][best];
-    in->consumed_any[key] = 1;
-    return in->buf[key][best];
+    epsil_wake_unlock(in->wake);
+    return r;
 }
 
 void epsil_input_dds_status(epsil_input *in)
@@ -353,17 +403,23 @@ void epsil_input_dds_status(epsil_input *in)
     int key = (in->mon_idx[1] >= 0 && st.last_instance_handle == in->ih[1]) ? 1 : 0;
     if (in->mon_idx[key] < 0)
         key = 1 - key;
-    if (in->mon_idx[key] >= 0)
+    if (in->mon_idx[key] >= 0) {
+        epsil_wake_lock(in->wake);
         epsil_monitor_dds_misses(in->mon, in->mon_idx[key], st.total_count_change);
+        epsil_wake_unlock(in->wake);
+    }
     in->dds_missed_total += st.total_count_change;
 }
 
-static int has_all(const epsil_input *in, uint64_t seq)
+static int has_all(epsil_input *in, uint64_t seq)
 {
+    epsil_wake_lock(in->wake);
+    int all = 1;
     for (int k = 0; k < 2; k++)
-        if (in->mon_idx[k] >= 0 && !epsil_input_get(in, k, seq))
-            return 0;
-    return 1;
+        if (in->mon_idx[k] >= 0 && !get_locked(in, k, seq))
+            all = 0;
+    epsil_wake_unlock(in->wake);
+    return all;
 }
 
 void epsil_nap(int64_t ns)

@@ -6,6 +6,7 @@
 #define EPSIL_DDS_ENDPOINT_H
 
 #include <stddef.h>
+#include <pthread.h>
 #include <stdatomic.h>
 #include <stdint.h>
 
@@ -80,8 +81,13 @@ int epsil_sample_valid(epsil_topic_id id, const void *sample);
 typedef struct epsil_wake {
     _Atomic uint32_t arrivals;
     _Atomic int sleeping;
-} epsil_wake;
+    pthread_mutex_t lock;         /* the inputs' rings and the monitor: the listeners take on */
+} epsil_wake;                     /* arrival (Cyclone's thread), the service reads (its own) */
 void epsil_wake_init(epsil_wake *w);
+/* Hold the wake's lock around any use of the monitor the inputs feed (NULL: no-op). The service
+ * never calls into DDS while holding it, so the listener -> lock -> dds_take order is the only one. */
+void epsil_wake_lock(epsil_wake *w);
+void epsil_wake_unlock(epsil_wake *w);
 
 /* Samples kept per key: a service that falls behind by a few cycles processes each of them in
  * turn (late, counted by the monitor) instead of skipping cycles, so every cycle k has its
@@ -102,6 +108,7 @@ typedef struct epsil_input {
     uint64_t slot_seq[2][EPSIL_INPUT_RING];
     int slot_used[2][EPSIL_INPUT_RING];
     unsigned char buf[2][EPSIL_INPUT_RING][EPSIL_SAMPLE_MAX]; /* slot seq % EPSIL_INPUT_RING */
+    unsigned char out[2][EPSIL_SAMPLE_MAX]; /* what the accessors return: a copy made under the lock */
     uint64_t dds_missed_total;
     epsil_wake *wake;                     /* the waiting thread's (NULL: poll only) */
     _Atomic int wanted;                   /* the thread sleeps until this input has data */
@@ -114,12 +121,17 @@ typedef struct epsil_input {
 int epsil_input_open(epsil_input *in, dds_entity_t pp, epsil_profile p, epsil_topic_id id, int only_key,
                      epsil_monitor *mon, int64_t period_ns, epsil_wake *wake, epsil_error *err);
 /* Take everything pending (never blocks): each sample is checked (valid, newer seq) and counted by
- * the monitor; accepted ones are kept in their key's ring. Returns samples accepted. */
+ * the monitor at its arrival time; accepted ones are kept in their key's ring. Returns samples
+ * accepted. With a wake, the reader's data-available listener does this on arrival, on
+ * Cyclone's thread, so the monitor's latency and deadlines are the sample's reception, not the
+ * moment the service got round to it; then this only notes the wake count (see
+ * epsil_inputs_block) and returns 0. The accessors below copy the sample out under the lock:
+ * the pointer stays valid until the next accessor call for that key. */
 int epsil_input_poll(epsil_input *in, int64_t now_ns);
 /* The kept sample of key for cycle seq (one of the last EPSIL_INPUT_RING), else NULL. */
-const void *epsil_input_get(const epsil_input *in, int key, uint64_t seq);
+const void *epsil_input_get(epsil_input *in, int key, uint64_t seq);
 /* The newest kept sample of key, or NULL if none ever. */
-const void *epsil_input_latest(const epsil_input *in, int key);
+const void *epsil_input_latest(epsil_input *in, int key);
 /* The oldest kept sample newer than the last one returned (then marks it consumed), else NULL:
  * in order, none skipped while the ring holds them. */
 const void *epsil_input_take_new(epsil_input *in, int key);

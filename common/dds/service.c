@@ -191,8 +191,10 @@ void epsil_svc_publish_status(epsil_svc *s)
     s->cpu_last_s = cpu;
     s->cycles_last = s->counters.cycles;
     epsil_ServiceStatus st;
+    epsil_wake_lock(&s->wake);
     epsil_status_fill(&st, s->name, s->instance, s->status_seq++, now, &s->counters, &s->mon, s->cpu_us_per_cycle,
                       (double)(now - s->t_start_ns) * 1e-9);
+    epsil_wake_unlock(&s->wake);
     if (s->status_writer > 0)
         dds_write(s->status_writer, &st);
     char line[256];
@@ -231,7 +233,9 @@ static void poll_run_control(epsil_svc *s)
         switch (rc.command) {
         case EPSIL_RC_ARM:
             if (s->arm_count == 0) { /* a run's statistics start at its first arm */
+                epsil_wake_lock(&s->wake);
                 epsil_monitor_reset_stats(&s->mon);
+                epsil_wake_unlock(&s->wake);
                 s->counters.cycles = s->counters.overruns = s->counters.late_cycles = s->counters.timer_late = 0;
                 s->cycles_last = 0;
                 s->cpu_last_s = epsil_cpu_time_s();
@@ -261,7 +265,9 @@ int epsil_svc_poll(epsil_svc *s)
     poll_signals(s);
     poll_run_control(s);
     int64_t now = epsil_now_ns();
+    epsil_wake_lock(&s->wake);
     epsil_monitor_check(&s->mon, now);
+    epsil_wake_unlock(&s->wake);
     if (s->profile != EPSIL_PROFILE_SHM) /* net, net-secure: DDS deadline status */
         for (int i = 0; i < s->n_inputs; i++)
             epsil_input_dds_status(s->inputs[i]);
@@ -282,8 +288,10 @@ void epsil_svc_fini(epsil_svc *s)
         epsil_svc_publish_status(s);
         char line[256];
         epsil_ServiceStatus st;
+        epsil_wake_lock(&s->wake);
         epsil_status_fill(&st, s->name, s->instance, s->status_seq, epsil_now_ns(), &s->counters, &s->mon,
                           s->cpu_us_per_cycle, (double)(epsil_now_ns() - s->t_start_ns) * 1e-9);
+        epsil_wake_unlock(&s->wake);
         epsil_status_format(&st, line, sizeof line);
         epsil_info(s->name, "exit: %s", line);
         /* the last status must be taken before the unregister of our deletion reaches the readers

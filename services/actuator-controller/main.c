@@ -20,7 +20,7 @@
  * two behind for a while; its 1-2 ms old target is data, holding an older one and counting a miss
  * every cycle tripped the stale limit on scheduling bursts while the chain was alive. The monitor
  * still counts the late arrival as a deadline miss. */
-static const void *companion(const epsil_input *in, uint64_t k, int lockstep, uint64_t *used, int *have_used)
+static const void *companion(epsil_input *in, uint64_t k, int lockstep, uint64_t *used, int *have_used)
 {
     const void *x = epsil_input_get(in, 0, k);
     if (!x && !lockstep) {

@@ -18,7 +18,7 @@
 #define ARM_SETTLE_NS 500000000LL /* lockstep: after the arm, let it reach every service */
 
 /* Both commands of cycle k (and, lockstep, the driver command for k+1) are kept. */
-static int cycle_inputs_in(const epsil_input *cmd, const epsil_input *drv, uint64_t k, int need_drv)
+static int cycle_inputs_in(epsil_input *cmd, epsil_input *drv, uint64_t k, int need_drv)
 {
     return epsil_input_get(cmd, 0, k) && epsil_input_get(cmd, 1, k) && (!need_drv || epsil_input_get(drv, 0, k + 1));
 }
@@ -127,9 +127,9 @@ int main(int argc, char **argv)
         const epsil_ActuatorCommand *cmd[2];
         int late = 0;
         for (int i = 0; i < 2; i++) {
-            cmd[i] = epsil_input_get(&in_cmd, i, k);
-            if (epsil_input_latest(&in_cmd, i))
+            if (epsil_input_latest(&in_cmd, i)) /* (before the get: both return the key's one copy) */
                 seen_cmd[i] = 1;
+            cmd[i] = epsil_input_get(&in_cmd, i, k);
             if (!cmd[i] && seen_cmd[i])
                 late = 1;
         }
