@@ -469,49 +469,6 @@ int epsil_bench_latency(int argc, char **argv, FILE *out)
 
 /* ---- deadline ------------------------------------------------------------------------------ */
 
-typedef struct bare_result {
-    uint64_t cycles, late, missed;
-    double max_late_us;
-} bare_result;
-
-/* The bare loop in a child (same scheduling class as the services): results through a pipe. */
-static pid_t bare_start(double duration_s, int fifo, int *rfd)
-{
-    int fds[2];
-    if (pipe(fds) != 0)
-        return -1;
-    pid_t pid = fork();
-    if (pid != 0) {
-        close(fds[1]);
-        *rfd = fds[0];
-        return pid;
-    }
-    close(fds[0]);
-    if (fifo > 0) {
-        struct sched_param sp = { .sched_priority = fifo };
-        sched_setscheduler(0, SCHED_FIFO, &sp);
-    }
-    epsil_period per;
-    int64_t t0 = epsil_now_ns();
-    epsil_period_init(&per, 1000000LL, t0);
-    int64_t end = t0 + (int64_t)(duration_s * 1e9);
-    while (epsil_now_ns() < end)
-        epsil_period_wait(&per);
-    bare_result r = { per.cycles, per.late, per.missed, (double)per.max_late_ns * 1e-3 };
-    ssize_t w = write(fds[1], &r, sizeof r);
-    _exit(w == (ssize_t)sizeof r ? 0 : 1);
-}
-
-static int bare_finish(pid_t pid, int rfd, bare_result *r)
-{
-    memset(r, 0, sizeof *r);
-    int st;
-    waitpid(pid, &st, 0);
-    ssize_t n = read(rfd, r, sizeof *r);
-    close(rfd);
-    return n == (ssize_t)sizeof *r ? 0 : -1;
-}
-
 static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain, FILE *out, int *pass)
 {
     const char *pname = epsil_profile_name(p);
@@ -522,10 +479,10 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
     epsil_status_set set;
     int rfd = -1;
     /* the bare loop runs the stack's whole measured span (arm to stop) plus the start-up */
-    pid_t bare = bare_start(o->duration_s + 1.0, fifo, &rfd);
+    pid_t bare = epsil_bare_loop_start(o->duration_s + 1.0, fifo, &rfd);
     int rc = run_stack(o, pname, domain, fifo, dir, &set, &err);
-    bare_result br;
-    int brc = bare > 0 ? bare_finish(bare, rfd, &br) : -1;
+    epsil_bare_result br;
+    int brc = bare > 0 ? epsil_bare_loop_finish(bare, rfd, &br) : -1;
     /* Two floors. The issue's literal one: late wake-ups per wake-up. The monitor (like the DDS
      * deadline status) counts every period without a sample, so a 13 ms stall is 13 misses for
      * an input but one late wake-up for the bare loop, which skips ahead; the like-for-like
@@ -534,7 +491,7 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
     double bare_rate = brc == 0 && br.cycles ? (double)br.late / (double)br.cycles : NAN;
     double bare_miss_rate = brc == 0 && br.cycles ? (double)br.missed / (double)(br.cycles + br.missed) : NAN;
     /* a ratio against a zero floor: the floor is taken as one late wake-up in the run */
-    double floor_rate = brc == 0 && br.cycles ? fmax((double)br.missed, 1.0) / (double)(br.cycles + br.missed) : NAN;
+    double floor_rate = brc == 0 ? epsil_bare_floor_rate(&br) : NAN;
     double floor_wake = brc == 0 && br.cycles ? fmax((double)br.late, 1.0) / (double)br.cycles : NAN;
     fprintf(out, "\n%s, %s scheduling (domain %d, %.0f s, logs %s)\n", pname,
             fifo > 0 ? "SCHED_FIFO" : "default", domain, o->duration_s, dir);

@@ -90,6 +90,7 @@ typedef struct up_opts {
     int profile_given;
     fault_spec fault;
     double fault_at_s, fault_for_s;
+    int floor;             /* --floor: a bare 1 kHz loop next to the run, misses as a ratio to it */
 } up_opts;
 
 /* the layout being run, for the atexit cleanup (one `epsil up` per process) */
@@ -121,7 +122,9 @@ static void usage(FILE *f)
                "                  (--hosts only); SERVICE as in the hosts file (actuator-controller-left, ...)\n"
                "  --fault-at S    seconds after the arm (default a third of the run)\n"
                "  --fault-for S   how long it lasts before the restart / SIGCONT / netem removal and the\n"
-               "                  re-arm through RunControl (default 2)\n");
+               "                  re-arm through RunControl (default 2)\n"
+               "  --floor         run a bare 1 kHz clock_nanosleep loop beside the armed run (same\n"
+               "                  scheduling) and report each input's miss rate as a ratio to its missed periods\n");
 }
 
 static int find_exe(const char *name, char *out, size_t outlen)
@@ -510,17 +513,18 @@ static int parse(int argc, char **argv, up_opts *o)
         { "rt-priority", required_argument, 0, 'R' }, { "help", no_argument, 0, 'h' },
         { "hosts", required_argument, 0, 'H' },    { "cleanup", no_argument, 0, 'C' },
         { "fault", required_argument, 0, 'F' },    { "fault-at", required_argument, 0, 'A' },
-        { "fault-for", required_argument, 0, 'B' },
+        { "fault-for", required_argument, 0, 'B' }, { "floor", no_argument, 0, 'L' },
         { 0, 0, 0, 0 },
     };
     optind = 1;
     int c;
     char *end;
-    while ((c = getopt_long(argc, argv, "p:m:t:j:d:c:r:nR:hH:CF:A:B:", lo, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, "p:m:t:j:d:c:r:nR:hH:CF:A:B:L", lo, NULL)) != -1) {
         switch (c) {
         case 'p': o->profile_name = optarg; o->profile_given = 1; break;
         case 'H': o->hosts = optarg; break;
         case 'C': o->cleanup = 1; break;
+        case 'L': o->floor = 1; break;
         case 'F':
             if (parse_fault(optarg, &o->fault) < 0)
                 return 2;
@@ -765,6 +769,48 @@ static void add_miss_deltas(cJSON *arr, const epsil_status_set *a, const epsil_s
             cJSON_AddItemToArray(arr, o);
         }
     }
+}
+
+/* --floor: the bare loop's missed periods next to each input's miss rate (DESIGN: the VM's own
+ * floor; misses / (samples + misses) against missed / (cycles + missed), the same unit). */
+static void floor_report(FILE *f, cJSON *fj, const epsil_status_set *set, pid_t pid, int fd)
+{
+    epsil_bare_result br;
+    if (epsil_bare_loop_finish(pid, fd, &br) < 0) {
+        fprintf(f, "  floor: the bare loop failed\n");
+        return;
+    }
+    double floor = epsil_bare_floor_rate(&br);
+    double worst = 0;
+    char worst_in[80] = "";
+    for (int i = 0; i < set->n; i++) {
+        const epsil_ServiceStatus *st = &set->st[i];
+        if (strcmp(st->service, "recorder") == 0)
+            continue;
+        for (uint32_t k = 0; k < st->n_inputs && k < epsil_STATUS_MAX_INPUTS; k++) {
+            const epsil_InputStatus *in = &st->inputs[k];
+            double tot = (double)(in->samples + in->deadline_misses);
+            double r = tot > 0 ? (double)in->deadline_misses / tot / floor : 0.0;
+            if (r > worst) {
+                worst = r;
+                char lab[48];
+                service_label(st, lab, sizeof lab);
+                snprintf(worst_in, sizeof worst_in, "%s@%s", in->topic, lab);
+            }
+        }
+    }
+    fprintf(f, "  floor: bare 1 kHz loop %llu cycles, %llu wake-ups > 1 ms late, %llu periods missed = %.4f %% "
+               "(max %.0f us); worst input %s at %.2f x that (target <= 1.5)\n",
+            (unsigned long long)br.cycles, (unsigned long long)br.late, (unsigned long long)br.missed, 100.0 * floor,
+            br.max_late_us, worst_in[0] ? worst_in : "-", worst);
+    cJSON *b = cJSON_AddObjectToObject(fj, "bare_loop");
+    cJSON_AddNumberToObject(b, "cycles", (double)br.cycles);
+    cJSON_AddNumberToObject(b, "late", (double)br.late);
+    cJSON_AddNumberToObject(b, "missed_periods", (double)br.missed);
+    cJSON_AddNumberToObject(b, "missed_period_rate", floor);
+    cJSON_AddNumberToObject(b, "max_late_us", br.max_late_us);
+    cJSON_AddNumberToObject(b, "worst_ratio", worst);
+    cJSON_AddStringToObject(b, "worst_input", worst_in);
 }
 
 static cJSON *fault_analysis(up_run *u, const fault_times *ft, const epsil_status_set *s_fault,
@@ -1154,6 +1200,8 @@ int epsil_cmd_up(int argc, char **argv)
     u->sigfd = sigfd;
 
     int rc_exit = 0;
+    pid_t bare_pid = -1;
+    int bare_fd = -1;
     pid_t roudi = 0;
     dds_entity_t pp = 0, w_rc = 0, r_st = 0;
     epsil_status_set *stset = &u->stset;
@@ -1340,6 +1388,8 @@ int epsil_cmd_up(int argc, char **argv)
     {
         write_rc(w_rc, u->rc_seq++, EPSIL_RC_ARM, o.manoeuvre, duration);
         int64_t t_arm = epsil_now_ns();
+        if (o.floor)
+            bare_pid = epsil_bare_loop_start(duration, o.rt_priority ? atoi(o.rt_priority) : 0, &bare_fd);
         int64_t t_end = t_arm + (int64_t)(duration * 1e9);
         int fphase = o.fault.kind ? 1 : 0; /* 1 pending, 2 on, 3 ended: wait, 4 re-armed, 5 done */
         int64_t pre_arm_ns = 0;
@@ -1558,6 +1608,8 @@ cleanup:
         }
         print_summary(stdout, stset, &t, o.profile_name, o.domain, run_s, recording, arp, note);
         cJSON *fj = cJSON_CreateObject();
+        if (bare_pid > 0)
+            floor_report(stdout, fj, stset, bare_pid, bare_fd);
         if (recording) {
             epsil_recording *r = NULL;
             uint64_t a = 0, b = 0;

@@ -4,6 +4,7 @@
 #include <fcntl.h>
 #include <libgen.h>
 #include <limits.h>
+#include <math.h>
 #include <sched.h>
 #include <signal.h>
 #include <stdio.h>
@@ -429,4 +430,49 @@ int epsil_stack_stop(epsil_stack *st, epsil_error *err)
 void epsil_stack_free(epsil_stack *st)
 {
     free(st);
+}
+
+pid_t epsil_bare_loop_start(double duration_s, int fifo, int *rfd)
+{
+    int fds[2];
+    if (pipe(fds) != 0)
+        return -1;
+    pid_t pid = fork();
+    if (pid != 0) {
+        close(fds[1]);
+        *rfd = fds[0];
+        return pid;
+    }
+    close(fds[0]);
+    prctl(PR_SET_PDEATHSIG, SIGTERM);
+    if (fifo > 0) {
+        struct sched_param sp = { .sched_priority = fifo };
+        sched_setscheduler(0, SCHED_FIFO, &sp);
+    }
+    epsil_period per;
+    int64_t t0 = epsil_now_ns();
+    epsil_period_init(&per, 1000000LL, t0);
+    int64_t end = t0 + (int64_t)(duration_s * 1e9);
+    while (epsil_now_ns() < end)
+        epsil_period_wait(&per);
+    epsil_bare_result r = { per.cycles, per.late, per.missed, (double)per.max_late_ns * 1e-3 };
+    ssize_t w = write(fds[1], &r, sizeof r);
+    _exit(w == (ssize_t)sizeof r ? 0 : 1);
+}
+
+int epsil_bare_loop_finish(pid_t pid, int rfd, epsil_bare_result *r)
+{
+    memset(r, 0, sizeof *r);
+    int st;
+    waitpid(pid, &st, 0);
+    ssize_t n = read(rfd, r, sizeof *r);
+    close(rfd);
+    return n == (ssize_t)sizeof *r ? 0 : -1;
+}
+
+double epsil_bare_floor_rate(const epsil_bare_result *r)
+{
+    if (!r->cycles)
+        return NAN;
+    return fmax((double)r->missed, 1.0) / (double)(r->cycles + r->missed);
 }

@@ -11,6 +11,7 @@
 #ifndef EPSIL_TOOLS_STACK_H
 #define EPSIL_TOOLS_STACK_H
 
+#include <stdint.h>
 #include <sys/types.h>
 
 #include "core/error.h"
@@ -55,5 +56,19 @@ int epsil_mkdir_p(const char *path);
  * process group, SIGTERM when this process dies. env_name/env_value non-NULL: set for the child
  * (e.g. CYCLONEDDS_URI); append: add to the log (a restart) instead of truncating it. */
 pid_t epsil_stack_spawn(char *const argv[], const char *log, const char *env_name, const char *env_value, int append);
+
+/* The floor every timing figure is compared with: a bare 1 kHz clock_nanosleep(CLOCK_MONOTONIC)
+ * loop in a child process (SCHED_FIFO at fifo if > 0) for duration_s, measured next to the stack
+ * in the same run. late: wake-ups more than 1 ms late; missed: the whole periods those left
+ * without a cycle (the unit the deadline monitor counts in). */
+typedef struct epsil_bare_result {
+    uint64_t cycles, late, missed;
+    double max_late_us;
+} epsil_bare_result;
+pid_t epsil_bare_loop_start(double duration_s, int fifo, int *rfd);
+/* Wait for it; 0 or -1 when it failed. */
+int epsil_bare_loop_finish(pid_t pid, int rfd, epsil_bare_result *r);
+/* misses / (cycles + misses) of the loop's missed periods, floored at one (a ratio against 0). */
+double epsil_bare_floor_rate(const epsil_bare_result *r);
 
 #endif
