@@ -23,6 +23,7 @@
 #include "core/clock.h"
 #include "dds/endpoint.h"
 #include "dds/profile.h"
+#include "dds/service.h"
 #include "rack-fusion/rack-fusion.h"
 #include "rig-sim/rig-sim.h"
 #include "shaper/shaper.h"
@@ -182,8 +183,30 @@ static int replay_fusion(epsil_recording *r, const epsil_params *p, cmp_state *c
     return rc;
 }
 
+/* --lockstep: the forces the shell holds during the pre-roll (a throwaway gateway stepped once
+ * from the first rack state, as services/vehicle-gateway/main.c and tools/lockstep.c do). */
+static void preroll_hold(const epsil_params *p, const char *manoeuvre, double duration_s, const epsil_RackState *rack,
+                         double hold_N[2])
+{
+    epsil_gateway *peek = NULL;
+    hold_N[0] = hold_N[1] = 0.0;
+    if (epsil_gateway_new(p, manoeuvre, duration_s, &peek, NULL) < 0)
+        return;
+    epsil_DriverCommand d0;
+    epsil_TieRodTarget t0;
+    epsil_VehicleState v0;
+    memset(&t0, 0, sizeof t0);
+    memset(&v0, 0, sizeof v0);
+    epsil_gateway_first_command(peek, &d0);
+    if (epsil_gateway_step(peek, rack, &t0, &v0, &d0) == 0) {
+        hold_N[0] = t0.force_left_N;
+        hold_N[1] = t0.force_right_N;
+    }
+    epsil_gateway_free(peek);
+}
+
 static int replay_gateway(epsil_recording *r, const epsil_params *p, const char *manoeuvre, double duration_s,
-                          cmp_state *cs, epsil_error *err)
+                          int lockstep, cmp_state *cs, epsil_error *err)
 {
     epsil_gateway *g = NULL;
     int rc = epsil_gateway_new(p, manoeuvre, duration_s, &g, err);
@@ -196,6 +219,10 @@ static int replay_gateway(epsil_recording *r, const epsil_params *p, const char 
     trigger_iter it = { .t = EPSIL_REC_TIEROD_TARGET };
     const epsil_TieRodTarget *rec;
     const void *last_rack = NULL;
+    epsil_preroll pr;
+    epsil_preroll_init(&pr, p->sim.dt_s);
+    int running = !lockstep, have_hold = 0;
+    double hold_N[2] = { 0, 0 };
     while (rc == 0 && (rec = trigger_next(r, &it))) {
         const uint64_t k = rec->seq;
         const epsil_RackState *rack = input_hold(r, EPSIL_REC_RACK_STATE, 0, k, &last_rack, cs->res);
@@ -209,6 +236,29 @@ static int replay_gateway(epsil_recording *r, const epsil_params *p, const char 
         memset(&trt, 0, sizeof trt);
         memset(&veh, 0, sizeof veh);
         memset(&drv, 0, sizeof drv);
+        if (lockstep && !running) {
+            if (!have_hold) {
+                preroll_hold(p, manoeuvre, duration_s, rack, hold_N);
+                have_hold = 1;
+            }
+            /* the controllers' states after their step k-1, as the shell reads them */
+            int st[2] = { -1, -1 };
+            for (int i = 0; k > 0 && i < 2; i++) {
+                const epsil_ActuatorCommand *c = epsil_recording_find(r, EPSIL_REC_ACTUATOR_COMMAND, i, k - 1);
+                st[i] = c ? c->fsm_state : -1;
+            }
+            running = epsil_preroll_step(&pr, k, st[0], st[1]);
+        }
+        if (lockstep && !running) {
+            drv = drv0;
+            trt.force_left_N = hold_N[0];
+            trt.force_right_N = hold_N[1];
+            compare(cs, EPSIL_REC_TIEROD_TARGET, &trt, rec);
+            compare(cs, EPSIL_REC_VEHICLE_STATE, &veh, epsil_recording_find(r, EPSIL_REC_VEHICLE_STATE, 0, k));
+            compare(cs, EPSIL_REC_DRIVER_COMMAND, &drv, epsil_recording_find(r, EPSIL_REC_DRIVER_COMMAND, 0, k + 1));
+            end_cycle(cs, k);
+            continue;
+        }
         rc = epsil_gateway_step(g, rack, &trt, &veh, &drv);
         if (rc < 0) {
             epsil_fail(err, rc, "vehicle-gateway step failed at seq %llu", (unsigned long long)k);
@@ -289,8 +339,8 @@ static int arm_at(epsil_recording *r, arm_tracker *a, int64_t t_source_ns, int d
     return arm;
 }
 
-static int replay_actctl(epsil_recording *r, const epsil_params *p, int side, int default_arm, cmp_state *cs,
-                         epsil_error *err)
+static int replay_actctl(epsil_recording *r, const epsil_params *p, int side, int default_arm, int lockstep,
+                         cmp_state *cs, epsil_error *err)
 {
     epsil_actctl *c = NULL;
     int rc = epsil_actctl_new(p, side, &c, err);
@@ -306,7 +356,8 @@ static int replay_actctl(epsil_recording *r, const epsil_params *p, int side, in
             .target = input_or_null(r, EPSIL_REC_TIEROD_COMMAND, 0, k, cs->res),
             .rack = input_or_null(r, EPSIL_REC_RACK_STATE, 0, k, cs->res),
             .fb = fb,
-            .arm = arm_at(r, &arm, fb ? fb->t_source_ns : rec->t_source_ns, default_arm),
+            /* lockstep: armed from cycle 0, no edge cycle (rig-sim starts cycle 0 after the arm) */
+            .arm = lockstep ? 1 : arm_at(r, &arm, fb ? fb->t_source_ns : rec->t_source_ns, default_arm),
         };
         epsil_ActuatorCommand cmd;
         memset(&cmd, 0, sizeof cmd);
@@ -385,7 +436,7 @@ int epsil_replay_service(epsil_recording *r, const char *service, const epsil_pa
     if (strcmp(service, "rig-sim") == 0)
         return replay_rigsim(r, p, &cs, err);
     if (strcmp(service, "actuator-controller:left") == 0 || strcmp(service, "actuator-controller:right") == 0)
-        return replay_actctl(r, p, strstr(service, "right") ? 1 : 0, default_arm, &cs, err);
+        return replay_actctl(r, p, strstr(service, "right") ? 1 : 0, default_arm, opts && opts->lockstep, &cs, err);
     if (strcmp(service, "vehicle-gateway") == 0) {
         char man[128] = "";
         double dur = 0;
@@ -396,7 +447,7 @@ int epsil_replay_service(epsil_recording *r, const char *service, const epsil_pa
             return epsil_fail(err, -ENOENT, "%s: no RunControl arm with a manoeuvre recorded: give --manoeuvre",
                               r->path);
         }
-        return replay_gateway(r, p, man, dur, &cs, err);
+        return replay_gateway(r, p, man, dur, opts && opts->lockstep, &cs, err);
     }
     return epsil_fail(err, -EINVAL, "unknown service '%s' (rack-fusion, vehicle-gateway, shaper, "
                       "actuator-controller:left|right, rig-sim)", service);
@@ -482,13 +533,14 @@ static int publish(epsil_recording *r, const char *profile, int domain, double s
 static void usage(FILE *f)
 {
     fprintf(f, "usage: epsil replay RUN.h5 --service NAME [--tolerance X] [--params FILE]\n"
-               "                    [--manoeuvre M [--duration S]] [--arm 0|1] [--quiet]\n"
+               "                    [--manoeuvre M [--duration S]] [--arm 0|1] [--lockstep] [--quiet]\n"
                "       epsil replay RUN.h5 --publish [--profile shm|net] [--domain N] [--speed F]\n"
                "                    [--loops N] [--keep-time] [--with-run-control]\n"
                "  NAME: rack-fusion, vehicle-gateway, shaper, actuator-controller:left|right, rig-sim.\n"
                "  Feeds the recorded inputs to the step function, compares with the recorded outputs;\n"
                "  prints per-field max |diff| and mismatching cycles; exit 0 only if identical (or\n"
                "  within --tolerance). Parameters: the file's config attribute unless --params.\n"
+               "  --lockstep: the run was made with the services' --lockstep (armed from cycle 0, the pre-roll).\n"
                "  --publish: republish every recorded topic at the recorded period (for epsil monitor);\n"
                "  t_source_ns is restamped with the publish time unless --keep-time; RunControl is not\n"
                "  republished (a recorded stop would end live services) unless --with-run-control.\n");
@@ -514,6 +566,8 @@ int epsil_cmd_replay(int argc, char **argv)
             keep_time = 1;
         } else if (strcmp(a, "--with-run-control") == 0) {
             with_run_control = 1;
+        } else if (strcmp(a, "--lockstep") == 0) {
+            o.lockstep = 1;
         } else if (a[0] == '-' && !v) {
             fprintf(stderr, "epsil replay: %s needs a value\n", a);
             return 2;

@@ -91,6 +91,8 @@ typedef struct epsil_replay_opts {
     const char *manoeuvre;    /* vehicle-gateway: NULL = from the recorded RunControl arm */
     double duration_s;
     int default_arm;          /* controllers when no RunControl was recorded (0, as the shells) */
+    int lockstep;             /* the run was --lockstep: the shells' lockstep semantics (dds/service.h):
+                               * controllers armed from cycle 0 without an edge, the gateway's pre-roll */
 } epsil_replay_opts;
 
 /* Feed the recorded inputs of `service` (rack-fusion, vehicle-gateway, shaper,

@@ -5,7 +5,8 @@
  * (ActuatorCommand.current_cmd_A, read from the recording), the measured currents and the other
  * plant channels of the export. Tolerance: none — both run the same step functions on the same
  * inputs in the same order; t_source_ns (the only field that differs) enters no step function.
- * The pre-roll length must match too (the manoeuvre starts on the same cycle).
+ * The pre-roll length must match too (the manoeuvre starts on the same cycle). And `epsil replay
+ * --lockstep` of the live recording through each of the six services reproduces its outputs exactly.
  *
  *   test_same_answer --epsil PATH --profile net|shm --domain N [--config FILE.ini] [--keep]
  * (--config: the same parameter file for epsil sim --params and every service, e.g. the shaper on)
@@ -169,6 +170,26 @@ int main(int argc, char **argv)
     rc = epsil_stack_stop(st, &err);
     check(rc == 0, "stack stopped cleanly (%s)", rc ? err.msg : "ok");
     epsil_stack_free(st);
+
+    /* 2b. replay (--lockstep): the live recording (no misses in lockstep) fed back through each service's step
+     * function reproduces its recorded outputs exactly (issue: replay of a recorded run) */
+    {
+        static const char *const svcs[] = { "rack-fusion", "vehicle-gateway", "shaper", "actuator-controller:left",
+                                            "actuator-controller:right", "rig-sim" };
+        for (size_t i = 0; i < sizeof svcs / sizeof svcs[0]; i++) {
+            char out[8192] = "";
+            snprintf(cmd, sizeof cmd, "'%s' replay %s --service %s --lockstep %s 2>&1", epsil, rec, svcs[i], popt);
+            int rr = run_cmd(cmd, out, sizeof out);
+            const char *verdict = strstr(out, "mismatching cycles");
+            char line[200] = "no verdict";
+            if (verdict)
+                snprintf(line, sizeof line, "%.*s", (int)strcspn(verdict, "\n"), verdict);
+            check(rr == 0 && strstr(out, "IDENTICAL") != NULL, "replay of the live recording through %s: %s", svcs[i],
+                  line);
+            if (!strstr(out, "IDENTICAL"))
+                printf("%s\n", out);
+        }
+    }
 
     /* 3. export */
     snprintf(cmd, sizeof cmd, "'%s' export %s --out %s/dist.h5 2>&1", epsil, rec, dir);
