@@ -6,8 +6,8 @@ cd "$(dirname "$0")/.."
 bash scripts/deps.sh || exit 1
 bash scripts/build.sh --asan || exit 1
 fail=0
-echo "== meson test (unit, integration, replay; by hand: meson test --suite faults --suite multihost) =="
-meson test -C build --print-errorlogs --num-processes 1 --no-suite faults --no-suite multihost || fail=1
+echo "== meson test (unit, integration, replay; by hand: meson test -C build --suite faults-netem) =="
+meson test -C build --print-errorlogs --num-processes 1 --suite unit --suite integration --suite replay || fail=1
 echo "== meson test under ASan/UBSan (unit, replay) =="
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
   meson test -C build-asan --print-errorlogs --suite unit --suite replay --timeout-multiplier 4 \

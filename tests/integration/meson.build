@@ -74,21 +74,23 @@ if _have_stack
   test('netns-three-hosts-30s', netns_test,
     args : ['layout', '--epsil', epsil_exe.full_path(), '--hosts', _hosts_ini, '--domain', '81', '--duration', '30'],
     depends : [epsil_exe] + _svc_deps,
-    # suite 'multihost' (not in scripts/test.sh): on the shared VM the recorder in the logging
-    # namespace sometimes falls behind and the recording misses most of the run; by hand
-    suite : 'multihost', timeout : 180, is_parallel : false)
-  foreach f : [['netem-loss', 'netem:vehicle:loss=1', '10', '82', '25'],
-               ['netem-delay', 'netem:vehicle:delay=2,jitter=1', '5', '86', '20'],
-               ['kill-gateway', 'kill:vehicle-gateway', '2', '83', '20'],
-               ['stop-gateway', 'stop:vehicle-gateway', '2', '84', '20'],
-               ['restart-gateway', 'restart:vehicle-gateway', '0', '85', '20']]
+    # in CI since the services block on arrivals and hand their inputs out in order: 0 samples
+    # lost by seq in the recording at a moderate load (suite 'multihost' kept as a name for it)
+    suite : ['integration', 'multihost'], timeout : 180, is_parallel : false)
+  # kill / stop / restart pass at any load seen here: in CI (suite integration); the netem tests
+  # stay in suite 'faults' only (by hand): 1 % loss keeps the controllers at 10 at a moderate
+  # load (6/6) but not with two other agents saturating both cores (load 9-11: 2 of 3 failed, the
+  # trip log names TieRodCommand and RackState stale for 51 cycles), and netem delay needs a
+  # kernel with the netem qdisc (skipped here)
+  foreach f : [['netem-loss', 'netem:vehicle:loss=1', '10', '82', '25', 'faults-netem'],
+               ['netem-delay', 'netem:vehicle:delay=2,jitter=1', '5', '86', '20', 'faults-netem'],
+               ['kill-gateway', 'kill:vehicle-gateway', '2', '83', '20', 'integration'],
+               ['stop-gateway', 'stop:vehicle-gateway', '2', '84', '20', 'integration'],
+               ['restart-gateway', 'restart:vehicle-gateway', '0', '85', '20', 'integration']]
     test('netns-fault-' + f[0], netns_test,
       args : ['fault', '--epsil', epsil_exe.full_path(), '--hosts', _hosts_ini, '--fault', f[1], '--for', f[2],
               '--domain', f[3], '--duration', f[4]],
       depends : [epsil_exe] + _svc_deps,
-      # suite 'faults', not in scripts/test.sh: on the shared 2-core VM a SIGKILL of the gateway
-      # leaves a 0.5-0.9 s hole in the recording of the rig-host topics, which the time-to-zero
-      # check cannot see through (kill, restart fail intermittently); run with --suite faults
-      suite : 'faults', timeout : 240, is_parallel : false)
+      suite : [f[5], 'faults'], timeout : 240, is_parallel : false)
   endforeach
 endif
