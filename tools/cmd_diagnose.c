@@ -48,7 +48,7 @@ static int missing_column(const epsil_run_table *t, const char *name, epsil_erro
     return epsil_fail(err, -EINVAL, "%s: missing column '%s'", t->source ? t->source : "run", name);
 }
 
-static int run_from_table(const epsil_run_table *t, epsil_diag_run *r, epsil_error *err)
+int epsil_diag_run_from_table(const epsil_run_table *t, epsil_diag_run *r, epsil_error *err)
 {
     static const char *const req[] = { "t_s", "sw_angle_rad", "sw_torque_Nm", "rack_pos_m",
         "tierod_force_left_N", "tierod_force_right_N", "vehicle_speed_mps" };
@@ -481,7 +481,7 @@ int epsil_cmd_diagnose(int argc, char **argv)
         return 1;
     }
     epsil_diag_run run;
-    if (run_from_table(t, &run, &err) < 0) {
+    if (epsil_diag_run_from_table(t, &run, &err) < 0) {
         fprintf(stderr, "epsil diagnose: %s\n", err.msg);
         epsil_run_table_free(t);
         return 1;

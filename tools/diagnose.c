@@ -74,7 +74,7 @@ void epsil_diag_options_default(epsil_diag_options *o)
     o->min_gain_pct = 10.0;
     o->min_excess = 1.15;
     o->max_findings = 3;
-    o->max_candidates = 3;
+    o->max_candidates = 6;
     o->nsub = 10;
     o->fit_decimation = 2;
     o->min_duration_s = 5.0;
@@ -359,6 +359,7 @@ typedef struct prep {
     int have_perp;
     int nsub, decim;
     int nsims;
+    double angle_cutoff_hz, force_cutoff_hz; /* low-passes applied to the angle, the forces */
     const epsil_params *orig;             /* the model as given (deltas refer to it) */
 } prep;
 
@@ -995,6 +996,23 @@ static int rank_effects(ctx *c, const epsil_params *p, const int *excluded, cons
         }
         if (e == EPSIL_FX_LOAD_FRICTION && !c->pp->have_perp)
             continue;
+        if (e == EPSIL_FX_BACKLASH && p->effects.backlash_width_rad < 1e-4) {
+            /* a dead zone acts at second order from zero width, its linear share is nil: rank
+             * it by trial widths across the plausible range (0.5 to 3.4 deg) */
+            static const double widths[] = { 0.01, 0.025, 0.06 };
+            cand k = { e, 0.0, 0.0, -1, 0 };
+            for (size_t j = 0; j < sizeof widths / sizeof widths[0]; j++) {
+                double uw = widths[j], Jt;
+                fx_set(e, p, c->pp->orig, &uw, &q);
+                fit_cost(c, &q, &Jt);
+                if ((c->J0 - Jt) / c->J0 > k.explained) {
+                    k.explained = (c->J0 - Jt) / c->J0;
+                    k.beta = uw;
+                }
+            }
+            cands[n++] = k;
+            continue;
+        }
         fx_vars(e, p, c->pp->orig, v);
         double u[EPSIL_DIAG_MAX_PARAMS] = { 0 };
         fx_get(e, p, c->pp->orig, u);
@@ -1008,8 +1026,6 @@ static int rank_effects(ctx *c, const epsil_params *p, const int *excluded, cons
             continue;
         double rs = dotw(c, c->r, c->S[slot]), ss = dotw(c, c->S[slot], c->S[slot]);
         cand k = { e, ss > 0 ? rs * rs / ss / c->J0 : 0.0, ss > 0 ? rs / ss : 0.0, -1, 0 };
-        if (getenv("DIAG_DEBUG"))
-            fprintf(stderr, "  lin %s: expl %.3f beta %.4g du %.4g J0 %.4g\n", FX[e].name, k.explained, k.beta, du, c->J0);
         /* nonlinear effects: the linear share misleads, so the Gauss-Newton step is tried
          * (one more simulation) and the actual drop ranks the effect */
         if (k.explained > 0.01) {
@@ -1044,8 +1060,6 @@ static int rank_effects(ctx *c, const epsil_params *p, const int *excluded, cons
                 step *= 2.0;
             }
             double actual = (c->J0 - Jt) / c->J0;
-            if (getenv("DIAG_DEBUG"))
-                fprintf(stderr, "    step %.4g Jt %.4g actual %.3f\n", ut[0], Jt, actual);
             if (actual > k.explained)
                 k.explained = actual;
             else if (actual < 0.5 * k.explained)
@@ -1148,10 +1162,6 @@ static void fit_candidate(ctx *c, const cand *k, const epsil_params *p, epsil_pa
             start.effects.ripple_phase_rad = atan2(d[1], d[0]);
         }
         fit_gn(c, e, &start, 4, q, J);
-        if (getenv("DIAG_DEBUG"))
-            fprintf(stderr, "  ripple: scan P %.5g start A %.4g ph %.3f -> A %.4g P %.5g ph %.3f J %.4g (J0 %.4g) range %.4g\n",
-                    k->period_m, start.effects.ripple_amplitude_N, start.effects.ripple_phase_rad,
-                    q->effects.ripple_amplitude_N, q->effects.ripple_period_m, q->effects.ripple_phase_rad, *J, c->J0, c->x_range);
         if (q->effects.ripple_period_m > 1.2 * c->x_range)
             *J = INFINITY; /* drifted into a constant offset: not a ripple */
         set_base(c, p);
@@ -1262,7 +1272,8 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_diag_run *r
     if (!pp->th1 || !pp->w1 || !pp->a1 || !pp->F || !pp->Fp || !pp->spd)
         return -ENOMEM;
     /* th1 through a zero-phase low-pass, its rate and acceleration by central differences */
-    double fc = fmin(getenv("DIAG_FC") ? atof(getenv("DIAG_FC")) : 10.0, 0.2 / pp->dt);
+    double fc = fmin(opt->angle_cutoff_hz > 0.0 ? opt->angle_cutoff_hz : 10.0, 0.2 / pp->dt);
+    pp->angle_cutoff_hz = fc;
     filtfilt(run->sw_angle_rad, pp->th1, n, fc, pp->dt);
     deriv(pp->th1, pp->w1, n, pp->dt);
     deriv(pp->w1, pp->a1, n, pp->dt);
@@ -1271,13 +1282,17 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_diag_run *r
         pp->Fp[i] = run->tierod_perp_left_N ? run->tierod_perp_left_N[i] + run->tierod_perp_right_N[i] : 0.0;
         pp->spd[i] = run->vehicle_speed_mps[i];
     }
-    /* Load-cell noise driven into the model would dither the rack friction (the real rack never
-     * felt it): the forces go through the same zero-phase low-pass. */
-    double fcF = fmin(getenv("DIAG_FCF") ? atof(getenv("DIAG_FCF")) : 8.0, 0.2 / pp->dt);
-    filtfilt(pp->F, pp->F, n, fcF, pp->dt);
-    filtfilt(pp->Fp, pp->Fp, n, fc, pp->dt);
-    filtfilt(pp->spd, pp->spd, n, fc, pp->dt);
     pp->have_perp = run->tierod_perp_left_N != NULL;
+    /* The forces through a zero-phase low-pass too: load-cell noise driven into the model would
+     * dither the rack friction (the real rack never felt it). The cut-off keeps the band of the
+     * rack's own dynamics on the bench: the presliding mode of stiff bristles (sqrt(sigma0 rp^2 /
+     * I2) / 2 pi, 56 Hz at 5e6 N/m) and the ringing of the assist loop (35-50 Hz) are in the
+     * load cells' record and the model must feel them as the rack did. */
+    double fcF = fmin(opt->force_cutoff_hz > 0.0 ? opt->force_cutoff_hz : 60.0, 0.2 / pp->dt);
+    pp->force_cutoff_hz = fcF;
+    filtfilt(pp->F, pp->F, n, fcF, pp->dt);
+    filtfilt(pp->Fp, pp->Fp, n, fcF, pp->dt);
+    filtfilt(pp->spd, pp->spd, n, fc, pp->dt);
     pp->y[0] = run->sw_torque_Nm;
     pp->y[1] = run->rack_pos_m;
     const epsil_sensors_params *se = &model->sensors;
@@ -1507,6 +1522,8 @@ int epsil_diagnose_steering(const epsil_params *model, const epsil_diag_run *run
     }
     res->nsims = pp.nsims;
     res->n_fit = nfit;
+    res->angle_cutoff_hz = pp.angle_cutoff_hz;
+    res->force_cutoff_hz = pp.force_cutoff_hz;
     rc = 0;
     goto out;
 nomem:
@@ -1557,6 +1574,9 @@ char *epsil_diag_result_json(const epsil_diag_result *res)
     cJSON *base = cJSON_AddObjectToObject(root, "baseline");
     cJSON_AddItemToObject(base, "rmse", rmse_obj(res->baseline_rmse));
     cJSON_AddItemToObject(base, "noise_floor", rmse_obj(res->noise));
+    cJSON *inp = cJSON_AddObjectToObject(root, "inputs");
+    cJSON_AddNumberToObject(inp, "angle_cutoff_hz", res->angle_cutoff_hz);
+    cJSON_AddNumberToObject(inp, "force_cutoff_hz", res->force_cutoff_hz);
     cJSON *fa = cJSON_AddArrayToObject(root, "findings");
     for (int i = 0; i < res->nfindings; i++) {
         const epsil_diag_finding *f = &res->findings[i];
@@ -1613,6 +1633,8 @@ void epsil_diag_result_print(const epsil_diag_result *res, FILE *f)
 {
     fprintf(f, "diagnose (steering level): baseline rmse sw_torque_Nm %.4g, rack_pos_m %.4g\n",
             res->baseline_rmse[0], res->baseline_rmse[1]);
+    fprintf(f, "inputs low-passed (zero phase): angle %.3g Hz, forces %.3g Hz\n", res->angle_cutoff_hz,
+            res->force_cutoff_hz);
     fprintf(f, "residual before:\n");
     print_structure(&res->before, f);
     if (res->nrank) {

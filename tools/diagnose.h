@@ -11,6 +11,7 @@
 
 #include "core/error.h"
 #include "core/params.h"
+#include "io/runfile.h"
 
 /* Effect catalogue, steering level (the order is the catalogue's). */
 typedef enum epsil_diag_effect {
@@ -47,6 +48,10 @@ typedef struct epsil_diag_run {
     const size_t *row_line; /* file line of each sample for messages (NULL: sample indices) */
 } epsil_diag_run;
 
+/* The run format's steering-level columns of a table (DESIGN.md): a missing or misnamed column
+ * (wrong unit suffix) is an error naming it; then epsil_run_check. The run points into t. */
+int epsil_diag_run_from_table(const epsil_run_table *t, epsil_diag_run *r, epsil_error *err);
+
 /* Validate: finite values (names column and line/sample), strictly increasing uniform time
  * (within 1 %), at least min_duration_s long. Returns 0 or negative errno. */
 int epsil_diag_run_check(const epsil_diag_run *run, double min_duration_s, epsil_error *err);
@@ -70,11 +75,13 @@ typedef struct epsil_diag_options {
     double min_gain_pct;     /* held-out cut needed to accept a finding (10) */
     double min_excess;       /* weighted held-out RMSE before must exceed the noise floor by this factor (1.15) */
     int max_findings;        /* <= EPSIL_DIAG_MAX_FINDINGS (3) */
-    int max_candidates;      /* candidates fitted per round (3) */
+    int max_candidates;      /* candidates fitted per round (6) */
     int nsub;                /* friction sub-steps of the final simulations (10 per 1 ms) */
     int fit_decimation;      /* fit simulations use a step of this many samples (1: none) */
     double min_duration_s;   /* shortest accepted run (5) */
     int keep_series;         /* keep residual series in the result (for plots) */
+    double angle_cutoff_hz;  /* zero-phase low-pass of the wheel angle (0: 10 Hz) */
+    double force_cutoff_hz;  /* zero-phase low-pass of the tie-rod forces (0: 60 Hz) */
     int verbose;             /* progress on stderr */
 } epsil_diag_options;
 
@@ -111,6 +118,7 @@ typedef struct epsil_diag_result {
     epsil_params extended;                 /* model + findings: complete parameter set */
     int nsims;                             /* simulations run (cost) */
     size_t n_fit;                          /* samples of the fit part */
+    double angle_cutoff_hz, force_cutoff_hz; /* input low-passes used */
     /* keep_series: residual before/after per channel and the variables (n each, owned) */
     size_t n;
     double *res_before[EPSIL_DIAG_NCH], *res_after[EPSIL_DIAG_NCH];

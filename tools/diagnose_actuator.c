@@ -8,13 +8,20 @@
  *     amplitude A: F = k Ak + M Am + A eta sin(2 pi s / P) + rest, so fits are weighted linear
  *     least squares (both load cells, weights 1 / noise floor^2), the ripple period P by a scan
  *     of sin/cos projections over a grid of periods fine enough to keep the phase over the rod
- *     span, then a golden-section refinement of the phase-0 model ([effects] has no phase);
+ *     span, then a golden-section refinement of the phase-0 model ([effects] has no phase); the
+ *     friction scale c (actuator_friction) by Gauss-Newton: the friction re-integrated along the
+ *     rod speed at c and c + h, the difference one more regressor of the linear fit, to
+ *     convergence;
  *  2. ranking: the share of the fit-part cost each effect alone removes;
  *  3. greedy rounds (up to max_findings): every effect not yet found is fitted jointly with
  *     those found on the first fit_fraction of the run and scored on the held-out rest; the best
  *     is kept when its held-out cut is at least min_gain_pct and the held-out error before it
  *     exceeds the noise floor by min_excess. The findings report the final joint fit.
- * A short guard at both ends (filter edges, unknown initial bristle state) is not scored. */
+ * Alignment details that matter at the noise floor (each ~1 N on the generator's plant): the
+ * drive current is averaged with the kernel of the central second difference (current_tri),
+ * the tie-rod end's acceleration includes the chain deflection (q'' = p'' - F''/k_chain), and
+ * the unknown initial bristle state of each side is a linear nuisance parameter of every fit.
+ * A short guard at both ends (filter edges) is not scored. */
 #include "tools/diagnose_actuator.h"
 
 #include <math.h>
@@ -29,6 +36,7 @@
 #include "model/bench.h"
 #include "model/rig.h"
 #include "tools/diagnose.h"
+#include "tools/lockstep.h"
 
 /* ---------- names ---------- */
 
@@ -42,6 +50,7 @@ static const afxdef AFX[EPSIL_AFX_COUNT] = {
     [EPSIL_AFX_ACTUATOR_MASS] = { "actuator_mass", 1, { "delta_mass_kg" } },
     [EPSIL_AFX_FORCE_CONSTANT] = { "force_constant", 1, { "k_act_N_per_A" } },
     [EPSIL_AFX_ACTUATOR_RIPPLE] = { "actuator_ripple", 2, { "amplitude_N", "period_m" } },
+    [EPSIL_AFX_ACTUATOR_FRICTION] = { "actuator_friction", 1, { "scale" } },
 };
 
 const char *const epsil_dact_channel_names[EPSIL_DACT_NCH] = { "tierod_force_left_N",
@@ -285,8 +294,8 @@ static double corr(const double *a, const double *b, size_t i0, size_t i1)
     return saa > 0 && sbb > 0 ? sab / sqrt(saa * sbb) : 0.0;
 }
 
-/* Gaussian elimination with partial pivoting, n <= 4; returns -1 if singular */
-static int solve(int n, double A[4][4], double *b, double *x)
+/* Gaussian elimination with partial pivoting, n <= 6; returns -1 if singular */
+static int solve(int n, double A[6][6], double *b, double *x)
 {
     for (int c = 0; c < n; c++) {
         int p = c;
@@ -328,19 +337,26 @@ static int solve(int n, double A[4][4], double *b, double *x)
 
 typedef struct theta {
     double k, M, A, P;
+    double c;       /* actuator friction scale (Fc, Fs, visc, quad together; 1 = the model's) */
+    double z0[2];   /* initial bristle state per side (nuisance) */
 } theta;
 
 typedef struct prep {
     size_t n, i0, i1, nfit;
     double dt;
     double *s[2], *v[2], *a[2], *cur[2], *F[2], *eta[2];
-    double *Ak[2], *Am[2], *rest[2];
+    double *Ak[2], *Am[2], *rest[2], *Z[2];
     double *sw[2];         /* rod position, wide band (model nonlinearities) */
+    double *vw[2];         /* rod speed, wide band (the friction's argument) */
+    double *Ff[2], *dFf[2]; /* LP(-eta F_fric) at scale fr_c (z0 = 0) and its derivative in the scale */
+    double fr_c;           /* scale the friction columns and Z hold (< 0: none yet) */
+    epsil_actuator_model am; /* the model's actuator (nominal friction) */
     double *rip[2];        /* LP(eta sin(2 pi s_w / rip_P)): the ripple basis at rip_P */
     double rip_P;
     double *work;          /* n scratch */
     double fc, fw;         /* residual band, wide band */
     double sigma[2], wgt[2];
+    double z_prior;        /* weight of the prior z0 = 0 (1 / (breakaway / sigma0)^2) */
     double span_m;
     theta th0;
     double *buf;
@@ -400,6 +416,71 @@ static double current_tri(const double *i, size_t n, size_t k, double dt, double
     return 0.5 * c1 + (i[k] - c1) * W / d2 + 0.5 * c0 + (i[k - 1] - c0) * V / d2;
 }
 
+/* The actuator friction along the run at scale c of the model's Fc, Fs, visc, quad (as rig-sim
+ * applies [truth] act_friction_scale): Ff = LP(-eta F_fric) from z0 = 0, dFf its derivative in c
+ * (forward difference), and Z the regressor of the unknown initial bristle state. The bristle
+ * state starts unknown (a hold before the run leaves it anywhere within the breakaway level).
+ * Along a given speed z' = v - lambda(t) z is linear in z, so z = z_p + z0 Phi with z_p from
+ * z0 = 0 and Phi = exp(-int lambda), and the friction sigma0 z + sigma1 z' + f_v is linear in z0:
+ * Z = -eta (sigma0 - sigma1 lambda) Phi, a nuisance parameter of every fit (one per side).
+ * Cached: a no-op when the columns already hold c. Returns 0 or -ENOMEM (columns unchanged). */
+static int fric_cols(prep *pp, double c)
+{
+    if (c < 1e-3)
+        c = 1e-3;
+    if (pp->fr_c == c)
+        return 0;
+    const size_t n = pp->n;
+    const double dt = pp->dt, h = 1e-4 * c;
+    epsil_actuator_model mc[2] = { pp->am, pp->am };
+    for (int k = 0; k < 2; k++) {
+        double f = k == 0 ? c : c + h;
+        mc[k].Fc_N *= f;
+        mc[k].Fs_N *= f;
+        mc[k].visc_Ns_per_m *= f;
+        mc[k].quad_Ns2_per_m2 *= f;
+    }
+    const epsil_actuator_model *am = &mc[0], *ah = &mc[1];
+    double *F0 = malloc(3 * n * sizeof *F0);
+    if (!F0)
+        return -ENOMEM;
+    double *D0 = F0 + n, *Z0 = D0 + n;
+    for (int side = 0; side < 2; side++) {
+        const double *sw = pp->vw[side], *eta = pp->eta[side];
+        double z = 0.0, zh = 0.0, Phi = 1.0;
+        for (size_t i = 0; i < n; i++) {
+            double v = sw[i];
+            double Ffr = epsil_actuator_friction(am, z, v);
+            double Ffh = epsil_actuator_friction(ah, zh, v);
+            double g = epsil_actuator_g(am, v);
+            double lam = g > 1e-9 ? am->sigma0_N_per_m * fabs(v) / g : 0.0;
+            F0[i] = -eta[i] * Ffr;
+            D0[i] = -eta[i] * (Ffh - Ffr) / h;
+            Z0[i] = -eta[i] * (am->sigma0_N_per_m - am->sigma1_Ns_per_m * lam) * Phi;
+            if (i + 1 < n) {
+                double vm = 0.5 * (v + sw[i + 1]), gm = epsil_actuator_g(am, vm);
+                z = epsil_actuator_z_update(am, z, vm, dt);
+                zh = epsil_actuator_z_update(ah, zh, vm, dt);
+                if (gm > 1e-9)
+                    Phi *= exp(-am->sigma0_N_per_m * fabs(vm) / gm * dt);
+                if (Phi < 1e-300)
+                    Phi = 0.0;
+            }
+        }
+        if (lowpass(F0, F0, n, pp->fc, dt) < 0 || lowpass(D0, D0, n, pp->fc, dt) < 0 ||
+            lowpass(Z0, Z0, n, pp->fc, dt) < 0) {
+            free(F0);
+            return -ENOMEM;
+        }
+        memcpy(pp->Ff[side], F0, n * sizeof *F0);
+        memcpy(pp->dFf[side], D0, n * sizeof *D0);
+        memcpy(pp->Z[side], Z0, n * sizeof *Z0);
+    }
+    free(F0);
+    pp->fr_c = c;
+    return 0;
+}
+
 static int prep_run(prep *pp, const epsil_params *model, const epsil_dact_run *run,
                     const epsil_dact_options *opt, epsil_error *err)
 {
@@ -414,14 +495,15 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_dact_run *r
     double fw = fmin(0.3 / dt, fmax(150.0, 2.0 * fc));
     pp->fc = fc;
     pp->fw = fw;
-    enum { NARR = 11 };
+    enum { NARR = 15 };
     pp->buf = malloc(((size_t)NARR * 2 + 3) * n * sizeof(double));
     if (!pp->buf)
         return epsil_fail(err, -ENOMEM, "out of memory");
     double *b = pp->buf;
     for (int c = 0; c < 2; c++) {
         double **arr[NARR] = { &pp->s[c], &pp->v[c], &pp->a[c], &pp->cur[c], &pp->F[c], &pp->eta[c],
-                               &pp->Ak[c], &pp->Am[c], &pp->rest[c], &pp->sw[c], &pp->rip[c] };
+                               &pp->Ak[c], &pp->Am[c], &pp->rest[c], &pp->sw[c], &pp->rip[c], &pp->Z[c],
+                               &pp->vw[c], &pp->Ff[c], &pp->dFf[c] };
         for (int k = 0; k < NARR; k++) {
             *arr[k] = b;
             b += n;
@@ -430,14 +512,15 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_dact_run *r
     double *tmp = b, *tmp2 = b + n;
     pp->work = b + 2 * n;
     pp->rip_P = -1.0;
+    pp->fr_c = -1.0;
     epsil_rig_geom g;
     int rc = epsil_rig_geom_from_params(&g, &model->rig, err);
     if (rc < 0)
         return rc;
     epsil_rig_kin_prep kp;
     epsil_rig_kin_prepare(&g, &kp);
-    epsil_actuator_model am;
-    epsil_actuator_model_from_params(&am, model);
+    epsil_actuator_model_from_params(&pp->am, model);
+    const epsil_actuator_model am = pp->am;
     const double m_side = model->rig.side_mass_kg, smax = model->rig.stroke_max_m;
     const double kstop = model->rig.rod_stop_N_per_m, cstop = model->rig.rod_stop_Ns_per_m;
     const double kch = model->rig.k_chain_N_per_m;
@@ -445,7 +528,7 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_dact_run *r
     for (int c = 0; c < 2; c++) {
         /* wide band: the model's terms at the run's own bandwidth; each term then passes the
          * band filter once, like the measured force */
-        double *sw = pp->sw[c], *vw = pp->v[c], *aw = pp->a[c], *eta = pp->eta[c];
+        double *sw = pp->sw[c], *vw = pp->vw[c], *aw = pp->a[c], *eta = pp->eta[c];
         if (lowpass(run->act_pos_m[c], sw, n, fw, dt) < 0)
             return epsil_fail(err, -ENOMEM, "out of memory");
         deriv(sw, vw, n, dt);
@@ -471,29 +554,8 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_dact_run *r
         deriv(pp->work, tmp2, n, dt);
         for (size_t i = 0; i < n; i++)
             tmp[i] -= tmp2[i] / kch;
-        /* initial bristle state from the force balance over the first 50 ms (the rod is near
-         * rest after a hold: the friction carries what the drive and the load cell leave),
-         * within the breakaway level */
-        double z = 0.0;
-        {
-            size_t m0 = (size_t)(0.05 / dt) + 1, guard = (size_t)(2.0 / (fc * dt)) + 1;
-            if (guard + m0 > n / 4)
-                guard = 0;
-            if (m0 > n / 4)
-                m0 = n / 4 + 1;
-            double sum = 0, vmax = 0;
-            for (size_t i = guard; i < guard + m0; i++) {
-                sum += am.k_act_N_per_A * run->current_A[c][i] + epsil_actuator_ripple(&am, sw[i])
-                       - am.mass_kg * aw[i] - run->tierod_force_N[c][i] / eta[i];
-                vmax = fmax(vmax, fabs(vw[i]));
-            }
-            double Ff = sum / (double)m0, gmax = fmax(am.Fs_N, am.Fc_N);
-            if (vmax < am.vs_m_per_s && am.sigma0_N_per_m > 0)
-                z = fmax(-gmax, fmin(gmax, Ff)) / am.sigma0_N_per_m;
-        }
         for (size_t i = 0; i < n; i++) {
             double s = sw[i], v = vw[i];
-            double Ffr = epsil_actuator_friction(&am, z, v);
             double pen = fabs(s) - smax, Fst = 0.0;
             if (pen > 0.0) {
                 Fst = kstop * pen + cstop * fabs(v) * (s * v > 0.0);
@@ -501,9 +563,7 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_dact_run *r
             }
             pp->Ak[c][i] = eta[i] * current_tri(run->current_A[c], n, i, dt, am.current_tau_s);
             pp->Am[c][i] = -eta[i] * aw[i];
-            pp->rest[c][i] = -eta[i] * (Ffr + Fst) - m_side * tmp[i];
-            if (i + 1 < n)
-                z = epsil_actuator_z_update(&am, z, 0.5 * (v + vw[i + 1]), dt);
+            pp->rest[c][i] = -eta[i] * Fst - m_side * tmp[i]; /* the friction: fric_cols */
         }
         if (lowpass(pp->Ak[c], pp->Ak[c], n, fc, dt) < 0 || lowpass(pp->Am[c], pp->Am[c], n, fc, dt) < 0 ||
             lowpass(pp->rest[c], pp->rest[c], n, fc, dt) < 0 ||
@@ -512,9 +572,11 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_dact_run *r
             lowpass(run->act_pos_m[c], pp->s[c], n, fc, dt) < 0)
             return epsil_fail(err, -ENOMEM, "out of memory");
         /* the variables of the structure analysis, in band */
-        deriv(pp->s[c], vw, n, dt);
-        deriv(vw, aw, n, dt);
+        deriv(pp->s[c], pp->v[c], n, dt);
+        deriv(pp->v[c], aw, n, dt);
     }
+    if (fric_cols(pp, 1.0) < 0)
+        return epsil_fail(err, -ENOMEM, "out of memory");
     pp->span_m = smax_all - smin_all;
     eta2 /= (double)(2 * n);
     double G0, G2;
@@ -538,7 +600,12 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_dact_run *r
         return epsil_fail(err, -EINVAL, "run of %zu samples too short for the filter guard", n);
     pp->i0 = guard;
     pp->i1 = n - guard;
-    pp->th0 = (theta){ am.k_act_N_per_A, am.mass_kg, am.ripple_amplitude_N, am.ripple_period_m };
+    {
+        double zs = fmax(fmax(am.Fs_N, am.Fc_N), 1.0) / am.sigma0_N_per_m;
+        pp->z_prior = 1.0 / (zs * zs);
+    }
+    pp->th0 = (theta){ am.k_act_N_per_A, am.mass_kg, am.ripple_amplitude_N, am.ripple_period_m, 1.0,
+                       { 0, 0 } };
     return 0;
 }
 
@@ -560,7 +627,8 @@ static void ripple_cols(prep *pp, double P)
 /* the model's load-cell force (band-filtered); the ripple basis must be cached at t->P */
 static inline double predict(const prep *pp, int c, size_t i, const theta *t)
 {
-    double f = t->k * pp->Ak[c][i] + t->M * pp->Am[c][i] + pp->rest[c][i];
+    double f = t->k * pp->Ak[c][i] + t->M * pp->Am[c][i] + pp->rest[c][i] + t->z0[c] * pp->Z[c][i] +
+               pp->Ff[c][i] + (t->c - pp->fr_c) * pp->dFf[c][i]; /* exact: ensure() */
     if (t->A != 0.0)
         f += t->A * pp->rip[c][i];
     return f;
@@ -570,6 +638,7 @@ static void ensure(prep *pp, const theta *t)
 {
     if (t->A != 0.0)
         ripple_cols(pp, t->P);
+    fric_cols(pp, t->c); /* no memory: the linear correction in c stays */
 }
 
 /* per-channel rmse over [a, b) */
@@ -602,36 +671,43 @@ static double fit_cost(prep *pp, const theta *t)
 }
 
 enum { B_K = 1u << EPSIL_AFX_FORCE_CONSTANT, B_M = 1u << EPSIL_AFX_ACTUATOR_MASS,
-       B_R = 1u << EPSIL_AFX_ACTUATOR_RIPPLE };
+       B_R = 1u << EPSIL_AFX_ACTUATOR_RIPPLE, B_F = 1u << EPSIL_AFX_ACTUATOR_FRICTION };
 
-/* Linear least squares on the fit part for the parameters in S (k, M, A at the period t->P);
- * the others keep their values in t. Returns 0, or -1 when singular. */
+/* Linear least squares on the fit part for the parameters in S (k, M, A at the period t->P, and
+ * one Gauss-Newton step in the friction scale c, linearised at t->c) and the initial bristle
+ * states (always, with a weak prior of zero at the breakaway scale); the others keep their
+ * values in t. Returns 0, or -1 when singular. */
 static int fit_linear(prep *pp, unsigned S, theta *t)
 {
-    int nr = 0, idx[3];
+    int nr = 0, idx[6];
     if (S & B_K)
         idx[nr++] = 0;
     if (S & B_M)
         idx[nr++] = 1;
     if (S & B_R)
         idx[nr++] = 2;
-    if (!nr)
-        return 0;
+    if (S & B_F)
+        idx[nr++] = 3;
+    idx[nr++] = 4;
+    idx[nr++] = 5;
     if ((S & B_R) || t->A != 0.0)
         ripple_cols(pp, t->P);
-    double A[4][4] = { { 0 } }, bv[4] = { 0 }, x[4] = { 0 };
+    fric_cols(pp, t->c); /* linearisation point (no memory: the previous one, corrected) */
+    const double c0 = pp->fr_c;
+    double A[6][6] = { { 0 } }, bv[6] = { 0 }, x[6] = { 0 };
+    const int fr[4] = { !!(S & B_K), !!(S & B_M), !!(S & B_R), !!(S & B_F) };
+    const double val[4] = { t->k, t->M, t->A, t->c - c0 };
     for (int c = 0; c < 2; c++) {
         const double w = pp->wgt[c];
         for (size_t i = pp->i0; i < pp->nfit; i++) {
-            double phi[3];
-            double y = pp->F[c][i] - pp->rest[c][i];
             double rb = (S & B_R) || t->A != 0.0 ? pp->rip[c][i] : 0.0;
-            double full[3] = { pp->Ak[c][i], pp->Am[c][i], rb };
-            double val[3] = { t->k, t->M, t->A };
-            int fr[3] = { !!(S & B_K), !!(S & B_M), !!(S & B_R) };
-            for (int j = 0; j < 3; j++)
+            double full[6] = { pp->Ak[c][i], pp->Am[c][i], rb, pp->dFf[c][i],
+                               c == 0 ? pp->Z[0][i] : 0.0, c == 1 ? pp->Z[1][i] : 0.0 };
+            double y = pp->F[c][i] - pp->rest[c][i] - pp->Ff[c][i];
+            for (int j = 0; j < 4; j++)
                 if (!fr[j])
                     y -= val[j] * full[j];
+            double phi[6];
             for (int j = 0; j < nr; j++)
                 phi[j] = full[idx[j]];
             for (int j = 0; j < nr; j++) {
@@ -641,15 +717,18 @@ static int fit_linear(prep *pp, unsigned S, theta *t)
             }
         }
     }
+    A[nr - 2][nr - 2] += pp->z_prior;
+    A[nr - 1][nr - 1] += pp->z_prior;
     if (solve(nr, A, bv, x) < 0)
         return -1;
     for (int j = 0; j < nr; j++) {
-        if (idx[j] == 0)
-            t->k = x[j];
-        else if (idx[j] == 1)
-            t->M = x[j];
-        else
-            t->A = x[j];
+        switch (idx[j]) {
+        case 0: t->k = x[j]; break;
+        case 1: t->M = x[j]; break;
+        case 2: t->A = x[j]; break;
+        case 3: t->c = c0 + x[j]; break;
+        default: t->z0[idx[j] - 4] = x[j]; break;
+        }
     }
     return 0;
 }
@@ -683,7 +762,9 @@ static double ripple_scan(prep *pp, const theta *t, size_t a, size_t b, double P
     *Pbest = Pmin;
     *Abest = 0.0;
     int npts = 0;
-    for (double P = Pmin; P <= Pmax && npts < 6000; P *= 1.0 + P / (8.0 * span), npts++) {
+    /* a ripple is told from a position trend only over at least one period of travel */
+    const double Ptop = fmin(Pmax, span);
+    for (double P = Pmin; P <= Ptop && npts < 6000; P *= 1.0 + P / (8.0 * span), npts++) {
         double ss = 0, cc = 0, sc = 0, rs = 0, rc = 0;
         for (int c = 0; c < 2; c++) {
             const double w = pp->wgt[c];
@@ -716,33 +797,56 @@ static double ripple_scan(prep *pp, const theta *t, size_t a, size_t b, double P
     return rr > 0 ? best / rr : 0.0;
 }
 
+/* fit_linear, iterated to convergence in the friction scale when S holds it (Gauss-Newton: the
+ * friction columns re-integrated at each new scale) */
+static int fit_gn(prep *pp, unsigned S, theta *t)
+{
+    if (!(S & B_F))
+        return fit_linear(pp, S, t);
+    for (int it = 0; it < 12; it++) {
+        double c0 = t->c;
+        if (fit_linear(pp, S, t) < 0 || !isfinite(t->c))
+            return -1;
+        t->c = fmin(fmax(t->c, 0.5 * c0), 2.0 * c0); /* a step of at most x2 */
+        if (fabs(t->c - c0) < 1e-6 * c0)
+            break;
+    }
+    return 0;
+}
+
 /* Fit the set S jointly (from the values in t0; effects outside S keep them). */
 static int fit_set(prep *pp, unsigned S, const theta *t0, const epsil_dact_options *opt,
                    theta *out)
 {
     theta t = *t0;
     if (!(S & B_R)) {
-        if (fit_linear(pp, S, &t) < 0)
+        if (fit_gn(pp, S, &t) < 0)
             return -1;
         *out = t;
         return 0;
     }
     /* ripple: the others without any ripple, the scan on that residual, then the phase-0 model
-     * refined in P by golden section within one grid step each way */
+     * refined in P by golden section within one grid step each way (the friction scale held at
+     * its value without ripple), then everything in S together */
     t.A = 0.0;
-    if (fit_linear(pp, S & ~B_R, &t) < 0)
+    if (fit_gn(pp, S & ~B_R, &t) < 0)
         return -1;
+    const unsigned Sg = S & ~B_F;
     double P, Ascan;
     ripple_scan(pp, &t, pp->i0, pp->nfit, opt->period_min_m, opt->period_max_m, &P, &Ascan);
     double span = pp->span_m > 1e-4 ? pp->span_m : 1e-4;
-    double h = 1.5 * P / (8.0 * span);
-    double lo = log(P / (1.0 + h)), hi = log(P * (1.0 + h));
+    double h = fmin(1.5 * P / (8.0 * span), 0.5);
+    /* within the scanned range: with a few mm of travel the step is wide, and a refinement that
+     * left the range (a 118 mm "ripple" on a clean weave60 with 3 mm of rod travel) fitted a
+     * slow position trend, which no ripple of the ball screw is */
+    const double Ptop = fmin(opt->period_max_m, span);
+    double lo = log(fmax(P / (1.0 + h), opt->period_min_m)), hi = log(fmin(P * (1.0 + h), fmax(Ptop, P)));
     const double gr = 0.5 * (sqrt(5.0) - 1.0);
     theta ta = t, tb = t;
     double x1 = hi - gr * (hi - lo), x2 = lo + gr * (hi - lo);
     ta.P = exp(x1);
     tb.P = exp(x2);
-    int ra = fit_linear(pp, S, &ta), rb = fit_linear(pp, S, &tb);
+    int ra = fit_linear(pp, Sg, &ta), rb = fit_linear(pp, Sg, &tb);
     double f1 = ra < 0 ? INFINITY : fit_cost(pp, &ta), f2 = rb < 0 ? INFINITY : fit_cost(pp, &tb);
     for (int it = 0; it < 40; it++) {
         if (f1 < f2) {
@@ -752,7 +856,7 @@ static int fit_set(prep *pp, unsigned S, const theta *t0, const epsil_dact_optio
             x1 = hi - gr * (hi - lo);
             ta = t;
             ta.P = exp(x1);
-            f1 = fit_linear(pp, S, &ta) < 0 ? INFINITY : fit_cost(pp, &ta);
+            f1 = fit_linear(pp, Sg, &ta) < 0 ? INFINITY : fit_cost(pp, &ta);
         } else {
             lo = x1;
             x1 = x2;
@@ -760,12 +864,12 @@ static int fit_set(prep *pp, unsigned S, const theta *t0, const epsil_dact_optio
             x2 = lo + gr * (hi - lo);
             tb = t;
             tb.P = exp(x2);
-            f2 = fit_linear(pp, S, &tb) < 0 ? INFINITY : fit_cost(pp, &tb);
+            f2 = fit_linear(pp, Sg, &tb) < 0 ? INFINITY : fit_cost(pp, &tb);
         }
     }
     theta tf = t;
     tf.P = exp(0.5 * (lo + hi));
-    if (fit_linear(pp, S, &tf) < 0)
+    if (fit_gn(pp, S, &tf) < 0)
         return -1;
     *out = tf;
     return 0;
@@ -774,7 +878,8 @@ static int fit_set(prep *pp, unsigned S, const theta *t0, const epsil_dact_optio
 static int theta_valid(const theta *t)
 {
     return t->k >= 1.0 && t->k <= 1e5 && t->M >= 0.01 && t->M <= 1e4 && t->A >= 0.0 && t->A <= 1e4 &&
-           t->P >= 1e-5 && t->P <= 1.0 && isfinite(t->k + t->M + t->A + t->P);
+           t->P >= 1e-5 && t->P <= 1.0 && t->c >= 0.05 && t->c <= 20.0 &&
+           isfinite(t->k + t->M + t->A + t->P + t->c);
 }
 
 /* ---------- structure ---------- */
@@ -812,7 +917,7 @@ static void structure(prep *pp, const theta *t, const epsil_dact_options *opt,
         for (int l = -L; l <= L; l++) {
             double sxy = 0, sxx = 0, syy = 0;
             for (size_t i = a + (size_t)L; i + (size_t)L < b; i += 2) {
-                double x = pp->F[c][i] - 0, y = mod[(size_t)((long)i - l)];
+                double x = pp->F[c][i], y = mod[(size_t)((long)i - l)];
                 sxy += x * y;
                 sxx += x * x;
                 syy += y * y;
@@ -860,7 +965,7 @@ static void structure(prep *pp, const theta *t, const epsil_dact_options *opt,
     } else {
         static const char *const why[EPSIL_DACT_NVAR] = {
             "a position-dependent force (rocker geometry, ripple, end stops)",
-            "friction of the actuator (Fc/Fs/visc/quad: not in the actuator catalogue)",
+            "friction of the actuator (its level: actuator_friction; else its law)",
             "inertia or chain dynamics",
             "the force constant or the drive (current sensor gain/offset)",
             "direction-dependent friction of the actuator (Coulomb level)",
@@ -869,9 +974,10 @@ static void structure(prep *pp, const theta *t, const epsil_dact_options *opt,
         int top = st->top_var[0];
         if (fabs(st->corr[1][st->top_var[1]]) > fabs(st->corr[0][top]))
             top = st->top_var[1];
-        int lagged = fabs(st->lag_s[0]) >= 0.002 || fabs(st->lag_s[1]) >= 0.002;
+        int lagged = fabs(st->lag_s[0]) >= 0.003 || fabs(st->lag_s[1]) >= 0.003;
         snprintf(st->hint, sizeof st->hint, "%.2f x the noise floor; correlates most with %s: %s%s", w,
-                 epsil_dact_var_names[top], why[top], lagged ? "; the load cells lag the model" : "");
+                 epsil_dact_var_names[top], why[top],
+                 lagged ? "; the load cells and the model are shifted in time" : "");
     }
     free(r);
     free(var);
@@ -890,6 +996,12 @@ static void set_extended(epsil_params *P, const theta *t, unsigned S)
         P->effects.actuator_ripple_amplitude_N = t->A;
         P->effects.actuator_ripple_period_m = t->P;
     }
+    if (S & B_F) { /* the model's friction times the scale, as rig-sim's act_friction_scale */
+        P->actuator.Fc_N *= t->c;
+        P->actuator.Fs_N *= t->c;
+        P->actuator.visc_Ns_per_m *= t->c;
+        P->actuator.quad_Ns2_per_m2 *= t->c;
+    }
 }
 
 static void report_params(int e, const theta *t, const theta *t0, double *v)
@@ -897,6 +1009,7 @@ static void report_params(int e, const theta *t, const theta *t0, double *v)
     switch (e) {
     case EPSIL_AFX_ACTUATOR_MASS: v[0] = t->M - t0->M; break;
     case EPSIL_AFX_FORCE_CONSTANT: v[0] = t->k; break;
+    case EPSIL_AFX_ACTUATOR_FRICTION: v[0] = t->c; break;
     default: v[0] = t->A; v[1] = t->P; break;
     }
 }
@@ -929,7 +1042,9 @@ int epsil_diagnose_actuator(const epsil_params *model, const epsil_dact_run *run
     pp.nfit = nfit;
     res->band_hz = opt.band_hz;
     res->n_fit = nfit;
-    const theta t0 = pp.th0;
+    theta t0 = pp.th0; /* the model as given, its initial bristle states fitted */
+    if (fit_linear(&pp, 0, &t0) < 0)
+        t0 = pp.th0;
     rmse_range(&pp, &t0, pp.i0, pp.i1, res->baseline_rmse);
     for (int c = 0; c < 2; c++) {
         res->noise[c] = pp.sigma[c];
@@ -1011,9 +1126,9 @@ int epsil_diagnose_actuator(const epsil_params *model, const epsil_dact_run *run
             rmse_range(&pp, &t, nfit, pp.i1, ha);
             double gain = 100.0 * (1.0 - wrmse(&pp, ha) / wb);
             if (opt.verbose)
-                fprintf(stderr, "diagnose actuator: round %d %s: k %.6g M %.5g A %.4g P %.5g, "
+                fprintf(stderr, "diagnose actuator: round %d %s: k %.6g M %.5g A %.4g P %.5g c %.5g, "
                         "held-out %.4g -> %.4g (%.1f %%)\n", round, AFX[e].name, t.k, t.M, t.A, t.P,
-                        wb, wrmse(&pp, ha), gain);
+                        t.c, wb, wrmse(&pp, ha), gain);
             if (gain > bestgain) {
                 bestgain = gain;
                 beste = e;
@@ -1232,6 +1347,16 @@ static void draw_effect(int e, rng *r, const epsil_params *base, epsil_params *p
         fx->params[0] = p->actuator.k_act_N_per_A;
         break;
     }
+    case EPSIL_AFX_ACTUATOR_FRICTION: { /* mostly more friction than identified */
+        double frac = unif_ab(r, 0.1, 0.5), sg = unif(r) < 0.25 ? -1.0 : 1.0;
+        double c = 1.0 + sg * (sg < 0 ? 0.6 : 1.0) * frac; /* 0.7 .. 0.94 or 1.1 .. 1.5 */
+        p->actuator.Fc_N = base->actuator.Fc_N * c;
+        p->actuator.Fs_N = base->actuator.Fs_N * c;
+        p->actuator.visc_Ns_per_m = base->actuator.visc_Ns_per_m * c;
+        p->actuator.quad_Ns2_per_m2 = base->actuator.quad_Ns2_per_m2 * c;
+        fx->params[0] = c;
+        break;
+    }
     default:
         fx->params[0] = unif_ab(r, 10.0, 80.0);
         fx->params[1] = exp(unif_ab(r, log(3e-3), log(12e-3)));
@@ -1438,6 +1563,10 @@ double epsil_dact_param_error(const epsil_dact_gen_effect *truth, const epsil_pa
         double d = t - base->actuator.k_act_N_per_A;
         return d != 0.0 ? fabs(v - t) / fabs(d) : fabs(v - t);
     }
+    if (truth->effect == EPSIL_AFX_ACTUATOR_FRICTION) {
+        double d = t - 1.0;
+        return d != 0.0 ? fabs(v - t) / fabs(d) : fabs(v - t);
+    }
     return t != 0.0 ? fabs(v - t) / fabs(t) : fabs(v);
 }
 
@@ -1460,7 +1589,7 @@ int epsil_bench_diagnose_actuator(int ncases, FILE *out)
     epsil_dact_options_default(&opt);
     const double dur = 20.0;
     int per[EPSIL_AFX_COUNT] = { 0 }, ok[EPSIL_AFX_COUNT] = { 0 }, p10[EPSIL_AFX_COUNT] = { 0 };
-    int p20[EPSIL_AFX_COUNT] = { 0 }, ncut[EPSIL_AFX_COUNT] = { 0 };
+    int p20[EPSIL_AFX_COUNT] = { 0 }, ncut[EPSIL_AFX_COUNT] = { 0 }, per2 = 0;
     double cut[EPSIL_AFX_COUNT] = { 0 };
     int n_clean = 0, n_false = 0, n_err = 0;
     double t_gen = 0, t_diag = 0;
@@ -1503,6 +1632,8 @@ int epsil_bench_diagnose_actuator(int ncases, FILE *out)
                 double pe = epsil_dact_param_error(&g.effects[0], &base, &r.findings[0], 0);
                 p10[e] += pe <= 0.10;
                 p20[e] += pe <= 0.20;
+                if (e == EPSIL_AFX_ACTUATOR_RIPPLE)
+                    per2 += epsil_dact_param_error(&g.effects[0], &base, &r.findings[0], 1) <= 0.02;
             }
             if (r.nfindings > 0) {
                 const epsil_dact_finding *f0 = &r.findings[0], *fl = &r.findings[r.nfindings - 1];
@@ -1519,11 +1650,11 @@ int epsil_bench_diagnose_actuator(int ncases, FILE *out)
         epsil_dact_result_free(&r);
         epsil_dact_gen_free(&g);
     }
-    fprintf(out, "  %-16s %6s %9s %10s %10s %14s\n", "effect", "cases", "top ok", "param10%",
+    fprintf(out, "  %-17s %6s %9s %10s %10s %14s\n", "effect", "cases", "top ok", "param10%",
             "param20%", "held-out cut");
     int tot = 0, tok = 0, t10 = 0;
     for (int e = 0; e < EPSIL_AFX_COUNT; e++) {
-        fprintf(out, "  %-16s %6d %8.0f%% %9.0f%% %9.0f%% %13.1f%%\n", AFX[e].name, per[e],
+        fprintf(out, "  %-17s %6d %8.0f%% %9.0f%% %9.0f%% %13.1f%%\n", AFX[e].name, per[e],
                 per[e] ? 100.0 * ok[e] / per[e] : 0.0, ok[e] ? 100.0 * p10[e] / ok[e] : 0.0,
                 ok[e] ? 100.0 * p20[e] / ok[e] : 0.0, ncut[e] ? cut[e] / ncut[e] : 0.0);
         tot += per[e];
@@ -1531,11 +1662,47 @@ int epsil_bench_diagnose_actuator(int ncases, FILE *out)
         t10 += p10[e];
     }
     fprintf(out, "correct top effect: %d/%d = %.1f %%; parameter within 10 %% (of correct): %.1f %% "
-                 "(mass, force constant: of the deviation from the model; ripple: amplitude)\n",
+                 "(mass, force constant, friction scale: of the deviation from the model; ripple: "
+                 "amplitude)\n",
             tok, tot, tot ? 100.0 * tok / tot : 0.0, tok ? 100.0 * t10 / tok : 0.0);
+    fprintf(out, "ripple period within 2 %%: %d/%d\n", per2, ok[EPSIL_AFX_ACTUATOR_RIPPLE]);
     fprintf(out, "false findings on clean runs: %d/%d = %.1f %%\n", n_false, n_clean,
             n_clean ? 100.0 * n_false / n_clean : 0.0);
     fprintf(out, "errors: %d; CPU per case: generator %.2f s, diagnose %.2f s\n", n_err,
             ncases ? t_gen / ncases : 0.0, ncases ? t_diag / ncases : 0.0);
+    /* the thesis case: the whole chain in lockstep (epsil sim), sine sweep, real actuators
+     * heavier or lighter than the model; the default truth otherwise (k_act 3 % low), friction
+     * as the model, then with the default truth friction (+15 %: actuator_friction) */
+    static const struct { double mass_scale, fric_scale; } th[] = { { 1.4, 1.0 }, { 0.8, 1.0 }, { 1.4, -1.0 } };
+    for (size_t k = 0; k < sizeof th / sizeof th[0]; k++) {
+        epsil_params p;
+        epsil_params_defaults(&p);
+        p.truth.act_mass_scale = th[k].mass_scale;
+        if (th[k].fric_scale > 0)
+            p.truth.act_friction_scale = th[k].fric_scale;
+        epsil_run_table *t = epsil_run_table_new();
+        epsil_lockstep_result lr;
+        epsil_error err = { 0 };
+        epsil_dact_run run;
+        epsil_dact_result r;
+        if (!t || epsil_lockstep_run(&p, "sine_sweep", 0.0, t, &lr, NULL, NULL, &err) < 0 ||
+            epsil_dact_run_from_table(t, &run, &err) < 0 ||
+            epsil_diagnose_actuator(&p, &run, &opt, &r, &err) < 0) {
+            fprintf(out, "thesis case %zu: %s\n", k, err.msg);
+            n_err++;
+            epsil_run_table_free(t);
+            continue;
+        }
+        fprintf(out, "thesis case (lockstep sine_sweep, act_mass_scale %.2f, act_friction_scale %.2f): "
+                     "truth delta_mass %.3g kg, k_act %.5g N/A ->", p.truth.act_mass_scale,
+                p.truth.act_friction_scale, (p.truth.act_mass_scale - 1.0) * p.actuator.mass_kg,
+                p.truth.k_act_scale * p.actuator.k_act_N_per_A);
+        for (int i = 0; i < r.nfindings; i++)
+            fprintf(out, " %s %.5g (%.0f %%)", AFX[r.findings[i].effect].name, r.findings[i].params[0],
+                    r.findings[i].gain_pct);
+        fprintf(out, "%s; unexplained: %s\n", r.nfindings ? "" : " none", r.after.hint);
+        epsil_dact_result_free(&r);
+        epsil_run_table_free(t);
+    }
     return n_err ? 1 : 0;
 }

@@ -1,21 +1,36 @@
 /* epsil diagnose, actuator level (DESIGN.md "Measured runs, simulation error and diagnose"):
  * the actuator model driven by a run's recorded drive currents and rod positions predicts what
  * each load cell measures; the residual's structure ranks the actuator catalogue
- * (actuator_mass, force_constant, actuator_ripple), the candidates are fitted on the first part
+ * (actuator_mass, force_constant, actuator_ripple, actuator_friction), the candidates are fitted
+ * on the first part
  * of the run and kept, greedily and up to three, when they cut the error on the held-out rest
  * significantly. Pure library (no file I/O) plus a generator of actuator-level test runs.
  *
  * Model, per side (thesis eq. 17, model/bench.h, all along the rod stroke s):
  *   M s'' = k_act i + A sin(2 pi s / P) - F_fric(s', z) - F_chain / eta - F_stop
- *   m_side q'' = F_chain - F_lc,   q = p(s) (stiff chain)
+ *   m_side q'' = F_chain - F_lc         (q: tie-rod end, p(s): rocker output)
  * solved for the load-cell force:
- *   F_lc = eta(s) (k_act i + A sin(2 pi s / P) - F_fric(s', z) - F_stop(s, s') - M s'') - m_side p(s)''
+ *   F_lc = eta(s) (k_act i + A sin(2 pi s / P) - F_fric(s', z) - F_stop(s, s') - M s'') - m_side q''
+ *   q'' = p(s)'' - F_lc'' / k_chain       (the chain deflection, F_chain ~ F_lc)
  * with eta, p of the rocker (eq. 1, model/rig.h), the LuGre-type actuator friction of
- * model/actuator.h integrated along the measured rod speed, M = [actuator] mass_kg, k_act =
- * [actuator] k_act_N_per_A, A, P = [effects] actuator_ripple_*. Speeds and accelerations come
- * from the encoder position through a zero-phase low-pass at band_hz; the current and the
- * load-cell force pass the same filter, so the residual is compared in the band 0..band_hz
- * (noise floor from [sensors]: load cell, current, encoder resolution through that filter). */
+ * model/actuator.h integrated along the measured rod speed (its unknown initial state fitted
+ * per side), the current averaged like the acceleration estimate over the drive's held command
+ * ([actuator] current_tau_s), M = [actuator] mass_kg, k_act =
+ * [actuator] k_act_N_per_A, A, P = [effects] actuator_ripple_*. The terms are formed at a wide
+ * band (speeds and accelerations from the encoder position low-passed at >= 150 Hz), then each
+ * passes one zero-phase low-pass at band_hz, like the measured load-cell force: the residual is
+ * compared in the band 0..band_hz (noise floor from [sensors]: load cell, current, encoder
+ * resolution through those filters). Findings map to the extended model as: actuator_mass ->
+ * [actuator] mass_kg += delta_mass_kg (the rod's translating mass, both sides; the controller's
+ * [controller] mass_eq_kg is left as it is and compared in the result), force_constant ->
+ * [actuator] k_act_N_per_A, actuator_ripple -> [effects] actuator_ripple_amplitude_N/_period_m
+ * (phase 0, as rig-sim applies it), actuator_friction (scale) -> [actuator] Fc_N, Fs_N,
+ * visc_Ns_per_m, quad_Ns2_per_m2 each multiplied by scale (vs_m_per_s, sigma0, sigma1 kept), the
+ * way rig-sim applies [truth] act_friction_scale (model/bench.c). The friction scale c enters the
+ * bristle law nonlinearly (z' = v - sigma0 |v| z / (c g)): it is fitted by Gauss-Newton steps, each
+ * a linear least squares on the friction force's derivative in c, the others staying linear.
+ * actuator_friction is an extension of DESIGN.md's three actuator effects (thesis ch. 4: the
+ * eq. 15 friction is the dominant feed-forward term). */
 #ifndef EPSIL_TOOLS_DIAGNOSE_ACTUATOR_H
 #define EPSIL_TOOLS_DIAGNOSE_ACTUATOR_H
 
@@ -28,7 +43,7 @@
 
 /* Effect catalogue, actuator level. */
 enum { EPSIL_AFX_ACTUATOR_MASS = 0, EPSIL_AFX_FORCE_CONSTANT, EPSIL_AFX_ACTUATOR_RIPPLE,
-       EPSIL_AFX_COUNT };
+       EPSIL_AFX_ACTUATOR_FRICTION, EPSIL_AFX_COUNT };
 const char *epsil_dact_effect_name(int effect);     /* "none" if unknown */
 int epsil_dact_effect_from_name(const char *name);  /* -1 if unknown */
 
@@ -173,8 +188,9 @@ typedef struct epsil_dact_gen_run {
 int epsil_dact_gen_make(const epsil_params *base, const epsil_dact_gen_config *cfg,
                         epsil_dact_gen_run *out, epsil_error *err);
 void epsil_dact_gen_free(epsil_dact_gen_run *g);
-/* Relative error of finding parameter j vs the truth: mass and force constant relative to the
- * truth's deviation from the base (delta), ripple amplitude/period relative to the value. */
+/* Relative error of finding parameter j vs the truth: mass, force constant and friction scale
+ * relative to the truth's deviation from the base (delta; scale: from 1), ripple
+ * amplitude/period relative to the value. */
 double epsil_dact_param_error(const epsil_dact_gen_effect *truth, const epsil_params *base,
                               const epsil_dact_finding *f, int j);
 

@@ -138,6 +138,29 @@ void epsil_gen_draw_effect(int e, unsigned long *rng, const epsil_params *b, eps
     }
 }
 
+int epsil_gen_suited_manoeuvres(int effect, int *list)
+{
+    int n = 0;
+    switch (effect) {
+    case EPSIL_FX_RACK_INERTIA:
+    case EPSIL_FX_COLUMN_INERTIA:
+        list[n++] = EPSIL_GEN_MULTISINE;
+        break;
+    case EPSIL_FX_ASSIST_LAG:
+    case EPSIL_FX_DELAY:
+    case EPSIL_FX_COULOMB_FRICTION:
+    case EPSIL_FX_STICTION:
+        list[n++] = EPSIL_GEN_WEAVE;
+        list[n++] = EPSIL_GEN_MULTISINE;
+        break;
+    default:
+        for (int m = 0; m < EPSIL_GEN_NMAN; m++)
+            list[n++] = m;
+        break;
+    }
+    return n;
+}
+
 void epsil_gen_free(epsil_gen_run *g)
 {
     for (int k = 0; k < 9; k++) {
@@ -218,8 +241,8 @@ int epsil_gen_make(const epsil_params *base, const epsil_gen_config *cfg_in, eps
             epsil_gen_free(g);
             return epsil_fail(err, -ENOMEM, "generator: out of memory");
         }
-    g->manoeuvre = cfg.manoeuvre >= 0 && cfg.manoeuvre < EPSIL_GEN_NMAN
-                       ? cfg.manoeuvre : (int)unif(&rng, 0, EPSIL_GEN_NMAN - 1e-9);
+    int man_given = cfg.manoeuvre >= 0 && cfg.manoeuvre < EPSIL_GEN_NMAN;
+    double man_u = man_given ? 0.0 : unif(&rng, 0, 1.0 - 1e-12);
     g->truth = *base;
     g->speed_mps = unif(&rng, 8.0, 35.0);
     g->K_N_per_m = unif(&rng, 30e3, 80e3);
@@ -244,6 +267,15 @@ int epsil_gen_make(const epsil_params *base, const epsil_gen_config *cfg_in, eps
         if (e < 0 || e >= EPSIL_FX_COUNT)
             continue;
         epsil_gen_draw_effect(e, &rng, base, &g->truth, &g->effects[g->neffects++]);
+    }
+
+    /* the test a user would run for the suspected effect (see generator.h) */
+    if (man_given) {
+        g->manoeuvre = cfg.manoeuvre;
+    } else {
+        int list[EPSIL_GEN_NMAN];
+        int nl = epsil_gen_suited_manoeuvres(g->neffects ? g->effects[0].effect : -1, list);
+        g->manoeuvre = list[(int)(man_u * nl)];
     }
 
     double *t = g->col[0], *ang = g->col[1], *trq = g->col[2], *rack = g->col[3];

@@ -23,7 +23,8 @@ typedef struct epsil_gen_config {
     double dt_s;         /* sample step (default 1 ms) */
     int nsub;            /* model sub-steps per sample (10) */
     int effect[2];       /* epsil_diag_effect, EPSIL_GEN_RANDOM or EPSIL_GEN_NONE */
-    int manoeuvre;       /* EPSIL_GEN_* or EPSIL_GEN_RANDOM */
+    int manoeuvre;       /* EPSIL_GEN_* or EPSIL_GEN_RANDOM: drawn among the manoeuvres suited
+                          * to the first hidden effect (epsil_gen_suited_manoeuvres) */
     int perp;            /* write tierod_perp_* columns (1) */
     int noise;           /* apply sensor noise and resolution (1) */
 } epsil_gen_config;
@@ -52,6 +53,22 @@ typedef struct epsil_gen_run {
 int epsil_gen_make(const epsil_params *base, const epsil_gen_config *cfg, epsil_gen_run *out,
                    epsil_error *err);
 void epsil_gen_free(epsil_gen_run *g);
+
+/* The manoeuvres that excite `effect` (-1: none hidden, all of them) into list (room for
+ * EPSIL_GEN_NMAN); returns their count. Like a user who runs the test suited to what is looked
+ * for, the generator draws a random manoeuvre among these:
+ *  - rack_inertia, column_inertia: the multisine. Inertia shows in proportion to acceleration;
+ *    the ramps have almost none, and on a single-frequency weave the acceleration is -w^2 times
+ *    the angle, so an inertia is confounded with anything in proportion to the angle, and a slow
+ *    weave excites it below the torque sensor's noise.
+ *  - assist_lag, delay: weave or multisine. A lag shows in proportion to the rate of change of
+ *    the assist (or of the channel); between the ramps' reversals the rate is constant.
+ *  - coulomb_friction, stiction: weave or multisine. Fc and Fs are told apart only by rack
+ *    speeds through the Stribeck speed (vs = 10 mm/s); the ramps' 5-30 deg/s of wheel (0.7-4
+ *    mm/s of rack) stay below it, where the friction level is Fs and both effects look alike.
+ *  - the others: any of the three.
+ * The truth drawn for the effect does not depend on the manoeuvre. */
+int epsil_gen_suited_manoeuvres(int effect, int *list);
 
 /* Draw the hidden effect's truth values (seeded) and apply them to p. */
 void epsil_gen_draw_effect(int effect, unsigned long *rng, const epsil_params *base,

@@ -2,7 +2,9 @@
  * hidden catalogue effect (or two, or none) with the sensor noise of appendix D. Checks that
  * the hidden effect is named first, its parameter recovered within 20 % of the truth drawn by
  * the generator, with a positive held-out gain; that a clean run gives no finding; that bad
- * input is refused with a message naming the column or cause. Runs are 25 s, seeded. */
+ * input is refused with a message naming the column or cause; cases the ranking once got wrong
+ * (long ripple period, stiction vs Coulomb, column vs rack inertia on a weave, backlash); that
+ * the generator's manoeuvre suits the hidden effect. Runs are 20-25 s, seeded. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -52,10 +54,10 @@ static void diagnose(const epsil_gen_run *g, epsil_diag_result *r)
 }
 
 /* one hidden effect: named first, parameter within 20 %, positive held-out gain */
-static void check_effect(int effect, unsigned long seed, int manoeuvre)
+static void check_effect_d(int effect, unsigned long seed, int manoeuvre, double dur)
 {
     epsil_gen_run g;
-    assert_int_equal(make(effect, EPSIL_GEN_NONE, seed, manoeuvre, 25.0, &g), 0);
+    assert_int_equal(make(effect, EPSIL_GEN_NONE, seed, manoeuvre, dur, &g), 0);
     epsil_diag_result r;
     diagnose(&g, &r);
     printf("  %-20s truth %.5g -> %s %.5g (gain %.1f %%)\n", epsil_diag_effect_name(effect),
@@ -80,6 +82,11 @@ static void check_effect(int effect, unsigned long seed, int manoeuvre)
     epsil_gen_free(&g);
 }
 
+static void check_effect(int effect, unsigned long seed, int manoeuvre)
+{
+    check_effect_d(effect, seed, manoeuvre, 25.0);
+}
+
 static void t_assist_lag(void **s) { (void)s; check_effect(EPSIL_FX_ASSIST_LAG, 3, EPSIL_GEN_MULTISINE); }
 static void t_assist_gain(void **s) { (void)s; check_effect(EPSIL_FX_ASSIST_GAIN, 3, EPSIL_GEN_MULTISINE); }
 static void t_rack_inertia(void **s) { (void)s; check_effect(EPSIL_FX_RACK_INERTIA, 7, EPSIL_GEN_MULTISINE); }
@@ -93,6 +100,59 @@ static void t_backlash(void **s) { (void)s; check_effect(EPSIL_FX_BACKLASH, 4, E
 static void t_delay(void **s) { (void)s; check_effect(EPSIL_FX_DELAY, 3, EPSIL_GEN_MULTISINE); }
 static void t_presliding(void **s) { (void)s; check_effect(EPSIL_FX_PRESLIDING, 4, EPSIL_GEN_MULTISINE); }
 static void t_asymmetry(void **s) { (void)s; check_effect(EPSIL_FX_DIRECTION_ASYMMETRY, 3, EPSIL_GEN_MULTISINE); }
+
+/* Cases the ranking used to get wrong, each with the reason it is hard:
+ * a ripple whose period is more than half of the rack's travel (1 to 2 periods travelled) */
+static void t_ripple_long_period(void **s)
+{
+    (void)s;
+    epsil_gen_run g;
+    assert_int_equal(make(EPSIL_FX_POSITION_RIPPLE, EPSIL_GEN_NONE, 5009, EPSIL_GEN_WEAVE, 20.0, &g), 0);
+    double xmin = 1e9, xmax = -1e9;
+    for (size_t i = 0; i < g.n; i++) {
+        xmin = fmin(xmin, g.col[3][i]);
+        xmax = fmax(xmax, g.col[3][i]);
+    }
+    printf("  travel %.4g m, ripple period %.4g m\n", xmax - xmin, g.effects[0].params[1]);
+    assert_true(g.effects[0].params[1] > 0.5 * (xmax - xmin));
+    epsil_gen_free(&g);
+    check_effect_d(EPSIL_FX_POSITION_RIPPLE, 5009, EPSIL_GEN_WEAVE, 20.0);
+}
+
+/* stiction vs Coulomb friction with rack speeds through the Stribeck speed: both fits come
+ * close to the noise floor, only the held-out residual left tells them apart */
+static void t_stiction_not_coulomb(void **s) { (void)s; check_effect_d(EPSIL_FX_STICTION, 1089, EPSIL_GEN_MULTISINE, 20.0); }
+
+/* column inertia on a weave: the acceleration is -w^2 times the angle, rack inertia competes */
+static void t_column_not_rack_inertia(void **s) { (void)s; check_effect_d(EPSIL_FX_COLUMN_INERTIA, 1185, EPSIL_GEN_WEAVE, 20.0); }
+
+/* a dead zone has no first-order sensitivity at zero width */
+static void t_backlash_weave(void **s) { (void)s; check_effect_d(EPSIL_FX_BACKLASH, 1107, EPSIL_GEN_WEAVE, 20.0); }
+
+/* the generator draws the manoeuvre among those that excite the hidden effect */
+static void t_suited_manoeuvres(void **s)
+{
+    (void)s;
+    int list[EPSIL_GEN_NMAN];
+    for (int e = -1; e < EPSIL_FX_COUNT; e++) {
+        int n = epsil_gen_suited_manoeuvres(e, list);
+        assert_true(n >= 1 && n <= EPSIL_GEN_NMAN);
+        for (int k = 0; k < n; k++) {
+            assert_true(list[k] >= 0 && list[k] < EPSIL_GEN_NMAN);
+            /* no ramps where they cannot excite the effect */
+            if (e == EPSIL_FX_RACK_INERTIA || e == EPSIL_FX_COLUMN_INERTIA || e == EPSIL_FX_STICTION ||
+                e == EPSIL_FX_COULOMB_FRICTION || e == EPSIL_FX_ASSIST_LAG || e == EPSIL_FX_DELAY)
+                assert_int_not_equal(list[k], EPSIL_GEN_RAMPS);
+        }
+    }
+    assert_int_equal(epsil_gen_suited_manoeuvres(-1, list), EPSIL_GEN_NMAN);
+    for (unsigned long seed = 1; seed <= 6; seed++) {
+        epsil_gen_run g;
+        assert_int_equal(make(EPSIL_FX_RACK_INERTIA, EPSIL_GEN_NONE, seed, EPSIL_GEN_RANDOM, 6.0, &g), 0);
+        assert_int_equal(g.manoeuvre, EPSIL_GEN_MULTISINE);
+        epsil_gen_free(&g);
+    }
+}
 
 /* the truth equals the model: nothing to find, the residual is at the noise floor */
 static void t_clean(void **s)
@@ -247,6 +307,11 @@ int main(void)
         cmocka_unit_test(t_presliding),
         cmocka_unit_test(t_asymmetry),
         cmocka_unit_test(t_two_effects),
+        cmocka_unit_test(t_ripple_long_period),
+        cmocka_unit_test(t_stiction_not_coulomb),
+        cmocka_unit_test(t_column_not_rack_inertia),
+        cmocka_unit_test(t_backlash_weave),
+        cmocka_unit_test(t_suited_manoeuvres),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

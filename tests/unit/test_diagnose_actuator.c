@@ -5,7 +5,10 @@
  * parameter recovered within 20 % of the value the generator drew, with a positive held-out
  * gain; that two effects are both found; that a clean run gives no finding and sits at the noise
  * floor of [sensors]; that bad input is refused naming the column and line; and the command's
- * JSON / extended-model files. Seeded, 20 s runs. */
+ * JSON / extended-model files. actuator_friction (an extension of DESIGN.md's three actuator
+ * effects): the truth's Fc, Fs, visc, quad all scaled by one factor, as rig-sim's [truth]
+ * act_friction_scale; the scale is recovered within 10 % of its deviation from 1 and the
+ * extended model carries the model's friction keys times it. Seeded, 20 s runs. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -87,9 +90,31 @@ static void check_effect(int effect, unsigned long seed, int manoeuvre)
     if (effect == EPSIL_AFX_ACTUATOR_MASS)
         assert_true(fabs(r.extended.actuator.mass_kg - g.truth.actuator.mass_kg) <= 0.2 * fabs(g.effects[0].params[0]));
     if (effect == EPSIL_AFX_FORCE_CONSTANT)
-        assert_double_equal(r.extended.actuator.k_act_N_per_A, r.findings[0].params[0], 1e-9);
+        assert_true(fabs((r.extended.actuator.k_act_N_per_A) - (r.findings[0].params[0])) <= 1e-9);
     if (effect == EPSIL_AFX_ACTUATOR_RIPPLE)
-        assert_double_equal(r.extended.effects.actuator_ripple_period_m, r.findings[0].params[1], 1e-12);
+        assert_true(fabs((r.extended.effects.actuator_ripple_period_m) - (r.findings[0].params[1])) <= 1e-12);
+    if (effect == EPSIL_AFX_ACTUATOR_FRICTION) {
+        /* the scale within 10 % of the planted deviation from 1; the extended model's friction keys
+         * are the truth's (base x planted scale) within 10 % of their deviation, the bristle law
+         * (vs, sigma0, sigma1) untouched */
+        const double c = g.effects[0].params[0];
+        assert_true(fabs(c - 1.0) >= 0.05);
+        assert_true(fabs(r.findings[0].params[0] - c) <= 0.10 * fabs(c - 1.0));
+        const epsil_actuator_params *E = &r.extended.actuator, *T = &g.truth.actuator, *B = &base.actuator;
+        assert_true(fabs(T->Fc_N - c * B->Fc_N) <= 1e-9 * B->Fc_N); /* the plant really is scaled */
+        assert_true(fabs(E->Fc_N - T->Fc_N) <= 0.10 * fabs(T->Fc_N - B->Fc_N));
+        assert_true(fabs(E->Fs_N - T->Fs_N) <= 0.10 * fabs(T->Fs_N - B->Fs_N));
+        assert_true(fabs(E->visc_Ns_per_m - T->visc_Ns_per_m) <= 0.10 * fabs(T->visc_Ns_per_m - B->visc_Ns_per_m));
+        assert_true(fabs(E->quad_Ns2_per_m2 - T->quad_Ns2_per_m2) <= 0.10 * fabs(T->quad_Ns2_per_m2 - B->quad_Ns2_per_m2));
+        assert_true(E->vs_m_per_s == B->vs_m_per_s && E->sigma0_N_per_m == B->sigma0_N_per_m &&
+                    E->sigma1_Ns_per_m == B->sigma1_Ns_per_m);
+        assert_true(E->mass_kg == B->mass_kg && E->k_act_N_per_A == B->k_act_N_per_A);
+        /* the extended model explains the run */
+        epsil_dact_result r2;
+        diagnose(&r.extended, &g.run, &r2);
+        assert_int_equal(r2.nfindings, 0);
+        epsil_dact_result_free(&r2);
+    }
     epsil_dact_result_free(&r);
     epsil_dact_gen_free(&g);
 }
@@ -115,10 +140,17 @@ static void ripple_found(void **s)
     check_effect(EPSIL_AFX_ACTUATOR_RIPPLE, 32, EPSIL_DACT_GEN_SWEEP);
 }
 
+static void friction_found(void **s)
+{
+    (void)s;
+    check_effect(EPSIL_AFX_ACTUATOR_FRICTION, 61, EPSIL_DACT_GEN_MULTISINE);
+    check_effect(EPSIL_AFX_ACTUATOR_FRICTION, 62, EPSIL_DACT_GEN_SWEEP);
+}
+
 /* Clean runs: no finding, residual at the noise floor. The floor itself against the closed form
  * of appendix D's noise through the band filter: white noise of the load cell and of the
  * current (times k_act, eta = 1 at centre) through |H|^2 = 1 / (1 + (f/fc)^8)^2 (4th-order
- * Butterworth forward and backward), whose noise bandwidth is 0.9486 fc (numerical integral). */
+ * Butterworth forward and backward), whose noise bandwidth is 0.8979 fc (numerical integral). */
 static void clean_run(void **s)
 {
     (void)s;
@@ -135,7 +167,7 @@ static void clean_run(void **s)
         assert_true(weighted(&r, r.baseline_rmse) < 1.15);
         const epsil_sensors_params *S = &base.sensors;
         double white = hypot(S->loadcell_noise_N, base.actuator.k_act_N_per_A * S->current_noise_A);
-        double expect = white * sqrt(2.0 * 0.9486 * r.band_hz * base.sim.dt_s);
+        double expect = white * sqrt(2.0 * 0.8979 * r.band_hz * base.sim.dt_s);
         assert_true(fabs(r.noise[0] - expect) < 0.1 * expect);
         epsil_dact_result_free(&r);
         epsil_dact_gen_free(&g);
@@ -157,9 +189,10 @@ static void two_effects(void **s)
     (void)s;
     epsil_params base;
     epsil_params_defaults(&base);
-    const int pairs[2][2] = { { EPSIL_AFX_ACTUATOR_MASS, EPSIL_AFX_ACTUATOR_RIPPLE },
-                              { EPSIL_AFX_FORCE_CONSTANT, EPSIL_AFX_ACTUATOR_MASS } };
-    for (int p = 0; p < 2; p++) {
+    const int pairs[3][2] = { { EPSIL_AFX_ACTUATOR_MASS, EPSIL_AFX_ACTUATOR_RIPPLE },
+                              { EPSIL_AFX_FORCE_CONSTANT, EPSIL_AFX_ACTUATOR_MASS },
+                              { EPSIL_AFX_ACTUATOR_MASS, EPSIL_AFX_ACTUATOR_FRICTION } };
+    for (int p = 0; p < 3; p++) {
         epsil_dact_gen_run g;
         make(pairs[p][0], pairs[p][1], 51 + (unsigned long)p, EPSIL_DACT_GEN_MULTISINE, 1, &g);
         assert_int_equal(g.neffects, 2);
@@ -427,17 +460,129 @@ static void thesis_lockstep(void **s)
     epsil_run_table_free(t);
 }
 
+/* The thesis case with the default truth friction: the real actuators 40 % heavier AND 15 % more
+ * friction than the model ([truth] act_friction_scale default 1.15, Fc, Fs, visc, quad alike),
+ * force constant 3 % low. Both the under-compensated mass (delta 12 kg within 20 %) and the
+ * friction scale (within 10 % of its deviation) are found, the force constant as before; the
+ * command writes the extended parameter file with [actuator] Fc_N, Fs_N, visc_Ns_per_m,
+ * quad_Ns2_per_m2 = the truth's within 10 % of their deviation, and that file explains the run. */
+static void thesis_lockstep_friction(void **s)
+{
+    (void)s;
+    epsil_params p;
+    epsil_params_defaults(&p);
+    p.truth.act_mass_scale = 1.4;
+    const double cf = p.truth.act_friction_scale; /* the default truth */
+    assert_true(fabs(cf - 1.15) < 1e-12);
+    epsil_run_table *t = epsil_run_table_new();
+    epsil_lockstep_result lr;
+    epsil_error err = { 0 };
+    int rc = epsil_lockstep_run(&p, "sine_sweep", 0.0, t, &lr, NULL, NULL, &err);
+    if (rc < 0)
+        print_error("lockstep: %s\n", err.msg);
+    assert_int_equal(rc, 0);
+    char dir[] = "/tmp/epsil_dactf_XXXXXX";
+    assert_non_null(mkdtemp(dir));
+    char csv[256], model[256], json[256], ext[256], json2[256], ext2[256];
+    snprintf(csv, sizeof csv, "%s/run.csv", dir);
+    snprintf(model, sizeof model, "%s/model.ini", dir);
+    snprintf(json, sizeof json, "%s/out.json", dir);
+    snprintf(ext, sizeof ext, "%s/extended.ini", dir);
+    snprintf(json2, sizeof json2, "%s/again.json", dir);
+    snprintf(ext2, sizeof ext2, "%s/again.params.ini", dir);
+    assert_int_equal(epsil_params_write_file(&p, model, &err), 0);
+    assert_int_equal(epsil_run_write_csv(t, csv, &err), 0);
+    char *argv[] = { "diagnose", csv, "--params", model, "--level", "actuator", "--json", json,
+                     "--out-params", ext, NULL };
+    assert_int_equal(epsil_cmd_diagnose(10, argv), 0);
+    FILE *f = fopen(json, "r");
+    assert_non_null(f);
+    static char buf[65536];
+    size_t len = fread(buf, 1, sizeof buf - 1, f);
+    fclose(f);
+    buf[len] = '\0';
+    cJSON *root = cJSON_Parse(buf);
+    assert_non_null(root);
+    cJSON *fa = cJSON_GetObjectItem(root, "findings");
+    const double delta = (p.truth.act_mass_scale - 1.0) * p.actuator.mass_kg;
+    const double k_true = p.truth.k_act_scale * p.actuator.k_act_N_per_A;
+    int got_m = 0, got_f = 0, got_k = 0;
+    for (int i = 0; i < cJSON_GetArraySize(fa); i++) {
+        cJSON *fi = cJSON_GetArrayItem(fa, i), *pr = cJSON_GetObjectItem(fi, "params");
+        const char *e = cJSON_GetObjectItem(fi, "effect")->valuestring;
+        double gain = cJSON_GetObjectItem(fi, "gain_pct")->valuedouble;
+        print_message("  lockstep (friction 1.15) finding %d: %s (gain %.1f %%)\n", i + 1, e, gain);
+        assert_true(gain > 0.0);
+        if (strcmp(e, "actuator_mass") == 0) {
+            double d = cJSON_GetObjectItem(pr, "delta_mass_kg")->valuedouble;
+            print_message("    delta_mass_kg %.4g (truth %.4g)\n", d, delta);
+            assert_true(fabs(d - delta) <= 0.2 * delta);
+            got_m = 1;
+        } else if (strcmp(e, "actuator_friction") == 0) {
+            double c = cJSON_GetObjectItem(pr, "scale")->valuedouble;
+            print_message("    scale %.5g (truth %.4g)\n", c, cf);
+            assert_true(fabs(c - cf) <= 0.10 * (cf - 1.0));
+            got_f = 1;
+        } else if (strcmp(e, "force_constant") == 0) {
+            double k = cJSON_GetObjectItem(pr, "k_act_N_per_A")->valuedouble;
+            assert_true(fabs(k - k_true) <= 0.2 * fabs(k_true - p.actuator.k_act_N_per_A));
+            got_k = 1;
+        }
+    }
+    assert_true(got_m && got_f && got_k);
+    cJSON_Delete(root);
+    /* the parameter file: the real bench's friction (nominal x 1.15) within 10 % of the deviation,
+     * the real mass within 20 % of the delta */
+    epsil_params e;
+    epsil_params_defaults(&e);
+    assert_int_equal(epsil_params_load(&e, ext, &err), 0);
+    const epsil_actuator_params *N = &p.actuator;
+    const double nom[4] = { N->Fc_N, N->Fs_N, N->visc_Ns_per_m, N->quad_Ns2_per_m2 };
+    const double got[4] = { e.actuator.Fc_N, e.actuator.Fs_N, e.actuator.visc_Ns_per_m, e.actuator.quad_Ns2_per_m2 };
+    for (int j = 0; j < 4; j++)
+        assert_true(fabs(got[j] - cf * nom[j]) <= 0.10 * (cf - 1.0) * nom[j]);
+    assert_true(e.actuator.vs_m_per_s == N->vs_m_per_s && e.actuator.sigma0_N_per_m == N->sigma0_N_per_m);
+    assert_true(fabs(e.actuator.mass_kg - N->mass_kg * p.truth.act_mass_scale) <= 0.2 * delta);
+    /* diagnose against the extended file: nothing left */
+    char *argv2[] = { "diagnose", csv, "--params", ext, "--level", "actuator", "--json", json2, NULL };
+    assert_int_equal(epsil_cmd_diagnose(8, argv2), 0);
+    f = fopen(json2, "r");
+    assert_non_null(f);
+    len = fread(buf, 1, sizeof buf - 1, f);
+    fclose(f);
+    buf[len] = '\0';
+    root = cJSON_Parse(buf);
+    assert_non_null(root);
+    assert_int_equal(cJSON_GetArraySize(cJSON_GetObjectItem(root, "findings")), 0);
+    cJSON_Delete(root);
+    const char *files[] = { csv, model, json, ext, json2, ext2 };
+    for (size_t k = 0; k < sizeof files / sizeof files[0]; k++)
+        remove(files[k]);
+    rmdir(dir);
+    epsil_run_table_free(t);
+}
+
+/* fontconfig (under cairo's text in the plots) keeps process-lifetime caches that LeakSanitizer
+ * reports */
+const char *__lsan_default_suppressions(void);
+const char *__lsan_default_suppressions(void)
+{
+    return "leak:libfontconfig.so\nleak:libcairo.so\n";
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(mass_found),
         cmocka_unit_test(force_constant_found),
         cmocka_unit_test(ripple_found),
+        cmocka_unit_test(friction_found),
         cmocka_unit_test(clean_run),
         cmocka_unit_test(two_effects),
         cmocka_unit_test(bad_input),
         cmocka_unit_test(command_files),
         cmocka_unit_test(thesis_lockstep),
+        cmocka_unit_test(thesis_lockstep_friction),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
