@@ -164,7 +164,13 @@ static hid_t create_extendible(hid_t file, const char *name, hid_t ftype, size_t
         H5Pset_shuffle(dcpl);
         H5Pset_deflate(dcpl, (unsigned)deflate);
     }
-    hid_t ds = H5Dcreate2(file, name, ftype, sp, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+    /* no chunk cache: the recorder writes whole blocks of chunk_rows rows (plus one partial
+     * block a second at the checkpoint), so a cache only holds memory: 1 MiB per dataset by
+     * default, most of the recorder's RSS above the other services' */
+    hid_t dapl = H5Pcreate(H5P_DATASET_ACCESS);
+    H5Pset_chunk_cache(dapl, 0, 0, 1.0);
+    hid_t ds = H5Dcreate2(file, name, ftype, sp, H5P_DEFAULT, dcpl, dapl);
+    H5Pclose(dapl);
     H5Pclose(dcpl);
     H5Sclose(sp);
     return ds;
