@@ -183,28 +183,6 @@ static int replay_fusion(epsil_recording *r, const epsil_params *p, cmp_state *c
     return rc;
 }
 
-/* --lockstep: the forces the shell holds during the pre-roll (a throwaway gateway stepped once
- * from the first rack state, as services/vehicle-gateway/main.c and tools/lockstep.c do). */
-static void preroll_hold(const epsil_params *p, const char *manoeuvre, double duration_s, const epsil_RackState *rack,
-                         double hold_N[2])
-{
-    epsil_gateway *peek = NULL;
-    hold_N[0] = hold_N[1] = 0.0;
-    if (epsil_gateway_new(p, manoeuvre, duration_s, &peek, NULL) < 0)
-        return;
-    epsil_DriverCommand d0;
-    epsil_TieRodTarget t0;
-    epsil_VehicleState v0;
-    memset(&t0, 0, sizeof t0);
-    memset(&v0, 0, sizeof v0);
-    epsil_gateway_first_command(peek, &d0);
-    if (epsil_gateway_step(peek, rack, &t0, &v0, &d0) == 0) {
-        hold_N[0] = t0.force_left_N;
-        hold_N[1] = t0.force_right_N;
-    }
-    epsil_gateway_free(peek);
-}
-
 static int replay_gateway(epsil_recording *r, const epsil_params *p, const char *manoeuvre, double duration_s,
                           int lockstep, cmp_state *cs, epsil_error *err)
 {
@@ -238,7 +216,7 @@ static int replay_gateway(epsil_recording *r, const epsil_params *p, const char 
         memset(&drv, 0, sizeof drv);
         if (lockstep && !running) {
             if (!have_hold) {
-                preroll_hold(p, manoeuvre, duration_s, rack, hold_N);
+                epsil_gateway_preroll_hold(p, manoeuvre, duration_s, rack, hold_N, NULL);
                 have_hold = 1;
             }
             /* the controllers' states after their step k-1, as the shell reads them */

@@ -113,24 +113,16 @@ int epsil_lockstep_run(const epsil_params *p, const char *manoeuvre, double dura
     epsil_TieRodCommand hold;
     memset(&hold, 0, sizeof hold);
     {
-        epsil_gateway *peek = NULL;
         epsil_fusion *peek_fu = NULL;
-        if ((rc = epsil_gateway_new(p, manoeuvre, duration_s, &peek, err)) < 0)
+        if ((rc = epsil_fusion_new(p, &peek_fu, err)) < 0)
             goto done;
-        if ((rc = epsil_fusion_new(p, &peek_fu, err)) < 0) {
-            epsil_gateway_free(peek);
-            goto done;
-        }
-        epsil_DriverCommand d0;
         epsil_fusion_step(peek_fu, &sens, &fb[0], &fb[1], &rack);
-        epsil_gateway_first_command(peek, &d0);
-        if (epsil_gateway_step(peek, &rack, &target, &veh, &d0) == 0) {
-            hold.force_left_N = target.force_left_N;
-            hold.force_right_N = target.force_right_N;
-        }
-        epsil_gateway_free(peek);
         epsil_fusion_free(peek_fu);
-        memset(&target, 0, sizeof target);
+        double h[2];
+        if ((rc = epsil_gateway_preroll_hold(p, manoeuvre, duration_s, &rack, h, err)) < 0)
+            goto done;
+        hold.force_left_N = h[0];
+        hold.force_right_N = h[1];
     }
 
     /* pre-roll: arm both controllers, the manoeuvre held at its start, until both FSMs reach

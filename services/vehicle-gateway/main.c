@@ -99,20 +99,7 @@ int main(int argc, char **argv)
         }
         if (s.lockstep && !have_hold) {
             /* tools/lockstep.c: a throwaway gateway stepped once from the first rack state */
-            epsil_gateway *peek = NULL;
-            if (epsil_gateway_new(&s.params, manoeuvre, args.duration_s, &peek, &err) == 0) {
-                epsil_DriverCommand d0;
-                epsil_TieRodTarget t0;
-                epsil_VehicleState v0;
-                memset(&t0, 0, sizeof t0);
-                memset(&v0, 0, sizeof v0);
-                epsil_gateway_first_command(peek, &d0);
-                if (epsil_gateway_step(peek, rack, &t0, &v0, &d0) == 0) {
-                    hold_N[0] = t0.force_left_N;
-                    hold_N[1] = t0.force_right_N;
-                }
-                epsil_gateway_free(peek);
-            }
+            epsil_gateway_preroll_hold(&s.params, manoeuvre, args.duration_s, rack, hold_N, &err);
             have_hold = 1;
             epsil_info(TAG, "lockstep: pre-roll from cycle %llu holds %.1f / %.1f N", (unsigned long long)rack->seq,
                        hold_N[0], hold_N[1]);

@@ -244,3 +244,26 @@ int epsil_gateway_step(epsil_gateway *g, const epsil_RackState *rack, epsil_TieR
     drv_next->t_source_ns = rack->t_source_ns;
     return rc;
 }
+
+int epsil_gateway_preroll_hold(const epsil_params *p, const char *manoeuvre, double duration_s,
+                               const epsil_RackState *rack, double hold_N[2], epsil_error *err)
+{
+    hold_N[0] = hold_N[1] = 0.0;
+    epsil_gateway *peek = NULL;
+    int rc = epsil_gateway_new(p, manoeuvre, duration_s, &peek, err);
+    if (rc < 0)
+        return rc;
+    epsil_DriverCommand d0;
+    epsil_TieRodTarget t0;
+    epsil_VehicleState v0;
+    memset(&t0, 0, sizeof t0);
+    memset(&v0, 0, sizeof v0);
+    epsil_gateway_first_command(peek, &d0);
+    rc = epsil_gateway_step(peek, rack, &t0, &v0, &d0);
+    if (rc == 0) {
+        hold_N[0] = t0.force_left_N;
+        hold_N[1] = t0.force_right_N;
+    }
+    epsil_gateway_free(peek);
+    return rc;
+}

@@ -24,6 +24,11 @@ double epsil_gateway_duration(const epsil_gateway *g);
 /* DriverCommand for cycle 0 (before any RackState). */
 void epsil_gateway_first_command(epsil_gateway *g, epsil_DriverCommand *drv);
 
+/* The lockstep pre-roll's hold (tools/lockstep.c, the --lockstep shell, replay --lockstep): the
+ * tie-rod forces of a throwaway gateway stepped once from rack. 0 or negative errno. */
+int epsil_gateway_preroll_hold(const epsil_params *p, const char *manoeuvre, double duration_s,
+                               const epsil_RackState *rack, double hold_N[2], epsil_error *err);
+
 /* One 1 ms cycle. */
 int epsil_gateway_step(epsil_gateway *g, const epsil_RackState *rack, epsil_TieRodTarget *target,
                        epsil_VehicleState *veh, epsil_DriverCommand *drv_next);
