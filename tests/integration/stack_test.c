@@ -375,16 +375,21 @@ static int scenario_kill(int argc, char **argv)
     epsil_input_open(&s->cmd, s->pp, prof, EPSIL_T_ACTUATOR_COMMAND, -1, &s->mon, 1000000, NULL, &err);
     epsil_status_set_init(&s->st);
 
+    /* up to 90 s: an iceoryx client registering while six others do has been seen to take more
+     * than 30 s once (the recorder, RouDi just started) */
     for (int i = 0; i < NSVC; i++)
         start_one(s, i);
     int ready = 0;
-    for (int t = 0; t < 300 && !ready; t++) {
+    for (int t = 0; t < 900 && !ready; t++) {
         pump(s, 100);
         ready = 1;
         for (int i = 0; i < NSVC; i++)
             if (!status(s, i))
                 ready = 0;
     }
+    for (int i = 0; i < NSVC && !ready; i++)
+        if (!status(s, i))
+            printf("not ready: %s%s\n", svc_dir[i], i == CTL_L ? " left" : i == CTL_R ? " right" : "");
     check(ready, "all seven services ready (recorder included)");
     if (!ready)
         goto stop;
