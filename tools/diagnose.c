@@ -191,7 +191,7 @@ static void biquad_pass(double *w, size_t m, double K, double Q, int backward)
     }
 }
 
-static void filtfilt(const double *x, double *y, size_t n, double fc_hz, double dt)
+int epsil_diag_lowpass(const double *x, double *y, size_t n, double fc_hz, double dt)
 {
     double K = tan(M_PI * fc_hz * dt);
     size_t pad = (size_t)(2.0 / (fc_hz * dt));
@@ -202,7 +202,7 @@ static void filtfilt(const double *x, double *y, size_t n, double fc_hz, double 
     if (!w) {
         if (y != x)
             memcpy(y, x, n * sizeof *y);
-        return;
+        return -ENOMEM;
     }
     for (size_t i = 0; i < pad; i++) {
         w[i] = 2.0 * x[0] - x[pad - i];
@@ -215,9 +215,10 @@ static void filtfilt(const double *x, double *y, size_t n, double fc_hz, double 
     }
     memcpy(y, w + pad, n * sizeof *y);
     free(w);
+    return 0;
 }
 
-static void deriv(const double *x, double *d, size_t n, double dt)
+void epsil_diag_deriv(const double *x, double *d, size_t n, double dt)
 {
     for (size_t i = 1; i + 1 < n; i++)
         d[i] = (x[i + 1] - x[i - 1]) / (2.0 * dt);
@@ -229,7 +230,7 @@ static void deriv(const double *x, double *d, size_t n, double dt)
     }
 }
 
-static double corr(const double *a, const double *b, size_t i0, size_t i1)
+double epsil_diag_corr(const double *a, const double *b, size_t i0, size_t i1)
 {
     double ma = 0, mb = 0;
     size_t n = i1 - i0;
@@ -1198,7 +1199,7 @@ static void structure(const prep *pp, const epsil_params *p, const simout *o, co
     }
     for (size_t i = 0; i < n; i++)
         dir[i] = o->v[i] > 1e-4 ? 1.0 : (o->v[i] < -1e-4 ? -1.0 : 0.0);
-    deriv(o->y[0], trate, n, pp->dt);
+    epsil_diag_deriv(o->y[0], trate, n, pp->dt);
     var[EPSIL_DIAG_VAR_POS] = (double *)x_m;
     var[EPSIL_DIAG_VAR_SPEED] = o->v;
     var[EPSIL_DIAG_VAR_ACC] = o->a;
@@ -1212,14 +1213,14 @@ static void structure(const prep *pp, const epsil_params *p, const simout *o, co
         double best = 0;
         s->top_var[c] = 0;
         for (int k = 0; k < EPSIL_DIAG_NVAR; k++) {
-            s->corr[c][k] = corr(rbuf[c], var[k], 0, n);
+            s->corr[c][k] = epsil_diag_corr(rbuf[c], var[k], 0, n);
             if (fabs(s->corr[c][k]) > best) {
                 best = fabs(s->corr[c][k]);
                 s->top_var[c] = k;
             }
         }
         s->dominant_freq_hz[c] = dominant_freq(rbuf[c], n, pp->dt);
-        /* lag of measured behind simulated: argmax_L corr(y(t), sim(t - L)), |L| <= 0.2 s */
+        /* lag of measured behind simulated: argmax_L epsil_diag_corr(y(t), sim(t - L)), |L| <= 0.2 s */
         int Lmax = (int)(0.2 / pp->dt), st = pp->dt < 0.002 ? 2 : 1;
         double bc = -2;
         int bl = 0;
@@ -1274,9 +1275,9 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_diag_run *r
     /* th1 through a zero-phase low-pass, its rate and acceleration by central differences */
     double fc = fmin(opt->angle_cutoff_hz > 0.0 ? opt->angle_cutoff_hz : 10.0, 0.2 / pp->dt);
     pp->angle_cutoff_hz = fc;
-    filtfilt(run->sw_angle_rad, pp->th1, n, fc, pp->dt);
-    deriv(pp->th1, pp->w1, n, pp->dt);
-    deriv(pp->w1, pp->a1, n, pp->dt);
+    epsil_diag_lowpass(run->sw_angle_rad, pp->th1, n, fc, pp->dt);
+    epsil_diag_deriv(pp->th1, pp->w1, n, pp->dt);
+    epsil_diag_deriv(pp->w1, pp->a1, n, pp->dt);
     for (size_t i = 0; i < n; i++) {
         pp->F[i] = run->tierod_force_left_N[i] + run->tierod_force_right_N[i];
         pp->Fp[i] = run->tierod_perp_left_N ? run->tierod_perp_left_N[i] + run->tierod_perp_right_N[i] : 0.0;
@@ -1290,9 +1291,9 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_diag_run *r
      * load cells' record and the model must feel them as the rack did. */
     double fcF = fmin(opt->force_cutoff_hz > 0.0 ? opt->force_cutoff_hz : 60.0, 0.2 / pp->dt);
     pp->force_cutoff_hz = fcF;
-    filtfilt(pp->F, pp->F, n, fcF, pp->dt);
-    filtfilt(pp->Fp, pp->Fp, n, fcF, pp->dt);
-    filtfilt(pp->spd, pp->spd, n, fc, pp->dt);
+    epsil_diag_lowpass(pp->F, pp->F, n, fcF, pp->dt);
+    epsil_diag_lowpass(pp->Fp, pp->Fp, n, fcF, pp->dt);
+    epsil_diag_lowpass(pp->spd, pp->spd, n, fc, pp->dt);
     pp->y[0] = run->sw_torque_Nm;
     pp->y[1] = run->rack_pos_m;
     const epsil_sensors_params *se = &model->sensors;

@@ -220,79 +220,7 @@ int epsil_dact_run_check(const epsil_dact_run *run, const epsil_params *model,
 
 /* ---------- signal helpers ---------- */
 
-static void biquad_pass(double *w, size_t m, double K, double Q, int backward)
-{
-    double norm = 1.0 / (1.0 + K / Q + K * K);
-    double b0 = K * K * norm, b1 = 2.0 * b0, b2 = b0;
-    double a1 = 2.0 * (K * K - 1.0) * norm, a2 = (1.0 - K / Q + K * K) * norm;
-    double init = backward ? w[m - 1] : w[0];
-    double x1 = init, x2 = init, y1 = init, y2 = init;
-    for (size_t k = 0; k < m; k++) {
-        size_t i = backward ? m - 1 - k : k;
-        double u = w[i];
-        double v = b0 * u + b1 * x1 + b2 * x2 - a1 * y1 - a2 * y2;
-        x2 = x1;
-        x1 = u;
-        y2 = y1;
-        y1 = v;
-        w[i] = v;
-    }
-}
-
-/* zero-phase 4th-order Butterworth, odd-reflection padding; returns -ENOMEM or 0 */
-static int lowpass(const double *x, double *y, size_t n, double fc, double dt)
-{
-    double K = tan(M_PI * fc * dt);
-    size_t pad = (size_t)(2.0 / (fc * dt));
-    if (pad > n - 1)
-        pad = n - 1;
-    size_t m = n + 2 * pad;
-    double *w = malloc(m * sizeof *w);
-    if (!w)
-        return -ENOMEM;
-    for (size_t i = 0; i < pad; i++) {
-        w[i] = 2.0 * x[0] - x[pad - i];
-        w[n + pad + i] = 2.0 * x[n - 1] - x[n - 2 - i];
-    }
-    memcpy(w + pad, x, n * sizeof *w);
-    for (int dir = 0; dir < 2; dir++) {
-        biquad_pass(w, m, K, 0.54119610, dir);
-        biquad_pass(w, m, K, 1.30656296, dir);
-    }
-    memcpy(y, w + pad, n * sizeof *y);
-    free(w);
-    return 0;
-}
-
-static void deriv(const double *x, double *d, size_t n, double dt)
-{
-    for (size_t i = 1; i + 1 < n; i++)
-        d[i] = (x[i + 1] - x[i - 1]) / (2.0 * dt);
-    d[0] = (-3.0 * x[0] + 4.0 * x[1] - x[2]) / (2.0 * dt);
-    d[n - 1] = (3.0 * x[n - 1] - 4.0 * x[n - 2] + x[n - 3]) / (2.0 * dt);
-}
-
-static double corr(const double *a, const double *b, size_t i0, size_t i1)
-{
-    size_t n = i1 - i0;
-    if (n < 2)
-        return 0.0;
-    double ma = 0, mb = 0;
-    for (size_t i = i0; i < i1; i++) {
-        ma += a[i];
-        mb += b[i];
-    }
-    ma /= (double)n;
-    mb /= (double)n;
-    double sab = 0, saa = 0, sbb = 0;
-    for (size_t i = i0; i < i1; i++) {
-        double u = a[i] - ma, v = b[i] - mb;
-        sab += u * v;
-        saa += u * u;
-        sbb += v * v;
-    }
-    return saa > 0 && sbb > 0 ? sab / sqrt(saa * sbb) : 0.0;
-}
+/* the zero-phase low-pass, derivative and correlation are diagnose.c's (diagnose.h) */
 
 /* Gaussian elimination with partial pivoting, n <= 6; returns -1 if singular */
 static int solve(int n, double A[6][6], double *b, double *x)
@@ -378,18 +306,18 @@ static int filter_gains(double fc, double fw, double dt, double *G0, double *G2)
         return -ENOMEM;
     double *y = x + L, *d = y + L;
     x[L / 2] = 1.0;
-    int rc = lowpass(x, y, L, fc, dt);
+    int rc = epsil_diag_lowpass(x, y, L, fc, dt);
     double g0 = 0, g2 = 0;
     for (size_t i = 0; i < L; i++)
         g0 += y[i] * y[i];
     memset(x, 0, L * sizeof *x);
     x[L / 2] = 1.0;
     if (rc == 0)
-        rc = lowpass(x, y, L, fw, dt);
-    deriv(y, d, L, dt);
-    deriv(d, x, L, dt);
+        rc = epsil_diag_lowpass(x, y, L, fw, dt);
+    epsil_diag_deriv(y, d, L, dt);
+    epsil_diag_deriv(d, x, L, dt);
     if (rc == 0)
-        rc = lowpass(x, y, L, fc, dt);
+        rc = epsil_diag_lowpass(x, y, L, fc, dt);
     for (size_t i = 2; i + 2 < L; i++)
         g2 += y[i] * y[i];
     *G0 = g0;
@@ -467,8 +395,8 @@ static int fric_cols(prep *pp, double c)
                     Phi = 0.0;
             }
         }
-        if (lowpass(F0, F0, n, pp->fc, dt) < 0 || lowpass(D0, D0, n, pp->fc, dt) < 0 ||
-            lowpass(Z0, Z0, n, pp->fc, dt) < 0) {
+        if (epsil_diag_lowpass(F0, F0, n, pp->fc, dt) < 0 || epsil_diag_lowpass(D0, D0, n, pp->fc, dt) < 0 ||
+            epsil_diag_lowpass(Z0, Z0, n, pp->fc, dt) < 0) {
             free(F0);
             return -ENOMEM;
         }
@@ -529,10 +457,10 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_dact_run *r
         /* wide band: the model's terms at the run's own bandwidth; each term then passes the
          * band filter once, like the measured force */
         double *sw = pp->sw[c], *vw = pp->vw[c], *aw = pp->a[c], *eta = pp->eta[c];
-        if (lowpass(run->act_pos_m[c], sw, n, fw, dt) < 0)
+        if (epsil_diag_lowpass(run->act_pos_m[c], sw, n, fw, dt) < 0)
             return epsil_fail(err, -ENOMEM, "out of memory");
-        deriv(sw, vw, n, dt);
-        deriv(vw, aw, n, dt);
+        epsil_diag_deriv(sw, vw, n, dt);
+        epsil_diag_deriv(vw, aw, n, dt);
         const double slim = 1.1 * smax;
         for (size_t i = 0; i < n; i++) {
             double s = sw[i];
@@ -544,14 +472,14 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_dact_run *r
             smax_all = fmax(smax_all, s);
             eta2 += k.eta * k.eta;
         }
-        deriv(tmp, tmp2, n, dt);
-        deriv(tmp2, tmp, n, dt); /* p'' */
+        epsil_diag_deriv(tmp, tmp2, n, dt);
+        epsil_diag_deriv(tmp2, tmp, n, dt); /* p'' */
         /* the tie-rod end lags the rocker by the chain deflection F_chain / k_chain (F_chain ~
          * the load-cell force): q'' = p'' - F''/k_chain */
-        if (lowpass(run->tierod_force_N[c], tmp2, n, fw, dt) < 0 || !(pp->work))
+        if (epsil_diag_lowpass(run->tierod_force_N[c], tmp2, n, fw, dt) < 0 || !(pp->work))
             return epsil_fail(err, -ENOMEM, "out of memory");
-        deriv(tmp2, pp->work, n, dt);
-        deriv(pp->work, tmp2, n, dt);
+        epsil_diag_deriv(tmp2, pp->work, n, dt);
+        epsil_diag_deriv(pp->work, tmp2, n, dt);
         for (size_t i = 0; i < n; i++)
             tmp[i] -= tmp2[i] / kch;
         for (size_t i = 0; i < n; i++) {
@@ -565,15 +493,15 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_dact_run *r
             pp->Am[c][i] = -eta[i] * aw[i];
             pp->rest[c][i] = -eta[i] * Fst - m_side * tmp[i]; /* the friction: fric_cols */
         }
-        if (lowpass(pp->Ak[c], pp->Ak[c], n, fc, dt) < 0 || lowpass(pp->Am[c], pp->Am[c], n, fc, dt) < 0 ||
-            lowpass(pp->rest[c], pp->rest[c], n, fc, dt) < 0 ||
-            lowpass(run->tierod_force_N[c], pp->F[c], n, fc, dt) < 0 ||
-            lowpass(run->current_A[c], pp->cur[c], n, fc, dt) < 0 ||
-            lowpass(run->act_pos_m[c], pp->s[c], n, fc, dt) < 0)
+        if (epsil_diag_lowpass(pp->Ak[c], pp->Ak[c], n, fc, dt) < 0 || epsil_diag_lowpass(pp->Am[c], pp->Am[c], n, fc, dt) < 0 ||
+            epsil_diag_lowpass(pp->rest[c], pp->rest[c], n, fc, dt) < 0 ||
+            epsil_diag_lowpass(run->tierod_force_N[c], pp->F[c], n, fc, dt) < 0 ||
+            epsil_diag_lowpass(run->current_A[c], pp->cur[c], n, fc, dt) < 0 ||
+            epsil_diag_lowpass(run->act_pos_m[c], pp->s[c], n, fc, dt) < 0)
             return epsil_fail(err, -ENOMEM, "out of memory");
         /* the variables of the structure analysis, in band */
-        deriv(pp->s[c], pp->v[c], n, dt);
-        deriv(pp->v[c], aw, n, dt);
+        epsil_diag_deriv(pp->s[c], pp->v[c], n, dt);
+        epsil_diag_deriv(pp->v[c], aw, n, dt);
     }
     if (fric_cols(pp, 1.0) < 0)
         return epsil_fail(err, -ENOMEM, "out of memory");
@@ -617,7 +545,7 @@ static void ripple_cols(prep *pp, double P)
     for (int c = 0; c < 2; c++) {
         for (size_t i = 0; i < pp->n; i++)
             pp->rip[c][i] = pp->eta[c][i] * sin(2.0 * M_PI * pp->sw[c][i] / P);
-        if (lowpass(pp->rip[c], pp->rip[c], pp->n, pp->fc, pp->dt) < 0)
+        if (epsil_diag_lowpass(pp->rip[c], pp->rip[c], pp->n, pp->fc, pp->dt) < 0)
             for (size_t i = 0; i < pp->n; i++) /* no memory: unfiltered */
                 pp->rip[c][i] = pp->eta[c][i] * sin(2.0 * M_PI * pp->sw[c][i] / P);
     }
@@ -907,10 +835,10 @@ static void structure(prep *pp, const theta *t, const epsil_dact_options *opt,
             memcpy(res_out[c], r, n * sizeof *r);
         const double *vars[4] = { pp->s[c], pp->v[c], pp->a[c], pp->cur[c] };
         for (int k = 0; k < 4; k++)
-            st->corr[c][k] = corr(r, vars[k], a, b);
+            st->corr[c][k] = epsil_diag_corr(r, vars[k], a, b);
         for (size_t i = 0; i < n; i++)
             var[i] = (pp->v[c][i] > 0) - (pp->v[c][i] < 0);
-        st->corr[c][EPSIL_DACT_VAR_DIRECTION] = corr(r, var, a, b);
+        st->corr[c][EPSIL_DACT_VAR_DIRECTION] = epsil_diag_corr(r, var, a, b);
         /* lag of the measured force behind the model, +-50 ms */
         int L = (int)(0.05 / pp->dt), bestL = 0;
         double bestc = -2;
