@@ -201,6 +201,8 @@ typedef struct stack {
     char rec_out[300];
     int watch;                  /* after the kill: note each side's first zero-current command */
     uint64_t seq_at_kill[2], seq_zero[2];
+    int64_t t_kill_ns;          /* the kill, on rig-sim's clock (CLOCK_MONOTONIC, same host) */
+    uint64_t kill_cycle[2];     /* rig-sim's cycle at the kill, from the stamps (0: not yet) */
 } stack;
 
 static pid_t start_one(stack *s, int i)
@@ -241,6 +243,10 @@ static void pump(stack *s, int64_t ms)
             const epsil_ActuatorCommand *c = epsil_input_latest(&s->cmd, side);
             if (c && !s->seq_zero[side] && c->seq > s->seq_at_kill[side] && c->current_cmd_A == 0.0 && c->fsm_state != 10)
                 s->seq_zero[side] = c->seq;
+            /* the kill's cycle from the first command stamped after it: its seq less the periods
+             * between the kill and its stamp (independent of how late this driver sees it) */
+            if (c && !s->kill_cycle[side] && c->t_source_ns >= s->t_kill_ns)
+                s->kill_cycle[side] = c->seq - (uint64_t)((c->t_source_ns - s->t_kill_ns) / 1000000LL);
         }
         epsil_nap(5000000LL);
     } while (epsil_now_ns() < until);
@@ -406,6 +412,7 @@ static int scenario_kill(int argc, char **argv)
     for (uint32_t k = 0; rec0 && k < rec0->n_inputs; k++)
         if (strcmp(rec0->inputs[k].topic, "TieRodTarget") == 0)
             gaps_before = rec0->inputs[k].seq_gaps;
+    s->t_kill_ns = epsil_now_ns();
     s->watch = 1;
     kill(s->pid[GATEWAY], SIGKILL);
     int st;
@@ -422,12 +429,14 @@ static int scenario_kill(int argc, char **argv)
     check(left10, "both controllers left state 10 after the gateway died (L %d, R %d)",
           status(s, CTL_L) ? status(s, CTL_L)->state : -1, status(s, CTL_R) ? status(s, CTL_R)->state : -1);
     pump(s, 1500);
-    /* in cycles, from the last command seen before the kill (a lower bound of the kill's cycle)
-     * to the first zero-current command seen (an upper bound of the true one, sampled every
-     * 5 ms): the true time is at most this; configured: stale limit + ramp + a cycle or two of
-     * pipeline, plus the 5 ms sampling of this driver */
+    /* in cycles, from the kill's cycle (rig-sim's stamps) to the first zero-current command seen
+     * (an upper bound of the true one, sampled every 5 ms); configured: stale limit + ramp + a
+     * cycle or two of pipeline, plus the 5 ms sampling of this driver. (The last command seen
+     * before the kill is no measure of the kill's cycle: a driver below the services' priority
+     * can see it tens of cycles late.) */
     for (int side = 0; side < 2; side++) {
-        long long dk = s->seq_zero[side] ? (long long)(s->seq_zero[side] - s->seq_at_kill[side]) : -1;
+        long long dk = s->seq_zero[side] && s->kill_cycle[side]
+                           ? (long long)s->seq_zero[side] - (long long)s->kill_cycle[side] : -1;
         long long bound = stale_limit + ramp_cycles + 2 + 10;
         check(dk > 0 && dk <= bound,
               "%s controller at zero current %lld cycles after the kill (configured: stale %d + ramp %d cycles; bound %lld)",
