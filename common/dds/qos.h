@@ -1,10 +1,10 @@
 /* QoS of every endpoint, built here and only here from the profile name.
  *  control writers : reliable offered (so the recorder's reliable readers match), never blocking
- *                    (max_blocking_time 0), KEEP_LAST 1, volatile; net: deadline 1 ms
- *  control readers : best effort, KEEP_LAST 1, volatile; net: deadline 1 ms (requested)
- *  keyed control readers (ActuatorFeedback/Command): as above, but KEEP_LAST 2 under shm: Cyclone
- *                    0.10.2 over iceoryx files both sides under one instance, so with depth 1 the
- *                    left sample of a cycle is overwritten by the right one before it is taken
+ *                    (max_blocking_time 0), volatile; KEEP_LAST 1 under shm, net: KEEP_LAST
+ *                    EPSIL_NET_WRITER_DEPTH (resends to the recorder) and deadline 1 ms (offered)
+ *  control readers : best effort, volatile, KEEP_LAST EPSIL_CONTROL_READER_DEPTH (the ring of
+ *                    dds/endpoint.h; under shm also the reader's iceoryx queue capacity), net:
+ *                    deadline 1.5 ms (requested, see EPSIL_DDS_READER_DEADLINE_NS)
  *  recorder readers: reliable, KEEP_ALL, volatile, no deadline (loss shows up as seq gaps);
  *                    shm: KEEP_LAST 256 instead, which iceoryx carries zero-copy (KEEP_ALL would
  *                    put every 1 kHz sample of every topic through serialisation and loopback
@@ -38,8 +38,12 @@
  * can have a lost datagram resent (with 1 the next cycle overwrote it: a gap); the best-effort
  * control readers only ever see the newest, so their latency is unchanged */
 #define EPSIL_NET_WRITER_DEPTH 32
-/* control readers: samples kept per instance (the ring of epsil_input, dds/endpoint.h) */
-#define EPSIL_CONTROL_READER_DEPTH 8
+/* control readers: samples kept per instance (the ring of epsil_input, dds/endpoint.h). Under
+ * shm Cyclone 0.10 sizes the reader's iceoryx queue to this depth, and the queue drops the oldest
+ * when full: with 8, one 8 ms stall of a service's process (its listener thread too) on this
+ * 2-core VM lost 7 cycles of RigSensors at rack-fusion that the recorder got (1 run in 3 of the
+ * 5 s stack test); 32 rides out the stalls seen here (6/6 runs, 0 input gaps) for 8 KiB per input */
+#define EPSIL_CONTROL_READER_DEPTH 32
 
 typedef enum epsil_qos_role {
     EPSIL_QOS_CONTROL_WRITER,

@@ -208,6 +208,10 @@ enum epsil_seq_class epsil_seq_counter_add(epsil_seq_counter *c, uint64_t seq)
         return EPSIL_SEQ_FIRST;
     }
     uint64_t d = seq - c->last_seq;   /* modulo 2^64: wrap-around is a normal step */
+    if (c->zero_is_initial && c->last_seq == 0 && seq > 0 && seq < (UINT64_C(1) << 63)) {
+        c->last_seq = seq;   /* the first cycle after the initial sample: the count starts */
+        return EPSIL_SEQ_NEXT;
+    }
     if (d == 1) {
         c->last_seq = seq;
         return EPSIL_SEQ_NEXT;
@@ -316,6 +320,7 @@ static rec_slot *slot_for(epsil_recorder *r, epsil_rec_topic t, const void *samp
     memset(s, 0, sizeof *s);
     s->key = key;
     s->inst.topic = t;
+    s->inst.c.zero_is_initial = t != EPSIL_REC_RUN_CONTROL && t != EPSIL_REC_SERVICE_STATUS;
     snprintf(s->inst.instance, sizeof s->inst.instance, "%s", name);
     return s;
 }

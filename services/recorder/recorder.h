@@ -98,6 +98,10 @@ typedef struct epsil_seq_counter {
     uint64_t restarts;
     uint64_t first_seq, last_seq;
     int started;
+    /* control topics: seq is the cycle k, and seq 0 is a publisher's initial sample before it
+     * follows the cycle count (rig-sim's initial state, the gateway's pre-arm driver command):
+     * the first cycle after a seq-0 sample joins the count instead of showing cycles 1..k-1 lost */
+    int zero_is_initial;
 } epsil_seq_counter;
 
 /* Seq values more than this far behind the last one mean a publisher restart. */

@@ -171,7 +171,7 @@ static int scenario_up(int argc, char **argv)
     }
     /* the recording has every cycle of every topic: the services hand their inputs out in order
      * (no skipped cycle, dds/endpoint.h) and the recorder is reliable, so a gap by seq is a cycle
-     * lost. Allowed: a ring overflow after a stall of more than 8 ms on this shared VM, at most
+     * lost. Allowed: a ring overflow after a stall of more than EPSIL_CONTROL_READER_DEPTH (32) ms on this shared VM, at most
      * 1 in 10^4 samples; the count is printed either way. */
     const cJSON *rec = cJSON_GetObjectItemCaseSensitive(root, "recorder");
     double rs = rec ? num(rec, "samples") : 0, rg = rec ? num(rec, "gaps") : -1;

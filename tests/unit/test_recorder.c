@@ -35,6 +35,30 @@ static void test_seq_counter_basic(void **state)
     assert_int_equal(c.last_seq, 16);
 }
 
+/* control topics: a publisher's seq-0 initial sample, then the cycle it joins at (the gateway's
+ * pre-arm driver command, then cycle k + 1): no cycles lost; a gap after that still counts, and
+ * a restarted publisher (seq 0 again) joins the count the same way */
+static void test_seq_counter_initial_sample(void **state)
+{
+    (void)state;
+    epsil_seq_counter c = { .zero_is_initial = 1 };
+    assert_int_equal(epsil_seq_counter_add(&c, 0), EPSIL_SEQ_FIRST);
+    assert_int_equal(epsil_seq_counter_add(&c, 4), EPSIL_SEQ_NEXT);
+    assert_int_equal(epsil_seq_counter_add(&c, 5), EPSIL_SEQ_NEXT);
+    assert_int_equal(epsil_seq_counter_add(&c, 8), EPSIL_SEQ_GAP);
+    for (uint64_t s = 9; s < 3000; s++)
+        epsil_seq_counter_add(&c, s);
+    assert_int_equal(epsil_seq_counter_add(&c, 0), EPSIL_SEQ_RESTART);
+    assert_int_equal(epsil_seq_counter_add(&c, 3100), EPSIL_SEQ_NEXT);
+    assert_int_equal(c.gaps, 2);
+    assert_int_equal(c.restarts, 1);
+    /* status topics count from 0 as any other sample: 0 then 3 is two lost */
+    epsil_seq_counter d = { 0 };
+    epsil_seq_counter_add(&d, 0);
+    assert_int_equal(epsil_seq_counter_add(&d, 3), EPSIL_SEQ_GAP);
+    assert_int_equal(d.gaps, 2);
+}
+
 static void test_seq_counter_wrap_restart(void **state)
 {
     (void)state;
@@ -418,6 +442,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_seq_counter_basic),
         cmocka_unit_test(test_seq_counter_wrap_restart),
+        cmocka_unit_test(test_seq_counter_initial_sample),
         cmocka_unit_test(test_keyed_sides),
         cmocka_unit_test(test_buffer_grows),
         cmocka_unit_test(test_units),
