@@ -33,8 +33,13 @@ int epsil_monitor_arrival(epsil_monitor *m, int idx, uint64_t seq, int64_t t_sou
     }
     /* a late arrival still counted its miss(es) in epsil_monitor_check; settle them first */
     epsil_monitor_check(m, now_ns);
-    if (in->have_seq && seq > in->last_seq + 1)
-        in->seq_gaps += seq - in->last_seq - 1;
+    if (in->have_seq && seq > in->last_seq + 1) {
+        uint64_t lost = seq - in->last_seq - 1;
+        in->seq_gaps += lost;
+        if (lost > in->silent_misses) /* each lost cycle is a miss, counted once */
+            in->deadline_misses += lost - in->silent_misses;
+    }
+    in->silent_misses = 0;
     in->last_seq = seq;
     in->have_seq = 1;
     in->samples++;
@@ -57,6 +62,7 @@ void epsil_monitor_check(epsil_monitor *m, int64_t now_ns)
             continue;
         uint64_t k = 1 + (uint64_t)((now_ns - in->next_deadline_ns) / in->period_ns);
         in->deadline_misses += k;
+        in->silent_misses += k;
         in->next_deadline_ns += (int64_t)k * in->period_ns;
     }
 }

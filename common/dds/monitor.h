@@ -12,7 +12,12 @@
 #include "core/histogram.h"
 
 #define EPSIL_MON_MAX_INPUTS 6
-#define EPSIL_MON_TOLERANCE_NS 500000LL /* default arrival tolerance beyond one period */
+/* A miss is a cycle whose sample came more than one period late, the unit of the bare loop's
+ * floor ("wakes more than 1 ms late", tools/stack.h): an input silent for period + tolerance
+ * counts one miss per period it stays silent, and a sample lost (seq gap) counts one unless the
+ * silence already counted it. 0.5 ms (until 2026-12-13) counted a sample 0.6 ms late as a miss
+ * where the floor counts a wake 0.6 ms late as none: the two rates were not comparable. */
+#define EPSIL_MON_TOLERANCE_NS 1000000LL /* default arrival tolerance beyond one period */
 #define EPSIL_MON_RESTART_SEQS 1000     /* a seq this far below the last one: the source restarted */
 
 typedef struct epsil_mon_input {
@@ -21,6 +26,7 @@ typedef struct epsil_mon_input {
     int64_t next_deadline_ns;     /* 0 until the first arrival: silence before it is no miss */
     uint64_t samples, deadline_misses, dds_deadline_misses, seq_gaps, rejected;
     uint64_t last_seq;
+    uint64_t silent_misses;       /* misses the deadline check counted since the last arrival */
     int have_seq;
     epsil_histogram latency;      /* arrival - t_source_ns, since the start */
 } epsil_mon_input;
@@ -34,7 +40,9 @@ void epsil_monitor_init(epsil_monitor *m);
 /* Add an input; returns its index or -ENOSPC. tolerance_ns < 0: EPSIL_MON_TOLERANCE_NS. */
 int epsil_monitor_add(epsil_monitor *m, const char *topic, int64_t period_ns, int64_t tolerance_ns);
 /* A sample arrived at now_ns. A seq not above the last one is rejected (repeat or stale) and
- * returns 0, unless it is EPSIL_MON_RESTART_SEQS below (a restarted source: accepted); otherwise seq jumps count gaps, the latency is recorded, returns 1. */
+ * returns 0, unless it is EPSIL_MON_RESTART_SEQS below (a restarted source: accepted);
+ * otherwise seq jumps count gaps (and the misses of the lost cycles the silence before did not
+ * count), the latency is recorded, returns 1. */
 int epsil_monitor_arrival(epsil_monitor *m, int idx, uint64_t seq, int64_t t_source_ns, int64_t now_ns);
 /* A sample failed validation (NaN, out of range): counted, not delivered. */
 void epsil_monitor_reject(epsil_monitor *m, int idx);

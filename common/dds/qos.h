@@ -4,7 +4,7 @@
  *                    EPSIL_NET_WRITER_DEPTH (resends to the recorder) and deadline 1 ms (offered)
  *  control readers : best effort, volatile, KEEP_LAST EPSIL_CONTROL_READER_DEPTH (the ring of
  *                    dds/endpoint.h; under shm also the reader's iceoryx queue capacity), net:
- *                    deadline 1.5 ms (requested, see EPSIL_DDS_READER_DEADLINE_NS)
+ *                    deadline 2 ms (requested, see EPSIL_DDS_READER_DEADLINE_NS)
  *  recorder readers: reliable, KEEP_ALL, volatile, no deadline (loss shows up as seq gaps);
  *                    shm: KEEP_LAST 256 instead, which iceoryx carries zero-copy (KEEP_ALL would
  *                    put every 1 kHz sample of every topic through serialisation and loopback
@@ -27,11 +27,12 @@
 
 #define EPSIL_DDS_DEADLINE_NS 1000000LL /* net profile, control topics: the writers' offer */
 /* ... and what the control readers request: the period plus the app monitor's tolerance
- * (EPSIL_MON_TOLERANCE_NS), so both count the same event. Requesting exactly 1 ms counted
- * every arrival a few us later than the previous one + 1 ms: 125 000 "misses" in a 30 s
- * three-host run (46 % of the samples) against 3 500 arrivals more than 0.5 ms late.
- * Offered 1 ms <= requested 1.5 ms: the endpoints match. */
-#define EPSIL_DDS_READER_DEADLINE_NS 1500000LL
+ * (EPSIL_MON_TOLERANCE_NS, one period), so both count a sample more than 1 ms late. Requesting
+ * exactly 1 ms counted every arrival a few us later than the previous one + 1 ms: 125 000
+ * "misses" in a 30 s three-host run (46 % of the samples) against 3 500 arrivals more than
+ * 0.5 ms late. Offered 1 ms <= requested 2 ms: the endpoints match. DDS's count stays apart
+ * from the monitor's (which also counts each lost cycle, by seq). */
+#define EPSIL_DDS_READER_DEADLINE_NS 2000000LL
 #define EPSIL_STATUS_DEADLINE_NS 5000000000LL
 #define EPSIL_RECORDER_SHM_DEPTH 256
 /* net: control writers keep this many samples per instance so the recorder's reliable reader
