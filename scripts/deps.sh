@@ -4,7 +4,8 @@ set -euo pipefail
 pkgs=(meson ninja-build pkg-config gcc cmake
       cyclonedds-dev cyclonedds-tools iceoryx libsundials-dev libhdf5-dev hdf5-tools
       libinih-dev libcjson-dev libcmocka-dev libcairo2-dev libsystemd-dev
-      openssl iproute2 procps)
+      libnetfilter-queue-dev libmnl-dev
+      openssl iproute2 procps iptables)
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -2,6 +2,9 @@
 
 #include <arpa/inet.h>
 #include <dirent.h>
+#include <libgen.h>
+#include <limits.h>
+#include <poll.h>
 #include <errno.h>
 #include <fcntl.h>
 #include <ini.h>
@@ -10,12 +13,16 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
+#include <time.h>
 #include <unistd.h>
 
 #define IP_BIN "/usr/sbin/ip"
 #define TC_BIN "/usr/sbin/tc"
 #define NETNS_DIR "/run/netns"
+
+static int netdelay_off(epsil_host *x, epsil_error *err);
 
 const char *const epsil_hosts_services[] = {
     "rig-sim", "rack-fusion", "vehicle-gateway", "shaper", "actuator-controller-left", "actuator-controller-right",
@@ -371,6 +378,8 @@ void epsil_netns_destroy(epsil_hosts *h)
 {
     if (!h->up)
         return;
+    for (int i = 0; i < h->n; i++) /* a delayer first: it holds packets of that namespace */
+        netdelay_off(&h->host[i], NULL);
     for (int i = 0; i < h->n; i++)
         netns_del(h->host[i].ns);
     netns_del(h->bridge_ns);
@@ -507,6 +516,225 @@ static int iptables_loss(const char *ns, double loss_pct, int add, epsil_error *
     return 0;
 }
 
+/* ---- delay without netem: epsil-netdelay on NFQUEUE ---------------------------------------- */
+
+#define NETDELAY_NAME "epsil-netdelay"
+
+/* $EPSIL_SERVICES_DIR/../tools, $EPSIL_SERVICES_DIR (installed side by side), then next to this
+ * program: BUILD/tools/epsil, or BUILD/tests/X/Y for a test binary */
+static int find_netdelay(char *out, size_t n, char *looked, size_t looked_n)
+{
+    char dirs[5][PATH_MAX];
+    int nd = 0;
+    const char *env = getenv("EPSIL_SERVICES_DIR");
+    if (env && *env) {
+        snprintf(dirs[nd++], sizeof dirs[0], "%s/../tools", env);
+        snprintf(dirs[nd++], sizeof dirs[0], "%s", env);
+    }
+    char self[PATH_MAX];
+    ssize_t len = readlink("/proc/self/exe", self, sizeof self - 1);
+    if (len > 0) {
+        self[len] = 0;
+        char *dir = dirname(self);
+        snprintf(dirs[nd++], sizeof dirs[0], "%s", dir);
+        snprintf(dirs[nd++], sizeof dirs[0], "%s/../tools", dir);
+        snprintf(dirs[nd++], sizeof dirs[0], "%s/../../tools", dir);
+    }
+    size_t k = 0;
+    looked[0] = 0;
+    for (int i = 0; i < nd; i++) {
+        snprintf(out, n, "%s/" NETDELAY_NAME, dirs[i]);
+        if (access(out, X_OK) == 0)
+            return 0;
+        if (k < looked_n)
+            k += (size_t)snprintf(looked + k, looked_n - k, "%s%s", i ? ", " : "", dirs[i]);
+    }
+    return -ENOENT;
+}
+
+/* the NFQUEUE rules of host x's veth, both directions; add stops at the first failure (bits say
+ * which are in), delete removes those in x->nfq_rules */
+static int netdelay_rules(epsil_host *x, int add, epsil_error *err)
+{
+    char q[16];
+    snprintf(q, sizeof q, "%d", x->nfq_queue);
+    char *chains[2][3] = { { "OUTPUT", "-o", EPSIL_NETNS_IFACE }, { "INPUT", "-i", EPSIL_NETNS_IFACE } };
+    for (int c = 0; c < 2; c++) {
+        if (!add && !(x->nfq_rules & (1 << c)))
+            continue;
+        /* -w: the xtables lock is one file for every namespace of the machine */
+        char *const av[] = { IP_BIN, "netns", "exec", x->ns, IPT_BIN, "-w", "5", add ? "-A" : "-D", chains[c][0],
+                             chains[c][1], chains[c][2], "-j", "NFQUEUE", "--queue-num", q, "--queue-bypass", NULL };
+        int rc = epsil_netns_exec(av, 0, add ? err : NULL);
+        if (add) {
+            if (rc < 0)
+                return rc;
+            x->nfq_rules |= 1 << c;
+        } else if (rc == 0)
+            x->nfq_rules &= ~(1 << c);
+    }
+    return 0;
+}
+
+/* wait up to timeout_ms for pid; 1 when reaped (*st set), 0 when still running */
+static int reap_within(pid_t pid, int timeout_ms, int *st)
+{
+    for (int t = 0;; t += 10) {
+        pid_t r = waitpid(pid, st, WNOHANG);
+        if (r == pid || (r < 0 && errno == ECHILD))
+            return 1;
+        if (t >= timeout_ms)
+            return 0;
+        struct timespec ts = { 0, 10000000L };
+        nanosleep(&ts, NULL);
+    }
+}
+
+/* rules out first (no packet is queued any more), then SIGTERM: it accepts what it holds and
+ * prints its last line. 0, or -EIO when the delayer had died before (the fault was not there) */
+static int netdelay_off(epsil_host *x, epsil_error *err)
+{
+    int rc = 0;
+    if (x->nfq_rules)
+        netdelay_rules(x, 0, NULL);
+    if (x->nfq_pid > 0) {
+        pid_t pid = (pid_t)x->nfq_pid;
+        int st = 0;
+        if (waitpid(pid, &st, WNOHANG) == pid)
+            rc = epsil_fail(err, -EIO, "%s on host '%s' had exited during the fault (%s %d): packets were not "
+                            "delayed after that", NETDELAY_NAME, x->name, WIFEXITED(st) ? "status" : "signal",
+                            WIFEXITED(st) ? WEXITSTATUS(st) : WTERMSIG(st));
+        else {
+            kill(pid, SIGTERM);
+            if (!reap_within(pid, 3000, &st)) {
+                kill(pid, SIGKILL);
+                waitpid(pid, &st, 0);
+            }
+        }
+    }
+    x->nfq_pid = 0;
+    x->nfq_rules = 0;
+    return rc;
+}
+
+/* start epsil-netdelay in x's namespace (ip netns exec execs it: the pid is the delayer's) and wait
+ * until it has bound its queue: it writes "ok" or "error: CAUSE" to a pipe */
+static int netdelay_start(epsil_host *x, int queue, double delay_ms, double jitter_ms, double loss_pct,
+                          epsil_error *err)
+{
+    char exe[PATH_MAX], looked[1024];
+    if (find_netdelay(exe, sizeof exe, looked, sizeof looked) < 0)
+        return epsil_fail(err, -ENOENT, "netem delay/jitter on host '%s': this kernel has no netem qdisc "
+                          "(CONFIG_NET_SCH_NETEM) and %s, the NFQUEUE fallback, was not found (looked in %s): it "
+                          "is built only with libnetfilter-queue-dev and libmnl-dev (scripts/deps.sh, then meson "
+                          "setup --reconfigure)", x->name, NETDELAY_NAME, looked);
+    if (access(IPT_BIN, X_OK) != 0)
+        return epsil_fail(err, -EOPNOTSUPP, "netem delay/jitter on host '%s': no %s for the NFQUEUE rules of the "
+                          "fallback (apt-get install iptables)", x->name, IPT_BIN);
+    char q[16], d[32], j[32], l[32], fdarg[16], prio[16];
+    snprintf(q, sizeof q, "%d", queue);
+    snprintf(d, sizeof d, "%g", delay_ms);
+    snprintf(j, sizeof j, "%g", jitter_ms);
+    snprintf(l, sizeof l, "%g", loss_pct);
+    snprintf(fdarg, sizeof fdarg, "3");
+    /* it sits in the path of the services' packets: one priority above a real-time caller (epsil
+     * up runs one below its services), otherwise the caller's policy, inherited */
+    struct sched_param sp;
+    int pol = sched_getscheduler(0), rt = 0;
+    if ((pol == SCHED_FIFO || pol == SCHED_RR) && sched_getparam(0, &sp) == 0)
+        rt = sp.sched_priority < 99 ? sp.sched_priority + 1 : 99;
+    snprintf(prio, sizeof prio, "%d", rt);
+    char *av[] = { IP_BIN, "netns", "exec", x->ns, exe, "--queue", q, "--delay-ms", d, "--jitter-ms", j,
+                   "--loss-pct", l, "--ready-fd", fdarg, rt ? "--rt-priority" : NULL, prio, NULL };
+    int p[2];
+    if (pipe2(p, O_CLOEXEC) != 0)
+        return epsil_fail(err, -errno, "pipe: %s", strerror(errno));
+    pid_t parent = getpid();
+    pid_t pid = fork();
+    if (pid < 0) {
+        int e = errno;
+        close(p[0]);
+        close(p[1]);
+        return epsil_fail(err, -e, "fork: %s", strerror(e));
+    }
+    if (pid == 0) {
+        sigset_t none;
+        sigemptyset(&none);
+        sigprocmask(SIG_SETMASK, &none, NULL);
+        signal(SIGPIPE, SIG_DFL);
+        /* a caller that dies without its teardown (SIGKILL) takes the delayer with it */
+        prctl(PR_SET_PDEATHSIG, SIGTERM);
+        if (getppid() != parent)
+            _exit(1);
+        if (p[1] != 3) {
+            dup2(p[1], 3); /* the dup has no close-on-exec */
+        } else
+            fcntl(3, F_SETFD, 0);
+        close_range(4, ~0U, 0); /* none of the caller's sockets into the delayer */
+        int nul = open("/dev/null", O_RDONLY);
+        if (nul >= 0 && nul != 0) {
+            dup2(nul, 0);
+            close(nul);
+        }
+        execv(av[0], av);
+        dprintf(3, "error: exec %s: %s\n", av[0], strerror(errno));
+        _exit(127);
+    }
+    close(p[1]);
+    char line[600] = "";
+    size_t n = 0;
+    struct pollfd pfd = { .fd = p[0], .events = POLLIN };
+    while (n < sizeof line - 1 && !memchr(line, '\n', n)) {
+        int r = poll(&pfd, 1, 5000);
+        if (r < 0 && errno == EINTR)
+            continue;
+        if (r <= 0)
+            break;
+        ssize_t k = read(p[0], line + n, sizeof line - 1 - n);
+        if (k < 0 && errno == EINTR)
+            continue;
+        if (k <= 0)
+            break;
+        n += (size_t)k;
+        line[n] = 0;
+    }
+    close(p[0]);
+    line[n] = 0;
+    char *nl = strchr(line, '\n');
+    if (nl)
+        *nl = 0;
+    if (strcmp(line, "ok") == 0) {
+        x->nfq_pid = (int)pid;
+        x->nfq_queue = queue;
+        return 0;
+    }
+    int st = 0;
+    if (!reap_within(pid, 1000, &st)) {
+        kill(pid, SIGKILL);
+        waitpid(pid, &st, 0);
+        return epsil_fail(err, -ETIMEDOUT, "%s in namespace %s did not bind NFQUEUE queue %d within 5 s", exe,
+                          x->ns, queue);
+    }
+    if (strncmp(line, "error: ", 7) == 0)
+        return epsil_fail(err, -EIO, "%s in namespace %s: %s", NETDELAY_NAME, x->ns, line + 7);
+    return epsil_fail(err, -EIO, "%s in namespace %s exited (%s %d) before binding NFQUEUE queue %d (ip netns exec "
+                      "failed?)", exe, x->ns, WIFEXITED(st) ? "status" : "signal",
+                      WIFEXITED(st) ? WEXITSTATUS(st) : WTERMSIG(st), queue);
+}
+
+static int netdelay_on(epsil_hosts *h, int i, double delay_ms, double jitter_ms, double loss_pct, epsil_error *err)
+{
+    epsil_host *x = &h->host[i];
+    int rc = netdelay_start(x, EPSIL_NETNS_NFQUEUE_BASE + i, delay_ms, jitter_ms, loss_pct, err);
+    if (rc < 0)
+        return rc;
+    if ((rc = netdelay_rules(x, 1, err)) < 0) {
+        netdelay_off(x, NULL);
+        return rc;
+    }
+    return 0;
+}
+
 int epsil_netns_netem(epsil_hosts *h, int i, double delay_ms, double jitter_ms, double loss_pct, char *method,
                       size_t method_len, epsil_error *err)
 {
@@ -522,8 +750,9 @@ int epsil_netns_netem(epsil_hosts *h, int i, double delay_ms, double jitter_ms, 
         if (x->ipt_loss_pct > 0)
             iptables_loss(x->ns, x->ipt_loss_pct, 0, NULL);
         x->ipt_loss_pct = 0;
-        return 0;
+        return netdelay_off(x, err);
     }
+    netdelay_off(x, NULL); /* a new setting replaces a running delayer (it holds the queue) */
     epsil_error e1 = { 0 };
     int rc = netem_one(x->ns, EPSIL_NETNS_IFACE, delay_ms, jitter_ms, loss_pct, &e1);
     if (rc == 0)
@@ -533,10 +762,14 @@ int epsil_netns_netem(epsil_hosts *h, int i, double delay_ms, double jitter_ms, 
         return 0;
     }
     netem_one(x->ns, EPSIL_NETNS_IFACE, 0, 0, 0, NULL);
-    /* a kernel without sch_netem (CONFIG_NET_SCH_NETEM unset): loss alone can still be done */
-    if (delay_ms > 0 || jitter_ms > 0)
-        return epsil_fail(err, -EOPNOTSUPP, "netem delay/jitter on host '%s': %s (this kernel has no netem qdisc: "
-                          "CONFIG_NET_SCH_NETEM; loss alone falls back to iptables)", x->name, e1.msg);
+    /* a kernel without sch_netem (CONFIG_NET_SCH_NETEM unset): delay/jitter (and loss with them)
+     * by epsil-netdelay on NFQUEUE, loss alone by an iptables statistic match */
+    if (delay_ms > 0 || jitter_ms > 0) {
+        if ((rc = netdelay_on(h, i, delay_ms, jitter_ms, loss_pct, err)) < 0)
+            return rc;
+        snprintf(method, method_len, "NFQUEUE delayer (epsil-netdelay) in and out of the veth (kernel without netem)");
+        return 0;
+    }
     if (access(IPT_BIN, X_OK) != 0)
         return epsil_fail(err, -EOPNOTSUPP, "netem loss on host '%s': %s, and no %s for the fallback (apt-get install "
                           "iptables)", x->name, e1.msg, IPT_BIN);

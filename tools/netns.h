@@ -20,6 +20,7 @@
 #define EPSIL_HOSTS_MAX_SERVICES 12
 #define EPSIL_NETNS_PREFIX "epsil-"      /* every namespace the tools create starts with this */
 #define EPSIL_NETNS_IFACE "epsil0"       /* the host's end of its veth, inside its namespace */
+#define EPSIL_NETNS_NFQUEUE_BASE 100     /* host i's delay fallback uses NFQUEUE queue BASE + i */
 
 typedef struct epsil_host {
     char name[12];                       /* [a-z0-9-], at most 10 characters */
@@ -29,6 +30,9 @@ typedef struct epsil_host {
     int line;                            /* line of its [host NAME] header */
     char ns[40];                         /* namespace name once the layout is up */
     double ipt_loss_pct;                 /* iptables loss rules on (no-netem fallback) */
+    int nfq_pid;                         /* epsil-netdelay on its link (no-netem fallback), 0 if none */
+    int nfq_queue;                       /* its NFQUEUE number in the host's namespace */
+    int nfq_rules;                       /* its iptables NFQUEUE rules in: bit 0 OUTPUT, bit 1 INPUT */
 } epsil_host;
 
 typedef struct epsil_hosts {
@@ -75,8 +79,13 @@ void epsil_netns_leave(int *saved);
 int epsil_netns_write_cyclone(const epsil_hosts *h, int i, const char *path, epsil_error *err);
 
 /* netem on host i's link (both ends of its veth, so both directions): delay/jitter in ms, loss in
- * percent; all zero removes it. A kernel without the netem qdisc gets loss from an iptables
- * statistic match instead (method says which). */
+ * percent; all zero removes it. A kernel without the netem qdisc gets loss alone from an iptables
+ * statistic match instead, and delay/jitter (with any loss) from epsil-netdelay: started in the
+ * host's namespace on NFQUEUE queue EPSIL_NETNS_NFQUEUE_BASE + i, fed by iptables NFQUEUE rules
+ * on the veth's OUTPUT and INPUT (each direction delayed once). method says which was used.
+ * epsil-netdelay is looked for in $EPSIL_SERVICES_DIR/../tools, $EPSIL_SERVICES_DIR and next to
+ * the running program. Turning it off (or epsil_netns_destroy) removes the rules and stops it
+ * (SIGTERM, reaped); an off that finds it died during the fault is an -EIO error. */
 int epsil_netns_netem(epsil_hosts *h, int i, double delay_ms, double jitter_ms, double loss_pct, char *method,
                       size_t method_len, epsil_error *err);
 

@@ -80,8 +80,10 @@ if _have_stack
   # kill / stop / restart pass at any load seen here: in CI (suite integration); the netem tests
   # stay in suite 'faults' only (by hand): 1 % loss keeps the controllers at 10 at a moderate
   # load (6/6) but not with two other agents saturating both cores (load 9-11: 2 of 3 failed, the
-  # trip log names TieRodCommand and RackState stale for 51 cycles), and netem delay needs a
-  # kernel with the netem qdisc (skipped here)
+  # trip log names TieRodCommand and RackState stale for 51 cycles); netem delay runs on this
+  # kernel (no netem qdisc) through epsil-netdelay (NFQUEUE, tools/netdelay.c): 15 of 17 runs
+  # passed, the failures in the pre-fault check shared with the kill/stop tests
+  _netdelay = is_variable('netdelay_exe') ? [netdelay_exe] : []
   foreach f : [['netem-loss', 'netem:vehicle:loss=1', '10', '82', '25', 'faults-netem'],
                ['netem-delay', 'netem:vehicle:delay=2,jitter=1', '5', '86', '20', 'faults-netem'],
                ['kill-gateway', 'kill:vehicle-gateway', '2', '83', '20', 'integration'],
@@ -90,7 +92,7 @@ if _have_stack
     test('netns-fault-' + f[0], netns_test,
       args : ['fault', '--epsil', epsil_exe.full_path(), '--hosts', _hosts_ini, '--fault', f[1], '--for', f[2],
               '--domain', f[3], '--duration', f[4]],
-      depends : [epsil_exe] + _svc_deps,
+      depends : [epsil_exe] + _svc_deps + _netdelay,
       suite : [f[5], 'faults'], timeout : 240, is_parallel : false)
   endforeach
 endif

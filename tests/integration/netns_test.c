@@ -87,6 +87,19 @@ static int can_netns(void)
     return 1;
 }
 
+/* epsil-netdelay (tools/netdelay.c, built with libnetfilter-queue-dev) next to the epsil binary:
+ * epsil up's delay on a kernel without netem */
+static int have_netdelay(const char *epsil)
+{
+    char path[4096];
+    snprintf(path, sizeof path, "%s", epsil);
+    char *slash = strrchr(path, '/');
+    if (!slash)
+        return 0;
+    snprintf(slash + 1, sizeof path - (size_t)(slash + 1 - path), "epsil-netdelay");
+    return access(path, X_OK) == 0;
+}
+
 /* the kernel has the netem qdisc (a VM kernel may not: CONFIG_NET_SCH_NETEM) */
 static int have_netem(void)
 {
@@ -263,8 +276,10 @@ static int scenario_fault(int argc, char **argv)
     const char *spec = arg(argc, argv, "--fault", NULL), *for_s = arg(argc, argv, "--for", "2");
     if (!spec)
         return 2;
-    if (strstr(spec, "delay") && !have_netem()) {
-        printf("skip: this kernel has no netem qdisc (CONFIG_NET_SCH_NETEM): delay cannot be emulated\n");
+    int delay_fault = strstr(spec, "delay") != NULL || strstr(spec, "jitter") != NULL;
+    if (delay_fault && !have_netem() && !have_netdelay(epsil)) {
+        printf("skip: this kernel has no netem qdisc (CONFIG_NET_SCH_NETEM) and epsil-netdelay, the NFQUEUE "
+               "fallback, is not built next to %s (libnetfilter-queue-dev): delay cannot be emulated\n", epsil);
         return 77;
     }
     char dir[] = "/tmp/epsil-it-fault-XXXXXX";
@@ -336,6 +351,69 @@ static int scenario_fault(int argc, char **argv)
                   "cycles; bound %.0f%s)", s ? "right" : "left", cz, tz, stale_s * 1e3, ramp_s * 1e3, bound,
                   in_hole ? "; the recording has a hole there, zero by its end" : "");
         }
+    }
+    if (delay_fault) {
+        /* the same RackState sample (rig-sim's stamp to arrival) at the gateway, across the vehicle
+         * link (delayed once, into the vehicle host), and at a controller on the rig host. The
+         * latencies are of the whole armed run, the fault a part of it: the samples of the fault are
+         * the top of the crossing hop's distribution, so its p99 is one of them (delay plus up to the
+         * jitter) while the fault lasts over 2 % of the run, and its p50 is not while the fault lasts
+         * under 40 % (the delay ended with it). Against the same-host hop's p50: its p99 is the
+         * machine's stalls (10 ms and more at a load of 13 here), not a baseline */
+        const cJSON *lat = obj(root, "latency_us");
+        const cJSON *cross = obj(lat, "RackState@vehicle-gateway");
+        const cJSON *same = obj(lat, "RackState@actuator-controller/L");
+        const char *same_name = "RackState@actuator-controller/L";
+        if (!same) {
+            same = obj(lat, "RigSensors@rack-fusion");
+            same_name = "RigSensors@rack-fusion";
+        }
+        double delay_us = num(f, "delay_ms") * 1e3, jitter_us = num(f, "jitter_ms") * 1e3;
+        double frac = num(f, "fault_for_s") / num(root, "duration_s");
+        const char *method = cJSON_GetStringValue(obj(f, "method"));
+        printf("delay by: %s\n", method ? method : "?");
+        printf("RackState@vehicle-gateway p50/p99/max %.0f/%.0f/%.0f us, %s %.0f/%.0f/%.0f us; fault %.1f s of "
+               "%.1f s armed (%.0f %%)\n", num(cross, "p50"), num(cross, "p99"), num(cross, "max"), same_name,
+               num(same, "p50"), num(same, "p99"), num(same, "max"), num(f, "fault_for_s"), num(root, "duration_s"),
+               100 * frac);
+        double d99 = num(cross, "p99") - num(same, "p50"), d50 = num(cross, "p50") - num(same, "p50");
+        check(cross && same && frac > 0.02 && d99 >= delay_us - 500.0,
+              "the vehicle link delays: RackState p99 across it %.0f us above the same-host hop's p50 (>= delay %.0f "
+              "- 500 us; jitter %.0f us)", d99, delay_us, jitter_us);
+        if (frac < 0.4)
+            check(cross && same && d50 < delay_us - 500.0,
+                  "the delay ended with the fault: RackState p50 across the link %.0f us above the same-host hop's "
+                  "(< delay %.0f - 500 us)", d50, delay_us);
+        /* during the fault (the monitor's counts at its start and end): the jitter reorders cycles
+         * T = 1 ms apart when one's draw exceeds the next one's by more than T: for independent
+         * uniform draws in [-J, J] that is P = (2J - T)^2 / (8 J^2) (J >= T/2; 1/8 for J = 1 ms), and
+         * each reordered cycle is a miss (the newer sample first, the older one then rejected). The
+         * excess over the same sample's miss rate at a controller on the rig host (the machine's own)
+         * must be at least half of that */
+        double x_miss = 0, x_cyc = 0, s_miss = 0, s_cyc = 0;
+        cJSON_ArrayForEach(e, md)
+        {
+            const char *svc = cJSON_GetStringValue(obj(e, "service"));
+            const char *in = cJSON_GetStringValue(obj(e, "input"));
+            if (!svc || !in || strcmp(in, "RackState") != 0)
+                continue;
+            if (strcmp(svc, "vehicle-gateway") == 0) {
+                x_miss += num(e, "misses");
+                x_cyc += num(e, "cycles");
+            } else if (strncmp(svc, "actuator-controller", 19) == 0) {
+                s_miss += num(e, "misses");
+                s_cyc += num(e, "cycles");
+            }
+        }
+        double xr = x_cyc > 0 ? x_miss / x_cyc : 0, sr = s_cyc > 0 ? s_miss / s_cyc : 0;
+        const double period_us = 1000.0;
+        double p_reorder = jitter_us >= period_us / 2
+                               ? (2 * jitter_us - period_us) * (2 * jitter_us - period_us) / (8 * jitter_us * jitter_us)
+                               : 0.0;
+        check(jitter_us <= 0 || (x_miss > 0 && xr - sr >= 0.5 * p_reorder),
+              "misses reported across the link during the fault: gateway's RackState %.0f in %.0f cycles (%.1f %%), "
+              "controllers' (same host) %.0f in %.0f (%.2f %%): excess %.1f %% >= half the %.1f %% of cycles the "
+              "jitter reorders", x_miss, x_cyc, 100 * xr, s_miss, s_cyc, 100 * sr, 100 * (xr - sr), 100 * p_reorder);
     }
     const cJSON *rec = obj(f, "recording");
     double gaps = num(rec, "seq_gaps_total");
