@@ -42,7 +42,7 @@ int epsil_bench_diagnose(int ncases, FILE *out)
     memset(conf, 0, sizeof conf);
     const double dur = 20.0;
     fprintf(out, "bench diagnose: %d generated cases of %.0f s (1 kHz, sensor noise of appendix D), "
-                 "one hidden effect or none (every 14th case)\n", ncases, dur);
+                 "one hidden effect or none (every %dth case)\n", ncases, dur, EPSIL_FX_COUNT + 1);
     for (int i = 0; i < ncases; i++) {
         epsil_gen_config cfg;
         epsil_gen_config_default(&cfg);
@@ -118,8 +118,8 @@ int epsil_bench_diagnose(int ncases, FILE *out)
     }
     fprintf(out, "  %-20s %6s %9s %9s\n", "effect", "cases", "top ok", "param10%");
     for (int e = 0; e < EPSIL_FX_COUNT; e++)
-        fprintf(out, "  %-20s %6d %8.0f%% %8.0f%%\n", epsil_diag_effect_name(e), per_eff[e],
-                per_eff[e] ? 100.0 * per_ok[e] / per_eff[e] : 0.0,
+        fprintf(out, "  %-20s %6d %4d %3.0f%% %4d %3.0f%%\n", epsil_diag_effect_name(e), per_eff[e],
+                per_ok[e], per_eff[e] ? 100.0 * per_ok[e] / per_eff[e] : 0.0, per_p10[e],
                 per_ok[e] ? 100.0 * per_p10[e] / per_ok[e] : 0.0);
     fprintf(out, "confusion (truth: top findings other than the truth):\n");
     for (int e = 0; e < EPSIL_FX_COUNT; e++) {

@@ -10,7 +10,11 @@
  *  3. the best candidates are fitted on the fit part: golden section in one parameter (bracket
  *     from the Gauss-Newton step), damped Gauss-Newton for stiction and ripple;
  *  4. each fitted model is simulated over the whole run (so the held-out part continues from the
- *     fit part's state) and scored on the held-out rest; the best significant one is kept.
+ *     fit part's state) and scored on the held-out rest; the best significant one is kept;
+ *  5. later rounds first polish the earlier one-parameter findings (refit from where they stand),
+ *     and refit the two best promising candidates jointly with them (an earlier finding may
+ *     have bent to stand in for a later one: a friction 5 % off pulls a fitted assist lag by
+ *     a third); each refitted earlier parameter counts as an extra parameter.
  * Cost: J = sum over channels of mean(r^2) / sigma^2, sigma the channel's noise floor from
  * [sensors]; a pure-noise residual gives J ~ 2. */
 #include "tools/diagnose.h"
@@ -52,6 +56,8 @@ static const fxdef FX[EPSIL_FX_COUNT] = {
     [EPSIL_FX_DELAY] = { "delay", 1, { "delay_s" } },
     [EPSIL_FX_PRESLIDING] = { "presliding", 1, { "sigma0_N_per_m" } },
     [EPSIL_FX_DIRECTION_ASYMMETRY] = { "direction_asymmetry", 1, { "offset_N" } },
+    [EPSIL_FX_FRICTION_SCALE] = { "friction_scale", 1, { "scale" } },
+    [EPSIL_FX_INERTIA_SCALE] = { "inertia_scale", 1, { "scale" } },
 };
 
 const char *epsil_diag_effect_name(int e)
@@ -516,6 +522,39 @@ static void residual(const prep *pp, const epsil_params *p, const simout *o, int
 
 /* ---------- effect parameters (fit space u: log for scale-like parameters) ---------- */
 
+/* friction_scale multiplies the EPS's friction as a whole (rack Fc_N, Fs_N, sigma2_Ns_per_m
+ * and column Tc_Nm; the bristles sigma0, sigma1 and the Stribeck speed stay), inertia_scale
+ * both inertias (I1, I2): what a real unit's friction or inertia a few per cent off nominal
+ * does. The current scale is read from the keys no other effect moves (sigma2 and Tc; I1 and
+ * I2 as a geometric mean), so that a scale fitted after coulomb_friction or an inertia delta
+ * multiplies the model as it stands. */
+static double ratio_log(double v, double v0, int *n)
+{
+    if (!(v0 > 0.0) || !(v > 0.0))
+        return 0.0;
+    (*n)++;
+    return log(v / v0);
+}
+
+static double friction_scale_of(const epsil_params *p, const epsil_params *o)
+{
+    int n = 0;
+    double s = ratio_log(p->friction_rack.sigma2_Ns_per_m, o->friction_rack.sigma2_Ns_per_m, &n) +
+               ratio_log(p->friction_column.Tc_Nm, o->friction_column.Tc_Nm, &n);
+    if (n == 0)
+        s = ratio_log(p->friction_rack.Fc_N, o->friction_rack.Fc_N, &n) +
+            ratio_log(p->friction_rack.Fs_N, o->friction_rack.Fs_N, &n);
+    return n ? exp(s / n) : 1.0;
+}
+
+static double inertia_scale_of(const epsil_params *p, const epsil_params *o)
+{
+    int n = 0;
+    double s = ratio_log(p->steering.I1_kgm2, o->steering.I1_kgm2, &n) +
+               ratio_log(p->steering.I2_kgm2, o->steering.I2_kgm2, &n);
+    return n ? exp(s / n) : 1.0;
+}
+
 typedef struct fitvar {
     double lo, hi;   /* bounds in u */
     double du;       /* sensitivity step in u */
@@ -553,6 +592,8 @@ static void fx_vars(int e, const epsil_params *p, const epsil_params *orig, fitv
     case EPSIL_FX_DELAY: v[0] = (fitvar){ 0.0, 0.5, 0.005, 0 }; break;
     case EPSIL_FX_PRESLIDING: v[0] = (fitvar){ log(10.0), log(1e9), 1.0, 1 }; break;
     case EPSIL_FX_DIRECTION_ASYMMETRY: v[0] = (fitvar){ -5e3, 5e3, 20.0, 0 }; break;
+    case EPSIL_FX_FRICTION_SCALE: v[0] = (fitvar){ 0.5, 2.0, 0.05, 0 }; break;
+    case EPSIL_FX_INERTIA_SCALE: v[0] = (fitvar){ 0.5, 2.0, 0.1, 0 }; break;
     default: break;
     }
 }
@@ -581,6 +622,8 @@ static void fx_get(int e, const epsil_params *p, const epsil_params *orig, doubl
     case EPSIL_FX_DELAY: u[0] = p->effects.delay_s; break;
     case EPSIL_FX_PRESLIDING: u[0] = log(p->friction_rack.sigma0_N_per_m); break;
     case EPSIL_FX_DIRECTION_ASYMMETRY: u[0] = p->effects.asymmetry_offset_N; break;
+    case EPSIL_FX_FRICTION_SCALE: u[0] = friction_scale_of(p, orig); break;
+    case EPSIL_FX_INERTIA_SCALE: u[0] = inertia_scale_of(p, orig); break;
     default: break;
     }
 }
@@ -621,6 +664,20 @@ static void fx_set(int e, const epsil_params *p, const epsil_params *orig, const
     case EPSIL_FX_DELAY: q->effects.delay_s = u[0]; break;
     case EPSIL_FX_PRESLIDING: q->friction_rack.sigma0_N_per_m = exp(u[0]); break;
     case EPSIL_FX_DIRECTION_ASYMMETRY: q->effects.asymmetry_offset_N = u[0]; break;
+    case EPSIL_FX_FRICTION_SCALE: { /* the model's own keys, relative to its current scale */
+        double f = u[0] / friction_scale_of(p, orig);
+        q->friction_rack.Fc_N = p->friction_rack.Fc_N * f;
+        q->friction_rack.Fs_N = p->friction_rack.Fs_N * f;
+        q->friction_rack.sigma2_Ns_per_m = p->friction_rack.sigma2_Ns_per_m * f;
+        q->friction_column.Tc_Nm = p->friction_column.Tc_Nm * f;
+        break;
+    }
+    case EPSIL_FX_INERTIA_SCALE: {
+        double f = u[0] / inertia_scale_of(p, orig);
+        q->steering.I1_kgm2 = p->steering.I1_kgm2 * f;
+        q->steering.I2_kgm2 = p->steering.I2_kgm2 * f;
+        break;
+    }
     default: break;
     }
 }
@@ -1361,6 +1418,75 @@ static int check_model(const epsil_params *p, epsil_error *err)
     return 0;
 }
 
+/* Before a later round: each one-parameter finding refitted from where it stands with the
+ * others held (its first fit had a wide bracket, and the later findings were not in yet).
+ * A refit is kept when it lowers the fit-part cost and does not raise the held-out error; the
+ * last finding's held-out figures are then those of the polished model, the next round's
+ * start. The next candidates are so credited only with what they explain themselves. */
+static void polish(ctx *c, prep *pp, const epsil_params *model, epsil_params *P, simout *cur,
+                   simout *trial, epsil_diag_result *res, size_t n, size_t nfit)
+{
+    epsil_diag_finding *fl = &res->findings[res->nfindings - 1];
+    for (int j = 0; j < res->nfindings; j++) {
+        int ej = res->findings[j].effect;
+        if (FX[ej].np != 1 || ej == EPSIL_FX_DELAY)
+            continue;
+        if (set_base(c, P) < 0)
+            return;
+        epsil_params Q;
+        double Jq;
+        fit_1d(c, ej, P, 0.0, &Q, &Jq);
+        if (!(Jq < c->J0))
+            continue;
+        epsil_error e2 = { 0 };
+        if (simulate(pp, &Q, n, 1, trial, &e2) < 0)
+            continue;
+        double before[EPSIL_DIAG_NCH], after[EPSIL_DIAG_NCH];
+        cost(pp, P, cur, nfit, n, 1, before);
+        cost(pp, &Q, trial, nfit, n, 1, after);
+        if (wrmse(pp, after) > wrmse(pp, before))
+            continue;
+        *P = Q;
+        simout t = *cur;
+        *cur = *trial;
+        *trial = t;
+        fx_report(ej, P, model, res->findings[j].params);
+        memcpy(fl->rmse_heldout_after, after, sizeof after);
+        fl->gain_pct = 100.0 * (1.0 - wrmse(pp, after) / wrmse(pp, fl->rmse_heldout_before));
+    }
+}
+
+/* Joint refit of a later round's candidate: the earlier findings were fitted before the
+ * candidate was in the model and may have bent to stand in for it (a friction a few per cent
+ * off pulls a fitted assist lag). Refit the parameter of each earlier one-parameter finding
+ * with the candidate in, then the candidate's own (one-parameter effects); each step is kept
+ * when it lowers the fit-part cost. refitted[j] says which findings moved. c's base is left at
+ * P, as the other candidates' fits expect. */
+static void refit_joint(ctx *c, const epsil_params *P, const epsil_diag_result *res, int ecand,
+                        epsil_params *Q, double *Jq, int *refitted)
+{
+    for (int j = 0; j < res->nfindings; j++)
+        refitted[j] = 0;
+    for (int jj = 0; jj <= 2 * res->nfindings + 1; jj++) {
+        int j = jj % (res->nfindings + 1);
+        int ej = j < res->nfindings ? res->findings[j].effect : ecand;
+        if (FX[ej].np != 1 || ej == EPSIL_FX_DELAY)
+            continue;
+        if (set_base(c, Q) < 0)
+            break;
+        epsil_params Q2;
+        double J2;
+        fit_1d(c, ej, Q, 0.0, &Q2, &J2);
+        if (J2 < c->J0) {
+            *Q = Q2;
+            *Jq = J2;
+            if (j < res->nfindings)
+                refitted[j] = 1;
+        }
+    }
+    set_base(c, P);
+}
+
 int epsil_diagnose_steering(const epsil_params *model, const epsil_diag_run *run,
                             const epsil_diag_options *opt_in, epsil_diag_result *res,
                             epsil_error *err)
@@ -1379,9 +1505,11 @@ int epsil_diagnose_steering(const epsil_params *model, const epsil_diag_run *run
     prep pp;
     ctx c;
     memset(&c, 0, sizeof c);
-    simout cur, trial;
+    simout cur, trial, scratch;
     memset(&cur, 0, sizeof cur);
     memset(&trial, 0, sizeof trial);
+    memset(&scratch, 0, sizeof scratch);
+
     double *rb[EPSIL_DIAG_NCH] = { 0 };
     if ((rc = prep_run(&pp, model, run, &opt)) < 0)
         goto nomem;
@@ -1396,7 +1524,8 @@ int epsil_diagnose_steering(const epsil_params *model, const epsil_diag_run *run
     c.nfit = nfit;
     c.stride = pp.decim;
     c.err = err;
-    if (ctx_alloc(&c, n) < 0 || simout_alloc(&cur, n, 1) < 0 || simout_alloc(&trial, n, 1) < 0)
+    if (ctx_alloc(&c, n) < 0 || simout_alloc(&cur, n, 1) < 0 || simout_alloc(&trial, n, 1) < 0 ||
+        simout_alloc(&scratch, n, 1) < 0)
         goto nomem;
     for (int ch = 0; ch < EPSIL_DIAG_NCH; ch++)
         if (!(rb[ch] = malloc(n * sizeof(double))))
@@ -1423,6 +1552,8 @@ int epsil_diagnose_steering(const epsil_params *model, const epsil_diag_run *run
     int excluded[EPSIL_FX_COUNT] = { 0 };
     int maxf = opt.max_findings > EPSIL_DIAG_MAX_FINDINGS ? EPSIL_DIAG_MAX_FINDINGS : opt.max_findings;
     for (int round = 0; round < maxf; round++) {
+        if (round > 0)
+            polish(&c, &pp, model, &P, &cur, &trial, res, n, nfit);
         double ho_before[EPSIL_DIAG_NCH];
         cost(&pp, &P, &cur, nfit, n, 1, ho_before);
         double wb = wrmse(&pp, ho_before);
@@ -1446,42 +1577,103 @@ int epsil_diagnose_steering(const epsil_params *model, const epsil_diag_run *run
             for (int k = 0; k < ncand; k++)
                 fprintf(stderr, "diagnose: round %d rank %d %s explained %.3f beta %.4g\n", round,
                         k, FX[cands[k].effect].name, cands[k].explained, cands[k].beta);
-        int bestk = -1;
-        double bestgain = -1e9, bestscore = -1e9, best_after[EPSIL_DIAG_NCH] = { 0 };
-        epsil_params bestP = P;
+        /* each candidate fitted and scored on the held-out part */
+        typedef struct scored {
+            int k, tried;
+            double score, gain, Jf, after[EPSIL_DIAG_NCH];
+            int refitted[EPSIL_DIAG_MAX_FINDINGS];
+            epsil_params Q;
+        } scored;
+        scored sc[EPSIL_FX_COUNT + 2];
+        int nsc = 0;
         for (int k = 0; k < ncand && k < opt.max_candidates; k++) {
             if (cands[k].explained < 0.03)
                 break;
-            epsil_params Q;
+            scored *s = &sc[nsc];
+            memset(s->refitted, 0, sizeof s->refitted);
+            s->tried = 0;
             double Jf;
-            fit_candidate(&c, &cands[k], &P, &Q, &Jf);
+            fit_candidate(&c, &cands[k], &P, &s->Q, &Jf);
+            s->Jf = Jf;
             if (!(Jf < c.J0))
                 continue;
             epsil_error e2 = { 0 };
-            if (simulate(&pp, &Q, n, 1, &trial, &e2) < 0)
+            if (simulate(&pp, &s->Q, n, 1, &trial, &e2) < 0)
                 continue;
-            double after[EPSIL_DIAG_NCH];
-            cost(&pp, &Q, &trial, nfit, n, 1, after);
-            double wa = wrmse(&pp, after);
-            double gain = 100.0 * (1.0 - wa / wb);
-            if (opt.verbose)
-                fprintf(stderr, "diagnose: round %d fit %s: J fit %.4g -> %.4g, held-out %.4g -> %.4g (%.1f %%)\n",
-                        round, FX[cands[k].effect].name, c.J0, Jf, wb, wa, gain);
+            cost(&pp, &s->Q, &trial, nfit, n, 1, s->after);
+            double wa = wrmse(&pp, s->after);
+            s->k = k;
+            s->gain = 100.0 * (1.0 - wa / wb);
             /* Candidates compete on the held-out mean square left (noise included, so the
              * comparison stays sharp when the best ones both come close to the noise floor,
              * where their gains differ by a point or two); Occam: each extra parameter must
              * cut the held-out mean square by 2 % more. */
-            double score = -log(wa * wa) - 0.02 * (FX[cands[k].effect].np - 1);
-            if (bestk < 0 || score > bestscore) {
-                bestscore = score;
-                bestgain = gain;
-                bestk = k;
-                bestP = Q;
-                memcpy(best_after, after, sizeof after);
+            s->score = -log(wa * wa) - 0.02 * (FX[cands[k].effect].np - 1);
+            if (opt.verbose)
+                fprintf(stderr, "diagnose: round %d fit %s: J fit %.4g -> %.4g, held-out %.4g -> %.4g (%.1f %%)\n",
+                        round, FX[cands[k].effect].name, c.J0, Jf, wb, wa, s->gain);
+            nsc++;
+        }
+        /* later rounds: the two best promising candidates refitted jointly with the earlier
+         * findings, which were fitted without them and may have bent to stand in for them */
+        for (int pass = 0; pass < 2 && res->nfindings > 0; pass++) {
+            int bi = -1;
+            for (int i = 0; i < nsc; i++)
+                if (!sc[i].tried && sc[i].gain >= 0.5 * opt.min_gain_pct &&
+                    (bi < 0 || sc[i].score > sc[bi].score))
+                    bi = i;
+            if (bi < 0)
+                break;
+            scored *s = &sc[bi];
+            s->tried = 1;
+            epsil_params Qj = s->Q;
+            double Jq = s->Jf, Jj = s->Jf, after_j[EPSIL_DIAG_NCH];
+            int rf[EPSIL_DIAG_MAX_FINDINGS] = { 0 };
+            refit_joint(&c, &P, res, cands[s->k].effect, &Qj, &Jj, rf);
+            epsil_error e2 = { 0 };
+            if (!(Jj < Jq) || simulate(&pp, &Qj, n, 1, &trial, &e2) < 0)
+                continue;
+            cost(&pp, &Qj, &trial, nfit, n, 1, after_j);
+            /* the refitted earlier parameters count as extra parameters (Occam, as above) */
+            int nrf = 0;
+            for (int j = 0; j < res->nfindings; j++)
+                nrf += rf[j];
+            double wj = wrmse(&pp, after_j);
+            double sj = -log(wj * wj) - 0.02 * (FX[cands[s->k].effect].np - 1 + nrf);
+            if (opt.verbose)
+                fprintf(stderr, "diagnose: round %d refit %s with the earlier findings: J fit %.4g -> %.4g, held-out %.4g (%.1f %%)\n",
+                        round, FX[cands[s->k].effect].name, Jq, Jj, wj, 100.0 * (1.0 - wj / wb));
+            if (sj > s->score) {
+                s->Q = Qj;
+                s->score = sj;
+                s->gain = 100.0 * (1.0 - wj / wb);
+                memcpy(s->after, after_j, sizeof after_j);
+                memcpy(s->refitted, rf, sizeof rf);
             }
         }
-        if (bestk < 0 || bestgain < opt.min_gain_pct)
+        int bestk = -1, besti = -1;
+        double bestgain = -1e9, best_after[EPSIL_DIAG_NCH] = { 0 };
+        int best_refitted[EPSIL_DIAG_MAX_FINDINGS] = { 0 };
+        epsil_params bestP = P;
+        for (int i = 0; i < nsc; i++)
+            if (besti < 0 || sc[i].score > sc[besti].score)
+                besti = i;
+        if (besti >= 0) {
+            bestk = sc[besti].k;
+            bestgain = sc[besti].gain;
+            bestP = sc[besti].Q;
+            memcpy(best_after, sc[besti].after, sizeof best_after);
+            memcpy(best_refitted, sc[besti].refitted, sizeof best_refitted);
+        }
+        /* a finding that needs earlier ones refitted must cut 2 points more per refitted one */
+        int best_nrf = 0;
+        for (int j = 0; j < res->nfindings; j++)
+            best_nrf += best_refitted[j];
+        if (bestk < 0 || bestgain < opt.min_gain_pct + 2.0 * best_nrf)
             break;
+        for (int j = 0; j < res->nfindings; j++) /* refitted with this one in */
+            if (best_refitted[j])
+                fx_report(res->findings[j].effect, &bestP, model, res->findings[j].params);
         epsil_diag_finding *f = &res->findings[res->nfindings++];
         int e = cands[bestk].effect;
         f->effect = e;
@@ -1534,6 +1726,7 @@ out:
         free(rb[ch]);
     simout_free(&cur);
     simout_free(&trial);
+    simout_free(&scratch);
     ctx_free(&c);
     prep_free(&pp);
     if (rc < 0) {

@@ -49,6 +49,21 @@ static double sign_draw(unsigned long *s) { return unif(s, 0, 1) < 0.5 ? -1.0 : 
 
 static double quant(double v, double res) { return res > 0 ? res * round(v / res) : v; }
 
+/* two effects that set the same model keys cannot both be hidden in one run */
+static int same_keys(int a, int b)
+{
+    static const int fric[] = { EPSIL_FX_COULOMB_FRICTION, EPSIL_FX_STICTION, EPSIL_FX_FRICTION_SCALE };
+    static const int iner[] = { EPSIL_FX_RACK_INERTIA, EPSIL_FX_COLUMN_INERTIA, EPSIL_FX_INERTIA_SCALE };
+    int fa = 0, fb = 0, ia = 0, ib = 0;
+    for (int k = 0; k < 3; k++) {
+        fa |= a == fric[k];
+        fb |= b == fric[k];
+        ia |= a == iner[k];
+        ib |= b == iner[k];
+    }
+    return (fa && fb) || (ia && ib);
+}
+
 void epsil_gen_draw_effect(int e, unsigned long *rng, const epsil_params *b, epsil_params *p,
                            epsil_gen_effect *fx)
 {
@@ -132,6 +147,24 @@ void epsil_gen_draw_effect(int e, unsigned long *rng, const epsil_params *b, eps
         fx->params[0] = p->effects.asymmetry_offset_N;
         fx->nparams = 1;
         break;
+    case EPSIL_FX_FRICTION_SCALE: { /* what [truth] eps_friction_scale multiplies on the bench */
+        double k = 1.0 + sign_draw(rng) * unif(rng, 0.15, 0.4);
+        p->friction_rack.Fc_N = b->friction_rack.Fc_N * k;
+        p->friction_rack.Fs_N = b->friction_rack.Fs_N * k;
+        p->friction_rack.sigma2_Ns_per_m = b->friction_rack.sigma2_Ns_per_m * k;
+        p->friction_column.Tc_Nm = b->friction_column.Tc_Nm * k;
+        fx->params[0] = k;
+        fx->nparams = 1;
+        break;
+    }
+    case EPSIL_FX_INERTIA_SCALE: { /* what [truth] eps_inertia_scale multiplies */
+        double k = 1.0 + sign_draw(rng) * unif(rng, 0.2, 0.4);
+        p->steering.I1_kgm2 = b->steering.I1_kgm2 * k;
+        p->steering.I2_kgm2 = b->steering.I2_kgm2 * k;
+        fx->params[0] = k;
+        fx->nparams = 1;
+        break;
+    }
     default:
         fx->effect = -1;
         break;
@@ -144,12 +177,14 @@ int epsil_gen_suited_manoeuvres(int effect, int *list)
     switch (effect) {
     case EPSIL_FX_RACK_INERTIA:
     case EPSIL_FX_COLUMN_INERTIA:
+    case EPSIL_FX_INERTIA_SCALE:
         list[n++] = EPSIL_GEN_MULTISINE;
         break;
     case EPSIL_FX_ASSIST_LAG:
     case EPSIL_FX_DELAY:
     case EPSIL_FX_COULOMB_FRICTION:
     case EPSIL_FX_STICTION:
+    case EPSIL_FX_FRICTION_SCALE:
         list[n++] = EPSIL_GEN_WEAVE;
         list[n++] = EPSIL_GEN_MULTISINE;
         break;
@@ -258,8 +293,7 @@ int epsil_gen_make(const epsil_params *base, const epsil_gen_config *cfg_in, eps
                 if (e == EPSIL_FX_LOAD_FRICTION && !cfg.perp)
                     continue;
                 if (j == 1 && (e == g->effects[0].effect ||
-                               (e == EPSIL_FX_STICTION && g->effects[0].effect == EPSIL_FX_COULOMB_FRICTION) ||
-                               (e == EPSIL_FX_COULOMB_FRICTION && g->effects[0].effect == EPSIL_FX_STICTION)))
+                               same_keys(e, g->effects[0].effect)))
                     continue;
                 break;
             }

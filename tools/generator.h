@@ -57,13 +57,13 @@ void epsil_gen_free(epsil_gen_run *g);
 /* The manoeuvres that excite `effect` (-1: none hidden, all of them) into list (room for
  * EPSIL_GEN_NMAN); returns their count. Like a user who runs the test suited to what is looked
  * for, the generator draws a random manoeuvre among these:
- *  - rack_inertia, column_inertia: the multisine. Inertia shows in proportion to acceleration;
+ *  - rack_inertia, column_inertia, inertia_scale: the multisine. Inertia shows in proportion to acceleration;
  *    the ramps have almost none, and on a single-frequency weave the acceleration is -w^2 times
  *    the angle, so an inertia is confounded with anything in proportion to the angle, and a slow
  *    weave excites it below the torque sensor's noise.
  *  - assist_lag, delay: weave or multisine. A lag shows in proportion to the rate of change of
  *    the assist (or of the channel); between the ramps' reversals the rate is constant.
- *  - coulomb_friction, stiction: weave or multisine. Fc and Fs are told apart only by rack
+ *  - coulomb_friction, stiction, friction_scale: weave or multisine. Fc and Fs are told apart only by rack
  *    speeds through the Stribeck speed (vs = 10 mm/s); the ramps' 5-30 deg/s of wheel (0.7-4
  *    mm/s of rack) stay below it, where the friction level is Fs and both effects look alike.
  *  - the others: any of the three.

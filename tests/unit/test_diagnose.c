@@ -4,7 +4,8 @@
  * the generator, with a positive held-out gain; that a clean run gives no finding; that bad
  * input is refused with a message naming the column or cause; cases the ranking once got wrong
  * (long ripple period, stiction vs Coulomb, column vs rack inertia on a weave, backlash); that
- * the generator's manoeuvre suits the hidden effect. Runs are 20-25 s, seeded. */
+ * the generator's manoeuvre suits the hidden effect; the EPS's friction or inertia off as a whole
+ * (friction_scale, inertia_scale) written back in the model's own keys. Runs are 20-25 s, seeded. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -22,7 +23,16 @@
 #include "tools/diagnose.h"
 #include "tools/generator.h"
 
+static int make_n(int e0, int e1, unsigned long seed, int manoeuvre, double dur, int noise,
+                  epsil_gen_run *g);
+
 static int make(int e0, int e1, unsigned long seed, int manoeuvre, double dur, epsil_gen_run *g)
+{
+    return make_n(e0, e1, seed, manoeuvre, dur, 1, g);
+}
+
+static int make_n(int e0, int e1, unsigned long seed, int manoeuvre, double dur, int noise,
+                  epsil_gen_run *g)
 {
     epsil_params base;
     epsil_params_defaults(&base);
@@ -33,6 +43,7 @@ static int make(int e0, int e1, unsigned long seed, int manoeuvre, double dur, e
     cfg.manoeuvre = manoeuvre;
     cfg.effect[0] = e0;
     cfg.effect[1] = e1;
+    cfg.noise = noise;
     epsil_error err = { 0 };
     int rc = epsil_gen_make(&base, &cfg, g, &err);
     if (rc < 0)
@@ -101,6 +112,93 @@ static void t_delay(void **s) { (void)s; check_effect(EPSIL_FX_DELAY, 3, EPSIL_G
 static void t_presliding(void **s) { (void)s; check_effect(EPSIL_FX_PRESLIDING, 4, EPSIL_GEN_MULTISINE); }
 static void t_asymmetry(void **s) { (void)s; check_effect(EPSIL_FX_DIRECTION_ASYMMETRY, 3, EPSIL_GEN_MULTISINE); }
 
+/* The EPS's friction (rack Fc, Fs, sigma2 and column Tc) or its inertia (I1, I2) off as a whole
+ * by the generator's drawn factor: named first, the scale within 10 % of the truth; the
+ * extended model carries the scale in the model's own keys (each scaled key / the base's equals
+ * the scale, the bristles and the Stribeck speed untouched) and, written and reloaded,
+ * explains the run: a second diagnose against it finds nothing. */
+static void check_scale(int effect, unsigned long seed, int manoeuvre, int noise)
+{
+    epsil_gen_run g;
+    assert_int_equal(make_n(effect, EPSIL_GEN_NONE, seed, manoeuvre, 20.0, noise, &g), 0);
+    epsil_diag_result r;
+    diagnose(&g, &r);
+    printf("  %-20s truth %.5g -> %s %.5g (gain %.1f %%)\n", epsil_diag_effect_name(effect),
+           g.effects[0].params[0], r.nfindings ? epsil_diag_effect_name(r.findings[0].effect) : "none",
+           r.nfindings ? r.findings[0].params[0] : 0.0, r.nfindings ? r.findings[0].gain_pct : 0.0);
+    assert_true(r.nfindings >= 1);
+    assert_string_equal(epsil_diag_effect_name(r.findings[0].effect), epsil_diag_effect_name(effect));
+    assert_string_equal(r.findings[0].param_names[0], "scale");
+    assert_true(epsil_gen_param_error(&g.effects[0], &r.findings[0], 0) <= 0.10);
+    assert_true(r.findings[0].gain_pct > 0.0);
+
+    char path[] = "/tmp/epsil_test_diagnose_XXXXXX";
+    int fd = mkstemp(path);
+    assert_true(fd >= 0);
+    close(fd);
+    epsil_error err = { 0 };
+    assert_int_equal(epsil_params_write_file(&r.extended, path, &err), 0);
+    epsil_params base, ext;
+    epsil_params_defaults(&base);
+    epsil_params_defaults(&ext);
+    assert_int_equal(epsil_params_load(&ext, path, &err), 0);
+    remove(path);
+    double k = r.findings[0].params[0];
+    if (effect == EPSIL_FX_FRICTION_SCALE) {
+        assert_true(fabs(ext.friction_rack.Fc_N / base.friction_rack.Fc_N - k) < 1e-4 * k);
+        assert_true(fabs(ext.friction_rack.Fs_N / base.friction_rack.Fs_N - k) < 1e-4 * k);
+        assert_true(fabs(ext.friction_rack.sigma2_Ns_per_m / base.friction_rack.sigma2_Ns_per_m - k) < 1e-4 * k);
+        assert_true(fabs(ext.friction_column.Tc_Nm / base.friction_column.Tc_Nm - k) < 1e-4 * k);
+        assert_true(fabs(ext.friction_rack.sigma0_N_per_m - base.friction_rack.sigma0_N_per_m) <= 1e-6 * base.friction_rack.sigma0_N_per_m);
+        assert_true(fabs(ext.friction_rack.sigma1_Ns_per_m - base.friction_rack.sigma1_Ns_per_m) <= 1e-6 * base.friction_rack.sigma1_Ns_per_m);
+        assert_true(fabs(ext.friction_rack.vs_m_per_s - base.friction_rack.vs_m_per_s) <= 1e-6 * base.friction_rack.vs_m_per_s);
+        assert_true(fabs(ext.steering.I1_kgm2 - base.steering.I1_kgm2) <= 1e-9);
+    } else {
+        assert_true(fabs(ext.steering.I1_kgm2 / base.steering.I1_kgm2 - k) < 1e-4 * k);
+        assert_true(fabs(ext.steering.I2_kgm2 / base.steering.I2_kgm2 - k) < 1e-4 * k);
+        assert_true(fabs(ext.friction_rack.Fc_N - base.friction_rack.Fc_N) <= 1e-6 * base.friction_rack.Fc_N);
+    }
+    epsil_diag_options opt;
+    epsil_diag_options_default(&opt);
+    epsil_diag_result r2;
+    assert_int_equal(epsil_diagnose_steering(&ext, &g.run, &opt, &r2, &err), 0);
+    assert_int_equal(r2.nfindings, 0);
+    epsil_diag_result_free(&r2);
+    epsil_diag_result_free(&r);
+    epsil_gen_free(&g);
+}
+
+static void t_friction_scale(void **s) { (void)s; check_scale(EPSIL_FX_FRICTION_SCALE, 3, EPSIL_GEN_WEAVE, 1); }
+
+/* Inertia as a whole: in angle drive I1 enters the wheel torque as I1 a1, and below the
+ * rack's modes (tens of Hz) the rack follows the wheel, so I2 a2 looks like more I1 divided by
+ * the assist's share; what tells a whole-inertia scale from a column inertia is what is left
+ * of the I2 part once a column inertia has taken its share (on the 20 s multisines, a few
+ * 1e-4 of the noise floor's power). Without sensor noise it is resolved: named, scale within
+ * 10 %, keys as above. */
+static void t_inertia_scale(void **s) { (void)s; check_scale(EPSIL_FX_INERTIA_SCALE, 3, EPSIL_GEN_MULTISINE, 0); }
+
+/* With the sensor noise of appendix D the load cells' noise, passed through the rack model,
+ * moves the held-out error between the two by ten times that (a lighter rack passes it
+ * differently), so inertia_scale and column_inertia are told apart only by chance; either
+ * must come first and carry the truth's I1 within 10 %. */
+static void t_inertia_scale_noisy(void **s)
+{
+    (void)s;
+    epsil_gen_run g;
+    assert_int_equal(make(EPSIL_FX_INERTIA_SCALE, EPSIL_GEN_NONE, 3, EPSIL_GEN_MULTISINE, 20.0, &g), 0);
+    epsil_diag_result r;
+    diagnose(&g, &r);
+    assert_true(r.nfindings >= 1);
+    int e = r.findings[0].effect;
+    printf("  inertia_scale truth %.5g (I1 %.5g kg m2) -> %s %.5g, I1 %.5g kg m2\n", g.effects[0].params[0],
+           g.truth.steering.I1_kgm2, epsil_diag_effect_name(e), r.findings[0].params[0], r.extended.steering.I1_kgm2);
+    assert_true(e == EPSIL_FX_INERTIA_SCALE || e == EPSIL_FX_COLUMN_INERTIA);
+    assert_true(fabs(r.extended.steering.I1_kgm2 - g.truth.steering.I1_kgm2) <= 0.10 * g.truth.steering.I1_kgm2);
+    epsil_diag_result_free(&r);
+    epsil_gen_free(&g);
+}
+
 /* Cases the ranking used to get wrong, each with the reason it is hard:
  * a ripple whose period is more than half of the rack's travel (1 to 2 periods travelled) */
 static void t_ripple_long_period(void **s)
@@ -141,7 +239,8 @@ static void t_suited_manoeuvres(void **s)
             assert_true(list[k] >= 0 && list[k] < EPSIL_GEN_NMAN);
             /* no ramps where they cannot excite the effect */
             if (e == EPSIL_FX_RACK_INERTIA || e == EPSIL_FX_COLUMN_INERTIA || e == EPSIL_FX_STICTION ||
-                e == EPSIL_FX_COULOMB_FRICTION || e == EPSIL_FX_ASSIST_LAG || e == EPSIL_FX_DELAY)
+                e == EPSIL_FX_COULOMB_FRICTION || e == EPSIL_FX_ASSIST_LAG || e == EPSIL_FX_DELAY ||
+                e == EPSIL_FX_FRICTION_SCALE || e == EPSIL_FX_INERTIA_SCALE)
                 assert_int_not_equal(list[k], EPSIL_GEN_RAMPS);
         }
     }
@@ -306,6 +405,9 @@ int main(void)
         cmocka_unit_test(t_delay),
         cmocka_unit_test(t_presliding),
         cmocka_unit_test(t_asymmetry),
+        cmocka_unit_test(t_friction_scale),
+        cmocka_unit_test(t_inertia_scale),
+        cmocka_unit_test(t_inertia_scale_noisy),
         cmocka_unit_test(t_two_effects),
         cmocka_unit_test(t_ripple_long_period),
         cmocka_unit_test(t_stiction_not_coulomb),

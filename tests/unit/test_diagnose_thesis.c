@@ -9,8 +9,12 @@
  *    presliding, sigma0 within 20 % of the truth;
  *  - both manoeuvres with the truth equal to the model: no finding.
  * The bench's [truth] section makes the real EPS's friction and inertia differ from nominal by a
- * few per cent (a hidden effect of its own); it is set to 1 here so that each run hides the one
- * effect under test. Seeded ([sim] seed), deterministic; each case takes a few seconds. */
+ * few per cent (a hidden effect of its own); it is set to 1 in the cases above so that each run
+ * hides the one effect under test. With the bench's own scales (friction 1.05, inertia 1.03):
+ *  - weave60, nothing else changed: no finding, or friction_scale / inertia_scale with the scale
+ *    within 0.03 of the truth's (never a wrong cause such as assist_gain);
+ *  - weave60 with the 10 x slower assist: assist_lag still found, tau_a_s within 20 %.
+ * Seeded ([sim] seed), deterministic; each case takes a few seconds. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -35,6 +39,38 @@ static void truth_params(epsil_params *p, unsigned seed)
     p->truth.eps_friction_scale = 1.0;
     p->truth.eps_inertia_scale = 1.0;
     p->sim.seed = (int)seed;
+}
+
+/* the real bench with its EPS a few per cent off nominal as a whole (the [truth] defaults,
+ * set here so that the expectations below do not follow a change of the defaults) */
+static void truth_params_scaled(epsil_params *p, unsigned seed)
+{
+    epsil_params_defaults(p);
+    p->truth.eps_friction_scale = 1.05;
+    p->truth.eps_inertia_scale = 1.03;
+    p->sim.seed = (int)seed;
+}
+
+/* every finding is the EPS's friction or inertia as a whole, its scale within 0.03 of the
+ * truth's; `except` (or -1) names the one other effect allowed */
+static void expect_only_scales(const epsil_diag_result *res, const epsil_params *truth, int except)
+{
+    for (int i = 0; i < res->nfindings; i++) {
+        int e = res->findings[i].effect;
+        double k = res->findings[i].params[0];
+        if (e == except)
+            continue;
+        if (e == EPSIL_FX_FRICTION_SCALE) {
+            print_message("  friction scale: truth %.4g, found %.4g\n", truth->truth.eps_friction_scale, k);
+            assert_true(fabs(k - truth->truth.eps_friction_scale) <= 0.03);
+        } else if (e == EPSIL_FX_INERTIA_SCALE) {
+            print_message("  inertia scale: truth %.4g, found %.4g\n", truth->truth.eps_inertia_scale, k);
+            assert_true(fabs(k - truth->truth.eps_inertia_scale) <= 0.03);
+        } else {
+            print_error("unexpected finding %s\n", epsil_diag_effect_name(e));
+            fail();
+        }
+    }
 }
 
 /* run the manoeuvre through the lockstep chain, write the run as CSV, read it back */
@@ -162,12 +198,50 @@ static void t_clean_bench(void **s)
     }
 }
 
+/* weave 60 km/h on the bench as it is: its EPS's friction 5 % and inertia 3 % above nominal */
+static void t_weave60_scaled_eps(void **s)
+{
+    (void)s;
+    epsil_params truth;
+    truth_params_scaled(&truth, 3);
+    epsil_diag_result res;
+    diagnose_run(&truth, "weave60", &res);
+    expect_only_scales(&res, &truth, -1);
+    epsil_diag_result_free(&res);
+}
+
+/* the 10 x slower assist on the bench as it is: the scaled friction must not bend the lag */
+static void t_weave60_slow_assist_scaled_eps(void **s)
+{
+    (void)s;
+    epsil_params truth;
+    truth_params_scaled(&truth, 3);
+    epsil_params model;
+    epsil_params_defaults(&model);
+    truth.assist.tau_a_s = 10.0 * model.assist.tau_a_s;
+    epsil_diag_result res;
+    diagnose_run(&truth, "weave60", &res);
+    int k = -1;
+    for (int i = 0; i < res.nfindings; i++)
+        if (res.findings[i].effect == EPSIL_FX_ASSIST_LAG)
+            k = i;
+    assert_true(k >= 0);
+    double tau = res.findings[k].params[0];
+    print_message("  assist_lag (finding %d): truth %.5g, found %.5g (%+.1f %%)\n", k + 1,
+                  truth.assist.tau_a_s, tau, 100.0 * (tau / truth.assist.tau_a_s - 1.0));
+    assert_true(fabs(tau - truth.assist.tau_a_s) <= 0.20 * truth.assist.tau_a_s);
+    expect_only_scales(&res, &truth, EPSIL_FX_ASSIST_LAG);
+    epsil_diag_result_free(&res);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(t_weave60_slow_assist),
         cmocka_unit_test(t_weave120_stiff_bristles),
         cmocka_unit_test(t_clean_bench),
+        cmocka_unit_test(t_weave60_scaled_eps),
+        cmocka_unit_test(t_weave60_slow_assist_scaled_eps),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
