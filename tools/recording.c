@@ -381,11 +381,11 @@ int epsil_bench_recorder(int argc, char **argv, FILE *out)
     snprintf(path, sizeof path, "%s/epsil-bench-recorder-%d.h5", dir, (int)getpid());
     snprintf(raw, sizeof raw, "%s/epsil-bench-recorder-%d.bin", dir, (int)getpid());
     epsil_rec_h5_meta meta = { .config_ini = "", .build_rev = EPSIL_BUILD_REV, .source = "epsil bench recorder",
-                               .period_s = 0.001, .chunk_rows = 4096, .deflate = deflate };
+                               .period_s = 0.001, .chunk_rows = EPSIL_REC_BLOCK_ROWS, .deflate = deflate };
     epsil_rec_h5 *h = NULL;
     epsil_recorder *r = NULL;
     epsil_error err = { 0 };
-    if (epsil_rec_h5_create(path, &meta, &h, &err) < 0 || epsil_recorder_new(4096, &r, &err) < 0) {
+    if (epsil_rec_h5_create(path, &meta, &h, &err) < 0 || epsil_recorder_new(EPSIL_REC_BLOCK_ROWS, &r, &err) < 0) {
         fprintf(stderr, "bench recorder: %s\n", err.msg);
         epsil_rec_h5_close(h, NULL);
         return -EIO;

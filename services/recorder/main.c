@@ -60,7 +60,7 @@ static void usage(FILE *f)
 
 static int parse_args(int argc, char **argv, opts *o)
 {
-    *o = (opts){ .profile = "shm", .domain = 0, .block_rows = 1024 };   /* about a second of a 1 kHz topic: the checkpoint writes whole blocks */
+    *o = (opts){ .profile = "shm", .domain = 0, .block_rows = EPSIL_REC_BLOCK_ROWS };
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         const char *v = i + 1 < argc ? argv[i + 1] : NULL;

@@ -122,6 +122,10 @@ typedef struct epsil_rec_instance {
     epsil_seq_counter c;
 } epsil_rec_instance;
 
+/* Rows per block and per HDF5 chunk of the recorder service (and of `epsil bench recorder`):
+ * half a second of a 1 kHz topic; the checkpoint writes whole blocks. 1024 put the service's RSS
+ * at 20.0 MB, 512 at 19.5 MB (shm, 15 s weave60). */
+#define EPSIL_REC_BLOCK_ROWS 512
 /* block_rows: rows buffered per topic before epsil_recorder_add reports "append now" (> 0). */
 int epsil_recorder_new(size_t block_rows, epsil_recorder **ret, epsil_error *err);
 void epsil_recorder_free(epsil_recorder *r);
