@@ -3,44 +3,15 @@
 #include <math.h>
 #include <stdlib.h>
 
+#include "core/rng.h"
+
 struct epsil_delayq {
     epsil_delayq_cfg cfg;
-    uint64_t rng[4];     /* xoshiro256** state */
+    epsil_rng rng;       /* xoshiro256** state */
     uint64_t next_seq;
     epsil_delayq_pkt *heap;
     size_t n;
 };
-
-static uint64_t splitmix64(uint64_t *x)
-{
-    uint64_t z = (*x += 0x9e3779b97f4a7c15ull);
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    return z ^ (z >> 31);
-}
-
-static uint64_t rotl(uint64_t x, int k)
-{
-    return (x << k) | (x >> (64 - k));
-}
-
-static uint64_t next_u64(uint64_t s[4])
-{
-    uint64_t r = rotl(s[1] * 5, 7) * 9, t = s[1] << 17;
-    s[2] ^= s[0];
-    s[3] ^= s[1];
-    s[1] ^= s[2];
-    s[0] ^= s[3];
-    s[2] ^= t;
-    s[3] = rotl(s[3], 45);
-    return r;
-}
-
-/* uniform in [0, 1) from the top 53 bits */
-static double next_unit(uint64_t s[4])
-{
-    return (double)(next_u64(s) >> 11) * 0x1.0p-53;
-}
 
 epsil_delayq *epsil_delayq_new(const epsil_delayq_cfg *cfg, epsil_error *err)
 {
@@ -66,9 +37,7 @@ epsil_delayq *epsil_delayq_new(const epsil_delayq_cfg *cfg, epsil_error *err)
         return NULL;
     }
     q->cfg = *cfg;
-    uint64_t x = cfg->seed;
-    for (int i = 0; i < 4; i++)
-        q->rng[i] = splitmix64(&x);
+    epsil_rng_seed(&q->rng, cfg->seed);
     return q;
 }
 
@@ -91,13 +60,13 @@ int epsil_delayq_push(epsil_delayq *q, uint32_t id, int64_t arrival_ns, epsil_de
         return epsil_fail(err, -ENOBUFS, "delay queue full: %zu packets held (its capacity)", q->cfg.capacity);
     epsil_delayq_pkt p = { .id = id, .arrival_ns = arrival_ns, .seq = q->next_seq++ };
     /* loss first, then the jitter: a lost packet draws no jitter (as netem decides loss first) */
-    if (q->cfg.loss > 0 && next_unit(q->rng) < q->cfg.loss) {
+    if (q->cfg.loss > 0 && epsil_rng_unit(&q->rng) < q->cfg.loss) {
         p.lost = 1;
         p.release_ns = arrival_ns;
     } else {
         int64_t j = 0;
         if (q->cfg.jitter_ns > 0)
-            j = llround((double)q->cfg.jitter_ns * (2.0 * next_unit(q->rng) - 1.0));
+            j = llround((double)q->cfg.jitter_ns * (2.0 * epsil_rng_unit(&q->rng) - 1.0));
         p.release_ns = arrival_ns + q->cfg.delay_ns + j;
         if (p.release_ns < arrival_ns)
             p.release_ns = arrival_ns;

@@ -6,6 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "core/rng.h"
 #include "model/bench.h"
 #include "rig-sim/rig-sim_extra.h"
 
@@ -24,43 +25,16 @@ struct epsil_rigsim {
     double i_cmd_A[2];
     int tripped[2];              /* Hall safety switch: rod beyond stroke_max, drive off */
     epsil_DriverCommand drv;
-    uint64_t rng[4];             /* xoshiro256** */
+    epsil_rng rng;                /* xoshiro256** */
     epsil_RigSensors sens_out;   /* sensors of the current cycle, drawn once */
     epsil_ActuatorFeedback fb_out[2];
 };
 
-/* --- PRNG: splitmix64 seeds xoshiro256**, Box-Muller Gaussians --- */
-static uint64_t splitmix64(uint64_t *x)
-{
-    uint64_t z = (*x += 0x9e3779b97f4a7c15ULL);
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-    return z ^ (z >> 31);
-}
-
-static inline uint64_t rotl(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
-
-static uint64_t xoshiro(uint64_t s[4])
-{
-    uint64_t r = rotl(s[1] * 5, 7) * 9, t = s[1] << 17;
-    s[2] ^= s[0];
-    s[3] ^= s[1];
-    s[1] ^= s[2];
-    s[0] ^= s[3];
-    s[2] ^= t;
-    s[3] = rotl(s[3], 45);
-    return r;
-}
-
-static double uniform01(uint64_t s[4]) /* (0, 1] */
-{
-    return ((double)(xoshiro(s) >> 11) + 1.0) * 0x1.0p-53;
-}
-
-static double gauss(uint64_t s[4])
+/* --- sensor noise: Box-Muller Gaussians from the seeded core/rng.h generator --- */
+static double gauss(epsil_rng *s)
 {
     /* one Box-Muller pair per draw, the second discarded: keeps the draw sequence simple */
-    double u1 = uniform01(s), u2 = uniform01(s);
+    double u1 = epsil_rng_unit_open0(s), u2 = epsil_rng_unit_open0(s);
     return sqrt(-2.0 * log(u1)) * cos(2.0 * M_PI * u2);
 }
 
@@ -100,9 +74,7 @@ int epsil_rigsim_new(const epsil_params *p, epsil_rigsim **ret, epsil_error *err
             return rc;
         }
     }
-    uint64_t sm = (uint64_t)p->sim.seed * 0x2545F4914F6CDD1DULL + 0x5851F42D4C957F2DULL;
-    for (int i = 0; i < 4; i++)
-        r->rng[i] = splitmix64(&sm);
+    epsil_rng_seed(&r->rng, (uint64_t)p->sim.seed * 0x2545F4914F6CDD1DULL + 0x5851F42D4C957F2DULL);
     epsil_bench_state_init(r->y);
     epsil_bench_input in = {0};
     epsil_bench_deriv(&r->m, 0.0, r->y, &in, NULL, &r->out);
@@ -131,9 +103,9 @@ static void measure(epsil_rigsim *r)
         memset(sens, 0, sizeof *sens);
         sens->seq = r->seq;
         sens->t_source_ns = tns;
-        sens->sw_angle_rad = quantize(o->sw_angle_rad + s->sw_angle_noise_rad * gauss(r->rng), s->sw_angle_res_rad);
-        sens->sw_torque_Nm = clampd(o->st.T_sw_Nm + s->sw_torque_noise_Nm * gauss(r->rng), s->sw_torque_range_Nm);
-        sens->rack_pos_laser_m = quantize(o->st.x_m + s->laser_noise_m * gauss(r->rng), s->laser_res_m);
+        sens->sw_angle_rad = quantize(o->sw_angle_rad + s->sw_angle_noise_rad * gauss(&r->rng), s->sw_angle_res_rad);
+        sens->sw_torque_Nm = clampd(o->st.T_sw_Nm + s->sw_torque_noise_Nm * gauss(&r->rng), s->sw_torque_range_Nm);
+        sens->rack_pos_laser_m = quantize(o->st.x_m + s->laser_noise_m * gauss(&r->rng), s->laser_res_m);
         sens->vehicle_speed_mps = r->drv.vehicle_speed_mps;
     }
     {
@@ -147,10 +119,10 @@ static void measure(epsil_rigsim *r)
             f->seq = r->seq;
             f->t_source_ns = tns;
             f->rod_pos_m = quantize(ys[EPSIL_BENCH_S], s->encoder_res_m);
-            f->rod_vel_mps = ys[EPSIL_BENCH_SD] + vel_sigma * gauss(r->rng);
-            f->loadcell_force_N = clampd(o->tierod_force_N[i] + s->loadcell_noise_N * gauss(r->rng),
+            f->rod_vel_mps = ys[EPSIL_BENCH_SD] + vel_sigma * gauss(&r->rng);
+            f->loadcell_force_N = clampd(o->tierod_force_N[i] + s->loadcell_noise_N * gauss(&r->rng),
                                          1.5 * s->loadcell_range_N);
-            f->current_A = ys[EPSIL_BENCH_I] + s->current_noise_A * gauss(r->rng);
+            f->current_A = ys[EPSIL_BENCH_I] + s->current_noise_A * gauss(&r->rng);
             f->tierod_perp_N = o->tierod_perp_N[i];
             f->drive_fault = (r->tripped[i] || fabs(r->i_cmd_A[i]) > r->m.act[i].i_max_A) ? 1 : 0;
         }
