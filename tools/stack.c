@@ -432,6 +432,14 @@ void epsil_stack_free(epsil_stack *st)
     free(st);
 }
 
+static volatile sig_atomic_t bare_stop; /* the bare loop's child process only */
+
+static void bare_on_term(int sig)
+{
+    (void)sig;
+    bare_stop = 1;
+}
+
 pid_t epsil_bare_loop_start(double duration_s, int fifo, int *rfd)
 {
     int fds[2];
@@ -444,6 +452,16 @@ pid_t epsil_bare_loop_start(double duration_s, int fifo, int *rfd)
         return pid;
     }
     close(fds[0]);
+    /* SIGTERM (epsil_bare_loop_finish, or the parent's death) ends the loop early: the counts so
+     * far are still written, so a run stopped with ^C reports its floor at once */
+    struct sigaction sa = { .sa_handler = bare_on_term };
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGTERM, &sa, NULL);
+    sigset_t term;
+    sigemptyset(&term);
+    sigaddset(&term, SIGTERM);
+    sigprocmask(SIG_UNBLOCK, &term, NULL); /* epsil up blocks it for its signalfd: the fork inherits that */
+    signal(SIGPIPE, SIG_IGN);
     prctl(PR_SET_PDEATHSIG, SIGTERM);
     if (fifo > 0) {
         struct sched_param sp = { .sched_priority = fifo };
@@ -453,7 +471,7 @@ pid_t epsil_bare_loop_start(double duration_s, int fifo, int *rfd)
     int64_t t0 = epsil_now_ns();
     epsil_period_init(&per, 1000000LL, t0);
     int64_t end = t0 + (int64_t)(duration_s * 1e9);
-    while (epsil_now_ns() < end)
+    while (!bare_stop && epsil_now_ns() < end)
         epsil_period_wait(&per);
     epsil_bare_result r = { per.cycles, per.late, per.missed, (double)per.max_late_ns * 1e-3 };
     ssize_t w = write(fds[1], &r, sizeof r);
@@ -464,6 +482,7 @@ int epsil_bare_loop_finish(pid_t pid, int rfd, epsil_bare_result *r)
 {
     memset(r, 0, sizeof *r);
     int st;
+    kill(pid, SIGTERM); /* the run has ended (or was stopped): so has the loop's measurement */
     waitpid(pid, &st, 0);
     ssize_t n = read(rfd, r, sizeof *r);
     close(rfd);

@@ -66,7 +66,7 @@ typedef struct epsil_bare_result {
     double max_late_us;
 } epsil_bare_result;
 pid_t epsil_bare_loop_start(double duration_s, int fifo, int *rfd);
-/* Wait for it; 0 or -1 when it failed. */
+/* Stop it (SIGTERM: the counts so far) and read them; 0, or -1 when it failed. */
 int epsil_bare_loop_finish(pid_t pid, int rfd, epsil_bare_result *r);
 /* misses / (cycles + misses) of the loop's missed periods, floored at one (a ratio against 0). */
 double epsil_bare_floor_rate(const epsil_bare_result *r);
