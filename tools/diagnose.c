@@ -1418,6 +1418,13 @@ static int check_model(const epsil_params *p, epsil_error *err)
     return 0;
 }
 
+/* effects a later round may refit alone: one parameter, and not the delay (its channel is a
+ * discrete choice fitted with it) */
+static int refittable(int e)
+{
+    return FX[e].np == 1 && e != EPSIL_FX_DELAY;
+}
+
 /* Before a later round: each one-parameter finding refitted from where it stands with the
  * others held (its first fit had a wide bracket, and the later findings were not in yet).
  * A refit is kept when it lowers the fit-part cost and does not raise the held-out error; the
@@ -1429,7 +1436,7 @@ static void polish(ctx *c, prep *pp, const epsil_params *model, epsil_params *P,
     epsil_diag_finding *fl = &res->findings[res->nfindings - 1];
     for (int j = 0; j < res->nfindings; j++) {
         int ej = res->findings[j].effect;
-        if (FX[ej].np != 1 || ej == EPSIL_FX_DELAY)
+        if (!refittable(ej))
             continue;
         if (set_base(c, P) < 0)
             return;
@@ -1470,7 +1477,7 @@ static void refit_joint(ctx *c, const epsil_params *P, const epsil_diag_result *
     for (int jj = 0; jj <= 2 * res->nfindings + 1; jj++) {
         int j = jj % (res->nfindings + 1);
         int ej = j < res->nfindings ? res->findings[j].effect : ecand;
-        if (FX[ej].np != 1 || ej == EPSIL_FX_DELAY)
+        if (!refittable(ej))
             continue;
         if (set_base(c, Q) < 0)
             break;
@@ -1505,11 +1512,9 @@ int epsil_diagnose_steering(const epsil_params *model, const epsil_diag_run *run
     prep pp;
     ctx c;
     memset(&c, 0, sizeof c);
-    simout cur, trial, scratch;
+    simout cur, trial;
     memset(&cur, 0, sizeof cur);
     memset(&trial, 0, sizeof trial);
-    memset(&scratch, 0, sizeof scratch);
-
     double *rb[EPSIL_DIAG_NCH] = { 0 };
     if ((rc = prep_run(&pp, model, run, &opt)) < 0)
         goto nomem;
@@ -1524,8 +1529,7 @@ int epsil_diagnose_steering(const epsil_params *model, const epsil_diag_run *run
     c.nfit = nfit;
     c.stride = pp.decim;
     c.err = err;
-    if (ctx_alloc(&c, n) < 0 || simout_alloc(&cur, n, 1) < 0 || simout_alloc(&trial, n, 1) < 0 ||
-        simout_alloc(&scratch, n, 1) < 0)
+    if (ctx_alloc(&c, n) < 0 || simout_alloc(&cur, n, 1) < 0 || simout_alloc(&trial, n, 1) < 0)
         goto nomem;
     for (int ch = 0; ch < EPSIL_DIAG_NCH; ch++)
         if (!(rb[ch] = malloc(n * sizeof(double))))
@@ -1651,43 +1655,36 @@ int epsil_diagnose_steering(const epsil_params *model, const epsil_diag_run *run
                 memcpy(s->refitted, rf, sizeof rf);
             }
         }
-        int bestk = -1, besti = -1;
-        double bestgain = -1e9, best_after[EPSIL_DIAG_NCH] = { 0 };
-        int best_refitted[EPSIL_DIAG_MAX_FINDINGS] = { 0 };
-        epsil_params bestP = P;
+        int besti = -1;
         for (int i = 0; i < nsc; i++)
             if (besti < 0 || sc[i].score > sc[besti].score)
                 besti = i;
-        if (besti >= 0) {
-            bestk = sc[besti].k;
-            bestgain = sc[besti].gain;
-            bestP = sc[besti].Q;
-            memcpy(best_after, sc[besti].after, sizeof best_after);
-            memcpy(best_refitted, sc[besti].refitted, sizeof best_refitted);
-        }
+        if (besti < 0)
+            break;
+        const scored *b = &sc[besti];
         /* a finding that needs earlier ones refitted must cut 2 points more per refitted one */
         int best_nrf = 0;
         for (int j = 0; j < res->nfindings; j++)
-            best_nrf += best_refitted[j];
-        if (bestk < 0 || bestgain < opt.min_gain_pct + 2.0 * best_nrf)
+            best_nrf += b->refitted[j];
+        if (b->gain < opt.min_gain_pct + 2.0 * best_nrf)
             break;
         for (int j = 0; j < res->nfindings; j++) /* refitted with this one in */
-            if (best_refitted[j])
-                fx_report(res->findings[j].effect, &bestP, model, res->findings[j].params);
+            if (b->refitted[j])
+                fx_report(res->findings[j].effect, &b->Q, model, res->findings[j].params);
         epsil_diag_finding *f = &res->findings[res->nfindings++];
-        int e = cands[bestk].effect;
+        int e = cands[b->k].effect;
         f->effect = e;
         f->nparams = FX[e].np;
         for (int j = 0; j < FX[e].np; j++)
             f->param_names[j] = FX[e].pn[j];
-        fx_report(e, &bestP, model, f->params);
+        fx_report(e, &b->Q, model, f->params);
         if (e == EPSIL_FX_DELAY)
-            snprintf(f->channel, sizeof f->channel, "%s", bestP.effects.delay_channel);
+            snprintf(f->channel, sizeof f->channel, "%s", b->Q.effects.delay_channel);
         memcpy(f->rmse_heldout_before, ho_before, sizeof ho_before);
-        memcpy(f->rmse_heldout_after, best_after, sizeof best_after);
-        f->gain_pct = bestgain;
+        memcpy(f->rmse_heldout_after, b->after, sizeof b->after);
+        f->gain_pct = b->gain;
         excluded[e] = 1;
-        P = bestP;
+        P = b->Q;
         if ((rc = simulate(&pp, &P, n, 1, &cur, err)) < 0)
             goto out;
     }
@@ -1726,7 +1723,6 @@ out:
         free(rb[ch]);
     simout_free(&cur);
     simout_free(&trial);
-    simout_free(&scratch);
     ctx_free(&c);
     prep_free(&pp);
     if (rc < 0) {
