@@ -1570,19 +1570,8 @@ cleanup:
     }
     if (pp > 0)
         dds_delete(pp);
-    if (roudi > 0) {
-        kill(roudi, SIGTERM);
-        int64_t until = epsil_now_ns() + 5000000000LL;
-        int st;
-        while (waitpid(roudi, &st, WNOHANG) != roudi) {
-            if (epsil_now_ns() > until) {
-                kill(roudi, SIGKILL);
-                waitpid(roudi, &st, 0);
-                break;
-            }
-            epsil_nap(20000000LL);
-        }
-    }
+    if (roudi > 0)
+        epsil_child_stop(roudi, SIGTERM, 5000000000LL, NULL);
     if (u->use_hosts) {
         epsil_netns_leave(&saved_ns);
         epsil_netns_destroy(&u->hosts);

@@ -35,6 +35,7 @@
 #include <linux/netfilter/nfnetlink_queue.h>
 #include <libnetfilter_queue/libnetfilter_queue.h>
 
+#include "core/clock.h"
 #include "tools/delayq.h"
 
 #define RX_BUF 65536
@@ -73,13 +74,6 @@ static void on_signal(int sig)
 {
     (void)sig;
     g_stop = 1;
-}
-
-static int64_t now_ns(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (int64_t)ts.tv_sec * 1000000000LL + ts.tv_nsec;
 }
 
 /* a fatal error before the queue is bound: to the ready fd (the parent's error message) or stderr */
@@ -239,7 +233,7 @@ static int config(ctx *c, struct nlmsghdr *nlh, uint32_t seq)
                 continue;
             return -errno;
         }
-        int r = handle(c, rx, n, now_ns());
+        int r = handle(c, rx, n, epsil_now_ns());
         if (r != 0)
             return r > 0 ? 0 : r;
     }
@@ -293,7 +287,7 @@ static void release(ctx *c, int64_t until_ns, int stats)
     epsil_delayq_pkt out[POP_BATCH];
     size_t k;
     while ((k = epsil_delayq_pop_due(c->q, until_ns, out, POP_BATCH)) > 0) {
-        int64_t t = now_ns();
+        int64_t t = epsil_now_ns();
         for (size_t i = 0; i < k; i++) {
             if (out[i].lost) {
                 c->st.lost++;
@@ -327,7 +321,7 @@ static void receive_all(ctx *c)
                 return;
             continue;
         }
-        handle(c, rx, n, now_ns());
+        handle(c, rx, n, epsil_now_ns());
     }
 }
 
@@ -336,7 +330,7 @@ int main(int argc, char **argv)
     static ctx c;
     parse(argc, argv, &c.o);
     if (!c.o.seed_given)
-        c.o.seed = (uint64_t)now_ns() ^ ((uint64_t)getpid() << 32);
+        c.o.seed = (uint64_t)epsil_now_ns() ^ ((uint64_t)getpid() << 32);
     epsil_delayq_cfg qc = {
         .delay_ns = llround(c.o.delay_ms * 1e6),
         .jitter_ns = llround(c.o.jitter_ms * 1e6),
@@ -362,9 +356,9 @@ int main(int argc, char **argv)
     signal(SIGPIPE, SIG_IGN);
 
     if (c.o.rt_priority > 0) {
-        struct sched_param sp = { .sched_priority = c.o.rt_priority };
-        if (sched_setscheduler(0, SCHED_FIFO, &sp) != 0)
-            die("SCHED_FIFO %d: %s", c.o.rt_priority, strerror(errno));
+        int r = epsil_rt_setup(c.o.rt_priority, -1); /* the services' real-time set-up */
+        if (r < 0)
+            die("SCHED_FIFO %d: %s", c.o.rt_priority, strerror(-r));
     }
     prctl(PR_SET_TIMERSLACK, 1UL, 0, 0, 0); /* wake at the release, not up to 50 us after it */
 
@@ -380,11 +374,11 @@ int main(int argc, char **argv)
 
     struct pollfd pfd = { .fd = mnl_socket_get_fd(c.nl), .events = POLLIN };
     while (!g_stop) {
-        release(&c, now_ns(), 1);
+        release(&c, epsil_now_ns(), 1);
         int64_t next = epsil_delayq_next_release_ns(c.q);
         struct timespec ts, *tsp = NULL;
         if (next != INT64_MAX) {
-            int64_t wait = next - now_ns();
+            int64_t wait = next - epsil_now_ns();
             if (wait < 0)
                 wait = 0;
             ts.tv_sec = (time_t)(wait / 1000000000LL);

@@ -15,8 +15,9 @@
 #include <string.h>
 #include <sys/prctl.h>
 #include <sys/wait.h>
-#include <time.h>
 #include <unistd.h>
+
+#include "tools/stack.h"
 
 #define IP_BIN "/usr/sbin/ip"
 #define TC_BIN "/usr/sbin/tc"
@@ -500,16 +501,27 @@ static int netem_one(const char *ns, const char *dev, double delay_ms, double ji
 
 /* loss without netem: the statistic match drops a random share of the host's packets, out of and
  * into its veth (both directions, as netem on both ends would) */
+/* one iptables rule on the host's veth in namespace ns: dir 0 out of it (OUTPUT -o), 1 into it
+ * (INPUT -i); rule: the match and target, NULL-terminated. -w: the xtables lock is one file for
+ * every namespace of the machine */
+static int veth_rule(const char *ns, int add, int dir, char *const *rule, epsil_error *err)
+{
+    char *av[32] = { IP_BIN, "netns", "exec", (char *)ns, IPT_BIN, "-w", "5", add ? "-A" : "-D",
+                     dir ? "INPUT" : "OUTPUT", dir ? "-i" : "-o", EPSIL_NETNS_IFACE };
+    int n = 11;
+    for (int i = 0; rule[i] && n < 31; i++)
+        av[n++] = rule[i];
+    av[n] = NULL;
+    return epsil_netns_exec(av, 0, err);
+}
+
 static int iptables_loss(const char *ns, double loss_pct, int add, epsil_error *err)
 {
     char prob[32];
     snprintf(prob, sizeof prob, "%.6f", loss_pct / 100.0);
-    char *chains[2][3] = { { "OUTPUT", "-o", EPSIL_NETNS_IFACE }, { "INPUT", "-i", EPSIL_NETNS_IFACE } };
-    for (int c = 0; c < 2; c++) {
-        char *const av[] = { IP_BIN, "netns", "exec", (char *)ns, IPT_BIN, add ? "-A" : "-D", chains[c][0],
-                             chains[c][1], chains[c][2], "-m", "statistic", "--mode", "random", "--probability", prob,
-                             "-j", "DROP", NULL };
-        int rc = epsil_netns_exec(av, 0, err);
+    char *const rule[] = { "-m", "statistic", "--mode", "random", "--probability", prob, "-j", "DROP", NULL };
+    for (int dir = 0; dir < 2; dir++) {
+        int rc = veth_rule(ns, add, dir, rule, err);
         if (rc < 0 && add)
             return rc;
     }
@@ -558,36 +570,19 @@ static int netdelay_rules(epsil_host *x, int add, epsil_error *err)
 {
     char q[16];
     snprintf(q, sizeof q, "%d", x->nfq_queue);
-    char *chains[2][3] = { { "OUTPUT", "-o", EPSIL_NETNS_IFACE }, { "INPUT", "-i", EPSIL_NETNS_IFACE } };
-    for (int c = 0; c < 2; c++) {
-        if (!add && !(x->nfq_rules & (1 << c)))
+    char *const rule[] = { "-j", "NFQUEUE", "--queue-num", q, "--queue-bypass", NULL };
+    for (int dir = 0; dir < 2; dir++) {
+        if (!add && !(x->nfq_rules & (1 << dir)))
             continue;
-        /* -w: the xtables lock is one file for every namespace of the machine */
-        char *const av[] = { IP_BIN, "netns", "exec", x->ns, IPT_BIN, "-w", "5", add ? "-A" : "-D", chains[c][0],
-                             chains[c][1], chains[c][2], "-j", "NFQUEUE", "--queue-num", q, "--queue-bypass", NULL };
-        int rc = epsil_netns_exec(av, 0, add ? err : NULL);
+        int rc = veth_rule(x->ns, add, dir, rule, add ? err : NULL);
         if (add) {
             if (rc < 0)
                 return rc;
-            x->nfq_rules |= 1 << c;
+            x->nfq_rules |= 1 << dir;
         } else if (rc == 0)
-            x->nfq_rules &= ~(1 << c);
+            x->nfq_rules &= ~(1 << dir);
     }
     return 0;
-}
-
-/* wait up to timeout_ms for pid; 1 when reaped (*st set), 0 when still running */
-static int reap_within(pid_t pid, int timeout_ms, int *st)
-{
-    for (int t = 0;; t += 10) {
-        pid_t r = waitpid(pid, st, WNOHANG);
-        if (r == pid || (r < 0 && errno == ECHILD))
-            return 1;
-        if (t >= timeout_ms)
-            return 0;
-        struct timespec ts = { 0, 10000000L };
-        nanosleep(&ts, NULL);
-    }
 }
 
 /* rules out first (no packet is queued any more), then SIGTERM: it accepts what it holds and
@@ -604,13 +599,8 @@ static int netdelay_off(epsil_host *x, epsil_error *err)
             rc = epsil_fail(err, -EIO, "%s on host '%s' had exited during the fault (%s %d): packets were not "
                             "delayed after that", NETDELAY_NAME, x->name, WIFEXITED(st) ? "status" : "signal",
                             WIFEXITED(st) ? WEXITSTATUS(st) : WTERMSIG(st));
-        else {
-            kill(pid, SIGTERM);
-            if (!reap_within(pid, 3000, &st)) {
-                kill(pid, SIGKILL);
-                waitpid(pid, &st, 0);
-            }
-        }
+        else
+            epsil_child_stop(pid, SIGTERM, 3000000000LL, NULL);
     }
     x->nfq_pid = 0;
     x->nfq_rules = 0;
@@ -709,12 +699,9 @@ static int netdelay_start(epsil_host *x, int queue, double delay_ms, double jitt
         return 0;
     }
     int st = 0;
-    if (!reap_within(pid, 1000, &st)) {
-        kill(pid, SIGKILL);
-        waitpid(pid, &st, 0);
+    if (!epsil_child_stop(pid, 0, 1000000000LL, &st))
         return epsil_fail(err, -ETIMEDOUT, "%s in namespace %s did not bind NFQUEUE queue %d within 5 s", exe,
                           x->ns, queue);
-    }
     if (strncmp(line, "error: ", 7) == 0)
         return epsil_fail(err, -EIO, "%s in namespace %s: %s", NETDELAY_NAME, x->ns, line + 7);
     return epsil_fail(err, -EIO, "%s in namespace %s exited (%s %d) before binding NFQUEUE queue %d (ip netns exec "

@@ -411,20 +411,34 @@ int epsil_stack_stop(epsil_stack *st, epsil_error *err)
         dds_delete(st->pp);
     st->pp = st->w_rc = st->r_st = 0;
     if (st->roudi > 0) {
-        kill(st->roudi, SIGTERM);
-        int64_t until = epsil_now_ns() + 5000000000LL;
-        int s;
-        while (waitpid(st->roudi, &s, WNOHANG) != st->roudi) {
-            if (epsil_now_ns() > until) {
-                kill(st->roudi, SIGKILL);
-                waitpid(st->roudi, &s, 0);
-                break;
-            }
-            epsil_nap(20000000LL);
-        }
+        epsil_child_stop(st->roudi, SIGTERM, 5000000000LL, NULL);
         st->roudi = 0;
     }
     return rc;
+}
+
+int epsil_child_stop(pid_t pid, int sig, int64_t timeout_ns, int *status)
+{
+    int st = 0;
+    if (sig)
+        kill(pid, sig);
+    int64_t until = epsil_now_ns() + timeout_ns;
+    for (;;) {
+        pid_t r = waitpid(pid, &st, WNOHANG);
+        if (r == pid || (r < 0 && errno == ECHILD)) {
+            if (status)
+                *status = st;
+            return 1;
+        }
+        if (epsil_now_ns() > until)
+            break;
+        epsil_nap(10000000LL);
+    }
+    kill(pid, SIGKILL);
+    waitpid(pid, &st, 0);
+    if (status)
+        *status = st;
+    return 0;
 }
 
 void epsil_stack_free(epsil_stack *st)

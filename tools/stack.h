@@ -57,6 +57,11 @@ int epsil_mkdir_p(const char *path);
  * (e.g. CYCLONEDDS_URI); append: add to the log (a restart) instead of truncating it. */
 pid_t epsil_stack_spawn(char *const argv[], const char *log, const char *env_name, const char *env_value, int append);
 
+/* End child pid: send sig (0: none, it is ending by itself), wait up to timeout_ns, then
+ * SIGKILL. Returns 1 when it exited within the time, 0 when it had to be killed; *status
+ * (may be NULL) is its wait status. */
+int epsil_child_stop(pid_t pid, int sig, int64_t timeout_ns, int *status);
+
 /* The floor every timing figure is compared with: a bare 1 kHz clock_nanosleep(CLOCK_MONOTONIC)
  * loop in a child process (SCHED_FIFO at fifo if > 0) for duration_s, measured next to the stack
  * in the same run. late: wake-ups more than 1 ms late; missed: the whole periods those left
