@@ -198,6 +198,8 @@ void epsil_wake_init(epsil_wake *w)
     atomic_init(&w->arrivals, 0);
     atomic_init(&w->sleeping, 0);
     pthread_mutex_init(&w->lock, NULL);
+    w->on_arrival = NULL;
+    w->on_arrival_arg = NULL;
 }
 
 void epsil_wake_lock(epsil_wake *w)
@@ -236,6 +238,8 @@ static void on_data_available(dds_entity_t reader, void *arg)
     atomic_fetch_add(&w->arrivals, 1);
     if (atomic_load(&w->sleeping) && atomic_load(&in->wanted))
         futex(&w->arrivals, FUTEX_WAKE_PRIVATE, INT_MAX, NULL);
+    if (w->on_arrival)
+        w->on_arrival(w->on_arrival_arg);
 }
 
 int epsil_input_open(epsil_input *in, dds_entity_t pp, epsil_profile p, epsil_topic_id id, int only_key,
@@ -368,30 +372,48 @@ const void *epsil_input_latest(epsil_input *in, int key)
     return r;
 }
 
-const void *epsil_input_take_new(epsil_input *in, int key)
+/* The slot of the oldest kept seq above the last consumed one, else -1 (lock held). */
+static int oldest_new_locked(const epsil_input *in, int key)
+{
+    if (!in->have[key] || (in->consumed_any[key] && in->newest[key] <= in->consumed[key]))
+        return -1;
+    int best = -1;
+    for (int i = 0; i < EPSIL_INPUT_RING; i++) {
+        if (!in->slot_used[key][i])
+            continue;
+        uint64_t q = in->slot_seq[key][i];
+        if (in->consumed_any[key] && q <= in->consumed[key])
+            continue;
+        if (best < 0 || q < in->slot_seq[key][best])
+            best = i;
+    }
+    return best;
+}
+
+static const void *next_new(epsil_input *in, int key, int consume)
 {
     epsil_wake_lock(in->wake);
     const void *r = NULL;
-    if (in->have[key] && !(in->consumed_any[key] && in->newest[key] <= in->consumed[key])) {
-        /* the oldest kept seq above the last consumed one */
-        int best = -1;
-        for (int i = 0; i < EPSIL_INPUT_RING; i++) {
-            if (!in->slot_used[key][i])
-                continue;
-            uint64_t q = in->slot_seq[key][i];
-            if (in->consumed_any[key] && q <= in->consumed[key])
-                continue;
-            if (best < 0 || q < in->slot_seq[key][best])
-                best = i;
-        }
-        if (best >= 0) {
+    int best = oldest_new_locked(in, key);
+    if (best >= 0) {
+        if (consume) {
             in->consumed[key] = in->slot_seq[key][best];
             in->consumed_any[key] = 1;
-            r = copy_out(in, key, in->buf[key][best]);
         }
+        r = copy_out(in, key, in->buf[key][best]);
     }
     epsil_wake_unlock(in->wake);
     return r;
+}
+
+const void *epsil_input_take_new(epsil_input *in, int key)
+{
+    return next_new(in, key, 1);
+}
+
+const void *epsil_input_peek_new(epsil_input *in, int key)
+{
+    return next_new(in, key, 0);
 }
 
 void epsil_input_dds_status(epsil_input *in)
@@ -411,7 +433,7 @@ void epsil_input_dds_status(epsil_input *in)
     in->dds_missed_total += st.total_count_change;
 }
 
-static int has_all(epsil_input *in, uint64_t seq)
+int epsil_input_has_all(epsil_input *in, uint64_t seq)
 {
     epsil_wake_lock(in->wake);
     int all = 1;
@@ -461,9 +483,9 @@ int epsil_inputs_wait(epsil_input *const *ins, int n, uint64_t seq, int64_t dead
         int64_t now = epsil_now_ns();
         int np = 0;
         for (int i = 0; i < n; i++) {
-            if (!has_all(ins[i], seq)) {
+            if (!epsil_input_has_all(ins[i], seq)) {
                 epsil_input_poll(ins[i], now);
-                if (!has_all(ins[i], seq) && np < 8)
+                if (!epsil_input_has_all(ins[i], seq) && np < 8)
                     pending[np++] = ins[i];
             }
         }

@@ -82,7 +82,12 @@ typedef struct epsil_wake {
     _Atomic uint32_t arrivals;
     _Atomic int sleeping;
     pthread_mutex_t lock;         /* the inputs' rings and the monitor: the listeners take on */
-} epsil_wake;                     /* arrival (Cyclone's thread), the service reads (its own) */
+                                  /* arrival (Cyclone's thread), the service reads (its own) */
+    /* Called on the listener's thread after an arrival was kept, with the lock released (the
+     * service's step-on-arrival, dds/service.h); NULL: none. Set before the inputs open. */
+    void (*on_arrival)(void *arg);
+    void *on_arrival_arg;
+} epsil_wake;
 void epsil_wake_init(epsil_wake *w);
 /* Hold the wake's lock around any use of the monitor the inputs feed (NULL: no-op). The service
  * never calls into DDS while holding it, so the listener -> lock -> dds_take order is the only one. */
@@ -135,6 +140,10 @@ const void *epsil_input_latest(epsil_input *in, int key);
 /* The oldest kept sample newer than the last one returned (then marks it consumed), else NULL:
  * in order, none skipped while the ring holds them. */
 const void *epsil_input_take_new(epsil_input *in, int key);
+/* As epsil_input_take_new without marking it consumed. */
+const void *epsil_input_peek_new(epsil_input *in, int key);
+/* 1 if every kept key of the input has its sample of cycle seq. */
+int epsil_input_has_all(epsil_input *in, uint64_t seq);
 /* DDS requested-deadline-missed status into the monitor (net profile; no-op otherwise). */
 void epsil_input_dds_status(epsil_input *in);
 

@@ -8,6 +8,7 @@
 #include <string.h>
 #include <sys/prctl.h>
 #include <sys/signalfd.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "core/clock.h"
@@ -114,6 +115,8 @@ bad:
     return 2;
 }
 
+static void cycle_kick(void *arg);
+
 int epsil_svc_init(epsil_svc *s, const char *name, int instance, const epsil_svc_args *a, epsil_error *err)
 {
     memset(s, 0, sizeof *s);
@@ -126,6 +129,15 @@ int epsil_svc_init(epsil_svc *s, const char *name, int instance, const epsil_svc
     s->t_start_ns = epsil_now_ns();
     epsil_monitor_init(&s->mon);
     epsil_wake_init(&s->wake);
+    pthread_mutexattr_t ma;
+    pthread_mutexattr_init(&ma);
+    pthread_mutexattr_settype(&ma, PTHREAD_MUTEX_RECURSIVE);
+    pthread_mutex_init(&s->cycle_lock, &ma);
+    pthread_mutexattr_destroy(&ma);
+    atomic_init(&s->cycle_again, 0);
+    atomic_init(&s->exec_on, 0);
+    s->wake.on_arrival = cycle_kick;
+    s->wake.on_arrival_arg = s;
     int rc = epsil_profile_parse(a->profile, &s->profile, err);
     if (rc < 0)
         return rc;
@@ -262,6 +274,7 @@ static void poll_run_control(epsil_svc *s)
 
 int epsil_svc_poll(epsil_svc *s)
 {
+    pthread_mutex_lock(&s->cycle_lock);
     poll_signals(s);
     poll_run_control(s);
     int64_t now = epsil_now_ns();
@@ -278,7 +291,9 @@ int epsil_svc_poll(epsil_svc *s)
         if (s->next_status_ns < now)
             s->next_status_ns = now + 1000000000LL;
     }
-    return !s->stop;
+    int go = !s->stop;
+    pthread_mutex_unlock(&s->cycle_lock);
+    return go;
 }
 
 void epsil_svc_fini(epsil_svc *s)
@@ -373,4 +388,122 @@ int epsil_svc_wait_armed(epsil_svc *s, int64_t timeout_ns)
             epsil_nap(1000000LL);
     }
     return s->armed;
+}
+
+/* --- the cycle executor --------------------------------------------------------------------- */
+
+/* Run every cycle that is ready: its trigger sample is in and so are its companions, or their
+ * deadline has passed. cycle_lock held. */
+static void run_ready(epsil_svc *s)
+{
+    const epsil_cycle_spec *c = s->spec;
+    while (atomic_load(&s->exec_on) && !s->stop && s->cycle_rc == 0) {
+        const void *x = epsil_input_peek_new(c->trigger, c->key);
+        if (!x)
+            return;
+        uint64_t k = epsil_sample_seq(c->trigger->topic, x);
+        int all = 1;
+        for (int i = 0; i < c->n_comps && all; i++)
+            all = epsil_input_has_all(c->comps[i], k);
+        if (!all) {
+            if (!s->have_pending || s->pending_seq != k) {
+                s->have_pending = 1;
+                s->pending_seq = k;
+                s->pending_deadline_ns =
+                    epsil_svc_companion_deadline(s, epsil_sample_t_source(c->trigger->topic, x), c->fraction);
+            }
+            if (epsil_now_ns() < s->pending_deadline_ns)
+                return;
+        }
+        x = epsil_input_take_new(c->trigger, c->key);
+        if (s->have_pending && s->pending_seq == k)
+            s->next_deadline_ns = s->pending_deadline_ns + s->period_ns;
+        else
+            s->next_deadline_ns =
+                epsil_svc_companion_deadline(s, epsil_sample_t_source(c->trigger->topic, x), c->fraction) + s->period_ns;
+        s->have_pending = 0;
+        s->last_trigger_ns = epsil_now_ns();
+        int rc = c->fn(s, c->ctx, x);
+        if (rc < 0) {
+            s->cycle_rc = rc;
+            s->stop = 1;
+        }
+    }
+}
+
+/* On the listener's thread after an arrival (epsil_wake.on_arrival). The lock is only tried: a
+ * listener never waits for the service, and whoever holds the lock sees cycle_again and runs
+ * the cycle when it lets go. */
+static void cycle_kick(void *arg)
+{
+    epsil_svc *s = arg;
+    if (!atomic_load(&s->exec_on))
+        return;
+    atomic_store(&s->cycle_again, 1);
+    while (atomic_load(&s->cycle_again)) {
+        if (pthread_mutex_trylock(&s->cycle_lock) != 0)
+            return;
+        while (atomic_exchange(&s->cycle_again, 0))
+            run_ready(s);
+        pthread_mutex_unlock(&s->cycle_lock);
+    }
+}
+
+static int run_on_thread(epsil_svc *s, const epsil_cycle_spec *c)
+{
+    for (;;) {
+        const void *x = epsil_svc_wait_trigger(s, c->trigger, c->key);
+        if (!x)
+            break;
+        if (c->n_comps > 0)
+            epsil_inputs_wait((epsil_input *const *)c->comps, c->n_comps, epsil_sample_seq(c->trigger->topic, x),
+                              epsil_svc_companion_deadline(s, epsil_sample_t_source(c->trigger->topic, x), c->fraction));
+        pthread_mutex_lock(&s->cycle_lock);
+        int rc = c->fn(s, c->ctx, x);
+        pthread_mutex_unlock(&s->cycle_lock);
+        if (rc < 0) {
+            s->cycle_rc = rc;
+            break;
+        }
+    }
+    return s->cycle_rc;
+}
+
+int epsil_svc_run(epsil_svc *s, const epsil_cycle_spec *c)
+{
+    s->spec = c;
+    s->cycle_rc = 0;
+    s->have_pending = 0;
+    s->next_deadline_ns = 0;
+    if (s->lockstep || !s->params.dds.step_on_arrival)
+        return run_on_thread(s, c);
+    atomic_store(&s->exec_on, 1);
+    cycle_kick(s); /* what arrived before */
+    for (;;) {
+        int go = epsil_svc_poll(s); /* (takes the lock itself, recursively) */
+        pthread_mutex_lock(&s->cycle_lock);
+        run_ready(s); /* the cycles whose companion deadline passed, and any left to this thread */
+        /* once a period, at the moment the next cycle's companions are due: if one is late then,
+         * the cycle runs on time without any wake-up from the listener */
+        int64_t now = epsil_now_ns();
+        int64_t wake_at = now + s->period_ns;
+        if (s->have_pending && s->pending_deadline_ns < wake_at)
+            wake_at = s->pending_deadline_ns;
+        else if (s->next_deadline_ns > now && s->next_deadline_ns < wake_at)
+            wake_at = s->next_deadline_ns;
+        go = go && !s->stop && s->cycle_rc == 0;
+        pthread_mutex_unlock(&s->cycle_lock);
+        if (atomic_load(&s->cycle_again))
+            cycle_kick(s);
+        if (!go)
+            break;
+        if (wake_at > now) {
+            struct timespec ts = { .tv_sec = wake_at / 1000000000LL, .tv_nsec = wake_at % 1000000000LL };
+            clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL);
+        }
+    }
+    atomic_store(&s->exec_on, 0);
+    pthread_mutex_lock(&s->cycle_lock); /* a cycle under way on a listener ends first */
+    pthread_mutex_unlock(&s->cycle_lock);
+    return s->cycle_rc;
 }

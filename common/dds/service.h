@@ -9,6 +9,8 @@
 #ifndef EPSIL_DDS_SERVICE_H
 #define EPSIL_DDS_SERVICE_H
 
+#include <pthread.h>
+#include <stdatomic.h>
 #include <stdint.h>
 
 #include <dds/dds.h>
@@ -73,7 +75,44 @@ typedef struct epsil_svc {
     int64_t next_poll_ns, last_trigger_ns;
     int stats_reset;              /* set at the first arm: mains zero their own counters (then clear it) */
     int lockstep;                 /* --lockstep given */
+    /* the cycle executor (epsil_svc_run) */
+    pthread_mutex_t cycle_lock;   /* recursive; held by whoever runs a cycle or polls the service */
+    _Atomic int cycle_again;      /* an arrival found the lock taken: its holder runs the cycle */
+    _Atomic int exec_on;          /* epsil_svc_run is running cycles on arrival */
+    const struct epsil_cycle_spec *spec;
+    int cycle_rc;                 /* first negative return of the cycle function */
+    int have_pending;             /* a trigger sample waits for its companions ... */
+    uint64_t pending_seq;         /* ... of this cycle ... */
+    int64_t pending_deadline_ns;  /* ... until then */
+    int64_t next_deadline_ns;     /* the companion deadline the next cycle will have (guess) */
 } epsil_svc;
+
+/* One cycle of a data-triggered service (rack-fusion, vehicle-gateway, shaper, controllers):
+ * trigger is the trigger input's sample of cycle k; the companions are read through their
+ * inputs' accessors (a missing one is late: the step holds it). It runs with the service's cycle
+ * lock held, either on Cyclone's listener thread that delivered the last input of the cycle or
+ * on the service's own thread (companion deadline passed, --lockstep, [dds] step_on_arrival = 0),
+ * never two at a time. Returns 0, or a negative errno that stops the service. */
+typedef int (*epsil_cycle_fn)(epsil_svc *s, void *ctx, const void *trigger);
+
+typedef struct epsil_cycle_spec {
+    epsil_input *trigger;         /* the input whose sample k starts cycle k */
+    int key;                      /* its key (side), 0 if unkeyed */
+    epsil_input *comps[4];        /* needed for cycle k; the one expected last first */
+    int n_comps;
+    double fraction;              /* companion deadline, fraction of the period (epsil_svc_companion_deadline) */
+    epsil_cycle_fn fn;
+    void *ctx;
+} epsil_cycle_spec;
+
+/* Run the service's cycles until it must stop. With [dds] step_on_arrival = 1 (default; not
+ * --lockstep) a cycle runs as soon as its last input arrives, inside the data-available listener
+ * that took it: one thread wake-up per hop instead of two (listener, then a futex wake of the
+ * service's thread). The service's thread then only polls once a period (signals, RunControl,
+ * monitor, status) and runs the cycles whose companion deadline passed. Otherwise the thread
+ * waits for the trigger and its companions and runs the cycle itself. Returns 0 or the cycle
+ * function's error. */
+int epsil_svc_run(epsil_svc *s, const epsil_cycle_spec *spec);
 
 /* --lockstep (same answer as `epsil sim`, tools/lockstep.c): rig-sim does not pace on the clock,
  * it starts cycle 0 once armed and steps k -> k+1 when both ActuatorCommand[k] and

@@ -1,7 +1,8 @@
 /* epsil-actuator-controller --side left|right: triggered by this side's ActuatorFeedback[k]
  * (straight from rig-sim, the clock), waits for TieRodCommand[k] and RackState[k] up to most of the
- * period, steps the controller (a missing input is NULL: hold, count; after stale_limit_cycles the
- * step ramps the force to zero and leaves state 10) and publishes ActuatorCommand[k].
+ * period (epsil_svc_run: the step runs on the arrival of the last of them), steps the controller
+ * (a missing input is NULL: hold, count; after stale_limit_cycles the step ramps the force to
+ * zero and leaves state 10) and publishes ActuatorCommand[k].
  * RunControl arm/disarm drives the FSM; each new arm is presented as a rising edge on a fresh cycle. */
 #include <string.h>
 
@@ -38,6 +39,85 @@ static const void *companion(epsil_input *in, uint64_t k, int lockstep, uint64_t
     return x;
 }
 
+typedef struct ctl_svc {
+    int side;
+    epsil_actctl *ctl;
+    epsil_input *in_tgt, *in_rack;
+    dds_entity_t w_cmd;
+    uint64_t arms_seen, used_tgt, used_rack, trips_logged;
+    int have_tgt, have_rack, edge, last_state;
+} ctl_svc;
+
+static int ctl_cycle(epsil_svc *s, void *ctx, const void *trigger)
+{
+    ctl_svc *c = ctx;
+    const epsil_ActuatorFeedback *fb = trigger;
+    int64_t t0 = epsil_now_ns();
+    uint64_t k = fb->seq;
+    epsil_actctl_inputs in = {
+        .target = companion(c->in_tgt, k, s->lockstep, &c->used_tgt, &c->have_tgt),
+        .rack = companion(c->in_rack, k, s->lockstep, &c->used_rack, &c->have_rack),
+        .fb = fb,
+        .arm = s->armed,
+    };
+    /* a new arm is presented as an edge: arm low for a cycle, then rising on the first cycle
+     * whose inputs are all fresh (an edge on a stale cycle would be refused and lost) */
+    if (s->lockstep) {
+        /* as tools/lockstep.c: armed from cycle 0 on (rig-sim starts cycle 0 after the arm) */
+        if (!s->armed)
+            epsil_svc_wait_armed(s, EPSIL_LOCKSTEP_WAIT_NS);
+        in.arm = s->armed;
+        c->arms_seen = s->arm_count;
+    } else if (s->arm_count != c->arms_seen) {
+        c->arms_seen = s->arm_count;
+        c->edge = 1;
+    }
+    if (s->lockstep) {
+        /* no edge cycle */
+    } else if (c->edge == 1) {
+        in.arm = 0;
+        c->edge = 2;
+    } else if (c->edge == 2) {
+        if (in.arm && !(in.target && in.rack))
+            in.arm = 0;
+        else
+            c->edge = 0;
+    }
+    epsil_ActuatorCommand cmd;
+    memset(&cmd, 0, sizeof cmd);
+    int rc = epsil_actctl_step(c->ctl, &in, &cmd);
+    if (rc < 0) {
+        epsil_errorf(TAG, "side %s: controller step %llu failed: %d", c->side ? "right" : "left",
+                     (unsigned long long)k, rc);
+        return rc;
+    }
+    cmd.side = (uint8_t)c->side;
+    cmd.seq = k;
+    cmd.t_source_ns = fb->t_source_ns;
+    epsil_write(c->w_cmd, &cmd);
+    s->counters.cycles++;
+    int st = epsil_actctl_state(c->ctl);
+    s->counters.state = (uint8_t)st;
+    if (st != c->last_state) {
+        epsil_info(TAG, "side %s: state %d -> %d (cycle %llu)", c->side ? "right" : "left", c->last_state, st,
+                   (unsigned long long)k);
+        c->last_state = st;
+        const epsil_actctl_trip *trip = epsil_actctl_last_trip(c->ctl);
+        if (trip && trip->count != c->trips_logged) {
+            char why[320];
+            epsil_actctl_trip_format(trip, why, sizeof why);
+            if (trip->fault == EPSIL_FSM_FAULT_DISARM)
+                epsil_info(TAG, "side %s: %s, ramping to zero", c->side ? "right" : "left", why);
+            else
+                epsil_warn(TAG, "side %s: tripped to 0, ramping to zero: %s", c->side ? "right" : "left", why);
+            c->trips_logged = trip->count;
+        }
+    }
+    if (epsil_now_ns() - t0 > s->period_ns)
+        s->counters.overruns++;
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     epsil_svc_args args;
@@ -71,83 +151,10 @@ int main(int argc, char **argv)
     epsil_svc_ready(&s);
     s.counters.state = (uint8_t)epsil_actctl_state(ctl);
 
-    uint64_t arms_seen = 0, used_tgt = 0, used_rack = 0;
-    int have_tgt = 0, have_rack = 0;
-    int edge = 0;
-    int last_state = -1;
-    uint64_t trips_logged = 0;
-    int exit_code = 0;
-    for (;;) {
-        const epsil_ActuatorFeedback *fb = epsil_svc_wait_trigger(&s, &in_fb, side);
-        if (!fb)
-            break;
-        int64_t t0 = epsil_now_ns();
-        uint64_t k = fb->seq;
-        epsil_input *comp[2] = { &in_tgt, &in_rack };
-        epsil_inputs_wait(comp, 2, k, epsil_svc_companion_deadline(&s, fb->t_source_ns, COMPANION_FRACTION));
-        epsil_actctl_inputs in = {
-            .target = companion(&in_tgt, k, s.lockstep, &used_tgt, &have_tgt),
-            .rack = companion(&in_rack, k, s.lockstep, &used_rack, &have_rack),
-            .fb = fb,
-            .arm = s.armed,
-        };
-        /* a new arm is presented as an edge: arm low for a cycle, then rising on the first cycle
-         * whose inputs are all fresh (an edge on a stale cycle would be refused and lost) */
-        if (s.lockstep) {
-            /* as tools/lockstep.c: armed from cycle 0 on (rig-sim starts cycle 0 after the arm) */
-            if (!s.armed)
-                epsil_svc_wait_armed(&s, EPSIL_LOCKSTEP_WAIT_NS);
-            in.arm = s.armed;
-            arms_seen = s.arm_count;
-        } else if (s.arm_count != arms_seen) {
-            arms_seen = s.arm_count;
-            edge = 1;
-        }
-        if (s.lockstep) {
-            /* no edge cycle */
-        } else if (edge == 1) {
-            in.arm = 0;
-            edge = 2;
-        } else if (edge == 2) {
-            if (in.arm && !(in.target && in.rack))
-                in.arm = 0;
-            else
-                edge = 0;
-        }
-        epsil_ActuatorCommand cmd;
-        memset(&cmd, 0, sizeof cmd);
-        rc = epsil_actctl_step(ctl, &in, &cmd);
-        if (rc < 0) {
-            epsil_errorf(TAG, "side %s: controller step %llu failed: %d", side ? "right" : "left",
-                         (unsigned long long)k, rc);
-            exit_code = 1;
-            break;
-        }
-        cmd.side = (uint8_t)side;
-        cmd.seq = k;
-        cmd.t_source_ns = fb->t_source_ns;
-        epsil_write(w_cmd, &cmd);
-        s.counters.cycles++;
-        int st = epsil_actctl_state(ctl);
-        s.counters.state = (uint8_t)st;
-        if (st != last_state) {
-            epsil_info(TAG, "side %s: state %d -> %d (cycle %llu)", side ? "right" : "left", last_state, st,
-                       (unsigned long long)k);
-            last_state = st;
-            const epsil_actctl_trip *trip = epsil_actctl_last_trip(ctl);
-            if (trip && trip->count != trips_logged) {
-                char why[320];
-                epsil_actctl_trip_format(trip, why, sizeof why);
-                if (trip->fault == EPSIL_FSM_FAULT_DISARM)
-                    epsil_info(TAG, "side %s: %s, ramping to zero", side ? "right" : "left", why);
-                else
-                    epsil_warn(TAG, "side %s: tripped to 0, ramping to zero: %s", side ? "right" : "left", why);
-                trips_logged = trip->count;
-            }
-        }
-        if (epsil_now_ns() - t0 > s.period_ns)
-            s.counters.overruns++;
-    }
+    ctl_svc c = { .side = side, .ctl = ctl, .in_tgt = &in_tgt, .in_rack = &in_rack, .w_cmd = w_cmd, .last_state = -1 };
+    epsil_cycle_spec spec = { .trigger = &in_fb, .key = side, .comps = { &in_tgt, &in_rack }, .n_comps = 2,
+                              .fraction = COMPANION_FRACTION, .fn = ctl_cycle, .ctx = &c };
+    int exit_code = epsil_svc_run(&s, &spec) < 0 ? 1 : 0;
     epsil_svc_fini(&s);
     epsil_actctl_free(ctl);
     return exit_code;

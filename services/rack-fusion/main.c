@@ -1,6 +1,7 @@
 /* epsil-rack-fusion: RigSensors[k] (trigger) + ActuatorFeedback[k] left/right -> RackState[k].
- * Data-triggered: poll for the sensors, wait briefly for both feedbacks of the same cycle; a side
- * still missing at the deadline is passed as NULL (the step holds it, the monitor counts it). */
+ * Data-triggered (epsil_svc_run): the cycle runs once the sensors and both feedbacks of cycle k are
+ * in; a side still missing at the deadline is passed as NULL (the step holds it, the monitor
+ * counts it). */
 #include <string.h>
 
 #include "core/clock.h"
@@ -10,6 +11,35 @@
 
 #define TAG "rack-fusion"
 #define COMPANION_FRACTION 0.30 /* of the period after the sensors' stamp */
+
+typedef struct fusion_svc {
+    epsil_fusion *fu;
+    epsil_input *in_fb;
+    dds_entity_t w_rack;
+} fusion_svc;
+
+static int fusion_cycle(epsil_svc *s, void *ctx, const void *trigger)
+{
+    fusion_svc *f = ctx;
+    const epsil_RigSensors *sens = trigger;
+    int64_t t0 = epsil_now_ns();
+    uint64_t k = sens->seq;
+    epsil_RackState rack;
+    memset(&rack, 0, sizeof rack);
+    int rc = epsil_fusion_step(f->fu, sens, epsil_input_get(f->in_fb, 0, k), epsil_input_get(f->in_fb, 1, k), &rack);
+    if (rc < 0) {
+        epsil_errorf(TAG, "fusion step %llu failed: %d", (unsigned long long)k, rc);
+        return rc;
+    }
+    rack.seq = k;
+    rack.t_source_ns = sens->t_source_ns;
+    epsil_write(f->w_rack, &rack);
+    s->counters.cycles++;
+    s->counters.state = EPSIL_SVC_STATE_RUNNING;
+    if (epsil_now_ns() - t0 > s->period_ns)
+        s->counters.overruns++;
+    return 0;
+}
 
 int main(int argc, char **argv)
 {
@@ -40,31 +70,10 @@ int main(int argc, char **argv)
     }
     epsil_svc_ready(&s);
 
-    int exit_code = 0;
-    for (;;) {
-        const epsil_RigSensors *sens = epsil_svc_wait_trigger(&s, &in_sens, 0);
-        if (!sens)
-            break;
-        int64_t t0 = epsil_now_ns();
-        uint64_t k = sens->seq;
-        epsil_input *comp[1] = { &in_fb };
-        epsil_inputs_wait(comp, 1, k, epsil_svc_companion_deadline(&s, sens->t_source_ns, COMPANION_FRACTION));
-        epsil_RackState rack;
-        memset(&rack, 0, sizeof rack);
-        rc = epsil_fusion_step(fu, sens, epsil_input_get(&in_fb, 0, k), epsil_input_get(&in_fb, 1, k), &rack);
-        if (rc < 0) {
-            epsil_errorf(TAG, "fusion step %llu failed: %d", (unsigned long long)k, rc);
-            exit_code = 1;
-            break;
-        }
-        rack.seq = k;
-        rack.t_source_ns = sens->t_source_ns;
-        epsil_write(w_rack, &rack);
-        s.counters.cycles++;
-        s.counters.state = EPSIL_SVC_STATE_RUNNING;
-        if (epsil_now_ns() - t0 > s.period_ns)
-            s.counters.overruns++;
-    }
+    fusion_svc f = { .fu = fu, .in_fb = &in_fb, .w_rack = w_rack };
+    epsil_cycle_spec spec = { .trigger = &in_sens, .key = 0, .comps = { &in_fb }, .n_comps = 1,
+                              .fraction = COMPANION_FRACTION, .fn = fusion_cycle, .ctx = &f };
+    int exit_code = epsil_svc_run(&s, &spec) < 0 ? 1 : 0;
     s.counters.state = EPSIL_SVC_STATE_STOPPING;
     epsil_svc_fini(&s);
     epsil_fusion_free(fu);

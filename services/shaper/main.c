@@ -14,6 +14,58 @@
 #define TAG "shaper"
 #define COMPANION_FRACTION 0.65
 
+typedef struct shaper_svc {
+    epsil_shaper *sh;
+    epsil_input *in_rack, *in_acmd;
+    dds_entity_t w_cmd;
+    int track;                    /* --lockstep with the shaper enabled: the pre-roll */
+    epsil_preroll pr;
+} shaper_svc;
+
+static int shaper_cycle(epsil_svc *s, void *ctx, const void *trigger)
+{
+    shaper_svc *p = ctx;
+    const epsil_TieRodTarget *tgt = trigger;
+    int64_t t0 = epsil_now_ns();
+    uint64_t k = tgt->seq;
+    epsil_TieRodCommand cmd;
+    memset(&cmd, 0, sizeof cmd);
+    int preroll = 0, rc;
+    if (p->track && !p->pr.done) {
+        int st[2] = { -1, -1 };
+        if (k > 0) {
+            epsil_input *c1[1] = { p->in_acmd };
+            epsil_inputs_wait(c1, 1, k - 1, epsil_now_ns() + EPSIL_LOCKSTEP_WAIT_NS);
+            for (int i = 0; i < 2; i++) {
+                const epsil_ActuatorCommand *c = epsil_input_get(p->in_acmd, i, k - 1);
+                st[i] = c ? c->fsm_state : -1;
+            }
+        }
+        preroll = !epsil_preroll_step(&p->pr, k, st[0], st[1]);
+    } else if (p->track) {
+        epsil_input_poll(p->in_acmd, epsil_now_ns());
+    }
+    if (preroll) {
+        cmd.force_left_N = tgt->force_left_N;
+        cmd.force_right_N = tgt->force_right_N;
+        rc = 0;
+    } else {
+        rc = epsil_shaper_step(p->sh, tgt, epsil_input_get(p->in_rack, 0, k), &cmd);
+    }
+    if (rc < 0) {
+        epsil_errorf(TAG, "shaper step %llu failed: %d", (unsigned long long)k, rc);
+        return rc;
+    }
+    cmd.seq = k;
+    cmd.t_source_ns = tgt->t_source_ns;
+    epsil_write(p->w_cmd, &cmd);
+    s->counters.cycles++;
+    s->counters.state = EPSIL_SVC_STATE_RUNNING;
+    if (epsil_now_ns() - t0 > s->period_ns)
+        s->counters.overruns++;
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     epsil_svc_args args;
@@ -49,56 +101,13 @@ int main(int argc, char **argv)
         epsil_svc_fini(&s);
         return 1;
     }
-    epsil_preroll pr;
-    epsil_preroll_init(&pr, s.params.sim.dt_s);
+    shaper_svc p = { .sh = sh, .in_rack = &in_rack, .in_acmd = track ? &in_acmd : NULL, .w_cmd = w_cmd, .track = track };
+    epsil_preroll_init(&p.pr, s.params.sim.dt_s);
     epsil_svc_ready(&s);
 
-    int exit_code = 0;
-    for (;;) {
-        const epsil_TieRodTarget *tgt = epsil_svc_wait_trigger(&s, &in_tgt, 0);
-        if (!tgt)
-            break;
-        int64_t t0 = epsil_now_ns();
-        uint64_t k = tgt->seq;
-        epsil_input *comp[1] = { &in_rack };
-        epsil_inputs_wait(comp, 1, k, epsil_svc_companion_deadline(&s, tgt->t_source_ns, COMPANION_FRACTION));
-        epsil_TieRodCommand cmd;
-        memset(&cmd, 0, sizeof cmd);
-        int preroll = 0;
-        if (track && !pr.done) {
-            int st[2] = { -1, -1 };
-            if (k > 0) {
-                epsil_input *c1[1] = { &in_acmd };
-                epsil_inputs_wait(c1, 1, k - 1, epsil_now_ns() + EPSIL_LOCKSTEP_WAIT_NS);
-                for (int i = 0; i < 2; i++) {
-                    const epsil_ActuatorCommand *c = epsil_input_get(&in_acmd, i, k - 1);
-                    st[i] = c ? c->fsm_state : -1;
-                }
-            }
-            preroll = !epsil_preroll_step(&pr, k, st[0], st[1]);
-        } else if (track) {
-            epsil_input_poll(&in_acmd, epsil_now_ns());
-        }
-        if (preroll) {
-            cmd.force_left_N = tgt->force_left_N;
-            cmd.force_right_N = tgt->force_right_N;
-            rc = 0;
-        } else {
-            rc = epsil_shaper_step(sh, tgt, epsil_input_get(&in_rack, 0, k), &cmd);
-        }
-        if (rc < 0) {
-            epsil_errorf(TAG, "shaper step %llu failed: %d", (unsigned long long)k, rc);
-            exit_code = 1;
-            break;
-        }
-        cmd.seq = k;
-        cmd.t_source_ns = tgt->t_source_ns;
-        epsil_write(w_cmd, &cmd);
-        s.counters.cycles++;
-        s.counters.state = EPSIL_SVC_STATE_RUNNING;
-        if (epsil_now_ns() - t0 > s.period_ns)
-            s.counters.overruns++;
-    }
+    epsil_cycle_spec spec = { .trigger = &in_tgt, .key = 0, .comps = { &in_rack }, .n_comps = 1,
+                              .fraction = COMPANION_FRACTION, .fn = shaper_cycle, .ctx = &p };
+    int exit_code = epsil_svc_run(&s, &spec) < 0 ? 1 : 0;
     s.counters.state = EPSIL_SVC_STATE_STOPPING;
     epsil_svc_fini(&s);
     epsil_shaper_free(sh);

@@ -17,6 +17,108 @@
 
 #define TAG "vehicle-gateway"
 
+typedef struct gw_svc {
+    epsil_gateway *gw;
+    char manoeuvre[64];
+    double duration_s;
+    epsil_input *in_acmd;         /* --lockstep: the controllers' states for the pre-roll */
+    dds_entity_t w_tgt, w_veh, w_drv;
+    epsil_DriverCommand drv0;     /* the manoeuvre's first command, answered until it runs */
+    int running, switched, have_hold;
+    double hold_N[2];
+    epsil_preroll pr;
+    epsil_error err;
+} gw_svc;
+
+static int gw_cycle(epsil_svc *s, void *ctx, const void *trigger)
+{
+    gw_svc *g = ctx;
+    const epsil_RackState *rack = trigger;
+    if (s->lockstep && !s->armed)
+        epsil_svc_wait_armed(s, EPSIL_LOCKSTEP_WAIT_NS);
+    if (!g->switched && s->armed) {
+        g->switched = 1;
+        if (s->rc.manoeuvre[0] && strcmp(s->rc.manoeuvre, g->manoeuvre) != 0) {
+            epsil_gateway *g2 = NULL;
+            double dur = s->rc.duration_s > 0 ? s->rc.duration_s : g->duration_s;
+            if (epsil_gateway_new(&s->params, s->rc.manoeuvre, dur, &g2, &g->err) < 0) {
+                epsil_errorf(TAG, "manoeuvre '%s' from run control: %s; keeping %s", s->rc.manoeuvre, g->err.msg,
+                             g->manoeuvre);
+                g->err.code = 0;
+            } else {
+                epsil_gateway_free(g->gw);
+                g->gw = g2;
+                snprintf(g->manoeuvre, sizeof g->manoeuvre, "%s", s->rc.manoeuvre);
+                epsil_gateway_first_command(g->gw, &g->drv0);
+                g->duration_s = dur;
+            }
+        }
+        if (!s->lockstep) {
+            g->running = 1;
+            epsil_info(TAG, "manoeuvre %s started", g->manoeuvre);
+        }
+    }
+    if (s->lockstep && !g->have_hold) {
+        /* tools/lockstep.c: a throwaway gateway stepped once from the first rack state */
+        epsil_gateway_preroll_hold(&s->params, g->manoeuvre, g->duration_s, rack, g->hold_N, &g->err);
+        g->have_hold = 1;
+        epsil_info(TAG, "lockstep: pre-roll from cycle %llu holds %.1f / %.1f N", (unsigned long long)rack->seq,
+                   g->hold_N[0], g->hold_N[1]);
+    }
+    if (s->lockstep && g->running)
+        epsil_input_poll(g->in_acmd, epsil_now_ns()); /* keep the row's counts live */
+    if (s->lockstep && !g->running) {
+        int st[2] = { -1, -1 };
+        if (rack->seq > 0) {
+            epsil_input *comp[1] = { g->in_acmd };
+            epsil_inputs_wait(comp, 1, rack->seq - 1, epsil_now_ns() + EPSIL_LOCKSTEP_WAIT_NS);
+            for (int i = 0; i < 2; i++) {
+                const epsil_ActuatorCommand *c = epsil_input_get(g->in_acmd, i, rack->seq - 1);
+                st[i] = c ? c->fsm_state : -1;
+            }
+        }
+        if (epsil_preroll_step(&g->pr, rack->seq, st[0], st[1])) {
+            g->running = 1;
+            epsil_info(TAG, "manoeuvre %s started (lockstep, cycle %llu)", g->manoeuvre, (unsigned long long)rack->seq);
+        }
+    }
+    int64_t t0 = epsil_now_ns();
+    uint64_t k = rack->seq;
+    epsil_TieRodTarget tgt;
+    epsil_VehicleState veh;
+    epsil_DriverCommand drv;
+    memset(&tgt, 0, sizeof tgt);
+    memset(&veh, 0, sizeof veh);
+    if (g->running) {
+        memset(&drv, 0, sizeof drv);
+        int rc = epsil_gateway_step(g->gw, rack, &tgt, &veh, &drv);
+        if (rc < 0) {
+            epsil_errorf(TAG, "gateway step %llu failed: %d", (unsigned long long)k, rc);
+            return rc;
+        }
+    } else if (s->lockstep) {
+        drv = g->drv0; /* the pre-roll: initial forces, nothing else (tools/lockstep.c's hold) */
+        tgt.force_left_N = g->hold_N[0];
+        tgt.force_right_N = g->hold_N[1];
+    } else {
+        drv = g->drv0;
+        tgt.vehicle_speed_mps = g->drv0.vehicle_speed_mps;
+        tgt.sw_angle_rad = g->drv0.sw_angle_rad;
+        veh.speed_mps = g->drv0.vehicle_speed_mps;
+    }
+    tgt.seq = veh.seq = k;
+    drv.seq = k + 1;
+    tgt.t_source_ns = veh.t_source_ns = drv.t_source_ns = rack->t_source_ns;
+    epsil_write(g->w_tgt, &tgt);
+    epsil_write(g->w_drv, &drv);
+    epsil_write(g->w_veh, &veh);
+    s->counters.cycles++;
+    s->counters.state = g->running ? EPSIL_SVC_STATE_RUNNING : EPSIL_SVC_STATE_WAITING;
+    if (epsil_now_ns() - t0 > s->period_ns)
+        s->counters.overruns++;
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     epsil_svc_args args;
@@ -48,16 +150,14 @@ int main(int argc, char **argv)
         epsil_svc_fini(&s);
         return 1;
     }
-    epsil_DriverCommand drv0;
-    memset(&drv0, 0, sizeof drv0);
-    epsil_gateway_first_command(gw, &drv0);
-    drv0.t_source_ns = epsil_now_ns();
-    epsil_write(w_drv, &drv0);
+    gw_svc g = { .gw = gw, .duration_s = args.duration_s, .w_tgt = w_tgt, .w_veh = w_veh, .w_drv = w_drv };
+    snprintf(g.manoeuvre, sizeof g.manoeuvre, "%s", manoeuvre);
+    epsil_gateway_first_command(gw, &g.drv0);
+    g.drv0.t_source_ns = epsil_now_ns();
+    epsil_write(w_drv, &g.drv0);
     epsil_svc_ready(&s);
     epsil_info(TAG, "manoeuvre %s (%.1f s), waiting for arm", manoeuvre, epsil_gateway_duration(gw));
 
-    int running = 0, switched = 0;
-    int exit_code = 0;
     epsil_input in_acmd;
     if (s.lockstep && epsil_svc_input(&s, &in_acmd, EPSIL_T_ACTUATOR_COMMAND, -1, &err) < 0) {
         epsil_errorf(TAG, "%s", err.msg);
@@ -65,100 +165,12 @@ int main(int argc, char **argv)
         epsil_gateway_free(gw);
         return 1;
     }
-    epsil_preroll pr;
-    epsil_preroll_init(&pr, s.params.sim.dt_s);
-    int have_hold = 0;
-    double hold_N[2] = { 0.0, 0.0 };
-    for (;;) {
-        const epsil_RackState *rack = epsil_svc_wait_trigger(&s, &in_rack, 0);
-        if (!rack)
-            break;
-        if (s.lockstep && !s.armed)
-            epsil_svc_wait_armed(&s, EPSIL_LOCKSTEP_WAIT_NS);
-        if (!switched && s.armed) {
-            switched = 1;
-            if (s.rc.manoeuvre[0] && strcmp(s.rc.manoeuvre, manoeuvre) != 0) {
-                epsil_gateway *g2 = NULL;
-                double dur = s.rc.duration_s > 0 ? s.rc.duration_s : args.duration_s;
-                if (epsil_gateway_new(&s.params, s.rc.manoeuvre, dur, &g2, &err) < 0) {
-                    epsil_errorf(TAG, "manoeuvre '%s' from run control: %s; keeping %s", s.rc.manoeuvre, err.msg,
-                                 manoeuvre);
-                    err.code = 0;
-                } else {
-                    epsil_gateway_free(gw);
-                    gw = g2;
-                    snprintf(manoeuvre, sizeof manoeuvre, "%s", s.rc.manoeuvre);
-                    epsil_gateway_first_command(gw, &drv0);
-                    args.duration_s = dur;
-                }
-            }
-            if (!s.lockstep) {
-                running = 1;
-                epsil_info(TAG, "manoeuvre %s started", manoeuvre);
-            }
-        }
-        if (s.lockstep && !have_hold) {
-            /* tools/lockstep.c: a throwaway gateway stepped once from the first rack state */
-            epsil_gateway_preroll_hold(&s.params, manoeuvre, args.duration_s, rack, hold_N, &err);
-            have_hold = 1;
-            epsil_info(TAG, "lockstep: pre-roll from cycle %llu holds %.1f / %.1f N", (unsigned long long)rack->seq,
-                       hold_N[0], hold_N[1]);
-        }
-        if (s.lockstep && running)
-            epsil_input_poll(&in_acmd, epsil_now_ns()); /* keep the row's counts live */
-        if (s.lockstep && !running) {
-            int st[2] = { -1, -1 };
-            if (rack->seq > 0) {
-                epsil_input *comp[1] = { &in_acmd };
-                epsil_inputs_wait(comp, 1, rack->seq - 1, epsil_now_ns() + EPSIL_LOCKSTEP_WAIT_NS);
-                for (int i = 0; i < 2; i++) {
-                    const epsil_ActuatorCommand *c = epsil_input_get(&in_acmd, i, rack->seq - 1);
-                    st[i] = c ? c->fsm_state : -1;
-                }
-            }
-            if (epsil_preroll_step(&pr, rack->seq, st[0], st[1])) {
-                running = 1;
-                epsil_info(TAG, "manoeuvre %s started (lockstep, cycle %llu)", manoeuvre, (unsigned long long)rack->seq);
-            }
-        }
-        int64_t t0 = epsil_now_ns();
-        uint64_t k = rack->seq;
-        epsil_TieRodTarget tgt;
-        epsil_VehicleState veh;
-        epsil_DriverCommand drv;
-        memset(&tgt, 0, sizeof tgt);
-        memset(&veh, 0, sizeof veh);
-        if (running) {
-            memset(&drv, 0, sizeof drv);
-            rc = epsil_gateway_step(gw, rack, &tgt, &veh, &drv);
-            if (rc < 0) {
-                epsil_errorf(TAG, "gateway step %llu failed: %d", (unsigned long long)k, rc);
-                exit_code = 1;
-                break;
-            }
-        } else if (s.lockstep) {
-            drv = drv0; /* the pre-roll: initial forces, nothing else (tools/lockstep.c's hold) */
-            tgt.force_left_N = hold_N[0];
-            tgt.force_right_N = hold_N[1];
-        } else {
-            drv = drv0;
-            tgt.vehicle_speed_mps = drv0.vehicle_speed_mps;
-            tgt.sw_angle_rad = drv0.sw_angle_rad;
-            veh.speed_mps = drv0.vehicle_speed_mps;
-        }
-        tgt.seq = veh.seq = k;
-        drv.seq = k + 1;
-        tgt.t_source_ns = veh.t_source_ns = drv.t_source_ns = rack->t_source_ns;
-        epsil_write(w_tgt, &tgt);
-        epsil_write(w_drv, &drv);
-        epsil_write(w_veh, &veh);
-        s.counters.cycles++;
-        s.counters.state = running ? EPSIL_SVC_STATE_RUNNING : EPSIL_SVC_STATE_WAITING;
-        if (epsil_now_ns() - t0 > s.period_ns)
-            s.counters.overruns++;
-    }
+    g.in_acmd = s.lockstep ? &in_acmd : NULL;
+    epsil_preroll_init(&g.pr, s.params.sim.dt_s);
+    epsil_cycle_spec spec = { .trigger = &in_rack, .key = 0, .n_comps = 0, .fn = gw_cycle, .ctx = &g };
+    int exit_code = epsil_svc_run(&s, &spec) < 0 ? 1 : 0;
     s.counters.state = EPSIL_SVC_STATE_STOPPING;
     epsil_svc_fini(&s);
-    epsil_gateway_free(gw);
+    epsil_gateway_free(g.gw);
     return exit_code;
 }

@@ -46,6 +46,16 @@ test('security', test_security,
           '--deploy', meson.project_source_root() / 'deploy', '--domain', '71'],
   suite : 'integration', timeout : 120, is_parallel : false)
 
+# the cycle executor (dds/service.h epsil_svc_run) in one process over real DDS: every cycle once
+# and in order whatever order its inputs come in, complete cycles stepped on arrival (or on the
+# service's thread with [dds] step_on_arrival = 0), a missing companion's cycle at its deadline
+test_executor = executable('test_executor', 'test_executor.c',
+  include_directories : top_inc,
+  dependencies : [edds_dep, core_dep, dependency('threads')])
+test('executor', test_executor, args : ['--domain', '72'],
+  env : ['EPSIL_DEPLOY_DIR=' + (meson.project_source_root() / 'deploy')],
+  suite : 'integration', timeout : 60, is_parallel : false)
+
 # same answer two ways (helper Q, issue item 9): the services with --lockstep over DDS, recorded
 # and exported, against `epsil sim` on the same manoeuvre and seed, cycle by cycle (no tolerance).
 # net always; shm too (it starts iox-roudi itself when none is running).
