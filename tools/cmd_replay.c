@@ -491,7 +491,7 @@ static int publish(epsil_recording *r, const char *profile, int domain, double s
                     memcpy(buf, row, ti->size);
                     if (!keep_time)
                         memcpy(buf + ti->t_source_offset, &now, sizeof now);
-                    epsil_write(wr[t], buf);
+                    epsil_write(wr[t], buf, ti->size);
                     published++;
                     cur[t]++;
                 }

@@ -11,6 +11,8 @@
 #include <time.h>
 #include <unistd.h>
 
+#include <dds/ddsc/dds_loan_api.h>
+
 #include "core/clock.h"
 #include "epsil_control.h"
 #include "epsil_health.h"
@@ -116,9 +118,16 @@ dds_entity_t epsil_recorder_reader_create(dds_entity_t pp, epsil_profile p, epsi
     return create_ep(pp, p, id, 0, 1, err);
 }
 
-int epsil_write(dds_entity_t wr, const void *sample)
+int epsil_write(dds_entity_t wr, const void *sample, size_t size)
 {
-    dds_return_t rc = dds_write(wr, sample);
+    dds_return_t rc;
+    void *chunk = NULL;
+    if (dds_is_loan_available(wr) && dds_loan_sample(wr, &chunk) == DDS_RETCODE_OK && chunk) {
+        memcpy(chunk, sample, size);
+        rc = dds_write(wr, chunk); /* hands the chunk to iceoryx: the loan ends here */
+    } else {
+        rc = dds_write(wr, sample);
+    }
     if (rc == DDS_RETCODE_OK)
         return 0;
     return rc == DDS_RETCODE_TIMEOUT ? -ETIMEDOUT : -EIO;

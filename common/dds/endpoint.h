@@ -64,9 +64,12 @@ dds_entity_t epsil_reader_create(dds_entity_t pp, epsil_profile p, epsil_topic_i
 /* Recorder reader: reliable, KEEP_ALL, whatever the topic. */
 dds_entity_t epsil_recorder_reader_create(dds_entity_t pp, epsil_profile p, epsil_topic_id id, epsil_error *err);
 
-/* Write one sample; a full writer history never blocks (best effort towards that reader).
- * Returns 0 or negative errno. */
-int epsil_write(dds_entity_t wr, const void *sample);
+/* Write one sample of size bytes; a full writer history never blocks (best effort towards that
+ * reader). Under shm (fixed-size control types, no deadline QoS: dds_is_loan_available) it goes
+ * through a loaned iceoryx chunk: one copy into the chunk the readers then take in place, no
+ * serialisation; one loan outstanding at a time (Cyclone allows 8 per writer). Otherwise
+ * dds_write serialises it. Returns 0 or negative errno. */
+int epsil_write(dds_entity_t wr, const void *sample, size_t size);
 
 /* seq / t_source_ns of a control sample of topic id. */
 uint64_t epsil_sample_seq(epsil_topic_id id, const void *sample);

@@ -94,7 +94,7 @@ static int ctl_cycle(epsil_svc *s, void *ctx, const void *trigger)
     cmd.side = (uint8_t)c->side;
     cmd.seq = k;
     cmd.t_source_ns = fb->t_source_ns;
-    epsil_write(c->w_cmd, &cmd);
+    epsil_write(c->w_cmd, &cmd, sizeof cmd);
     s->counters.cycles++;
     int st = epsil_actctl_state(c->ctl);
     s->counters.state = (uint8_t)st;

@@ -33,7 +33,7 @@ static int fusion_cycle(epsil_svc *s, void *ctx, const void *trigger)
     }
     rack.seq = k;
     rack.t_source_ns = sens->t_source_ns;
-    epsil_write(f->w_rack, &rack);
+    epsil_write(f->w_rack, &rack, sizeof rack);
     s->counters.cycles++;
     s->counters.state = EPSIL_SVC_STATE_RUNNING;
     if (epsil_now_ns() - t0 > s->period_ns)

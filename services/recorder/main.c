@@ -256,7 +256,7 @@ static void publish_status(recorder_io *io, const run_state *rs, uint64_t seq, u
             st.inputs[i].latency_p99_us = (double)epsil_hist_quantile(&io->lat[t], 0.99) / 1e3;
             st.inputs[i].latency_max_us = (double)io->lat[t].max_ns / 1e3;
         }
-        epsil_write(io->status_writer, &st);
+        epsil_write(io->status_writer, &st, sizeof st);
     }
 }
 

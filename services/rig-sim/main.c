@@ -83,9 +83,9 @@ int main(int argc, char **argv)
         fb[i].seq = k;
         fb[i].t_source_ns = t_pub;
     }
-    epsil_write(w_sens, &sens);
-    epsil_write(w_fb, &fb[0]);
-    epsil_write(w_fb, &fb[1]);
+    epsil_write(w_sens, &sens, sizeof sens);
+    epsil_write(w_fb, &fb[0], sizeof fb[0]);
+    epsil_write(w_fb, &fb[1], sizeof fb[1]);
 
     int exit_code = 0;
     while (epsil_svc_poll(&s)) {
@@ -155,9 +155,9 @@ int main(int argc, char **argv)
             fb[i].seq = k;
             fb[i].t_source_ns = t_pub;
         }
-        epsil_write(w_sens, &sens);
-        epsil_write(w_fb, &fb[0]);
-        epsil_write(w_fb, &fb[1]);
+        epsil_write(w_sens, &sens, sizeof sens);
+        epsil_write(w_fb, &fb[0], sizeof fb[0]);
+        epsil_write(w_fb, &fb[1], sizeof fb[1]);
         s.counters.cycles++;
         if (s.stats_reset) { /* first arm: the run's statistics start here */
             timer_late_base = per.late;

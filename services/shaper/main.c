@@ -58,7 +58,7 @@ static int shaper_cycle(epsil_svc *s, void *ctx, const void *trigger)
     }
     cmd.seq = k;
     cmd.t_source_ns = tgt->t_source_ns;
-    epsil_write(p->w_cmd, &cmd);
+    epsil_write(p->w_cmd, &cmd, sizeof cmd);
     s->counters.cycles++;
     s->counters.state = EPSIL_SVC_STATE_RUNNING;
     if (epsil_now_ns() - t0 > s->period_ns)

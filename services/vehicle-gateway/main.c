@@ -109,9 +109,9 @@ static int gw_cycle(epsil_svc *s, void *ctx, const void *trigger)
     tgt.seq = veh.seq = k;
     drv.seq = k + 1;
     tgt.t_source_ns = veh.t_source_ns = drv.t_source_ns = rack->t_source_ns;
-    epsil_write(g->w_tgt, &tgt);
-    epsil_write(g->w_drv, &drv);
-    epsil_write(g->w_veh, &veh);
+    epsil_write(g->w_tgt, &tgt, sizeof tgt);
+    epsil_write(g->w_drv, &drv, sizeof drv);
+    epsil_write(g->w_veh, &veh, sizeof veh);
     s->counters.cycles++;
     s->counters.state = g->running ? EPSIL_SVC_STATE_RUNNING : EPSIL_SVC_STATE_WAITING;
     if (epsil_now_ns() - t0 > s->period_ns)
@@ -154,7 +154,7 @@ int main(int argc, char **argv)
     snprintf(g.manoeuvre, sizeof g.manoeuvre, "%s", manoeuvre);
     epsil_gateway_first_command(gw, &g.drv0);
     g.drv0.t_source_ns = epsil_now_ns();
-    epsil_write(w_drv, &g.drv0);
+    epsil_write(w_drv, &g.drv0, sizeof g.drv0);
     epsil_svc_ready(&s);
     epsil_info(TAG, "manoeuvre %s (%.1f s), waiting for arm", manoeuvre, epsil_gateway_duration(gw));
 

@@ -92,7 +92,7 @@ static void write_sensors(dds_entity_t w, uint64_t k, int64_t t)
     memset(&x, 0, sizeof x);
     x.seq = k;
     x.t_source_ns = t;
-    epsil_write(w, &x);
+    epsil_write(w, &x, sizeof x);
 }
 
 static void write_fb(dds_entity_t w, int side, uint64_t k, int64_t t)
@@ -102,7 +102,7 @@ static void write_fb(dds_entity_t w, int side, uint64_t k, int64_t t)
     x.side = (uint8_t)side;
     x.seq = k;
     x.t_source_ns = t;
-    epsil_write(w, &x);
+    epsil_write(w, &x, sizeof x);
 }
 
 /* Wait (bounded, 10 s) until the log has n entries. */
