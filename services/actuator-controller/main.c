@@ -16,27 +16,14 @@
 #define COMPANION_FRACTION 0.85
 #define LATE_MAX_CYCLES 2 /* a companion up to this many cycles behind still counts as fresh */
 
-/* The companion for cycle k: the sample of k, else (not --lockstep) the newest one if it is at most
- * LATE_MAX_CYCLES behind and was not used yet. Under load an upstream service can run a cycle or
- * two behind for a while; its 1-2 ms old target is data, holding an older one and counting a miss
- * every cycle tripped the stale limit on scheduling bursts while the chain was alive. The monitor
- * still counts the late arrival as a deadline miss. */
+/* A companion up to LATE_MAX_CYCLES behind still counts as fresh (not --lockstep): under load an
+ * upstream service can run a cycle or two behind for a while; its 1-2 ms old target is data,
+ * holding an older one and counting a miss every cycle tripped the stale limit on scheduling
+ * bursts while the chain was alive. The monitor still counts the late arrival as a deadline
+ * miss. (epsil_input_get_recent) */
 static const void *companion(epsil_input *in, uint64_t k, int lockstep, uint64_t *used, int *have_used)
 {
-    const void *x = epsil_input_get(in, 0, k);
-    if (!x && !lockstep) {
-        const void *l = epsil_input_latest(in, 0);
-        if (l) {
-            uint64_t q = epsil_sample_seq(in->topic, l);
-            if (q <= k && q + LATE_MAX_CYCLES >= k && (!*have_used || q > *used))
-                x = l;
-        }
-    }
-    if (x) {
-        *used = epsil_sample_seq(in->topic, x);
-        *have_used = 1;
-    }
-    return x;
+    return epsil_input_get_recent(in, 0, k, lockstep ? 0 : LATE_MAX_CYCLES, used, have_used);
 }
 
 typedef struct ctl_svc {

@@ -1,5 +1,6 @@
 /* epsil-rig-sim: the clock master. Every period: take ActuatorCommand[k] (non-blocking; a side
- * whose command for k is not there is late: hold), step the plant to k+1, stamp t_source_ns and
+ * whose command for k is not there is late: the newest one of the last two cycles not applied yet,
+ * else hold), step the plant to k+1, stamp t_source_ns and
  * publish RigSensors[k+1] + ActuatorFeedback[k+1] (left, right). Between publishing and the next
  * tick it blocks on the commands' arrival, so the monitor's ActuatorCommand latency is the
  * chain's (rig-sim -> ... -> controllers -> rig-sim), not the wait until the tick.
@@ -16,6 +17,7 @@
 #define TAG "rig-sim"
 #define TICK_MARGIN_NS 60000LL   /* stop watching for commands this long before the tick */
 #define ARM_SETTLE_NS 500000000LL /* lockstep: after the arm, let it reach every service */
+#define LATE_MAX_CYCLES 2 /* a command this many cycles late is still applied (once) */
 
 /* Both commands of cycle k (and, lockstep, the driver command for k+1) are kept. */
 static int cycle_inputs_in(epsil_input *cmd, epsil_input *drv, uint64_t k, int need_drv)
@@ -59,7 +61,8 @@ int main(int argc, char **argv)
     memset(&drv, 0, sizeof drv);
     epsil_rigsim_sample(rig, &sens, fb);
     uint64_t k = 0;
-    int seen_cmd[2] = { 0, 0 };
+    int seen_cmd[2] = { 0, 0 }, have_used_cmd[2] = { 0, 0 };
+    uint64_t used_cmd[2] = { 0, 0 };
     uint64_t timer_late_base = 0;
 
     epsil_svc_ready(&s);
@@ -129,9 +132,12 @@ int main(int argc, char **argv)
         for (int i = 0; i < 2; i++) {
             if (epsil_input_latest(&in_cmd, i)) /* (before the get: both return the key's one copy) */
                 seen_cmd[i] = 1;
-            cmd[i] = epsil_input_get(&in_cmd, i, k);
-            if (!cmd[i] && seen_cmd[i])
+            if (!epsil_input_get(&in_cmd, i, k) && seen_cmd[i])
                 late = 1;
+            /* a drive applies the newest set-point it has: a command that came after its tick is
+             * applied at the next one instead of holding the older current (docs/timing.md) */
+            cmd[i] = epsil_input_get_recent(&in_cmd, i, k, s.lockstep ? 0 : LATE_MAX_CYCLES, &used_cmd[i],
+                                            &have_used_cmd[i]);
         }
         if (late) /* counted once the controllers are up: before that holding is the start-up */
             s.counters.late_cycles++;
