@@ -392,6 +392,19 @@ int epsil_svc_wait_armed(epsil_svc *s, int64_t timeout_ns)
 
 /* --- the cycle executor --------------------------------------------------------------------- */
 
+/* One cycle and its counts: cycles, and an overrun when it took longer than a period. */
+static int run_cycle(epsil_svc *s, const epsil_cycle_spec *c, const void *trigger)
+{
+    int64_t t0 = epsil_now_ns();
+    int rc = c->fn(s, c->ctx, trigger);
+    if (rc < 0)
+        return rc;
+    s->counters.cycles++;
+    if (!s->lockstep && epsil_now_ns() - t0 > s->period_ns) /* (lockstep cycles wait by design) */
+        s->counters.overruns++;
+    return 0;
+}
+
 /* Run every cycle that is ready: its trigger sample is in and so are its companions, or their
  * deadline has passed. cycle_lock held. */
 static void run_ready(epsil_svc *s)
@@ -423,7 +436,7 @@ static void run_ready(epsil_svc *s)
                 epsil_svc_companion_deadline(s, epsil_sample_t_source(c->trigger->topic, x), c->fraction) + s->period_ns;
         s->have_pending = 0;
         s->last_trigger_ns = epsil_now_ns();
-        int rc = c->fn(s, c->ctx, x);
+        int rc = run_cycle(s, c, x);
         if (rc < 0) {
             s->cycle_rc = rc;
             s->stop = 1;
@@ -459,7 +472,7 @@ static int run_on_thread(epsil_svc *s, const epsil_cycle_spec *c)
             epsil_inputs_wait((epsil_input *const *)c->comps, c->n_comps, epsil_sample_seq(c->trigger->topic, x),
                               epsil_svc_companion_deadline(s, epsil_sample_t_source(c->trigger->topic, x), c->fraction));
         pthread_mutex_lock(&s->cycle_lock);
-        int rc = c->fn(s, c->ctx, x);
+        int rc = run_cycle(s, c, x);
         pthread_mutex_unlock(&s->cycle_lock);
         if (rc < 0) {
             s->cycle_rc = rc;

@@ -92,7 +92,8 @@ typedef struct epsil_svc {
  * inputs' accessors (a missing one is late: the step holds it). It runs with the service's cycle
  * lock held, either on Cyclone's listener thread that delivered the last input of the cycle or
  * on the service's own thread (companion deadline passed, --lockstep, [dds] step_on_arrival = 0),
- * never two at a time. Returns 0, or a negative errno that stops the service. */
+ * never two at a time. The executor counts the cycle and its overrun (longer than a period).
+ * Returns 0, or a negative errno that stops the service. */
 typedef int (*epsil_cycle_fn)(epsil_svc *s, void *ctx, const void *trigger);
 
 typedef struct epsil_cycle_spec {

@@ -39,7 +39,6 @@ static int ctl_cycle(epsil_svc *s, void *ctx, const void *trigger)
 {
     ctl_svc *c = ctx;
     const epsil_ActuatorFeedback *fb = trigger;
-    int64_t t0 = epsil_now_ns();
     uint64_t k = fb->seq;
     epsil_actctl_inputs in = {
         .target = companion(c->in_tgt, k, s->lockstep, &c->used_tgt, &c->have_tgt),
@@ -82,7 +81,6 @@ static int ctl_cycle(epsil_svc *s, void *ctx, const void *trigger)
     cmd.seq = k;
     cmd.t_source_ns = fb->t_source_ns;
     epsil_write(c->w_cmd, &cmd, sizeof cmd);
-    s->counters.cycles++;
     int st = epsil_actctl_state(c->ctl);
     s->counters.state = (uint8_t)st;
     if (st != c->last_state) {
@@ -100,8 +98,6 @@ static int ctl_cycle(epsil_svc *s, void *ctx, const void *trigger)
             c->trips_logged = trip->count;
         }
     }
-    if (epsil_now_ns() - t0 > s->period_ns)
-        s->counters.overruns++;
     return 0;
 }
 

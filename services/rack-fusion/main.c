@@ -22,7 +22,6 @@ static int fusion_cycle(epsil_svc *s, void *ctx, const void *trigger)
 {
     fusion_svc *f = ctx;
     const epsil_RigSensors *sens = trigger;
-    int64_t t0 = epsil_now_ns();
     uint64_t k = sens->seq;
     epsil_RackState rack;
     memset(&rack, 0, sizeof rack);
@@ -34,10 +33,7 @@ static int fusion_cycle(epsil_svc *s, void *ctx, const void *trigger)
     rack.seq = k;
     rack.t_source_ns = sens->t_source_ns;
     epsil_write(f->w_rack, &rack, sizeof rack);
-    s->counters.cycles++;
     s->counters.state = EPSIL_SVC_STATE_RUNNING;
-    if (epsil_now_ns() - t0 > s->period_ns)
-        s->counters.overruns++;
     return 0;
 }
 

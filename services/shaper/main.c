@@ -26,7 +26,6 @@ static int shaper_cycle(epsil_svc *s, void *ctx, const void *trigger)
 {
     shaper_svc *p = ctx;
     const epsil_TieRodTarget *tgt = trigger;
-    int64_t t0 = epsil_now_ns();
     uint64_t k = tgt->seq;
     epsil_TieRodCommand cmd;
     memset(&cmd, 0, sizeof cmd);
@@ -59,10 +58,7 @@ static int shaper_cycle(epsil_svc *s, void *ctx, const void *trigger)
     cmd.seq = k;
     cmd.t_source_ns = tgt->t_source_ns;
     epsil_write(p->w_cmd, &cmd, sizeof cmd);
-    s->counters.cycles++;
     s->counters.state = EPSIL_SVC_STATE_RUNNING;
-    if (epsil_now_ns() - t0 > s->period_ns)
-        s->counters.overruns++;
     return 0;
 }
 

@@ -82,7 +82,6 @@ static int gw_cycle(epsil_svc *s, void *ctx, const void *trigger)
             epsil_info(TAG, "manoeuvre %s started (lockstep, cycle %llu)", g->manoeuvre, (unsigned long long)rack->seq);
         }
     }
-    int64_t t0 = epsil_now_ns();
     uint64_t k = rack->seq;
     epsil_TieRodTarget tgt;
     epsil_VehicleState veh;
@@ -112,10 +111,7 @@ static int gw_cycle(epsil_svc *s, void *ctx, const void *trigger)
     epsil_write(g->w_tgt, &tgt, sizeof tgt);
     epsil_write(g->w_drv, &drv, sizeof drv);
     epsil_write(g->w_veh, &veh, sizeof veh);
-    s->counters.cycles++;
     s->counters.state = g->running ? EPSIL_SVC_STATE_RUNNING : EPSIL_SVC_STATE_WAITING;
-    if (epsil_now_ns() - t0 > s->period_ns)
-        s->counters.overruns++;
     return 0;
 }
 
