@@ -4,7 +4,8 @@
  *
  * Checks, for [dds] step_on_arrival = 1 and = 0:
  *   - every cycle k runs exactly once and in order, whatever order its three inputs come in;
- *   - a cycle whose inputs are all in runs with all of them;
+ *   - a cycle whose inputs are all in runs with all of them (or, if the writing thread was held up
+ *     past the deadline, not before the deadline);
  *   - a cycle whose companion never comes runs once its deadline has passed (t_source + fraction
  *     of the period, same host), with that companion missing, and not before the deadline;
  *   - step on arrival: most complete cycles run on the thread that delivered the last input (in
@@ -27,6 +28,7 @@
 #define N_COMPLETE 200
 #define FRACTION 0.5
 #define STOP_SEQ 100000
+#define PERIOD_NS 20000000LL
 
 typedef struct run_log {
     int n;
@@ -34,6 +36,7 @@ typedef struct run_log {
     int complete[N_COMPLETE + 16];    /* both feedbacks were there */
     int on_svc_thread[N_COMPLETE + 16];
     int64_t at_ns[N_COMPLETE + 16];
+    int64_t t_source_ns[N_COMPLETE + 16];
     pthread_t svc_thread;
 } run_log;
 
@@ -55,6 +58,7 @@ static int cycle(epsil_svc *s, void *arg, const void *trigger)
         l->complete[l->n] = epsil_input_get(c->fb, 0, sens->seq) && epsil_input_get(c->fb, 1, sens->seq);
         l->on_svc_thread[l->n] = pthread_equal(pthread_self(), l->svc_thread);
         l->at_ns[l->n] = epsil_now_ns();
+        l->t_source_ns[l->n] = sens->t_source_ns;
         l->n++;
     }
     return 0;
@@ -145,6 +149,9 @@ static void run_case(int on_arrival, int domain)
     epsil_input in_sens, in_fb;
     int rc = epsil_svc_init(&s, "test-executor", 0, &args, &err);
     s.params.dds.step_on_arrival = on_arrival;
+    /* a 20 ms period (deadline 10 ms after the stamp): the test's three writes of a cycle fit in
+     * it even when this thread is preempted on a loaded machine */
+    s.period_ns = PERIOD_NS;
     if (rc == 0)
         rc = epsil_svc_input(&s, &in_sens, EPSIL_T_RIG_SENSORS, -1, &err);
     if (rc == 0)
@@ -180,16 +187,21 @@ static void run_case(int on_arrival, int domain)
         epsil_nap(1000000);
     }
     CHECK(wait_for(&c.log, N_COMPLETE), "%d complete cycles ran (%d)", N_COMPLETE, c.log.n);
-    int in_order = 1, all_complete = 1, on_svc = 0;
+    int in_order = 1, early = 0, incomplete = 0, on_svc = 0;
+    const int64_t budget = (int64_t)(FRACTION * (double)PERIOD_NS);
     for (int i = 0; i < c.log.n && i < N_COMPLETE; i++) {
         if (c.log.seq[i] != (uint64_t)i + 1)
             in_order = 0;
-        if (!c.log.complete[i])
-            all_complete = 0;
+        if (!c.log.complete[i]) {
+            incomplete++; /* only once its deadline passed (the writer was held up that long) */
+            if (c.log.at_ns[i] < c.log.t_source_ns[i] + budget)
+                early++;
+        }
         on_svc += c.log.on_svc_thread[i];
     }
     CHECK(in_order, "each cycle once, in order");
-    CHECK(all_complete, "every complete cycle ran with both feedbacks");
+    CHECK(early == 0, "every cycle ran with both feedbacks or after its deadline (%d without one, %d of them early)",
+          incomplete, early);
     if (on_arrival)
         CHECK(on_svc * 2 < N_COMPLETE, "stepped on arrival: %d of %d complete cycles on the delivering thread",
               N_COMPLETE - on_svc, N_COMPLETE);
@@ -200,7 +212,7 @@ static void run_case(int on_arrival, int domain)
     int64_t t = epsil_now_ns();
     write_sensors(w_sens, k, t);
     write_fb(w_fb, 0, k, t);
-    int64_t deadline = t + (int64_t)(FRACTION * (double)s.period_ns);
+    int64_t deadline = t + (int64_t)(FRACTION * (double)PERIOD_NS);
     CHECK(wait_for(&c.log, N_COMPLETE + 1), "the cycle with a missing companion ran");
     int j = N_COMPLETE;
     if (c.log.n > j) {
