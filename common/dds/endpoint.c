@@ -381,21 +381,20 @@ const void *epsil_input_latest(epsil_input *in, int key)
     return r;
 }
 
-const void *epsil_input_get_recent(epsil_input *in, int key, uint64_t seq, uint64_t max_behind, uint64_t *used,
-                                   int *have_used)
+const void *epsil_input_get_recent(epsil_input *in, int key, uint64_t seq, uint64_t max_behind, epsil_recent *last)
 {
     const void *x = epsil_input_get(in, key, seq);
     if (!x && max_behind > 0) {
         const void *l = epsil_input_latest(in, key);
         if (l) {
             uint64_t q = epsil_sample_seq(in->topic, l);
-            if (q <= seq && q + max_behind >= seq && (!*have_used || q > *used))
+            if (q <= seq && q + max_behind >= seq && (!last->any || q > last->seq))
                 x = l;
         }
     }
     if (x) {
-        *used = epsil_sample_seq(in->topic, x);
-        *have_used = 1;
+        last->seq = epsil_sample_seq(in->topic, x);
+        last->any = 1;
     }
     return x;
 }

@@ -143,12 +143,16 @@ const void *epsil_input_latest(epsil_input *in, int key);
 /* The oldest kept sample newer than the last one returned (then marks it consumed), else NULL:
  * in order, none skipped while the ring holds them. */
 const void *epsil_input_take_new(epsil_input *in, int key);
+/* What epsil_input_get_recent returned last, the caller's own record (zero it at the start). */
+typedef struct epsil_recent {
+    uint64_t seq;
+    int any;
+} epsil_recent;
 /* The sample of key for cycle seq; else, when max_behind > 0, the newest kept one if it is at
- * most max_behind cycles older than seq and newer than the one this call returned last (*used,
- * *have_used: the caller's own record, zero them at the start). A sample that came a cycle or two
- * late is fresher data than holding an older one; it is used once. NULL otherwise. */
-const void *epsil_input_get_recent(epsil_input *in, int key, uint64_t seq, uint64_t max_behind, uint64_t *used,
-                                   int *have_used);
+ * most max_behind cycles older than seq and newer than the one returned last (*last). A sample
+ * that came a cycle or two late is fresher data than holding an older one; it is used once.
+ * NULL otherwise. */
+const void *epsil_input_get_recent(epsil_input *in, int key, uint64_t seq, uint64_t max_behind, epsil_recent *last);
 /* As epsil_input_take_new without marking it consumed. */
 const void *epsil_input_peek_new(epsil_input *in, int key);
 /* 1 if every kept key of the input has its sample of cycle seq. */

@@ -345,10 +345,8 @@ const void *epsil_svc_wait_trigger(epsil_svc *s, epsil_input *in, int key)
         }
         epsil_input_poll(in, now);
         const void *x = epsil_input_take_new(in, key);
-        if (x) {
-            s->last_trigger_ns = now;
+        if (x)
             return x;
-        }
         /* blocks on the arrival; wakes once a period for signals, RunControl and the status */
         epsil_input *one[1] = { in };
         epsil_inputs_block(one, 1, s->next_poll_ns - now);
@@ -415,27 +413,25 @@ static void run_ready(epsil_svc *s)
         if (!x)
             return;
         uint64_t k = epsil_sample_seq(c->trigger->topic, x);
+        /* the deadline is fixed when the trigger is first seen (for another host's stamp it is
+         * relative to that moment, dds/service.h) */
+        const int64_t deadline = s->have_pending && s->pending_seq == k
+                                     ? s->pending_deadline_ns
+                                     : epsil_svc_companion_deadline(s, epsil_sample_t_source(c->trigger->topic, x),
+                                                                    c->fraction);
         int all = 1;
         for (int i = 0; i < c->n_comps && all; i++)
             all = epsil_input_has_all(c->comps[i], k);
         if (!all) {
-            if (!s->have_pending || s->pending_seq != k) {
-                s->have_pending = 1;
-                s->pending_seq = k;
-                s->pending_deadline_ns =
-                    epsil_svc_companion_deadline(s, epsil_sample_t_source(c->trigger->topic, x), c->fraction);
-            }
-            if (epsil_now_ns() < s->pending_deadline_ns)
+            s->have_pending = 1;
+            s->pending_seq = k;
+            s->pending_deadline_ns = deadline;
+            if (epsil_now_ns() < deadline)
                 return;
         }
         x = epsil_input_take_new(c->trigger, c->key);
-        if (s->have_pending && s->pending_seq == k)
-            s->next_deadline_ns = s->pending_deadline_ns + s->period_ns;
-        else
-            s->next_deadline_ns =
-                epsil_svc_companion_deadline(s, epsil_sample_t_source(c->trigger->topic, x), c->fraction) + s->period_ns;
+        s->next_deadline_ns = deadline + s->period_ns;
         s->have_pending = 0;
-        s->last_trigger_ns = epsil_now_ns();
         int rc = run_cycle(s, c, x);
         if (rc < 0) {
             s->cycle_rc = rc;

@@ -72,7 +72,7 @@ typedef struct epsil_svc {
     double cpu_last_s;
     uint64_t cycles_last;
     double cpu_us_per_cycle;
-    int64_t next_poll_ns, last_trigger_ns;
+    int64_t next_poll_ns;
     int stats_reset;              /* set at the first arm: mains zero their own counters (then clear it) */
     int lockstep;                 /* --lockstep given */
     /* the cycle executor (epsil_svc_run) */

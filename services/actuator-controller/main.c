@@ -21,9 +21,9 @@
  * holding an older one and counting a miss every cycle tripped the stale limit on scheduling
  * bursts while the chain was alive. The monitor still counts the late arrival as a deadline
  * miss. (epsil_input_get_recent) */
-static const void *companion(epsil_input *in, uint64_t k, int lockstep, uint64_t *used, int *have_used)
+static const void *companion(epsil_input *in, uint64_t k, int lockstep, epsil_recent *last)
 {
-    return epsil_input_get_recent(in, 0, k, lockstep ? 0 : LATE_MAX_CYCLES, used, have_used);
+    return epsil_input_get_recent(in, 0, k, lockstep ? 0 : LATE_MAX_CYCLES, last);
 }
 
 typedef struct ctl_svc {
@@ -31,8 +31,9 @@ typedef struct ctl_svc {
     epsil_actctl *ctl;
     epsil_input *in_tgt, *in_rack;
     dds_entity_t w_cmd;
-    uint64_t arms_seen, used_tgt, used_rack, trips_logged;
-    int have_tgt, have_rack, edge, last_state;
+    uint64_t arms_seen, trips_logged;
+    epsil_recent used_tgt, used_rack;
+    int edge, last_state;
 } ctl_svc;
 
 static int ctl_cycle(epsil_svc *s, void *ctx, const void *trigger)
@@ -41,8 +42,8 @@ static int ctl_cycle(epsil_svc *s, void *ctx, const void *trigger)
     const epsil_ActuatorFeedback *fb = trigger;
     uint64_t k = fb->seq;
     epsil_actctl_inputs in = {
-        .target = companion(c->in_tgt, k, s->lockstep, &c->used_tgt, &c->have_tgt),
-        .rack = companion(c->in_rack, k, s->lockstep, &c->used_rack, &c->have_rack),
+        .target = companion(c->in_tgt, k, s->lockstep, &c->used_tgt),
+        .rack = companion(c->in_rack, k, s->lockstep, &c->used_rack),
         .fb = fb,
         .arm = s->armed,
     };

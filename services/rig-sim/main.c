@@ -61,8 +61,8 @@ int main(int argc, char **argv)
     memset(&drv, 0, sizeof drv);
     epsil_rigsim_sample(rig, &sens, fb);
     uint64_t k = 0;
-    int seen_cmd[2] = { 0, 0 }, have_used_cmd[2] = { 0, 0 };
-    uint64_t used_cmd[2] = { 0, 0 };
+    int seen_cmd[2] = { 0, 0 };
+    epsil_recent used_cmd[2] = { { 0, 0 }, { 0, 0 } };
     uint64_t timer_late_base = 0;
 
     epsil_svc_ready(&s);
@@ -132,12 +132,11 @@ int main(int argc, char **argv)
         for (int i = 0; i < 2; i++) {
             if (epsil_input_latest(&in_cmd, i)) /* (before the get: both return the key's one copy) */
                 seen_cmd[i] = 1;
-            if (!epsil_input_get(&in_cmd, i, k) && seen_cmd[i])
-                late = 1;
             /* a drive applies the newest set-point it has: a command that came after its tick is
              * applied at the next one instead of holding the older current (docs/timing.md) */
-            cmd[i] = epsil_input_get_recent(&in_cmd, i, k, s.lockstep ? 0 : LATE_MAX_CYCLES, &used_cmd[i],
-                                            &have_used_cmd[i]);
+            cmd[i] = epsil_input_get_recent(&in_cmd, i, k, s.lockstep ? 0 : LATE_MAX_CYCLES, &used_cmd[i]);
+            if ((!cmd[i] || cmd[i]->seq != k) && seen_cmd[i])
+                late = 1;
         }
         if (late) /* counted once the controllers are up: before that holding is the start-up */
             s.counters.late_cycles++;
