@@ -306,7 +306,13 @@ int epsil_stack_start(const epsil_stack_opts *o, epsil_stack **out, epsil_error 
             if (!st->ch[i].present)
                 continue;
             if (st->ch[i].exited) {
-                rc = epsil_fail(err, -ECHILD, "%s exited during start-up (log %s/%s.log)", spec[i].label,
+                const int ws = st->ch[i].status;
+                char how[48];
+                if (WIFSIGNALED(ws))
+                    snprintf(how, sizeof how, "killed by signal %d (%s)", WTERMSIG(ws), strsignal(WTERMSIG(ws)));
+                else
+                    snprintf(how, sizeof how, "exit status %d", WIFEXITED(ws) ? WEXITSTATUS(ws) : -1);
+                rc = epsil_fail(err, -ECHILD, "%s exited during start-up, %s (log %s/%s.log)", spec[i].label, how,
                                 st->run_dir, spec[i].label);
                 goto fail;
             }

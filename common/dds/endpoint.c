@@ -251,6 +251,25 @@ static void on_data_available(dds_entity_t reader, void *arg)
         w->on_arrival(w->on_arrival_arg);
 }
 
+/* Runs on a Cyclone thread (net profiles: the readers request a finite deadline): each missed
+ * deadline as it happens, attributed to the instance it names, so the service's thread need not
+ * poll the status every period. */
+static void on_deadline_missed(dds_entity_t reader, const dds_requested_deadline_missed_status_t st, void *arg)
+{
+    (void)reader;
+    epsil_input *in = arg;
+    if (st.total_count_change == 0)
+        return;
+    pthread_mutex_lock(&in->wake->lock);
+    int key = (in->mon_idx[1] >= 0 && st.last_instance_handle == in->ih[1]) ? 1 : 0;
+    if (in->mon_idx[key] < 0)
+        key = 1 - key;
+    if (in->mon_idx[key] >= 0)
+        epsil_monitor_dds_misses(in->mon, in->mon_idx[key], st.total_count_change);
+    in->dds_missed_total += st.total_count_change;
+    pthread_mutex_unlock(&in->wake->lock);
+}
+
 int epsil_input_open(epsil_input *in, dds_entity_t pp, epsil_profile p, epsil_topic_id id, int only_key,
                      epsil_monitor *mon, int64_t period_ns, epsil_wake *wake, epsil_error *err)
 {
@@ -282,6 +301,7 @@ int epsil_input_open(epsil_input *in, dds_entity_t pp, epsil_profile p, epsil_to
         return in->reader < 0 ? in->reader : 0;
     dds_listener_t *l = dds_create_listener(in);
     dds_lset_data_available(l, on_data_available);
+    dds_lset_requested_deadline_missed(l, on_deadline_missed);
     dds_return_t lr = dds_set_listener(in->reader, l);
     dds_delete_listener(l);
     if (lr != DDS_RETCODE_OK)
@@ -304,6 +324,7 @@ static int input_take(epsil_input *in, int64_t now_ns)
     void *ptrs[8] = { 0 };
     dds_sample_info_t infos[8];
     int accepted = 0;
+    const dds_time_t now_rt = dds_time(); /* the clock of the DDS source timestamps */
     for (;;) {
         dds_return_t n = dds_take_mask(in->reader, ptrs, infos, 8, 8, EPSIL_TAKE_MASK);
         if (n <= 0)
@@ -329,6 +350,8 @@ static int input_take(epsil_input *in, int64_t now_ns)
             if (!epsil_monitor_arrival(in->mon, idx, epsil_sample_seq(in->topic, s), epsil_sample_t_source(in->topic, s),
                                        now_ns))
                 continue;
+            if (infos[i].source_timestamp != DDS_TIME_INVALID)
+                epsil_monitor_hop(in->mon, idx, now_rt - infos[i].source_timestamp);
             uint64_t seq = epsil_sample_seq(in->topic, s);
             if (in->have[key] && seq + EPSIL_MON_RESTART_SEQS < in->newest[key]) {
                 /* the source restarted its count (the monitor accepted it): start the ring over */
@@ -445,6 +468,8 @@ const void *epsil_input_peek_new(epsil_input *in, int key)
 
 void epsil_input_dds_status(epsil_input *in)
 {
+    if (in->wake) /* the listener counts them (on_deadline_missed) */
+        return;
     dds_requested_deadline_missed_status_t st;
     if (dds_get_requested_deadline_missed_status(in->reader, &st) != DDS_RETCODE_OK || st.total_count_change == 0)
         return;

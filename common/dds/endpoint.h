@@ -157,7 +157,8 @@ const void *epsil_input_get_recent(epsil_input *in, int key, uint64_t seq, uint6
 const void *epsil_input_peek_new(epsil_input *in, int key);
 /* 1 if every kept key of the input has its sample of cycle seq. */
 int epsil_input_has_all(epsil_input *in, uint64_t seq);
-/* DDS requested-deadline-missed status into the monitor (net profile; no-op otherwise). */
+/* DDS requested-deadline-missed status into the monitor (net profile; no-op otherwise). An input
+ * with a wake counts them in its listener as they happen; this then does nothing. */
 void epsil_input_dds_status(epsil_input *in);
 
 /* Sleep until one of the inputs (all with the same wake) may have data its last epsil_input_poll

@@ -117,6 +117,14 @@ bad:
 
 static void cycle_kick(void *arg);
 
+/* On Cyclone's thread: a RunControl sample came; the next poll takes it (a poll without one
+ * makes no DDS call for it). */
+static void on_run_control(dds_entity_t reader, void *arg)
+{
+    (void)reader;
+    atomic_store(&((epsil_svc *)arg)->rc_arrived, 1);
+}
+
 int epsil_svc_init(epsil_svc *s, const char *name, int instance, const epsil_svc_args *a, epsil_error *err)
 {
     memset(s, 0, sizeof *s);
@@ -125,6 +133,7 @@ int epsil_svc_init(epsil_svc *s, const char *name, int instance, const epsil_svc
     s->domain = a->domain;
     s->lockstep = a->lockstep;
     s->sigfd = -1;
+    atomic_init(&s->rc_arrived, 1); /* take whatever is there at the first poll */
     s->pp = s->rc_reader = s->status_writer = 0;
     s->t_start_ns = epsil_now_ns();
     epsil_monitor_init(&s->mon);
@@ -169,6 +178,12 @@ int epsil_svc_init(epsil_svc *s, const char *name, int instance, const epsil_svc
     s->rc_reader = epsil_reader_create(s->pp, s->profile, EPSIL_T_RUN_CONTROL, err);
     if (s->rc_reader < 0)
         return s->rc_reader;
+    dds_listener_t *l = dds_create_listener(s);
+    dds_lset_data_available(l, on_run_control);
+    dds_return_t lr = dds_set_listener(s->rc_reader, l);
+    dds_delete_listener(l);
+    if (lr != DDS_RETCODE_OK)
+        return epsil_fail(err, -EIO, "dds_set_listener RunControl: %s", dds_strretcode(lr));
     s->status_writer = epsil_writer_create(s->pp, s->profile, EPSIL_T_SERVICE_STATUS, err);
     if (s->status_writer < 0)
         return s->status_writer;
@@ -235,6 +250,8 @@ static void poll_signals(epsil_svc *s)
 
 static void poll_run_control(epsil_svc *s)
 {
+    if (!atomic_exchange(&s->rc_arrived, 0))
+        return;
     epsil_RunControl rc;
     void *ptrs[1] = { &rc };
     dds_sample_info_t info;
@@ -281,9 +298,6 @@ int epsil_svc_poll(epsil_svc *s)
     epsil_wake_lock(&s->wake);
     epsil_monitor_check(&s->mon, now);
     epsil_wake_unlock(&s->wake);
-    if (s->profile != EPSIL_PROFILE_SHM) /* net, net-secure: DDS deadline status */
-        for (int i = 0; i < s->n_inputs; i++)
-            epsil_input_dds_status(s->inputs[i]);
     if (now >= s->next_status_ns) {
         epsil_svc_publish_status(s);
         epsil_notify_watchdog();

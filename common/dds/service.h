@@ -58,13 +58,14 @@ typedef struct epsil_svc {
     int64_t period_ns;            /* [sim] dt_s */
     dds_entity_t pp, rc_reader, status_writer;
     int sigfd;
+    _Atomic int rc_arrived;       /* RunControl samples wait to be taken (its listener sets it) */
     int stop;                     /* a signal or RunControl stop arrived */
     int armed;                    /* last RunControl arm (1) / disarm (0) */
     uint64_t arm_count;           /* arm commands received (edges) */
     epsil_RunControl rc;          /* last RunControl received */
     epsil_monitor mon;
     epsil_wake wake;              /* the inputs' listeners wake the service's thread here */
-    epsil_input *inputs[EPSIL_MON_MAX_INPUTS]; /* for the DDS deadline status (net) */
+    epsil_input *inputs[EPSIL_MON_MAX_INPUTS]; /* the inputs epsil_svc_input opened */
     int n_inputs;
     epsil_status_counters counters;
     int64_t t_start_ns, next_status_ns;
