@@ -1,11 +1,15 @@
 /* epsil bench latency / epsil bench deadline: the service stack on this host (tools/stack.h)
  * measured against a baseline taken in the same run.
  *
- * latency: the stack runs for --duration; the monitors' latency histograms (ServiceStatus, from
- * t_source_ns, which every hop carries from rig-sim's publish) give each input's p50/p99/max as
- * the cumulative latency from rig-sim to that arrival; divided by the hops on the way it is
- * compared with `ddsperf ping 1000Hz` / `ddsperf pong` run at the same time on the same profile
- * (ddsperf's printed latency, per second; the median of those seconds). The chain is rig-sim's
+ * latency: the stack runs for --duration; the monitors' histograms (ServiceStatus) give each
+ * input two figures: its age, from t_source_ns (every hop carries rig-sim's stamp of cycle k), the
+ * cumulative latency since rig-sim, and its hop, from the writer's DDS source timestamp (taken in
+ * dds_write), the transport of that hop alone. The hop is compared with `ddsperf ping 1000Hz` /
+ * `ddsperf pong` run at the same time on the same profile (ddsperf's printed latency, per second;
+ * the median of those seconds), which measures the same thing: one write to its arrival. (Until
+ * 2026-12-14 the ratio was age / hops, which charged a hop with the writer's own earlier writes and
+ * its upstream services' compute: rig-sim's third sample of a cycle leaves after two others.)
+ * The chain is rig-sim's
  * ActuatorCommand/L,R row: command arrival at rig-sim relative to the RigSensors t_source_ns of
  * the same cycle (rig-sim watches for the commands between publish and tick), against 1 ms.
  *
@@ -333,8 +337,8 @@ static cJSON *latency_one(const bopts *o, epsil_profile p, int domain, FILE *out
                 dr.seconds, dr.p50_us, dr.p90_us, dr.p99_us, dr.max_us);
     else
         fprintf(out, "  ddsperf: no result%s\n", o->no_ddsperf ? " (--no-ddsperf)" : "");
-    fprintf(out, "  %-18s %-20s %4s %9s %9s %9s %10s %10s %7s %7s\n", "service", "input", "hops", "p50_us",
-            "p99_us", "max_us", "p50/hop", "p99/hop", "r50", "r99");
+    fprintf(out, "  %-18s %-20s %4s %9s %9s %10s %10s %9s %9s %9s %7s %7s\n", "service", "input", "hops", "age_p50",
+            "age_p99", "age50/hops", "age99/hops", "hop_p50", "hop_p99", "hop_max", "r50", "r99");
     cJSON *j = cJSON_CreateObject();
     cJSON_AddStringToObject(j, "profile", pname);
     cJSON_AddNumberToObject(j, "duration_s", o->duration_s);
@@ -360,11 +364,12 @@ static cJSON *latency_one(const bopts *o, epsil_profile p, int domain, FILE *out
             if (in->samples == 0)
                 continue;
             int h = topic_hops(in->topic);
-            double r50 = dr.ok ? in->latency_p50_us / h / dr.p50_us : NAN;
-            double r99 = dr.ok ? in->latency_p99_us / h / dr.p99_us : NAN;
-            fprintf(out, "  %-18s %-20s %4d %9.1f %9.1f %9.1f %10.1f %10.1f %7.2f %7.2f\n", lab, in->topic, h,
-                    in->latency_p50_us, in->latency_p99_us, in->latency_max_us, in->latency_p50_us / h,
-                    in->latency_p99_us / h, r50, r99);
+            /* the hop alone (DDS source timestamp to arrival) against ddsperf's one hop */
+            double r50 = dr.ok ? in->hop_p50_us / dr.p50_us : NAN;
+            double r99 = dr.ok ? in->hop_p99_us / dr.p99_us : NAN;
+            fprintf(out, "  %-18s %-20s %4d %9.1f %9.1f %10.1f %10.1f %9.1f %9.1f %9.1f %7.2f %7.2f\n", lab, in->topic,
+                    h, in->latency_p50_us, in->latency_p99_us, in->latency_p50_us / h, in->latency_p99_us / h,
+                    in->hop_p50_us, in->hop_p99_us, in->hop_max_us, r50, r99);
             cJSON *e = cJSON_CreateObject();
             cJSON_AddStringToObject(e, "service", lab);
             cJSON_AddStringToObject(e, "input", in->topic);
@@ -373,6 +378,9 @@ static cJSON *latency_one(const bopts *o, epsil_profile p, int domain, FILE *out
             cJSON_AddNumberToObject(e, "p50_us", in->latency_p50_us);
             cJSON_AddNumberToObject(e, "p99_us", in->latency_p99_us);
             cJSON_AddNumberToObject(e, "max_us", in->latency_max_us);
+            cJSON_AddNumberToObject(e, "hop_p50_us", in->hop_p50_us);
+            cJSON_AddNumberToObject(e, "hop_p99_us", in->hop_p99_us);
+            cJSON_AddNumberToObject(e, "hop_max_us", in->hop_max_us);
             if (dr.ok) {
                 cJSON_AddNumberToObject(e, "ratio_p50", r50);
                 cJSON_AddNumberToObject(e, "ratio_p99", r99);
@@ -392,7 +400,8 @@ static cJSON *latency_one(const bopts *o, epsil_profile p, int domain, FILE *out
             }
         }
     }
-    fprintf(out, "  (p/hop = cumulative latency from rig-sim's publish / hops; r = p/hop over ddsperf's; target <= 1.5)\n");
+    fprintf(out, "  (age = from rig-sim's stamp of cycle k, every hop since; hop = from the writer's DDS source timestamp,\n"
+                 "   this hop alone; r = hop over ddsperf's one hop; target <= 1.5)\n");
     fprintf(out, "  worst ratio: p50 %.2f  p99 %.2f  %s\n", worst_r50, worst_r99,
             dr.ok ? (worst_r99 <= 1.5 && worst_r50 <= 1.5 ? "PASS" : "FAIL") : "n/a");
     fprintf(out, "  chain rig-sim -> controllers -> rig-sim (ActuatorCommand at rig-sim vs RigSensors t_source): "

@@ -26,8 +26,8 @@ static void usage(FILE *f)
 
 static void table(FILE *f, const epsil_status_set *cur, const epsil_status_set *prev, double dt_s, int64_t now)
 {
-    fprintf(f, "%-22s %-20s %8s %8s %7s %7s %7s %8s %8s %8s %5s\n", "service", "input", "rate/s", "total", "miss",
-            "dmiss", "gaps", "p50 us", "p99 us", "max us", "state");
+    fprintf(f, "%-22s %-20s %8s %8s %7s %7s %7s %8s %8s %8s %8s %8s %5s\n", "service", "input", "rate/s", "total",
+            "miss", "dmiss", "gaps", "p50 us", "p99 us", "max us", "hop50 us", "hop99 us", "state");
     for (int i = 0; i < cur->n; i++) {
         const epsil_ServiceStatus *st = &cur->st[i];
         const epsil_ServiceStatus *pv = epsil_status_set_find(prev, st->service, st->instance);
@@ -42,8 +42,8 @@ static void table(FILE *f, const epsil_status_set *cur, const epsil_status_set *
             snprintf(lab, sizeof lab, "%s", st->service);
         double age = (double)(now - cur->rx_ns[i]) * 1e-9;
         double rate = pv && dt_s > 0 ? (double)(st->cycles - pv->cycles) / dt_s : 0.0;
-        fprintf(f, "%-22s %-20s %8.0f %8llu %7s %7s %7s %8s %8s %8s %5u%s\n", lab, "(cycles)", rate,
-                (unsigned long long)st->cycles, "", "", "", "", "", "", (unsigned)st->state,
+        fprintf(f, "%-22s %-20s %8.0f %8llu %7s %7s %7s %8s %8s %8s %8s %8s %5u%s\n", lab, "(cycles)", rate,
+                (unsigned long long)st->cycles, "", "", "", "", "", "", "", "", (unsigned)st->state,
                 age > 2.5 ? "  STALE" : "");
         for (uint32_t j = 0; j < st->n_inputs && j < epsil_STATUS_MAX_INPUTS; j++) {
             const epsil_InputStatus *in = &st->inputs[j];
@@ -53,9 +53,9 @@ static void table(FILE *f, const epsil_status_set *cur, const epsil_status_set *
             snprintf(miss, sizeof miss, "%llu", (unsigned long long)in->deadline_misses);
             snprintf(dmiss, sizeof dmiss, "%llu", (unsigned long long)in->dds_deadline_misses);
             snprintf(gaps, sizeof gaps, "%llu", (unsigned long long)in->seq_gaps);
-            fprintf(f, "%-22s %-20s %8.0f %8llu %7s %7s %7s %8.1f %8.1f %8.1f\n", "", in->topic, r,
+            fprintf(f, "%-22s %-20s %8.0f %8llu %7s %7s %7s %8.1f %8.1f %8.1f %8.1f %8.1f\n", "", in->topic, r,
                     (unsigned long long)in->samples, miss, dmiss, gaps, in->latency_p50_us, in->latency_p99_us,
-                    in->latency_max_us);
+                    in->latency_max_us, in->hop_p50_us, in->hop_p99_us);
         }
     }
     fflush(f);

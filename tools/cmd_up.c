@@ -266,8 +266,8 @@ static void print_summary(FILE *f, const epsil_status_set *set, const totals *t,
             (unsigned long long)t->cycles, (unsigned long long)t->misses, (unsigned long long)t->dds_misses,
             (unsigned long long)t->late, (unsigned long long)t->gaps, (unsigned long long)t->overruns,
             (unsigned long long)t->timer_late);
-    fprintf(f, "  %-24s %-22s %9s %7s %7s %6s %6s %9s %9s %9s\n", "service", "input", "samples", "misses", "dds",
-            "gaps", "rej", "p50 us", "p99 us", "max us");
+    fprintf(f, "  %-24s %-22s %9s %7s %7s %6s %6s %9s %9s %9s %9s %9s\n", "service", "input", "samples", "misses",
+            "dds", "gaps", "rej", "p50 us", "p99 us", "max us", "hop50 us", "hop99 us");
     for (int i = 0; i < set->n; i++) {
         const epsil_ServiceStatus *st = &set->st[i];
         char lab[48];
@@ -276,10 +276,11 @@ static void print_summary(FILE *f, const epsil_status_set *set, const totals *t,
                 (unsigned long long)st->cycles, (unsigned)st->state, st->cpu_us_per_cycle, st->rss_MB);
         for (uint32_t j = 0; j < st->n_inputs && j < epsil_STATUS_MAX_INPUTS; j++) {
             const epsil_InputStatus *in = &st->inputs[j];
-            fprintf(f, "  %-24s %-22s %9llu %7llu %7llu %6llu %6llu %9.1f %9.1f %9.1f\n", "", in->topic,
+            fprintf(f, "  %-24s %-22s %9llu %7llu %7llu %6llu %6llu %9.1f %9.1f %9.1f %9.1f %9.1f\n", "", in->topic,
                     (unsigned long long)in->samples, (unsigned long long)in->deadline_misses,
                     (unsigned long long)in->dds_deadline_misses, (unsigned long long)in->seq_gaps,
-                    (unsigned long long)in->rejected, in->latency_p50_us, in->latency_p99_us, in->latency_max_us);
+                    (unsigned long long)in->rejected, in->latency_p50_us, in->latency_p99_us, in->latency_max_us,
+                    in->hop_p50_us, in->hop_p99_us);
         }
     }
     fprintf(f, "  misses per topic:");
@@ -308,7 +309,8 @@ static void print_summary(FILE *f, const epsil_status_set *set, const totals *t,
         }
         fprintf(f, "\n");
     }
-    fprintf(f, "  latency: from the sample's t_source_ns (rig-sim's stamp of cycle k) to its arrival at the input\n");
+    fprintf(f, "  latency: from the sample's t_source_ns (rig-sim's stamp of cycle k) to its arrival at the input;\n"
+               "  hop: from its writer's DDS source timestamp (this hop alone)\n");
     if (ar)
         fprintf(f, "  force tracking (eq. 19): left sigma %.4f skewness %.3f   right sigma %.4f skewness %.3f  (%zu "
                    "samples)\n",
@@ -373,6 +375,9 @@ static int write_json(const char *path, const epsil_status_set *set, const total
             cJSON_AddNumberToObject(h, "p50", in->latency_p50_us);
             cJSON_AddNumberToObject(h, "p99", in->latency_p99_us);
             cJSON_AddNumberToObject(h, "max", in->latency_max_us);
+            cJSON_AddNumberToObject(h, "hop_p50", in->hop_p50_us);
+            cJSON_AddNumberToObject(h, "hop_p99", in->hop_p99_us);
+            cJSON_AddNumberToObject(h, "hop_max", in->hop_max_us);
             cJSON_AddNumberToObject(h, "samples", (double)in->samples);
             cJSON_AddNumberToObject(h, "misses", (double)in->deadline_misses);
             cJSON_AddNumberToObject(h, "dds_misses", (double)in->dds_deadline_misses);

@@ -19,6 +19,7 @@ int epsil_monitor_add(epsil_monitor *m, const char *topic, int64_t period_ns, in
     in->period_ns = period_ns;
     in->tolerance_ns = tolerance_ns < 0 ? EPSIL_MON_TOLERANCE_NS : tolerance_ns;
     epsil_hist_reset(&in->latency);
+    epsil_hist_reset(&in->hop);
     return m->n++;
 }
 
@@ -47,6 +48,11 @@ int epsil_monitor_arrival(epsil_monitor *m, int idx, uint64_t seq, int64_t t_sou
     epsil_hist_add(&in->latency, lat < 0 ? 0 : lat);
     in->next_deadline_ns = now_ns + in->period_ns + in->tolerance_ns;
     return 1;
+}
+
+void epsil_monitor_hop(epsil_monitor *m, int idx, int64_t hop_ns)
+{
+    epsil_hist_add(&m->in[idx].hop, hop_ns < 0 ? 0 : hop_ns);
 }
 
 void epsil_monitor_reject(epsil_monitor *m, int idx)
@@ -86,5 +92,6 @@ void epsil_monitor_reset_stats(epsil_monitor *m)
         epsil_mon_input *in = &m->in[i];
         in->samples = in->deadline_misses = in->dds_deadline_misses = in->seq_gaps = in->rejected = 0;
         epsil_hist_reset(&in->latency);
+        epsil_hist_reset(&in->hop);
     }
 }

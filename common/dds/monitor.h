@@ -28,7 +28,8 @@ typedef struct epsil_mon_input {
     uint64_t last_seq;
     uint64_t silent_misses;       /* misses the deadline check counted since the last arrival */
     int have_seq;
-    epsil_histogram latency;      /* arrival - t_source_ns, since the start */
+    epsil_histogram latency;      /* arrival - t_source_ns (the sample's age), since the start */
+    epsil_histogram hop;          /* arrival - the writer's DDS source timestamp: this hop alone */
 } epsil_mon_input;
 
 typedef struct epsil_monitor {
@@ -44,6 +45,12 @@ int epsil_monitor_add(epsil_monitor *m, const char *topic, int64_t period_ns, in
  * otherwise seq jumps count gaps (and the misses of the lost cycles the silence before did not
  * count), the latency is recorded, returns 1. */
 int epsil_monitor_arrival(epsil_monitor *m, int idx, uint64_t seq, int64_t t_source_ns, int64_t now_ns);
+/* The one-hop latency of the sample just accepted: its arrival (CLOCK_REALTIME) minus the DDS
+ * source timestamp its writer took in dds_write. t_source_ns is the cycle's origin at rig-sim, so
+ * the latency from it adds up every hop before; this is the transport of the last one, the figure
+ * ddsperf's ping-pong measures. Across hosts it needs their clocks in step (PTP); a negative
+ * value (clocks apart) counts as 0. */
+void epsil_monitor_hop(epsil_monitor *m, int idx, int64_t hop_ns);
 /* A sample failed validation (NaN, out of range): counted, not delivered. */
 void epsil_monitor_reject(epsil_monitor *m, int idx);
 /* Count the deadlines passed without an arrival up to now_ns (one per elapsed period). */

@@ -82,6 +82,9 @@ void epsil_status_fill(epsil_ServiceStatus *st, const char *service, uint8_t ins
         o->latency_p50_us = (double)epsil_hist_quantile(&in->latency, 0.50) * 1e-3;
         o->latency_p99_us = (double)epsil_hist_quantile(&in->latency, 0.99) * 1e-3;
         o->latency_max_us = in->latency.count ? (double)in->latency.max_ns * 1e-3 : 0.0;
+        o->hop_p50_us = (double)epsil_hist_quantile(&in->hop, 0.50) * 1e-3;
+        o->hop_p99_us = (double)epsil_hist_quantile(&in->hop, 0.99) * 1e-3;
+        o->hop_max_us = in->hop.count ? (double)in->hop.max_ns * 1e-3 : 0.0;
     }
 }
 

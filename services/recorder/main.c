@@ -120,7 +120,8 @@ typedef struct recorder_io {
     dds_entity_t status_writer;
     dds_entity_t bench_writer;
     unsigned char *take_buf[EPSIL_REC_NTOPICS];
-    epsil_histogram lat[EPSIL_REC_NTOPICS];
+    epsil_histogram lat[EPSIL_REC_NTOPICS];   /* from t_source_ns */
+    epsil_histogram hop[EPSIL_REC_NTOPICS];   /* from the writer's DDS source timestamp */
 } recorder_io;
 
 static int io_open(recorder_io *io, const opts *o, epsil_error *err)
@@ -160,6 +161,7 @@ static int io_open(recorder_io *io, const opts *o, epsil_error *err)
         if (!io->take_buf[t])
             return epsil_fail(err, -ENOMEM, "out of memory");
         epsil_hist_reset(&io->lat[t]);
+        epsil_hist_reset(&io->hop[t]);
     }
     io->status_writer = epsil_writer_create(io->pp, prof, EPSIL_T_SERVICE_STATUS, err);
     if (io->status_writer < 0)
@@ -200,6 +202,7 @@ static int take_topic(recorder_io *io, run_state *rs, epsil_rec_topic t, int64_t
     for (int i = 0; i < TAKE_MAX; i++)
         ptrs[i] = io->take_buf[t] + (size_t)i * ti->size;
     int total = 0;
+    const dds_time_t now_rt = dds_time();
     for (;;) {
         dds_return_t n = dds_take(io->reader[t], ptrs, info, TAKE_MAX, TAKE_MAX);
         if (n < 0)
@@ -211,6 +214,8 @@ static int take_topic(recorder_io *io, run_state *rs, epsil_rec_topic t, int64_t
             memcpy(&t_src, (const char *)ptrs[i] + ti->t_source_offset, sizeof t_src);
             if (t_src > 0 && now_ns >= t_src)
                 epsil_hist_add(&io->lat[t], now_ns - t_src);
+            if (info[i].source_timestamp != DDS_TIME_INVALID)
+                epsil_hist_add(&io->hop[t], now_rt > info[i].source_timestamp ? now_rt - info[i].source_timestamp : 0);
             if (t == EPSIL_REC_RUN_CONTROL && ((const epsil_RunControl *)ptrs[i])->command == 3)
                 rs->stop_requested = 1;
             int full = epsil_recorder_add(rs->rec, t, ptrs[i]);
@@ -255,6 +260,9 @@ static void publish_status(recorder_io *io, const run_state *rs, uint64_t seq, u
             st.inputs[i].latency_p50_us = (double)epsil_hist_quantile(&io->lat[t], 0.5) / 1e3;
             st.inputs[i].latency_p99_us = (double)epsil_hist_quantile(&io->lat[t], 0.99) / 1e3;
             st.inputs[i].latency_max_us = (double)io->lat[t].max_ns / 1e3;
+            st.inputs[i].hop_p50_us = (double)epsil_hist_quantile(&io->hop[t], 0.5) / 1e3;
+            st.inputs[i].hop_p99_us = (double)epsil_hist_quantile(&io->hop[t], 0.99) / 1e3;
+            st.inputs[i].hop_max_us = (double)io->hop[t].max_ns / 1e3;
         }
         epsil_write(io->status_writer, &st, sizeof st);
     }

@@ -117,6 +117,9 @@ static const epsil_rec_field f_input[] = {
     FLD(epsil_InputStatus, latency_p50_us, EPSIL_REC_F64),
     FLD(epsil_InputStatus, latency_p99_us, EPSIL_REC_F64),
     FLD(epsil_InputStatus, latency_max_us, EPSIL_REC_F64),
+    FLD(epsil_InputStatus, hop_p50_us, EPSIL_REC_F64),
+    FLD(epsil_InputStatus, hop_p99_us, EPSIL_REC_F64),
+    FLD(epsil_InputStatus, hop_max_us, EPSIL_REC_F64),
 };
 
 static const epsil_rec_field f_status[] = {

@@ -168,6 +168,11 @@ static int scenario_up(int argc, char **argv)
         double samples = num(h, "samples");
         check(samples > 0.5 * expect, "hop %s carried %.0f samples (p50 %.0f us, p99 %.0f us)", h->string, samples,
               num(h, "p50"), num(h, "p99"));
+        /* the hop alone (from its writer's DDS source timestamp) is part of the sample's age
+         * (from rig-sim's stamp of the cycle, taken before any write of it): 0 < hop <= age */
+        double hop50 = num(h, "hop_p50"), age50 = num(h, "p50");
+        check(hop50 > 0 && hop50 <= age50, "hop %s: one-hop p50 %.0f us within its age p50 %.0f us", h->string,
+              hop50, age50);
     }
     /* the recording has every cycle of every topic: the services hand their inputs out in order
      * (no skipped cycle, dds/endpoint.h) and the recorder is reliable, so a gap by seq is a cycle

@@ -7,6 +7,7 @@
 
 #include <cmocka.h>
 
+#include "core/histogram.h"
 #include "dds/monitor.h"
 
 #define MS 1000000LL
@@ -120,6 +121,32 @@ static void test_restart_and_repeat(void **state)
     assert_int_equal(m.in[i].deadline_misses, 0);
 }
 
+/* a sample that passed four hops, each 100 us, then waited 300 us at its last writer: its age is
+ * 700 us from the cycle's stamp, its hop the 100 us of the last transport alone; the two
+ * histograms stay apart, a negative hop (clocks apart) counts as 0, and the reset clears both */
+static void test_hop_apart_from_age(void **state)
+{
+    (void)state;
+    epsil_monitor m;
+    int i = add_input(&m);
+    for (uint64_t k = 1; k <= 100; k++) {
+        int64_t stamp = (int64_t)k * MS, arrive = stamp + 700000;
+        assert_int_equal(epsil_monitor_arrival(&m, i, k, stamp, arrive), 1);
+        epsil_monitor_hop(&m, i, 100000);
+    }
+    int64_t age50 = epsil_hist_quantile(&m.in[i].latency, 0.5), hop50 = epsil_hist_quantile(&m.in[i].hop, 0.5);
+    /* the histogram's buckets are a few percent wide (core/histogram.h) */
+    assert_true(age50 > 650000 && age50 < 750000);
+    assert_true(hop50 > 90000 && hop50 < 110000);
+    assert_int_equal(m.in[i].hop.count, 100);
+    epsil_monitor_hop(&m, i, -5000);
+    assert_int_equal(m.in[i].hop.count, 101);
+    assert_true(m.in[i].hop.min_ns == 0);
+    epsil_monitor_reset_stats(&m);
+    assert_int_equal(m.in[i].hop.count, 0);
+    assert_int_equal(m.in[i].latency.count, 0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -128,6 +155,7 @@ int main(void)
         cmocka_unit_test(test_silence),
         cmocka_unit_test(test_lost_samples),
         cmocka_unit_test(test_restart_and_repeat),
+        cmocka_unit_test(test_hop_apart_from_age),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
