@@ -443,17 +443,16 @@ static int publish(epsil_recording *r, const char *profile, int domain, double s
     dds_entity_t pp = epsil_participant_create(prof, domain, err);
     if (pp < 0)
         return (int)pp;
-    dds_entity_t wr[EPSIL_REC_NTOPICS];
+    epsil_writers wr[EPSIL_REC_NTOPICS]; /* (a side-routed topic: one per side) */
     for (int t = 0; t < EPSIL_REC_NTOPICS; t++) {
         const epsil_topic_info *di = epsil_topic_find(epsil_rec_topic_get((epsil_rec_topic)t)->name);
         if (!di) {
             dds_delete(pp);
             return epsil_fail(err, -EINVAL, "topic %s unknown to dds/endpoint.h", epsil_rec_topic_get((epsil_rec_topic)t)->name);
         }
-        wr[t] = epsil_writer_create(pp, prof, di->id, err);
-        if (wr[t] < 0) {
+        if ((rc = epsil_writers_create(&wr[t], pp, prof, di->id, err)) < 0) {
             dds_delete(pp);
-            return (int)wr[t];
+            return rc;
         }
     }
     uint64_t k0 = 0, k1 = 0;
@@ -491,7 +490,7 @@ static int publish(epsil_recording *r, const char *profile, int domain, double s
                     memcpy(buf, row, ti->size);
                     if (!keep_time)
                         memcpy(buf + ti->t_source_offset, &now, sizeof now);
-                    epsil_write(wr[t], buf, ti->size);
+                    epsil_writers_write(&wr[t], buf, ti->size);
                     published++;
                     cur[t]++;
                 }

@@ -19,23 +19,25 @@
 #include "epsil_rig.h"
 #include "epsil_vehicle.h"
 
-#define CTRL(ID, T, NAME, KEYED) \
-    { ID, NAME, &epsil_##T##_desc, sizeof(epsil_##T), EPSIL_TOPIC_CONTROL, KEYED, offsetof(epsil_##T, seq), \
+#define CTRL(ID, T, NAME, KEYED, ROUTED) \
+    { ID, NAME, &epsil_##T##_desc, sizeof(epsil_##T), EPSIL_TOPIC_CONTROL, KEYED, ROUTED, offsetof(epsil_##T, seq), \
       offsetof(epsil_##T, t_source_ns) }
 
 static const epsil_topic_info topics[EPSIL_T_COUNT] = {
-    CTRL(EPSIL_T_RIG_SENSORS, RigSensors, "RigSensors", 0),
-    CTRL(EPSIL_T_ACTUATOR_FEEDBACK, ActuatorFeedback, "ActuatorFeedback", 1),
-    CTRL(EPSIL_T_ACTUATOR_COMMAND, ActuatorCommand, "ActuatorCommand", 1),
-    CTRL(EPSIL_T_RACK_STATE, RackState, "RackState", 0),
-    CTRL(EPSIL_T_TIEROD_TARGET, TieRodTarget, "TieRodTarget", 0),
-    CTRL(EPSIL_T_TIEROD_COMMAND, TieRodCommand, "TieRodCommand", 0),
-    CTRL(EPSIL_T_DRIVER_COMMAND, DriverCommand, "DriverCommand", 0),
-    CTRL(EPSIL_T_VEHICLE_STATE, VehicleState, "VehicleState", 0),
-    { EPSIL_T_RUN_CONTROL, "RunControl", &epsil_RunControl_desc, sizeof(epsil_RunControl), EPSIL_TOPIC_RUN_CONTROL, 0,
+    CTRL(EPSIL_T_RIG_SENSORS, RigSensors, "RigSensors", 0, 0),
+    /* each controller reads one side of it: routed by side (epsil_side_writer_create) */
+    CTRL(EPSIL_T_ACTUATOR_FEEDBACK, ActuatorFeedback, "ActuatorFeedback", 1, 1),
+    /* rig-sim, its one reader, needs both sides */
+    CTRL(EPSIL_T_ACTUATOR_COMMAND, ActuatorCommand, "ActuatorCommand", 1, 0),
+    CTRL(EPSIL_T_RACK_STATE, RackState, "RackState", 0, 0),
+    CTRL(EPSIL_T_TIEROD_TARGET, TieRodTarget, "TieRodTarget", 0, 0),
+    CTRL(EPSIL_T_TIEROD_COMMAND, TieRodCommand, "TieRodCommand", 0, 0),
+    CTRL(EPSIL_T_DRIVER_COMMAND, DriverCommand, "DriverCommand", 0, 0),
+    CTRL(EPSIL_T_VEHICLE_STATE, VehicleState, "VehicleState", 0, 0),
+    { EPSIL_T_RUN_CONTROL, "RunControl", &epsil_RunControl_desc, sizeof(epsil_RunControl), EPSIL_TOPIC_RUN_CONTROL, 0, 0,
       offsetof(epsil_RunControl, seq), offsetof(epsil_RunControl, t_source_ns) },
     { EPSIL_T_SERVICE_STATUS, "ServiceStatus", &epsil_ServiceStatus_desc, sizeof(epsil_ServiceStatus),
-      EPSIL_TOPIC_STATUS, 0, offsetof(epsil_ServiceStatus, seq), offsetof(epsil_ServiceStatus, t_source_ns) },
+      EPSIL_TOPIC_STATUS, 0, 0, offsetof(epsil_ServiceStatus, seq), offsetof(epsil_ServiceStatus, t_source_ns) },
 };
 
 _Static_assert(offsetof(epsil_ActuatorFeedback, side) == 0, "side first");
@@ -88,15 +90,34 @@ static epsil_qos_role role_of(const epsil_topic_info *t, int writer)
     }
 }
 
-static dds_entity_t create_ep(dds_entity_t pp, epsil_profile p, epsil_topic_id id, int writer, int recorder,
+/* side < 0: the participant's own publisher / subscriber (default partition); else one of that
+ * side's partition, the endpoint's parent. */
+static dds_entity_t create_ep(dds_entity_t pp, epsil_profile p, epsil_topic_id id, int writer, int recorder, int side,
                               epsil_error *err)
 {
+    const epsil_topic_info *t = epsil_topic_get(id);
+    if (!t)
+        return epsil_fail(err, -EINVAL, "unknown topic id %d", (int)id);
+    if (t->side_routed && (side < 0 || side > 1))
+        return epsil_fail(err, -EINVAL, "%s is routed by side: its %s takes a side (epsil_side_%s_create)", t->name,
+                          writer ? "writer" : "reader", writer ? "writer" : "reader");
+    if (!t->side_routed && side >= 0)
+        return epsil_fail(err, -EINVAL, "%s is not routed by side", t->name);
     dds_entity_t tp = epsil_topic_create(pp, id, err);
     if (tp < 0)
         return tp;
-    const epsil_topic_info *t = epsil_topic_get(id);
+    dds_entity_t parent = pp;
+    if (side >= 0) {
+        dds_qos_t *pq = dds_create_qos();
+        dds_qset_partition1(pq, side == 0 ? EPSIL_SIDE_PARTITION_L : EPSIL_SIDE_PARTITION_R);
+        parent = writer ? dds_create_publisher(pp, pq, NULL) : dds_create_subscriber(pp, pq, NULL);
+        dds_delete_qos(pq);
+        if (parent < 0)
+            return epsil_fail(err, -EIO, "dds_create_%s for %s/%c: %s", writer ? "publisher" : "subscriber", t->name,
+                              side == 0 ? 'L' : 'R', dds_strretcode(parent));
+    }
     dds_qos_t *q = epsil_qos_new(p, recorder ? EPSIL_QOS_RECORDER_READER : role_of(t, writer));
-    dds_entity_t e = writer ? dds_create_writer(pp, tp, q, NULL) : dds_create_reader(pp, tp, q, NULL);
+    dds_entity_t e = writer ? dds_create_writer(parent, tp, q, NULL) : dds_create_reader(parent, tp, q, NULL);
     dds_delete_qos(q);
     if (e < 0)
         return epsil_fail(err, -EIO, "dds_create_%s %s: %s", writer ? "writer" : "reader", t->name, dds_strretcode(e));
@@ -105,17 +126,53 @@ static dds_entity_t create_ep(dds_entity_t pp, epsil_profile p, epsil_topic_id i
 
 dds_entity_t epsil_writer_create(dds_entity_t pp, epsil_profile p, epsil_topic_id id, epsil_error *err)
 {
-    return create_ep(pp, p, id, 1, 0, err);
+    return create_ep(pp, p, id, 1, 0, -1, err);
 }
 
 dds_entity_t epsil_reader_create(dds_entity_t pp, epsil_profile p, epsil_topic_id id, epsil_error *err)
 {
-    return create_ep(pp, p, id, 0, 0, err);
+    return create_ep(pp, p, id, 0, 0, -1, err);
 }
 
 dds_entity_t epsil_recorder_reader_create(dds_entity_t pp, epsil_profile p, epsil_topic_id id, epsil_error *err)
 {
-    return create_ep(pp, p, id, 0, 1, err);
+    return create_ep(pp, p, id, 0, 1, -1, err);
+}
+
+dds_entity_t epsil_side_writer_create(dds_entity_t pp, epsil_profile p, epsil_topic_id id, int side, epsil_error *err)
+{
+    if (side < 0 || side > 1)
+        return epsil_fail(err, -EINVAL, "side %d: expected 0 (left) or 1 (right)", side);
+    return create_ep(pp, p, id, 1, 0, side, err);
+}
+
+dds_entity_t epsil_side_reader_create(dds_entity_t pp, epsil_profile p, epsil_topic_id id, int side, int recorder,
+                                      epsil_error *err)
+{
+    if (side < 0 || side > 1)
+        return epsil_fail(err, -EINVAL, "side %d: expected 0 (left) or 1 (right)", side);
+    return create_ep(pp, p, id, 0, recorder, side, err);
+}
+
+int epsil_writers_create(epsil_writers *ws, dds_entity_t pp, epsil_profile p, epsil_topic_id id, epsil_error *err)
+{
+    const epsil_topic_info *t = epsil_topic_get(id);
+    ws->w[0] = ws->w[1] = 0;
+    ws->routed = t && t->side_routed;
+    for (int k = 0; k < (ws->routed ? 2 : 1); k++) {
+        ws->w[k] = ws->routed ? epsil_side_writer_create(pp, p, id, k, err) : epsil_writer_create(pp, p, id, err);
+        if (ws->w[k] < 0)
+            return (int)ws->w[k];
+    }
+    return 0;
+}
+
+int epsil_writers_write(const epsil_writers *ws, const void *sample, size_t size)
+{
+    const unsigned char side = *(const unsigned char *)sample;
+    if (ws->routed && side > 1)
+        return -EINVAL; /* no partition for it: a side is 0 or 1 */
+    return epsil_write(ws->routed ? ws->w[side] : ws->w[0], sample, size);
 }
 
 int epsil_write(dds_entity_t wr, const void *sample, size_t size)
@@ -224,6 +281,21 @@ void epsil_wake_unlock(epsil_wake *w)
 }
 
 static int input_take(epsil_input *in, int64_t now_ns);
+static int take_from(epsil_input *in, dds_entity_t rd, int64_t now_ns);
+
+/* The monitor row a DDS deadline miss of reader rd belongs to: a side-routed input has a reader
+ * per side; else the instance the status names (keyed topics), else the first row. */
+static int miss_key(const epsil_input *in, dds_entity_t rd, dds_instance_handle_t last_instance)
+{
+    int key;
+    if (topics[in->topic].side_routed)
+        key = rd == in->reader[1] ? 1 : 0;
+    else
+        key = (in->mon_idx[1] >= 0 && last_instance == in->ih[1]) ? 1 : 0;
+    if (in->mon_idx[key] < 0)
+        key = 1 - key;
+    return in->mon_idx[key] >= 0 ? key : -1;
+}
 
 static long futex(_Atomic uint32_t *addr, int op, uint32_t val, const struct timespec *ts)
 {
@@ -235,12 +307,11 @@ static long futex(_Atomic uint32_t *addr, int op, uint32_t val, const struct tim
  * futex checks arrivals. Either the listener sees the sleeper or the futex sees the count. */
 static void on_data_available(dds_entity_t reader, void *arg)
 {
-    (void)reader;
     epsil_input *in = arg;
     epsil_wake *w = in->wake;
     int64_t now = epsil_now_ns();
     pthread_mutex_lock(&w->lock);
-    int got = input_take(in, now);
+    int got = take_from(in, reader, now);
     pthread_mutex_unlock(&w->lock);
     if (got <= 0)
         return;
@@ -256,15 +327,12 @@ static void on_data_available(dds_entity_t reader, void *arg)
  * poll the status every period. */
 static void on_deadline_missed(dds_entity_t reader, const dds_requested_deadline_missed_status_t st, void *arg)
 {
-    (void)reader;
     epsil_input *in = arg;
     if (st.total_count_change == 0)
         return;
     pthread_mutex_lock(&in->wake->lock);
-    int key = (in->mon_idx[1] >= 0 && st.last_instance_handle == in->ih[1]) ? 1 : 0;
-    if (in->mon_idx[key] < 0)
-        key = 1 - key;
-    if (in->mon_idx[key] >= 0)
+    int key = miss_key(in, reader, st.last_instance_handle);
+    if (key >= 0)
         epsil_monitor_dds_misses(in->mon, in->mon_idx[key], st.total_count_change);
     in->dds_missed_total += st.total_count_change;
     pthread_mutex_unlock(&in->wake->lock);
@@ -296,16 +364,24 @@ int epsil_input_open(epsil_input *in, dds_entity_t pp, epsil_profile p, epsil_to
     }
     in->wake = wake;
     atomic_init(&in->wanted, 0);
-    in->reader = epsil_reader_create(pp, p, id, err);
-    if (in->reader < 0 || !wake)
-        return in->reader < 0 ? in->reader : 0;
-    dds_listener_t *l = dds_create_listener(in);
-    dds_lset_data_available(l, on_data_available);
-    dds_lset_requested_deadline_missed(l, on_deadline_missed);
-    dds_return_t lr = dds_set_listener(in->reader, l);
-    dds_delete_listener(l);
-    if (lr != DDS_RETCODE_OK)
-        return epsil_fail(err, -EIO, "dds_set_listener %s: %s", t->name, dds_strretcode(lr));
+    for (int k = 0; k < 2; k++) {
+        if (t->side_routed ? in->mon_idx[k] < 0 : k > 0)
+            continue;
+        dds_entity_t rd = t->side_routed ? epsil_side_reader_create(pp, p, id, k, 0, err)
+                                         : epsil_reader_create(pp, p, id, err);
+        if (rd < 0)
+            return rd;
+        in->reader[k] = rd;
+        if (!wake)
+            continue;
+        dds_listener_t *l = dds_create_listener(in);
+        dds_lset_data_available(l, on_data_available);
+        dds_lset_requested_deadline_missed(l, on_deadline_missed);
+        dds_return_t lr = dds_set_listener(rd, l);
+        dds_delete_listener(l);
+        if (lr != DDS_RETCODE_OK)
+            return epsil_fail(err, -EIO, "dds_set_listener %s: %s", t->name, dds_strretcode(lr));
+    }
     return 0;
 }
 
@@ -320,13 +396,23 @@ int epsil_input_poll(epsil_input *in, int64_t now_ns)
 
 static int input_take(epsil_input *in, int64_t now_ns)
 {
+    int n = 0;
+    for (int k = 0; k < 2; k++)
+        if (in->reader[k] > 0)
+            n += take_from(in, in->reader[k], now_ns);
+    return n;
+}
+
+/* Take what reader rd (one of the input's) holds: checked, counted, kept in its key's ring. */
+static int take_from(epsil_input *in, dds_entity_t rd, int64_t now_ns)
+{
     const epsil_topic_info *t = &topics[in->topic];
     void *ptrs[8] = { 0 };
     dds_sample_info_t infos[8];
     int accepted = 0;
     const dds_time_t now_rt = dds_time(); /* the clock of the DDS source timestamps */
     for (;;) {
-        dds_return_t n = dds_take_mask(in->reader, ptrs, infos, 8, 8, EPSIL_TAKE_MASK);
+        dds_return_t n = dds_take_mask(rd, ptrs, infos, 8, 8, EPSIL_TAKE_MASK);
         if (n <= 0)
             break;
         for (int i = 0; i < n; i++) {
@@ -366,7 +452,7 @@ static int input_take(epsil_input *in, int64_t now_ns)
             in->have[key] = 1;
             accepted++;
         }
-        dds_return_loan(in->reader, ptrs, n);
+        dds_return_loan(rd, ptrs, n);
         if (n < 8)
             break;
     }
@@ -470,19 +556,16 @@ void epsil_input_dds_status(epsil_input *in)
 {
     if (in->wake) /* the listener counts them (on_deadline_missed) */
         return;
-    dds_requested_deadline_missed_status_t st;
-    if (dds_get_requested_deadline_missed_status(in->reader, &st) != DDS_RETCODE_OK || st.total_count_change == 0)
-        return;
-    /* attribute to the instance named by the status (keyed topics), else to the first row */
-    int key = (in->mon_idx[1] >= 0 && st.last_instance_handle == in->ih[1]) ? 1 : 0;
-    if (in->mon_idx[key] < 0)
-        key = 1 - key;
-    if (in->mon_idx[key] >= 0) {
-        epsil_wake_lock(in->wake);
-        epsil_monitor_dds_misses(in->mon, in->mon_idx[key], st.total_count_change);
-        epsil_wake_unlock(in->wake);
+    for (int r = 0; r < 2; r++) {
+        dds_requested_deadline_missed_status_t st;
+        if (in->reader[r] <= 0 || dds_get_requested_deadline_missed_status(in->reader[r], &st) != DDS_RETCODE_OK ||
+            st.total_count_change == 0)
+            continue;
+        int key = miss_key(in, in->reader[r], st.last_instance_handle);
+        if (key >= 0)
+            epsil_monitor_dds_misses(in->mon, in->mon_idx[key], st.total_count_change);
+        in->dds_missed_total += st.total_count_change;
     }
-    in->dds_missed_total += st.total_count_change;
 }
 
 int epsil_input_has_all(epsil_input *in, uint64_t seq)

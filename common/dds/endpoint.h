@@ -50,6 +50,7 @@ typedef struct epsil_topic_info {
     size_t size;                        /* sizeof the C struct */
     epsil_topic_kind kind;
     int keyed;                          /* 1: @key octet side is the first member */
+    int side_routed;                    /* keyed, and each side travels in its own partition */
     size_t seq_offset, t_source_offset; /* control and status topics */
 } epsil_topic_info;
 
@@ -58,11 +59,33 @@ const epsil_topic_info *epsil_topic_get(epsil_topic_id id);
 const epsil_topic_info *epsil_topic_find(const char *name);
 
 dds_entity_t epsil_topic_create(dds_entity_t pp, epsil_topic_id id, epsil_error *err);
-/* Writer / reader with the QoS of the topic's role (control, status, run control). */
+/* Writer / reader with the QoS of the topic's role (control, status, run control). A side-routed
+ * topic has no such endpoint (-EINVAL): it takes the side's, below. */
 dds_entity_t epsil_writer_create(dds_entity_t pp, epsil_profile p, epsil_topic_id id, epsil_error *err);
 dds_entity_t epsil_reader_create(dds_entity_t pp, epsil_profile p, epsil_topic_id id, epsil_error *err);
-/* Recorder reader: reliable, KEEP_ALL, whatever the topic. */
+/* Recorder reader: reliable, KEEP_ALL, whatever the topic (a side-routed one: per side, below). */
 dds_entity_t epsil_recorder_reader_create(dds_entity_t pp, epsil_profile p, epsil_topic_id id, epsil_error *err);
+
+/* Side routing (ActuatorFeedback): each side's samples travel in a DDS partition of their own
+ * (EPSIL_SIDE_PARTITION_L/R, on a publisher / subscriber of that partition), so a reader of one
+ * side is not even sent the other's. Before, every feedback went to both controllers, which woke
+ * for it and dropped it: a third delivery per sample, and rig-sim's third write of the cycle
+ * left after it. iceoryx carries one non-wildcard partition per endpoint, so a reader of both
+ * sides (rack-fusion, the recorder) has one reader per side. side: 0 left, 1 right. */
+#define EPSIL_SIDE_PARTITION_L "side-left"
+#define EPSIL_SIDE_PARTITION_R "side-right"
+dds_entity_t epsil_side_writer_create(dds_entity_t pp, epsil_profile p, epsil_topic_id id, int side, epsil_error *err);
+dds_entity_t epsil_side_reader_create(dds_entity_t pp, epsil_profile p, epsil_topic_id id, int side, int recorder,
+                                      epsil_error *err);
+
+/* The writers of a topic: one, or one per side for a side-routed topic; epsil_writers_write sends
+ * a sample with the one of its side (the first byte, the key). */
+typedef struct epsil_writers {
+    dds_entity_t w[2];
+    int routed;
+} epsil_writers;
+int epsil_writers_create(epsil_writers *ws, dds_entity_t pp, epsil_profile p, epsil_topic_id id, epsil_error *err);
+int epsil_writers_write(const epsil_writers *ws, const void *sample, size_t size);
 
 /* Write one sample of size bytes; a full writer history never blocks (best effort towards that
  * reader). Under shm (fixed-size control types, no deadline QoS: dds_is_loan_available) it goes
@@ -103,7 +126,7 @@ void epsil_wake_unlock(epsil_wake *w);
 #define EPSIL_INPUT_RING EPSIL_CONTROL_READER_DEPTH
 
 typedef struct epsil_input {
-    dds_entity_t reader;
+    dds_entity_t reader[2];               /* [0]; a side-routed topic: the reader of each kept side */
     epsil_topic_id topic;
     epsil_monitor *mon;
     int only_key;                         /* keyed: -1 both sides, else the one side kept */

@@ -117,6 +117,7 @@ typedef struct recorder_io {
     dds_entity_t pp;
     dds_entity_t topic[EPSIL_REC_NTOPICS];
     dds_entity_t reader[EPSIL_REC_NTOPICS];
+    dds_entity_t reader_r[EPSIL_REC_NTOPICS]; /* a side-routed topic's right-side reader (else 0) */
     dds_entity_t status_writer;
     dds_entity_t bench_writer;
     unsigned char *take_buf[EPSIL_REC_NTOPICS];
@@ -151,6 +152,14 @@ static int io_open(recorder_io *io, const opts *o, epsil_error *err)
             dds_delete_qos(q);
             if (io->reader[t] < 0)
                 return epsil_fail(err, -EIO, "dds_create_reader(%s): %s", ti->name, dds_strretcode(io->reader[t]));
+        } else if (di->side_routed) {
+            /* one reader per side's partition (dds/endpoint.h), same QoS */
+            io->reader[t] = epsil_side_reader_create(io->pp, prof, di->id, 0, 1, err);
+            if (io->reader[t] < 0)
+                return (int)io->reader[t];
+            io->reader_r[t] = epsil_side_reader_create(io->pp, prof, di->id, 1, 1, err);
+            if (io->reader_r[t] < 0)
+                return (int)io->reader_r[t];
         } else {
             /* reliable, KEEP_ALL, volatile (dds/qos.h, EPSIL_QOS_RECORDER_READER) */
             io->reader[t] = epsil_recorder_reader_create(io->pp, prof, di->id, err);
@@ -193,8 +202,9 @@ typedef struct run_state {
     int stop_requested;     /* RunControl command 3 seen */
 } run_state;
 
-/* Take everything available from one reader without blocking. Returns samples taken or < 0. */
-static int take_topic(recorder_io *io, run_state *rs, epsil_rec_topic t, int64_t now_ns, epsil_error *err)
+/* Take everything available from reader rd of topic t without blocking. Returns samples taken or < 0. */
+static int take_reader(recorder_io *io, run_state *rs, epsil_rec_topic t, dds_entity_t rd, int64_t now_ns,
+                       epsil_error *err)
 {
     const epsil_rec_topic_info *ti = epsil_rec_topic_get(t);
     void *ptrs[TAKE_MAX];
@@ -204,7 +214,7 @@ static int take_topic(recorder_io *io, run_state *rs, epsil_rec_topic t, int64_t
     int total = 0;
     const dds_time_t now_rt = dds_time();
     for (;;) {
-        dds_return_t n = dds_take(io->reader[t], ptrs, info, TAKE_MAX, TAKE_MAX);
+        dds_return_t n = dds_take(rd, ptrs, info, TAKE_MAX, TAKE_MAX);
         if (n < 0)
             return epsil_fail(err, -EIO, "dds_take(%s): %s", ti->name, dds_strretcode(n));
         for (int i = 0; i < n; i++) {
@@ -235,6 +245,17 @@ static int take_topic(recorder_io *io, run_state *rs, epsil_rec_topic t, int64_t
             break;
     }
     return total;
+}
+
+/* Everything available on topic t (both of a side-routed topic's readers). */
+static int take_topic(recorder_io *io, run_state *rs, epsil_rec_topic t, int64_t now_ns, epsil_error *err)
+{
+    int n = take_reader(io, rs, t, io->reader[t], now_ns, err);
+    if (n >= 0 && io->reader_r[t] > 0) {
+        int m = take_reader(io, rs, t, io->reader_r[t], now_ns, err);
+        n = m < 0 ? m : n + m;
+    }
+    return n;
 }
 
 static void publish_status(recorder_io *io, const run_state *rs, uint64_t seq, uint64_t cycles,

@@ -36,7 +36,8 @@ int main(int argc, char **argv)
     epsil_svc s;
     epsil_rigsim *rig = NULL;
     epsil_input in_cmd, in_drv;
-    dds_entity_t w_sens = 0, w_fb = 0;
+    dds_entity_t w_sens = 0;
+    epsil_writers w_fb = { 0 }; /* one per side: each controller is sent its own side only */
     int rc = epsil_svc_init(&s, TAG, 0, &args, &err);
     if (rc == 0)
         rc = epsil_rigsim_new(&s.params, &rig, &err);
@@ -46,8 +47,8 @@ int main(int argc, char **argv)
         rc = epsil_svc_input(&s, &in_drv, EPSIL_T_DRIVER_COMMAND, -1, &err);
     if (rc == 0 && (w_sens = epsil_svc_writer(&s, EPSIL_T_RIG_SENSORS, &err)) < 0)
         rc = w_sens;
-    if (rc == 0 && (w_fb = epsil_svc_writer(&s, EPSIL_T_ACTUATOR_FEEDBACK, &err)) < 0)
-        rc = w_fb;
+    if (rc == 0)
+        rc = epsil_writers_create(&w_fb, s.pp, s.profile, EPSIL_T_ACTUATOR_FEEDBACK, &err);
     if (rc < 0) {
         epsil_errorf(TAG, "%s", err.msg);
         epsil_rigsim_free(rig);
@@ -87,8 +88,8 @@ int main(int argc, char **argv)
         fb[i].t_source_ns = t_pub;
     }
     epsil_write(w_sens, &sens, sizeof sens);
-    epsil_write(w_fb, &fb[0], sizeof fb[0]);
-    epsil_write(w_fb, &fb[1], sizeof fb[1]);
+    epsil_writers_write(&w_fb, &fb[0], sizeof fb[0]);
+    epsil_writers_write(&w_fb, &fb[1], sizeof fb[1]);
 
     int exit_code = 0;
     while (epsil_svc_poll(&s)) {
@@ -161,8 +162,8 @@ int main(int argc, char **argv)
             fb[i].t_source_ns = t_pub;
         }
         epsil_write(w_sens, &sens, sizeof sens);
-        epsil_write(w_fb, &fb[0], sizeof fb[0]);
-        epsil_write(w_fb, &fb[1], sizeof fb[1]);
+        epsil_writers_write(&w_fb, &fb[0], sizeof fb[0]);
+        epsil_writers_write(&w_fb, &fb[1], sizeof fb[1]);
         s.counters.cycles++;
         if (s.stats_reset) { /* first arm: the run's statistics start here */
             timer_late_base = per.late;

@@ -99,14 +99,14 @@ static void write_sensors(dds_entity_t w, uint64_t k, int64_t t)
     epsil_write(w, &x, sizeof x);
 }
 
-static void write_fb(dds_entity_t w, int side, uint64_t k, int64_t t)
+static void write_fb(const epsil_writers *w, int side, uint64_t k, int64_t t)
 {
     epsil_ActuatorFeedback x;
     memset(&x, 0, sizeof x);
     x.side = (uint8_t)side;
     x.seq = k;
     x.t_source_ns = t;
-    epsil_write(w, &x, sizeof x);
+    epsil_writers_write(w, &x, sizeof x);
 }
 
 /* Wait (bounded, 10 s) until the log has n entries. */
@@ -119,14 +119,15 @@ static int wait_for(run_log *l, int n)
 }
 
 /* Wait until both writers match the service's readers (bounded, 10 s). */
-static int wait_matched(dds_entity_t w1, dds_entity_t w2)
+static int wait_matched(dds_entity_t w1, const epsil_writers *w2)
 {
     int64_t until = epsil_now_ns() + 10000000000LL;
-    dds_publication_matched_status_t a, b;
+    dds_publication_matched_status_t a, b, c;
     while (epsil_now_ns() < until) {
         dds_get_publication_matched_status(w1, &a);
-        dds_get_publication_matched_status(w2, &b);
-        if (a.current_count > 0 && b.current_count > 0)
+        dds_get_publication_matched_status(w2->w[0], &b);
+        dds_get_publication_matched_status(w2->w[1], &c);
+        if (a.current_count > 0 && b.current_count > 0 && c.current_count > 0)
             return 1;
         epsil_nap(10000000);
     }
@@ -158,12 +159,30 @@ static void run_case(int on_arrival, int domain)
         rc = epsil_svc_input(&s, &in_fb, EPSIL_T_ACTUATOR_FEEDBACK, -1, &err);
     dds_entity_t pp = rc == 0 ? epsil_participant_create(EPSIL_PROFILE_NET, domain, &err) : -1;
     dds_entity_t w_sens = pp > 0 ? epsil_writer_create(pp, EPSIL_PROFILE_NET, EPSIL_T_RIG_SENSORS, &err) : -1;
-    dds_entity_t w_fb = pp > 0 ? epsil_writer_create(pp, EPSIL_PROFILE_NET, EPSIL_T_ACTUATOR_FEEDBACK, &err) : -1;
-    CHECK(rc == 0 && w_sens > 0 && w_fb > 0, "service, inputs and writers created%s%s", err.msg[0] ? ": " : "",
+    epsil_writers w_fb = { { -1, -1 }, 1 };
+    if (pp > 0)
+        epsil_writers_create(&w_fb, pp, EPSIL_PROFILE_NET, EPSIL_T_ACTUATOR_FEEDBACK, &err);
+    CHECK(rc == 0 && w_sens > 0 && w_fb.w[0] > 0 && w_fb.w[1] > 0, "service, inputs and writers created%s%s", err.msg[0] ? ": " : "",
           err.msg);
-    if (!(rc == 0 && w_sens > 0 && w_fb > 0))
+    if (!(rc == 0 && w_sens > 0 && w_fb.w[0] > 0 && w_fb.w[1] > 0))
         return;
-    CHECK(wait_matched(w_sens, w_fb), "writers matched the service's readers");
+    CHECK(wait_matched(w_sens, &w_fb), "writers matched the service's readers");
+    /* ActuatorFeedback is routed by side (dds/endpoint.h): a reader of the left side is not sent
+     * the right side's samples at all; a writer of it without a side is refused */
+    epsil_error e2 = { 0 };
+    dds_entity_t only_left = epsil_side_reader_create(pp, EPSIL_PROFILE_NET, EPSIL_T_ACTUATOR_FEEDBACK, 0, 0, &e2);
+    CHECK(only_left > 0, "a left-side reader%s%s", e2.msg[0] ? ": " : "", e2.msg);
+    dds_entity_t no_side = epsil_writer_create(pp, EPSIL_PROFILE_NET, EPSIL_T_ACTUATOR_FEEDBACK, &e2);
+    CHECK(no_side == -EINVAL && strstr(e2.msg, "routed by side"), "a writer without a side refused (%d: %s)",
+          (int)no_side, e2.msg);
+    if (only_left > 0) {
+        dds_subscription_matched_status_t m;
+        int64_t until = epsil_now_ns() + 10000000000LL;
+        do {
+            dds_get_subscription_matched_status(only_left, &m);
+            epsil_nap(10000000);
+        } while (m.current_count < 1 && epsil_now_ns() < until);
+    }
 
     static ctx c;
     memset(&c, 0, sizeof c);
@@ -180,13 +199,34 @@ static void run_case(int on_arrival, int domain)
     for (int i = 0; i < N_COMPLETE; i++, k++) {
         int64_t t = epsil_now_ns();
         switch (i % 3) {
-        case 0: write_sensors(w_sens, k, t); write_fb(w_fb, 0, k, t); write_fb(w_fb, 1, k, t); break;
-        case 1: write_fb(w_fb, 0, k, t); write_fb(w_fb, 1, k, t); write_sensors(w_sens, k, t); break;
-        default: write_fb(w_fb, 1, k, t); write_sensors(w_sens, k, t); write_fb(w_fb, 0, k, t); break;
+        case 0: write_sensors(w_sens, k, t); write_fb(&w_fb, 0, k, t); write_fb(&w_fb, 1, k, t); break;
+        case 1: write_fb(&w_fb, 0, k, t); write_fb(&w_fb, 1, k, t); write_sensors(w_sens, k, t); break;
+        default: write_fb(&w_fb, 1, k, t); write_sensors(w_sens, k, t); write_fb(&w_fb, 0, k, t); break;
         }
         epsil_nap(1000000);
     }
     CHECK(wait_for(&c.log, N_COMPLETE), "%d complete cycles ran (%d)", N_COMPLETE, c.log.n);
+    if (only_left > 0) {
+        int left = 0, right = 0;
+        epsil_ActuatorFeedback fb[16];
+        void *ptrs[16];
+        dds_sample_info_t si[16];
+        for (int i = 0; i < 16; i++)
+            ptrs[i] = &fb[i];
+        dds_return_t n;
+        while ((n = dds_take(only_left, ptrs, si, 16, 16)) > 0)
+            for (int i = 0; i < n; i++)
+                if (si[i].valid_data) {
+                    if (fb[i].side == 0)
+                        left++;
+                    else
+                        right++;
+                }
+        /* (it keeps the last EPSIL_CONTROL_READER_DEPTH of them) */
+        CHECK(left > 0 && right == 0, "the left-side reader got %d left and %d right samples", left,
+              right);
+        dds_delete(only_left);
+    }
     int in_order = 1, early = 0, incomplete = 0, on_svc = 0;
     const int64_t budget = (int64_t)(FRACTION * (double)PERIOD_NS);
     for (int i = 0; i < c.log.n && i < N_COMPLETE; i++) {
@@ -211,7 +251,7 @@ static void run_case(int on_arrival, int domain)
     /* a cycle whose right feedback never comes: it runs at its deadline, without it */
     int64_t t = epsil_now_ns();
     write_sensors(w_sens, k, t);
-    write_fb(w_fb, 0, k, t);
+    write_fb(&w_fb, 0, k, t);
     int64_t deadline = t + (int64_t)(FRACTION * (double)PERIOD_NS);
     CHECK(wait_for(&c.log, N_COMPLETE + 1), "the cycle with a missing companion ran");
     int j = N_COMPLETE;
@@ -223,19 +263,19 @@ static void run_case(int on_arrival, int domain)
         CHECK(c.log.on_svc_thread[j], "on the service's thread");
     }
     /* its late companion changes nothing; the next cycle runs as usual */
-    write_fb(w_fb, 1, k, epsil_now_ns());
+    write_fb(&w_fb, 1, k, epsil_now_ns());
     k++;
     t = epsil_now_ns();
     write_sensors(w_sens, k, t);
-    write_fb(w_fb, 0, k, t);
-    write_fb(w_fb, 1, k, t);
+    write_fb(&w_fb, 0, k, t);
+    write_fb(&w_fb, 1, k, t);
     CHECK(wait_for(&c.log, N_COMPLETE + 2) && c.log.seq[N_COMPLETE + 1] == k && c.log.complete[N_COMPLETE + 1],
           "the next cycle ran once, complete");
 
     /* an error from the cycle function stops the service and is returned */
     t = epsil_now_ns();
-    write_fb(w_fb, 0, STOP_SEQ, t);
-    write_fb(w_fb, 1, STOP_SEQ, t);
+    write_fb(&w_fb, 0, STOP_SEQ, t);
+    write_fb(&w_fb, 1, STOP_SEQ, t);
     write_sensors(w_sens, STOP_SEQ, t);
     pthread_join(th, NULL);
     CHECK(ta.rc == -ECANCELED, "epsil_svc_run returned the cycle's error (%d)", ta.rc);
