@@ -7,6 +7,7 @@
  *                  [--duration S] [--block ROWS] [--deflate 0..9] [--bench-publish RATE] */
 #include <dds/dds.h>
 #include <errno.h>
+#include <malloc.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -27,7 +28,9 @@
 #include "recorder/recorder_h5.h"
 
 #define TAG "recorder"
-#define TAKE_MAX 256
+/* samples per dds_take: the 2 ms poll finds a few per topic; take_topic loops until the reader
+ * is empty, so this bounds only the buffer (32 rows of each topic, 50 KB; 256 held 400 KB) */
+#define TAKE_MAX 32
 
 static volatile sig_atomic_t g_stop;   /* signals received; set by the handler only */
 
@@ -311,6 +314,9 @@ int main(int argc, char **argv)
         usage(stderr);
         return 2;
     }
+    /* Cyclone's threads would each get a malloc arena of their own (a few hundred KB touched
+     * apiece); two are enough for a process that allocates little once it runs */
+    mallopt(M_ARENA_MAX, 2);
     epsil_error err = { 0 };
     epsil_params p;
     epsil_params_defaults(&p);

@@ -188,7 +188,21 @@ int epsil_rec_h5_create(const char *path, const epsil_rec_h5_meta *meta, epsil_r
         h->ds[t] = h->mem[t] = -1;
     h->gaps_ds = h->gaps_mem = -1;
     snprintf(h->path, sizeof h->path, "%s", path);
-    h->file = H5Fcreate(path, H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
+    /* memory: the file is only appended to, a chunk at a time per dataset, so the metadata cache
+     * needs a few B-tree nodes, not its default 2 MB start and 32 MB ceiling; and HDF5's free
+     * lists (unbounded by default) may keep 256 KB, not every block they ever held */
+    H5set_free_list_limits(256 * 1024, 64 * 1024, 256 * 1024, 64 * 1024, 256 * 1024, 64 * 1024);
+    hid_t fapl = H5Pcreate(H5P_FILE_ACCESS);
+    H5AC_cache_config_t mdc = { .version = H5AC__CURR_CACHE_CONFIG_VERSION };
+    if (H5Pget_mdc_config(fapl, &mdc) >= 0) {
+        mdc.set_initial_size = 1;
+        mdc.initial_size = 256 * 1024;
+        mdc.min_size = 128 * 1024;
+        mdc.max_size = 1024 * 1024;
+        H5Pset_mdc_config(fapl, &mdc);
+    }
+    h->file = H5Fcreate(path, H5F_ACC_TRUNC, H5P_DEFAULT, fapl);
+    H5Pclose(fapl);
     if (h->file < 0) {
         free(h);
         return epsil_fail(err, -EIO, "%s: cannot create the HDF5 file", path);
