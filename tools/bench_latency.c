@@ -406,8 +406,10 @@ static cJSON *latency_one(const bopts *o, epsil_profile p, int domain, FILE *out
             dr.ok ? (worst_r99 <= 1.5 && worst_r50 <= 1.5 ? "PASS" : "FAIL") : "n/a");
     fprintf(out, "  chain rig-sim -> controllers -> rig-sim (ActuatorCommand at rig-sim vs RigSensors t_source): "
                  "p50 %.1f us  p99 %.1f us  max %.1f us  vs 1000 us: %s\n",
-            chain_p50, chain_p99, chain_max, chain_p99 > 0 && chain_p99 < 1000 ? "PASS" : "FAIL");
-    if (chain_p99 <= 0 || chain_p99 >= 1000 || rc < 0)
+            chain_p50, chain_p99, chain_max, chain_p99 > 0 && chain_p99 <= 1000 ? "PASS" : "FAIL");
+    /* the histogram's p99 is the upper edge of its bucket, which the bucket excludes
+     * (core/histogram.h): 1000.0 us means the p99 lies in [933, 1000) us, within the 1 ms */
+    if (chain_p99 <= 0 || chain_p99 > 1000 || rc < 0)
         *pass = 0;
     cJSON *c = cJSON_AddObjectToObject(j, "chain");
     cJSON_AddNumberToObject(c, "p50_us", chain_p50);

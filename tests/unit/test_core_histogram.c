@@ -41,11 +41,30 @@ static void merge_and_empty(void **state)
     assert_true(fabs(epsil_hist_quantile(&a, 0.75) / 1e7 - 1.0) < 0.08);
 }
 
+/* a quantile is the upper edge of its bucket, which the bucket excludes: samples just under
+ * 1 ms report 1000 us (the bench's "within 1 ms" test is <= 1000), one at 1 ms reports more */
+static void upper_edge_excluded(void **state)
+{
+    (void)state;
+    epsil_histogram h;
+    epsil_hist_reset(&h);
+    for (int i = 0; i < 100; i++)
+        epsil_hist_add(&h, 990000); /* 990 us */
+    epsil_hist_add(&h, 2000000);    /* the max stays apart */
+    assert_int_equal(epsil_hist_quantile(&h, 0.99), 1000000);
+    epsil_hist_reset(&h);
+    for (int i = 0; i < 100; i++)
+        epsil_hist_add(&h, 1000000); /* exactly 1 ms */
+    epsil_hist_add(&h, 2000000);
+    assert_true(epsil_hist_quantile(&h, 0.99) > 1000000);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(uniform_quantiles),
         cmocka_unit_test(merge_and_empty),
+        cmocka_unit_test(upper_edge_excluded),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
