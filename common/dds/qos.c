@@ -17,7 +17,7 @@ dds_qos_t *epsil_qos_new(epsil_profile p, epsil_qos_role role)
         dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, 0);
         dds_qset_history(q, DDS_HISTORY_KEEP_LAST, p == EPSIL_PROFILE_SHM ? 1 : EPSIL_NET_WRITER_DEPTH);
         if (p != EPSIL_PROFILE_SHM) /* net, net-secure */
-            dds_qset_deadline(q, EPSIL_DDS_DEADLINE_NS);
+            dds_qset_deadline(q, EPSIL_DDS_WRITER_DEADLINE_NS);
         break;
     case EPSIL_QOS_CONTROL_READER:
     case EPSIL_QOS_CONTROL_READER_KEYED:

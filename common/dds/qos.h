@@ -1,7 +1,8 @@
 /* QoS of every endpoint, built here and only here from the profile name.
  *  control writers : reliable offered (so the recorder's reliable readers match), never blocking
  *                    (max_blocking_time 0), volatile; KEEP_LAST 1 under shm, net: KEEP_LAST
- *                    EPSIL_NET_WRITER_DEPTH (resends to the recorder) and deadline 1 ms (offered)
+ *                    EPSIL_NET_WRITER_DEPTH (resends to the recorder) and deadline 2 ms offered
+ *                    (EPSIL_DDS_WRITER_DEADLINE_NS)
  *  control readers : best effort, volatile, KEEP_LAST EPSIL_CONTROL_READER_DEPTH (the ring of
  *                    dds/endpoint.h; under shm also the reader's iceoryx queue capacity), net:
  *                    deadline 2 ms (requested, see EPSIL_DDS_READER_DEADLINE_NS)
@@ -25,14 +26,20 @@
 
 #include "dds/profile.h"
 
-#define EPSIL_DDS_DEADLINE_NS 1000000LL /* net profile, control topics: the writers' offer */
-/* ... and what the control readers request: the period plus the app monitor's tolerance
+#define EPSIL_DDS_DEADLINE_NS 1000000LL /* net profile, control topics: the period */
+/* What the control readers request: the period plus the app monitor's tolerance
  * (EPSIL_MON_TOLERANCE_NS, one period), so both count a sample more than 1 ms late. Requesting
  * exactly 1 ms counted every arrival a few us later than the previous one + 1 ms: 125 000
  * "misses" in a 30 s three-host run (46 % of the samples) against 3 500 arrivals more than
- * 0.5 ms late. Offered 1 ms <= requested 2 ms: the endpoints match. DDS's count stays apart
- * from the monitor's (which also counts each lost cycle, by seq). */
+ * 0.5 ms late. DDS's count stays apart from the monitor's (which also counts each lost cycle,
+ * by seq). */
 #define EPSIL_DDS_READER_DEADLINE_NS 2000000LL
+/* What the control writers offer: the same 2 ms (offered <= requested, so they match). Nobody
+ * reads a writer's offered-deadline status; what an offer costs is Cyclone's timed-event thread
+ * waking once per offered deadline per writer to find that nothing was missed. Offering 1 ms
+ * (until 2026-12-14) took 13.2 % of the two CPUs in that thread in a three-host run, 2 ms 8.3 %
+ * (perf, 4 s each), and rig-sim's CPU per cycle went from 420 to 231 us. */
+#define EPSIL_DDS_WRITER_DEADLINE_NS EPSIL_DDS_READER_DEADLINE_NS
 #define EPSIL_STATUS_DEADLINE_NS 5000000000LL
 #define EPSIL_RECORDER_SHM_DEPTH 256
 /* net: control writers keep this many samples per instance so the recorder's reliable reader
