@@ -36,15 +36,7 @@ static const char *const col_names[NCOLS] = {
 #undef X
 };
 
-typedef struct chain {
-    epsil_rigsim *rig;
-    epsil_fusion *fusion;
-    epsil_gateway *gw;
-    epsil_shaper *shaper;
-    epsil_actctl *ctl[2];
-} chain;
-
-static void chain_free(chain *c)
+void epsil_chain_free(epsil_chain *c)
 {
     for (int s = 0; s < 2; s++)
         if (c->ctl[s])
@@ -57,6 +49,22 @@ static void chain_free(chain *c)
         epsil_fusion_free(c->fusion);
     if (c->rig)
         epsil_rigsim_free(c->rig);
+    memset(c, 0, sizeof *c);
+}
+
+int epsil_chain_new(const epsil_params *p, const char *manoeuvre, double duration_s, epsil_chain *c,
+                    epsil_error *err)
+{
+    memset(c, 0, sizeof *c);
+    int rc;
+    if ((rc = epsil_rigsim_new(p, &c->rig, err)) < 0 || (rc = epsil_fusion_new(p, &c->fusion, err)) < 0 ||
+        (rc = epsil_gateway_new(p, manoeuvre, duration_s, &c->gw, err)) < 0 ||
+        (rc = epsil_shaper_new(p, &c->shaper, err)) < 0 || (rc = epsil_actctl_new(p, 0, &c->ctl[0], err)) < 0 ||
+        (rc = epsil_actctl_new(p, 1, &c->ctl[1], err)) < 0) {
+        epsil_chain_free(c);
+        return rc;
+    }
+    return 0;
 }
 
 static double wall_now(void)
@@ -70,16 +78,11 @@ int epsil_lockstep_run(const epsil_params *p, const char *manoeuvre, double dura
                        epsil_run_table *out, epsil_lockstep_result *res,
                        epsil_lockstep_progress_fn progress, void *user, epsil_error *err)
 {
-    chain c = { 0 };
+    epsil_chain c;
     int rc;
     memset(res, 0, sizeof *res);
-    if ((rc = epsil_rigsim_new(p, &c.rig, err)) < 0 || (rc = epsil_fusion_new(p, &c.fusion, err)) < 0 ||
-        (rc = epsil_gateway_new(p, manoeuvre, duration_s, &c.gw, err)) < 0 ||
-        (rc = epsil_shaper_new(p, &c.shaper, err)) < 0 ||
-        (rc = epsil_actctl_new(p, 0, &c.ctl[0], err)) < 0 || (rc = epsil_actctl_new(p, 1, &c.ctl[1], err)) < 0) {
-        chain_free(&c);
+    if ((rc = epsil_chain_new(p, manoeuvre, duration_s, &c, err)) < 0)
         return rc;
-    }
     const double dt = p->sim.dt_s;
     const double dur = epsil_gateway_duration(c.gw);
     const uint64_t total = (uint64_t)llround(dur / dt);
@@ -248,6 +251,6 @@ int epsil_lockstep_run(const epsil_params *p, const char *manoeuvre, double dura
     }
     rc = 0;
 done:
-    chain_free(&c);
+    epsil_chain_free(&c);
     return rc;
 }

@@ -9,6 +9,28 @@
 #include "core/params.h"
 #include "io/runfile.h"
 
+struct epsil_rigsim;
+struct epsil_fusion;
+struct epsil_gateway;
+struct epsil_shaper;
+struct epsil_actctl;
+
+/* The services' step functions, one each, as the chain runs them (the actuator controllers
+ * left and right). */
+typedef struct epsil_chain {
+    struct epsil_rigsim *rig;
+    struct epsil_fusion *fusion;
+    struct epsil_gateway *gw;
+    struct epsil_shaper *shaper;
+    struct epsil_actctl *ctl[2];
+} epsil_chain;
+/* Create all of them from p (the gateway with manoeuvre for duration_s, <= 0: its own). On an
+ * error nothing is left allocated; returns 0 or negative errno. */
+int epsil_chain_new(const epsil_params *p, const char *manoeuvre, double duration_s, epsil_chain *c,
+                    epsil_error *err);
+/* Free what is there (NULL members are skipped) and zero c. */
+void epsil_chain_free(epsil_chain *c);
+
 typedef struct epsil_lockstep_result {
     uint64_t cycles;          /* recorded cycles */
     uint64_t preroll_cycles;  /* cycles spent arming the controllers before the manoeuvre */

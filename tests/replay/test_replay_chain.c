@@ -22,6 +22,7 @@
 #include "recorder/recorder.h"
 #include "recorder/recorder_h5.h"
 #include "rig-sim/rig-sim.h"
+#include "tools/lockstep.h"
 #include "shaper/shaper.h"
 #include "tools/recording.h"
 #include "vehicle-gateway/vehicle-gateway.h"
@@ -68,17 +69,16 @@ static int generate(void **state)
     epsil_params p;
     epsil_params_defaults(&p);
     epsil_error err = { 0 };
-    epsil_rigsim *rig = NULL;
-    epsil_fusion *fu = NULL;
-    epsil_gateway *gw = NULL;
-    epsil_shaper *sh = NULL;
-    epsil_actctl *ctl[2] = { NULL, NULL };
-    if (epsil_rigsim_new(&p, &rig, &err) < 0 || epsil_fusion_new(&p, &fu, &err) < 0 ||
-        epsil_gateway_new(&p, MANOEUVRE, 0, &gw, &err) < 0 || epsil_shaper_new(&p, &sh, &err) < 0 ||
-        epsil_actctl_new(&p, 0, &ctl[0], &err) < 0 || epsil_actctl_new(&p, 1, &ctl[1], &err) < 0) {
+    epsil_chain ch;
+    if (epsil_chain_new(&p, MANOEUVRE, 0, &ch, &err) < 0) {
         fprintf(stderr, "generate: %s\n", err.msg);
         return -1;
     }
+    epsil_rigsim *rig = ch.rig;
+    epsil_fusion *fu = ch.fusion;
+    epsil_gateway *gw = ch.gw;
+    epsil_shaper *sh = ch.shaper;
+    epsil_actctl *const *ctl = ch.ctl;
     char *ini = params_ini(&p);
     epsil_rec_h5_meta meta = { .config_ini = ini, .build_rev = EPSIL_BUILD_REV, .created_utc = "",
                                .source = "test_replay_chain", .profile = "", .period_s = p.sim.dt_s,
@@ -168,12 +168,7 @@ static int generate(void **state)
     assert_int_equal(epsil_rec_h5_close(h, &err), 0);
     epsil_recorder_free(r);
     free(ini);
-    epsil_rigsim_free(rig);
-    epsil_fusion_free(fu);
-    epsil_gateway_free(gw);
-    epsil_shaper_free(sh);
-    epsil_actctl_free(ctl[0]);
-    epsil_actctl_free(ctl[1]);
+    epsil_chain_free(&ch);
     return 0;
 }
 

@@ -24,6 +24,7 @@
 #include "core/rng.h"
 #include "rack-fusion/rack-fusion.h"
 #include "rig-sim/rig-sim.h"
+#include "tools/lockstep.h"
 #include "shaper/shaper.h"
 #include "vehicle-gateway/vehicle-gateway.h"
 
@@ -43,17 +44,13 @@ static void run(int policy, double p_late, double duration_s, outcome *o)
     epsil_params p;
     epsil_params_defaults(&p);
     epsil_error err = { 0 };
-    epsil_rigsim *rig = NULL;
-    epsil_fusion *fu = NULL;
-    epsil_gateway *gw = NULL;
-    epsil_shaper *sh = NULL;
-    epsil_actctl *ctl[2] = { NULL, NULL };
-    assert_int_equal(epsil_rigsim_new(&p, &rig, &err), 0);
-    assert_int_equal(epsil_fusion_new(&p, &fu, &err), 0);
-    assert_int_equal(epsil_gateway_new(&p, "weave60", duration_s + 1.0, &gw, &err), 0);
-    assert_int_equal(epsil_shaper_new(&p, &sh, &err), 0);
-    assert_int_equal(epsil_actctl_new(&p, 0, &ctl[0], &err), 0);
-    assert_int_equal(epsil_actctl_new(&p, 1, &ctl[1], &err), 0);
+    epsil_chain ch;
+    assert_int_equal(epsil_chain_new(&p, "weave60", duration_s + 1.0, &ch, &err), 0);
+    epsil_rigsim *rig = ch.rig;
+    epsil_fusion *fu = ch.fusion;
+    epsil_gateway *gw = ch.gw;
+    epsil_shaper *sh = ch.shaper;
+    epsil_actctl *const *ctl = ch.ctl;
 
     epsil_RigSensors sens;
     epsil_ActuatorFeedback fb[2];
@@ -117,12 +114,7 @@ static void run(int policy, double p_late, double duration_s, outcome *o)
     o->rms_err_N = n ? sqrt(se / (double)n) : 0.0;
     o->fsm[0] = epsil_actctl_state(ctl[0]);
     o->fsm[1] = epsil_actctl_state(ctl[1]);
-    for (int s = 0; s < 2; s++)
-        epsil_actctl_free(ctl[s]);
-    epsil_shaper_free(sh);
-    epsil_gateway_free(gw);
-    epsil_fusion_free(fu);
-    epsil_rigsim_free(rig);
+    epsil_chain_free(&ch);
 }
 
 static void newest_late_command_keeps_tracking_hold_does_not(void **state)
