@@ -334,7 +334,6 @@ static void on_deadline_missed(dds_entity_t reader, const dds_requested_deadline
     int key = miss_key(in, reader, st.last_instance_handle);
     if (key >= 0)
         epsil_monitor_dds_misses(in->mon, in->mon_idx[key], st.total_count_change);
-    in->dds_missed_total += st.total_count_change;
     pthread_mutex_unlock(&in->wake->lock);
 }
 
@@ -550,22 +549,6 @@ const void *epsil_input_take_new(epsil_input *in, int key)
 const void *epsil_input_peek_new(epsil_input *in, int key)
 {
     return next_new(in, key, 0);
-}
-
-void epsil_input_dds_status(epsil_input *in)
-{
-    if (in->wake) /* the listener counts them (on_deadline_missed) */
-        return;
-    for (int r = 0; r < 2; r++) {
-        dds_requested_deadline_missed_status_t st;
-        if (in->reader[r] <= 0 || dds_get_requested_deadline_missed_status(in->reader[r], &st) != DDS_RETCODE_OK ||
-            st.total_count_change == 0)
-            continue;
-        int key = miss_key(in, in->reader[r], st.last_instance_handle);
-        if (key >= 0)
-            epsil_monitor_dds_misses(in->mon, in->mon_idx[key], st.total_count_change);
-        in->dds_missed_total += st.total_count_change;
-    }
 }
 
 int epsil_input_has_all(epsil_input *in, uint64_t seq)

@@ -140,7 +140,6 @@ typedef struct epsil_input {
     int slot_used[2][EPSIL_INPUT_RING];
     unsigned char buf[2][EPSIL_INPUT_RING][EPSIL_SAMPLE_MAX]; /* slot seq % EPSIL_INPUT_RING */
     unsigned char out[2][EPSIL_SAMPLE_MAX]; /* what the accessors return: a copy made under the lock */
-    uint64_t dds_missed_total;
     epsil_wake *wake;                     /* the waiting thread's (NULL: poll only) */
     _Atomic int wanted;                   /* the thread sleeps until this input has data */
     uint32_t seen;                        /* wake->arrivals when the last poll began */
@@ -180,9 +179,6 @@ const void *epsil_input_get_recent(epsil_input *in, int key, uint64_t seq, uint6
 const void *epsil_input_peek_new(epsil_input *in, int key);
 /* 1 if every kept key of the input has its sample of cycle seq. */
 int epsil_input_has_all(epsil_input *in, uint64_t seq);
-/* DDS requested-deadline-missed status into the monitor (net profile; no-op otherwise). An input
- * with a wake counts them in its listener as they happen; this then does nothing. */
-void epsil_input_dds_status(epsil_input *in);
 
 /* Sleep until one of the inputs (all with the same wake) may have data its last epsil_input_poll
  * did not take (an arrival counted since the oldest of their polls: nothing is lost, a wake may

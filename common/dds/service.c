@@ -194,13 +194,8 @@ int epsil_svc_init(epsil_svc *s, const char *name, int instance, const epsil_svc
 
 int epsil_svc_input(epsil_svc *s, epsil_input *in, epsil_topic_id id, int only_key, epsil_error *err)
 {
-    if (s->n_inputs >= EPSIL_MON_MAX_INPUTS)
-        return epsil_fail(err, -ENOSPC, "too many inputs");
-    int rc = epsil_input_open(in, s->pp, s->profile, id, only_key, &s->mon, s->period_ns, &s->wake, err);
-    if (rc < 0)
-        return rc;
-    s->inputs[s->n_inputs++] = in;
-    return 0;
+    /* (the monitor's rows bound the inputs: -ENOSPC "monitor full" from epsil_input_open) */
+    return epsil_input_open(in, s->pp, s->profile, id, only_key, &s->mon, s->period_ns, &s->wake, err);
 }
 
 dds_entity_t epsil_svc_writer(epsil_svc *s, epsil_topic_id id, epsil_error *err)

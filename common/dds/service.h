@@ -65,8 +65,6 @@ typedef struct epsil_svc {
     epsil_RunControl rc;          /* last RunControl received */
     epsil_monitor mon;
     epsil_wake wake;              /* the inputs' listeners wake the service's thread here */
-    epsil_input *inputs[EPSIL_MON_MAX_INPUTS]; /* the inputs epsil_svc_input opened */
-    int n_inputs;
     epsil_status_counters counters;
     int64_t t_start_ns, next_status_ns;
     uint64_t status_seq;
@@ -145,7 +143,7 @@ int epsil_svc_wait_armed(epsil_svc *s, int64_t timeout_ns);
 /* Block SIGTERM/SIGINT into a signalfd, load the parameters, create the participant (profile,
  * domain), the RunControl reader and the ServiceStatus writer. Returns 0 or negative errno. */
 int epsil_svc_init(epsil_svc *s, const char *name, int instance, const epsil_svc_args *a, epsil_error *err);
-/* Open a monitored input registered with the service (poll, DDS status, ServiceStatus rows). */
+/* Open a monitored input of the service (its wake, its monitor: DDS misses, ServiceStatus rows). */
 int epsil_svc_input(epsil_svc *s, epsil_input *in, epsil_topic_id id, int only_key, epsil_error *err);
 dds_entity_t epsil_svc_writer(epsil_svc *s, epsil_topic_id id, epsil_error *err);
 /* Endpoints are up: sd_notify READY and a first status. */
