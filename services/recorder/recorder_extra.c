@@ -201,6 +201,11 @@ int epsil_rec_h5_create(const char *path, const epsil_rec_h5_meta *meta, epsil_r
         mdc.max_size = 1024 * 1024;
         H5Pset_mdc_config(fapl, &mdc);
     }
+    /* the 1.10 file format: an unlimited 1-D dataset then indexes its chunks with an extensible
+     * array instead of the 1.8 v1 B-tree, whose nodes (~9 KB per 64 chunks) the library kept in
+     * memory for the whole run: the recorder's heap grew ~7 KB/s at 11 k samples/s, 4 MB in
+     * 10 minutes. h5dump and every reader of HDF5 >= 1.10 (Debian 12 ships 1.10.8) read it */
+    H5Pset_libver_bounds(fapl, H5F_LIBVER_V110, H5F_LIBVER_LATEST);
     h->file = H5Fcreate(path, H5F_ACC_TRUNC, H5P_DEFAULT, fapl);
     H5Pclose(fapl);
     if (h->file < 0) {
