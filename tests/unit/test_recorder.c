@@ -5,6 +5,8 @@
 #include <setjmp.h>
 #include <cmocka.h>
 
+#include <hdf5.h>
+
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -410,6 +412,20 @@ static void round_trip(int pack, int deflate)
         snprintf(cmd, sizeof cmd, "/usr/bin/h5dump -A %s > /dev/null 2>&1", path);
         assert_int_equal(system(cmd), 0);
     }
+    /* the chunks of every dataset are indexed by an extensible array (the 1.10 format), not a
+     * v1 B-tree: the B-tree's nodes stay in the writer's memory, ~9 KB per 64 chunks, so the
+     * recorder's heap grew with the run (7 KB/s at 11 k samples/s) */
+    hid_t file = H5Fopen(path, H5F_ACC_RDONLY, H5P_DEFAULT);
+    assert_true(file >= 0);
+    for (int t = 0; t < EPSIL_REC_NTOPICS; t++) {
+        hid_t ds = H5Dopen2(file, epsil_rec_topic_get((epsil_rec_topic)t)->name, H5P_DEFAULT);
+        assert_true(ds >= 0);
+        H5D_chunk_index_t idx = H5D_CHUNK_IDX_BTREE;
+        assert_true(H5Dget_chunk_index_type(ds, &idx) >= 0);
+        assert_int_equal(idx, H5D_CHUNK_IDX_EARRAY);
+        H5Dclose(ds);
+    }
+    H5Fclose(file);
     free(ini);
     unlink(path);
 }
