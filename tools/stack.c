@@ -65,6 +65,10 @@ pid_t epsil_stack_spawn(char *const argv[], const char *log, const char *env_nam
     prctl(PR_SET_PDEATHSIG, SIGTERM);
     if (env_name && env_value)
         setenv(env_name, env_value, 1);
+    /* Debian's libhdf5 links libcurl-gnutls, whose GnuTLS initialises itself in a library
+     * constructor (crypto back-ends, p11-kit modules) although no service uses TLS: 0.85 MB of
+     * the recorder's RSS. Unless the caller chose otherwise */
+    setenv("GNUTLS_NO_IMPLICIT_INIT", "1", 0);
     int fd = open(log, O_WRONLY | O_CREAT | (append ? O_APPEND : O_TRUNC) | O_CLOEXEC, 0644);
     if (fd >= 0) {
         dup2(fd, 1);
