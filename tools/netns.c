@@ -331,6 +331,12 @@ static int create(epsil_hosts *h, const char *tag, epsil_error *err)
     char *br = h->bridge_ns;
     RUN(err, IP_BIN, "-n", br, "link", "add", "br0", "type", "bridge");
     RUN(err, IP_BIN, "-n", br, "link", "set", "br0", "up");
+    /* nothing filters in the bridge's namespace, but with br_netfilter built in (this kernel)
+     * every bridged frame still took the IP hooks' detour (br_nf_pre_routing and on: 1.5 % of
+     * the two CPUs in a three-host run, perf). Per namespace since Linux 5.3; where the files
+     * are absent (no br_netfilter) there is nothing to turn off */
+    RUN(err, IP_BIN, "netns", "exec", br, "/bin/sh", "-c",
+        "for f in /proc/sys/net/bridge/bridge-nf-call-*; do [ -w \"$f\" ] && echo 0 > \"$f\"; done; true");
     for (int i = 0; i < h->n; i++) {
         epsil_host *x = &h->host[i];
         char nsbuf[sizeof x->ns]; /* via a local: gcc -O0 -Wrestrict cannot tell tag from h */
