@@ -45,6 +45,7 @@ typedef struct bopts {
     const char *profile;   /* shm | net | both */
     double duration_s;
     int fifo;              /* SCHED_FIFO priority; latency: 0 = default scheduling */
+    const char *cpu;       /* --cpu N: the control services, ddsperf and the bare loop on CPU N */
     int domain;
     const char *json;
     const char *config;
@@ -63,8 +64,11 @@ static int parse(int argc, char **argv, bopts *o, double def_duration, const cha
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
             printf("usage: epsil bench %s [--profile shm|net|both] [--duration S] [--fifo PRIO] [--domain N]\n"
-                   "                 [--json FILE] [--config FILE] [--run-dir DIR] [--manoeuvre NAME]%s\n",
-                   what, strcmp(what, "latency") == 0 ? " [--no-ddsperf]" : "");
+                   "                 [--json FILE] [--config FILE] [--run-dir DIR] [--manoeuvre NAME]\n"
+                   "                 [--cpu N]%s\n"
+                   "  --cpu N: the control services (not the recorder)%s and the bare loop on CPU N\n",
+                   what, strcmp(what, "latency") == 0 ? " [--no-ddsperf]" : "",
+                   strcmp(what, "latency") == 0 ? ", ddsperf" : "");
             return 1;
         }
         if (strcmp(a, "--no-ddsperf") == 0) {
@@ -84,6 +88,15 @@ static int parse(int argc, char **argv, bopts *o, double def_duration, const cha
                 return 2;
             }
         } else if (strcmp(a, "--fifo") == 0) o->fifo = atoi(v);
+        else if (strcmp(a, "--cpu") == 0) {
+            long c = strtol(v, &end, 10);
+            if (*end || c < 0 || c >= sysconf(_SC_NPROCESSORS_ONLN)) {
+                fprintf(stderr, "epsil bench %s: --cpu %s: expected a CPU number 0..%ld\n", what, v,
+                        sysconf(_SC_NPROCESSORS_ONLN) - 1);
+                return 2;
+            }
+            o->cpu = v;
+        }
         else if (strcmp(a, "--domain") == 0) o->domain = atoi(v);
         else if (strcmp(a, "--json") == 0) o->json = v;
         else if (strcmp(a, "--config") == 0) o->config = v;
@@ -195,7 +208,7 @@ typedef struct ddsperf_run {
 } ddsperf_run;
 
 static int ddsperf_start(ddsperf_run *d, epsil_profile p, int domain, double duration_s, int fifo,
-                         const char *dir, epsil_error *err)
+                         const char *cpu, const char *dir, epsil_error *err)
 {
     memset(d, 0, sizeof *d);
     if (access(DDSPERF, X_OK) != 0)
@@ -214,6 +227,14 @@ static int ddsperf_start(ddsperf_run *d, epsil_profile p, int domain, double dur
     unlink(d->log_pong);
     char *pong[16], *ping[20];
     int n = 0, m = 0;
+    if (cpu) { /* where the services run (--cpu) */
+        pong[n++] = "/usr/bin/taskset";
+        pong[n++] = "-c";
+        pong[n++] = (char *)cpu;
+        ping[m++] = "/usr/bin/taskset";
+        ping[m++] = "-c";
+        ping[m++] = (char *)cpu;
+    }
     if (fifo > 0) {
         pong[n++] = "/usr/bin/chrt";
         pong[n++] = "-f";
@@ -271,7 +292,8 @@ static int run_stack(const bopts *o, const char *profile, int domain, int fifo, 
 {
     epsil_stack_opts so = {
         .profile = profile, .domain = domain, .config = o->config, .manoeuvre = o->manoeuvre,
-        .duration_s = o->duration_s + 30.0, .rt_priority = fifo, .run_dir = dir, .ready_timeout_s = 90.0,
+        .duration_s = o->duration_s + 30.0, .rt_priority = fifo, .cpu = o->cpu, .run_dir = dir,
+        .ready_timeout_s = 90.0,
     };
     epsil_stack *st = NULL;
     epsil_status_set_init(final);
@@ -318,7 +340,7 @@ static cJSON *latency_one(const bopts *o, epsil_profile p, int domain, FILE *out
     /* the stack needs ~1-2 s to come up: ddsperf starts with it and runs the same time */
     if (!o->no_ddsperf) {
         epsil_mkdir_p(dir); /* the stack creates it too; ddsperf's logs need it first */
-        if (ddsperf_start(&dp, p, domain + 6, o->duration_s + 2.0, o->fifo, dir, &err) == 0)
+        if (ddsperf_start(&dp, p, domain + 6, o->duration_s + 2.0, o->fifo, o->cpu, dir, &err) == 0)
             dp_started = 1;
         else
             fprintf(stderr, "epsil bench latency: ddsperf: %s\n", err.msg);
@@ -328,8 +350,8 @@ static cJSON *latency_one(const bopts *o, epsil_profile p, int domain, FILE *out
         ddsperf_finish(&dp, 10.0);
         ddsperf_parse(dp.log_ping, &dr);
     }
-    fprintf(out, "\nprofile %s (domain %d, %.0f s, %s scheduling, logs %s)\n", pname, domain, o->duration_s,
-            o->fifo > 0 ? "SCHED_FIFO" : "default", dir);
+    fprintf(out, "\nprofile %s (domain %d, %.0f s, %s scheduling%s%s, logs %s)\n", pname, domain, o->duration_s,
+            o->fifo > 0 ? "SCHED_FIFO" : "default", o->cpu ? ", on CPU " : "", o->cpu ? o->cpu : "", dir);
     if (rc < 0)
         fprintf(out, "  stack: %s\n", err.msg);
     if (dr.ok)
@@ -343,6 +365,8 @@ static cJSON *latency_one(const bopts *o, epsil_profile p, int domain, FILE *out
     cJSON_AddStringToObject(j, "profile", pname);
     cJSON_AddNumberToObject(j, "duration_s", o->duration_s);
     cJSON_AddBoolToObject(j, "fifo", o->fifo > 0);
+    if (o->cpu)
+        cJSON_AddNumberToObject(j, "cpu", atoi(o->cpu));
     if (rc < 0)
         cJSON_AddStringToObject(j, "error", err.msg);
     if (dr.ok) {
@@ -490,7 +514,7 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
     epsil_status_set set;
     int rfd = -1;
     /* the bare loop runs the stack's whole measured span (arm to stop) plus the start-up */
-    pid_t bare = epsil_bare_loop_start(o->duration_s + 1.0, fifo, &rfd);
+    pid_t bare = epsil_bare_loop_start(o->duration_s + 1.0, fifo, o->cpu ? atoi(o->cpu) : -1, &rfd);
     int rc = run_stack(o, pname, domain, fifo, dir, &set, &err);
     epsil_bare_result br;
     int brc = bare > 0 ? epsil_bare_loop_finish(bare, rfd, &br) : -1;
@@ -504,8 +528,8 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
     /* a ratio against a zero floor: the floor is taken as one late wake-up in the run */
     double floor_rate = brc == 0 ? epsil_bare_floor_rate(&br) : NAN;
     double floor_wake = brc == 0 && br.cycles ? fmax((double)br.late, 1.0) / (double)br.cycles : NAN;
-    fprintf(out, "\n%s, %s scheduling (domain %d, %.0f s, logs %s)\n", pname,
-            fifo > 0 ? "SCHED_FIFO" : "default", domain, o->duration_s, dir);
+    fprintf(out, "\n%s, %s scheduling%s%s (domain %d, %.0f s, logs %s)\n", pname, fifo > 0 ? "SCHED_FIFO" : "default",
+            o->cpu ? ", services and bare loop on CPU " : "", o->cpu ? o->cpu : "", domain, o->duration_s, dir);
     if (rc < 0)
         fprintf(out, "  stack: %s\n", err.msg);
     fprintf(out, "  bare 1 kHz clock_nanosleep loop: %llu cycles, %llu wake-ups > 1 ms late = %.4f %% (max %.0f us);\n"
@@ -516,6 +540,8 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
     cJSON *j = cJSON_CreateObject();
     cJSON_AddStringToObject(j, "profile", pname);
     cJSON_AddStringToObject(j, "scheduling", fifo > 0 ? "fifo" : "default");
+    if (o->cpu)
+        cJSON_AddNumberToObject(j, "cpu", atoi(o->cpu));
     cJSON_AddNumberToObject(j, "duration_s", o->duration_s);
     if (rc < 0)
         cJSON_AddStringToObject(j, "error", err.msg);

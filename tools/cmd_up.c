@@ -84,6 +84,7 @@ typedef struct up_opts {
     int domain;
     int no_recorder;
     const char *rt_priority;
+    const char *cpu;       /* --cpu N: the control services (and the bare loop) on CPU N */
     double ready_timeout_s;
     const char *hosts;     /* --hosts FILE: the layout in network namespaces */
     int cleanup;           /* --cleanup: remove leftover namespaces and exit */
@@ -114,6 +115,8 @@ static void usage(FILE *f)
                "  --run-dir DIR   logs and recording (default runs/up-YYYYmmdd-HHMMSS)\n"
                "  --json FILE     summary as JSON\n"
                "  --rt-priority N run the services SCHED_FIFO at priority N (optional, needs the right)\n"
+               "  --cpu N         run the control services on CPU N (the recorder, epsil up elsewhere):\n"
+               "                  the chain then shares one CPU's stalls, not every CPU's (docs/timing.md)\n"
                "  --hosts FILE    run the hosts file's layout (deploy/hosts/three-hosts.ini) in network\n"
                "                  namespaces on this machine (net profile; needs root and iproute2)\n"
                "  --cleanup       remove leftover namespaces (" EPSIL_NETNS_PREFIX "*) of an earlier run and exit\n"
@@ -124,7 +127,8 @@ static void usage(FILE *f)
                "  --fault-for S   how long it lasts before the restart / SIGCONT / netem removal and the\n"
                "                  re-arm through RunControl (default 2)\n"
                "  --floor         run a bare 1 kHz clock_nanosleep loop beside the armed run (same\n"
-               "                  scheduling) and report each input's miss rate as a ratio to its missed periods\n");
+               "                  scheduling and CPU) and report each input's miss rate as a ratio to its\n"
+               "                  missed periods\n");
 }
 
 static int find_exe(const char *name, char *out, size_t outlen)
@@ -519,12 +523,12 @@ static int parse(int argc, char **argv, up_opts *o)
         { "hosts", required_argument, 0, 'H' },    { "cleanup", no_argument, 0, 'C' },
         { "fault", required_argument, 0, 'F' },    { "fault-at", required_argument, 0, 'A' },
         { "fault-for", required_argument, 0, 'B' }, { "floor", no_argument, 0, 'L' },
-        { 0, 0, 0, 0 },
+        { "cpu", required_argument, 0, 'U' },      { 0, 0, 0, 0 },
     };
     optind = 1;
     int c;
     char *end;
-    while ((c = getopt_long(argc, argv, "p:m:t:j:d:c:r:nR:hH:CF:A:B:L", lo, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, "p:m:t:j:d:c:r:nR:hH:CF:A:B:LU:", lo, NULL)) != -1) {
         switch (c) {
         case 'p': o->profile_name = optarg; o->profile_given = 1; break;
         case 'H': o->hosts = optarg; break;
@@ -568,6 +572,16 @@ static int parse(int argc, char **argv, up_opts *o)
         case 'r': o->run_dir = optarg; break;
         case 'n': o->no_recorder = 1; break;
         case 'R': o->rt_priority = optarg; break;
+        case 'U': {
+            long cpu = strtol(optarg, &end, 10);
+            if (*end || cpu < 0 || cpu >= sysconf(_SC_NPROCESSORS_ONLN)) {
+                fprintf(stderr, "epsil up: --cpu %s: expected a CPU number 0..%ld\n", optarg,
+                        sysconf(_SC_NPROCESSORS_ONLN) - 1);
+                return 2;
+            }
+            o->cpu = optarg;
+            break;
+        }
         case 'h': usage(stdout); return 1;
         default: usage(stderr); return 2;
         }
@@ -651,6 +665,10 @@ static pid_t start_child(up_run *u, int i, int restart)
     if (o->rt_priority && i != SVC_RECORDER) {
         av[n++] = "--rt-priority";
         av[n++] = (char *)o->rt_priority;
+    }
+    if (o->cpu && i != SVC_RECORDER) {
+        av[n++] = "--cpu";
+        av[n++] = (char *)o->cpu;
     }
     if (i == SVC_CTL_L || i == SVC_CTL_R) {
         av[n++] = "--side";
@@ -786,7 +804,7 @@ static void floor_report(FILE *f, cJSON *fj, const epsil_status_set *set, pid_t 
         return;
     }
     double floor = epsil_bare_floor_rate(&br);
-    double worst = 0;
+    double worst = 0, worst_rate = 0;
     char worst_in[80] = "";
     for (int i = 0; i < set->n; i++) {
         const epsil_ServiceStatus *st = &set->st[i];
@@ -798,6 +816,7 @@ static void floor_report(FILE *f, cJSON *fj, const epsil_status_set *set, pid_t 
             double r = tot > 0 ? (double)in->deadline_misses / tot / floor : 0.0;
             if (r > worst) {
                 worst = r;
+                worst_rate = (double)in->deadline_misses / tot;
                 char lab[48];
                 service_label(st, lab, sizeof lab);
                 snprintf(worst_in, sizeof worst_in, "%s@%s", in->topic, lab);
@@ -805,9 +824,9 @@ static void floor_report(FILE *f, cJSON *fj, const epsil_status_set *set, pid_t 
         }
     }
     fprintf(f, "  floor: bare 1 kHz loop %llu cycles, %llu wake-ups > 1 ms late, %llu periods missed = %.4f %% "
-               "(max %.0f us); worst input %s at %.2f x that (target <= 1.5)\n",
+               "(max %.0f us); worst input %s, %.4f %% of its cycles, at %.2f x that (target <= 1.5)\n",
             (unsigned long long)br.cycles, (unsigned long long)br.late, (unsigned long long)br.missed, 100.0 * floor,
-            br.max_late_us, worst_in[0] ? worst_in : "-", worst);
+            br.max_late_us, worst_in[0] ? worst_in : "-", 100.0 * worst_rate, worst);
     cJSON *b = cJSON_AddObjectToObject(fj, "bare_loop");
     cJSON_AddNumberToObject(b, "cycles", (double)br.cycles);
     cJSON_AddNumberToObject(b, "late", (double)br.late);
@@ -815,6 +834,7 @@ static void floor_report(FILE *f, cJSON *fj, const epsil_status_set *set, pid_t 
     cJSON_AddNumberToObject(b, "missed_period_rate", floor);
     cJSON_AddNumberToObject(b, "max_late_us", br.max_late_us);
     cJSON_AddNumberToObject(b, "worst_ratio", worst);
+    cJSON_AddNumberToObject(b, "worst_miss_rate", worst_rate);
     cJSON_AddStringToObject(b, "worst_input", worst_in);
 }
 
@@ -1394,7 +1414,8 @@ int epsil_cmd_up(int argc, char **argv)
         write_rc(w_rc, u->rc_seq++, EPSIL_RC_ARM, o.manoeuvre, duration);
         int64_t t_arm = epsil_now_ns();
         if (o.floor)
-            bare_pid = epsil_bare_loop_start(duration, o.rt_priority ? atoi(o.rt_priority) : 0, &bare_fd);
+            bare_pid = epsil_bare_loop_start(duration, o.rt_priority ? atoi(o.rt_priority) : 0,
+                                             o.cpu ? atoi(o.cpu) : -1, &bare_fd);
         int64_t t_end = t_arm + (int64_t)(duration * 1e9);
         int fphase = o.fault.kind ? 1 : 0; /* 1 pending, 2 on, 3 ended: wait, 4 re-armed, 5 done */
         int64_t pre_arm_ns = 0;

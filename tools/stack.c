@@ -272,6 +272,10 @@ int epsil_stack_start(const epsil_stack_opts *o, epsil_stack **out, epsil_error 
             }
             if (o->lockstep)
                 av[n++] = "--lockstep";
+            if (o->cpu) {
+                av[n++] = "--cpu";
+                av[n++] = (char *)o->cpu;
+            }
         }
         if (i == ST_CTL_L || i == ST_CTL_R) {
             av[n++] = "--side";
@@ -464,7 +468,7 @@ static void bare_on_term(int sig)
     bare_stop = 1;
 }
 
-pid_t epsil_bare_loop_start(double duration_s, int fifo, int *rfd)
+pid_t epsil_bare_loop_start(double duration_s, int fifo, int cpu, int *rfd)
 {
     int fds[2];
     if (pipe(fds) != 0)
@@ -487,10 +491,8 @@ pid_t epsil_bare_loop_start(double duration_s, int fifo, int *rfd)
     sigprocmask(SIG_UNBLOCK, &term, NULL); /* epsil up blocks it for its signalfd: the fork inherits that */
     signal(SIGPIPE, SIG_IGN);
     prctl(PR_SET_PDEATHSIG, SIGTERM);
-    if (fifo > 0) {
-        struct sched_param sp = { .sched_priority = fifo };
-        sched_setscheduler(0, SCHED_FIFO, &sp);
-    }
+    /* where the services run and how: their CPU (--cpu) and class */
+    epsil_rt_setup(fifo, cpu);
     epsil_period per;
     int64_t t0 = epsil_now_ns();
     epsil_period_init(&per, 1000000LL, t0);

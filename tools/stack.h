@@ -24,6 +24,7 @@ typedef struct epsil_stack_opts {
     const char *manoeuvre;     /* vehicle-gateway --manoeuvre (NULL: its default) */
     double duration_s;         /* vehicle-gateway --duration (<= 0: the manoeuvre's own) */
     int rt_priority;           /* > 0: every service --rt-priority N (this process: N-1) */
+    const char *cpu;           /* every control service --cpu N (the recorder not), or NULL */
     int lockstep;              /* every service --lockstep */
     const char *run_dir;       /* logs go to run_dir/NAME.log (created) */
     const char *record;        /* recorder --out path, or NULL: no recorder */
@@ -70,7 +71,7 @@ typedef struct epsil_bare_result {
     uint64_t cycles, late, missed;
     double max_late_us;
 } epsil_bare_result;
-pid_t epsil_bare_loop_start(double duration_s, int fifo, int *rfd);
+pid_t epsil_bare_loop_start(double duration_s, int fifo, int cpu, int *rfd);
 /* Stop it (SIGTERM: the counts so far) and read them; 0, or -1 when it failed. */
 int epsil_bare_loop_finish(pid_t pid, int rfd, epsil_bare_result *r);
 /* misses / (cycles + misses) of the loop's missed periods, floored at one (a ratio against 0). */

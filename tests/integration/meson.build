@@ -25,6 +25,12 @@ if _have_stack
       depends : [epsil_exe] + _svc_deps,
       suite : 'integration', timeout : 120, is_parallel : false)
   endforeach
+  # --cpu: the control services on one CPU (the last), the recorder elsewhere
+  test('stack-up-5s-shm-cpu', stack_test,
+    args : ['up', '--epsil', epsil_exe.full_path(), '--profile', 'shm', '--domain', '68', '--duration', '5',
+            '--cpu', 'last'],
+    depends : [epsil_exe] + _svc_deps,
+    suite : 'integration', timeout : 120, is_parallel : false)
   foreach p : [['shm', '63'], ['net', '64']]
     test('stack-kill-gateway-' + p[0], stack_test,
       args : ['kill-gateway', '--services', _svc_dir, '--profile', p[0], '--domain', p[1]],

@@ -2,7 +2,8 @@
  *
  *   stack_test up --epsil PATH --profile shm|net --domain N [--duration S]
  *       runs `epsil up` for S seconds (default 5) and checks its JSON: every service reports about
- *       S*1000 cycles and every hop of the chain carried data (the chain is intact).
+ *       S*1000 cycles and every hop of the chain carried data (the chain is intact). With
+ *       --cpu N: every control service ran on CPU N alone, and the recorder not.
  *   stack_test kill-gateway --services DIR --profile shm|net --domain N
  *       starts the services and the recorder, arms them, SIGKILLs vehicle-gateway mid-run: both
  *       controllers must leave state 10 and reach zero current within the configured stale
@@ -100,12 +101,61 @@ static double num(const cJSON *o, const char *key)
     return cJSON_IsNumber(v) ? v->valuedouble : NAN;
 }
 
+/* The children of `parent` named epsil-*, each with its CPU affinity when last seen (a service
+ * sets it after exec, so a first look may come before it) */
+typedef struct pin_seen {
+    int n;
+    struct {
+        pid_t pid;
+        int recorder, pinned;
+    } p[64];
+} pin_seen;
+
+static void scan_pins(pid_t parent, const char *cpu, pin_seen *ps)
+{
+    char path[64], buf[4096];
+    for (pid_t p = parent + 1; p < parent + 4096; p++) { /* children are forked after their parent */
+        snprintf(path, sizeof path, "/proc/%d/status", (int)p);
+        FILE *f = fopen(path, "r");
+        if (!f)
+            continue;
+        char name[32] = "", allowed[64] = "";
+        int ppid = -1, tgid = -1;
+        while (fgets(buf, sizeof buf, f)) {
+            sscanf(buf, "Name:\t%31s", name);
+            sscanf(buf, "Tgid:\t%d", &tgid);
+            sscanf(buf, "PPid:\t%d", &ppid);
+            sscanf(buf, "Cpus_allowed_list:\t%63s", allowed);
+        }
+        fclose(f);
+        if (ppid != parent || tgid != p || strncmp(name, "epsil-", 6) != 0)
+            continue; /* (a thread's /proc entry answers too: processes only) */
+        int k = 0;
+        while (k < ps->n && ps->p[k].pid != p)
+            k++;
+        if (k == ps->n) {
+            if (ps->n == 64)
+                continue;
+            ps->n++;
+        }
+        ps->p[k].pid = p;
+        ps->p[k].recorder = strcmp(name, "epsil-recorder") == 0;
+        ps->p[k].pinned = strcmp(allowed, cpu) == 0;
+    }
+}
+
 static int scenario_up(int argc, char **argv)
 {
     const char *epsil = arg(argc, argv, "--epsil", NULL);
     const char *profile = arg(argc, argv, "--profile", "shm");
     const char *domain = arg(argc, argv, "--domain", "61");
     const char *duration = arg(argc, argv, "--duration", "5");
+    const char *cpu = arg(argc, argv, "--cpu", NULL);
+    if (cpu && strcmp(cpu, "last") == 0) { /* the last CPU: never the only one on a 1-CPU box */
+        static char last[16];
+        snprintf(last, sizeof last, "%ld", sysconf(_SC_NPROCESSORS_ONLN) - 1);
+        cpu = last;
+    }
     if (!epsil || access(epsil, X_OK) != 0) {
         printf("skip: epsil binary %s not built\n", epsil ? epsil : "(none)");
         return 77;
@@ -118,10 +168,19 @@ static int scenario_up(int argc, char **argv)
     snprintf(rundir, sizeof rundir, "%s/run", dir);
     const char *rt = rt_priority();
     char *av[] = { (char *)epsil, "up", "--profile", (char *)profile, "--domain", (char *)domain, "--duration",
-                   (char *)duration, "--json", json, "--run-dir", rundir, rt ? "--rt-priority" : NULL, (char *)rt,
-                   NULL };
-    printf("running: %s up --profile %s --domain %s --duration %s --json %s --run-dir %s%s%s\n", epsil, profile,
-           domain, duration, json, rundir, rt ? " --rt-priority " : "", rt ? rt : "");
+                   (char *)duration, "--json", json, "--run-dir", rundir, NULL, NULL, NULL, NULL, NULL };
+    int an = 12;
+    if (cpu) {
+        av[an++] = "--cpu";
+        av[an++] = (char *)cpu;
+    }
+    if (rt) {
+        av[an++] = "--rt-priority";
+        av[an++] = (char *)rt;
+    }
+    printf("running: %s up --profile %s --domain %s --duration %s --json %s --run-dir %s%s%s%s%s\n", epsil,
+           profile, domain, duration, json, rundir, cpu ? " --cpu " : "", cpu ? cpu : "", rt ? " --rt-priority " : "",
+           rt ? rt : "");
     fflush(stdout);
     pid_t pid = fork();
     if (pid == 0) {
@@ -129,7 +188,28 @@ static int scenario_up(int argc, char **argv)
         _exit(127);
     }
     int st = 0;
-    waitpid(pid, &st, 0);
+    pin_seen ps = { 0 };
+    if (cpu) /* look at the services' affinity while they run */
+        while (waitpid(pid, &st, WNOHANG) == 0) {
+            scan_pins(pid, cpu, &ps);
+            epsil_nap(200000000LL);
+        }
+    else
+        waitpid(pid, &st, 0);
+    if (cpu) {
+        int ctl = 0, ctl_pinned = 0, rec = 0, rec_pinned = 0;
+        for (int k = 0; k < ps.n; k++) {
+            rec += ps.p[k].recorder;
+            rec_pinned += ps.p[k].recorder && ps.p[k].pinned;
+            ctl += !ps.p[k].recorder;
+            ctl_pinned += !ps.p[k].recorder && ps.p[k].pinned;
+        }
+        check(ctl >= 6 && ctl_pinned == ctl, "--cpu %s: the control services ran on CPU %s alone (%d of %d)", cpu,
+              cpu, ctl_pinned, ctl);
+        if (sysconf(_SC_NPROCESSORS_ONLN) > 1)
+            check(rec == 1 && rec_pinned == 0, "--cpu %s: the recorder is not pinned (%d recorder, %d pinned)", cpu,
+                  rec, rec_pinned);
+    }
     check(WIFEXITED(st) && WEXITSTATUS(st) == 0, "epsil up exited with status %d",
           WIFEXITED(st) ? WEXITSTATUS(st) : -1);
     FILE *f = fopen(json, "r");
