@@ -24,6 +24,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/wait.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "core/params.h"
@@ -154,6 +155,9 @@ static int leftovers(pid_t up_pid)
     return n;
 }
 
+/* bridge-nf-call-iptables in the run's bridge namespace, as run_up last read it (-1: not read) */
+static int bridge_nf = -1;
+
 static cJSON *run_up(char *const av[], pid_t *pid_out)
 {
     printf("running:");
@@ -170,7 +174,26 @@ static cJSON *run_up(char *const av[], pid_t *pid_out)
         _exit(127);
     }
     int st = 0;
-    waitpid(pid, &st, 0);
+    /* while it runs: the bridge's namespace filters nothing, so bridge netfilter is off there
+     * (where this kernel has br_netfilter at all) */
+    bridge_nf = -1;
+    while (waitpid(pid, &st, WNOHANG) == 0) {
+        if (bridge_nf < 0 && access("/proc/sys/net/bridge/bridge-nf-call-iptables", F_OK) == 0) {
+            char cmd[160];
+            snprintf(cmd, sizeof cmd,
+                     "/usr/sbin/ip netns exec epsil-%d-br cat /proc/sys/net/bridge/bridge-nf-call-iptables 2>/dev/null",
+                     (int)pid);
+            FILE *pf = popen(cmd, "r");
+            int v = -1;
+            if (pf) {
+                if (fscanf(pf, "%d", &v) != 1)
+                    v = -1;
+                pclose(pf);
+            }
+            bridge_nf = v;
+        }
+        nanosleep(&(struct timespec){ 0, 200000000L }, NULL);
+    }
     *pid_out = pid;
     check(WIFEXITED(st) && WEXITSTATUS(st) == 0, "epsil up exited with status %d", WIFEXITED(st) ? WEXITSTATUS(st) : -1);
     check(leftovers(pid) == 0, "no namespace epsil-%d-* left behind", (int)pid);
@@ -248,6 +271,9 @@ static int scenario_layout(int argc, char **argv)
      * DriverCommand) + VehicleState: what the chain produced, less what the file says was lost */
     check(rows > 5.0 * (last - first), "recording holds %.0f rows over %.0f cycles", rows, last - first);
     check(!isnan(num(rf, "seq_gaps")), "losses counted in the recording (%.0f samples by seq)", num(rf, "seq_gaps"));
+    if (access("/proc/sys/net/bridge/bridge-nf-call-iptables", F_OK) == 0)
+        check(bridge_nf == 0, "bridge netfilter off in the bridge's namespace (bridge-nf-call-iptables %d)",
+              bridge_nf);
     /* the per-host Cyclone configurations bind the hosts' addresses */
     static const char *const hostn[3] = { "rig", "vehicle", "logging" };
     static const char *const addr[3] = { "10.203.0.1", "10.203.0.2", "10.203.0.3" };
