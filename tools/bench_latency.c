@@ -89,8 +89,7 @@ static int parse(int argc, char **argv, bopts *o, double def_duration, const cha
             }
         } else if (strcmp(a, "--fifo") == 0) o->fifo = atoi(v);
         else if (strcmp(a, "--cpu") == 0) {
-            long c = strtol(v, &end, 10);
-            if (*end || c < 0 || c >= sysconf(_SC_NPROCESSORS_ONLN)) {
+            if (epsil_cpu_parse(v) < 0) {
                 fprintf(stderr, "epsil bench %s: --cpu %s: expected a CPU number 0..%ld\n", what, v,
                         sysconf(_SC_NPROCESSORS_ONLN) - 1);
                 return 2;

@@ -573,8 +573,7 @@ static int parse(int argc, char **argv, up_opts *o)
         case 'n': o->no_recorder = 1; break;
         case 'R': o->rt_priority = optarg; break;
         case 'U': {
-            long cpu = strtol(optarg, &end, 10);
-            if (*end || cpu < 0 || cpu >= sysconf(_SC_NPROCESSORS_ONLN)) {
+            if (epsil_cpu_parse(optarg) < 0) {
                 fprintf(stderr, "epsil up: --cpu %s: expected a CPU number 0..%ld\n", optarg,
                         sysconf(_SC_NPROCESSORS_ONLN) - 1);
                 return 2;

@@ -468,6 +468,14 @@ static void bare_on_term(int sig)
     bare_stop = 1;
 }
 
+long epsil_cpu_parse(const char *s)
+{
+    char *end = NULL;
+    errno = 0;
+    long c = strtol(s, &end, 10);
+    return end != s && !*end && errno == 0 && c >= 0 && c < sysconf(_SC_NPROCESSORS_ONLN) ? c : -1;
+}
+
 pid_t epsil_bare_loop_start(double duration_s, int fifo, int cpu, int *rfd)
 {
     int fds[2];
@@ -491,7 +499,7 @@ pid_t epsil_bare_loop_start(double duration_s, int fifo, int cpu, int *rfd)
     sigprocmask(SIG_UNBLOCK, &term, NULL); /* epsil up blocks it for its signalfd: the fork inherits that */
     signal(SIGPIPE, SIG_IGN);
     prctl(PR_SET_PDEATHSIG, SIGTERM);
-    /* where the services run and how: their CPU (--cpu) and class */
+    /* where the services run and how: their CPU (--cpu), class and memory locking */
     epsil_rt_setup(fifo, cpu);
     epsil_period per;
     int64_t t0 = epsil_now_ns();

@@ -71,6 +71,9 @@ typedef struct epsil_bare_result {
     uint64_t cycles, late, missed;
     double max_late_us;
 } epsil_bare_result;
+/* A --cpu argument: the CPU number, or -1 unless it is a whole number below the CPUs online. */
+long epsil_cpu_parse(const char *s);
+/* cpu >= 0: on that CPU; fifo > 0: SCHED_FIFO (epsil_rt_setup, as the services) */
 pid_t epsil_bare_loop_start(double duration_s, int fifo, int cpu, int *rfd);
 /* Stop it (SIGTERM: the counts so far) and read them; 0, or -1 when it failed. */
 int epsil_bare_loop_finish(pid_t pid, int rfd, epsil_bare_result *r);

@@ -12,6 +12,7 @@
  *       counts the silence as a TieRodTarget gap.
  * Exit status 0 pass, 1 fail, 77 skip (binaries missing). */
 #include <cjson/cJSON.h>
+#include <dirent.h>
 #include <errno.h>
 #include <fcntl.h>
 #include <math.h>
@@ -113,23 +114,29 @@ typedef struct pin_seen {
 
 static void scan_pins(pid_t parent, const char *cpu, pin_seen *ps)
 {
-    char path[64], buf[4096];
-    for (pid_t p = parent + 1; p < parent + 4096; p++) { /* children are forked after their parent */
-        snprintf(path, sizeof path, "/proc/%d/status", (int)p);
+    char path[300], buf[4096];
+    DIR *proc = opendir("/proc");
+    if (!proc)
+        return;
+    for (struct dirent *de; (de = readdir(proc));) {
+        char *end;
+        pid_t p = (pid_t)strtol(de->d_name, &end, 10);
+        if (*end || p <= 0)
+            continue;
+        snprintf(path, sizeof path, "/proc/%s/status", de->d_name);
         FILE *f = fopen(path, "r");
         if (!f)
             continue;
         char name[32] = "", allowed[64] = "";
-        int ppid = -1, tgid = -1;
-        while (fgets(buf, sizeof buf, f)) {
+        int ppid = -1;
+        while (fgets(buf, sizeof buf, f)) { /* (/proc lists processes, not their threads) */
             sscanf(buf, "Name:\t%31s", name);
-            sscanf(buf, "Tgid:\t%d", &tgid);
             sscanf(buf, "PPid:\t%d", &ppid);
             sscanf(buf, "Cpus_allowed_list:\t%63s", allowed);
         }
         fclose(f);
-        if (ppid != parent || tgid != p || strncmp(name, "epsil-", 6) != 0)
-            continue; /* (a thread's /proc entry answers too: processes only) */
+        if (ppid != parent || strncmp(name, "epsil-", 6) != 0)
+            continue;
         int k = 0;
         while (k < ps->n && ps->p[k].pid != p)
             k++;
@@ -142,6 +149,7 @@ static void scan_pins(pid_t parent, const char *cpu, pin_seen *ps)
         ps->p[k].recorder = strcmp(name, "epsil-recorder") == 0;
         ps->p[k].pinned = strcmp(allowed, cpu) == 0;
     }
+    closedir(proc);
 }
 
 static int scenario_up(int argc, char **argv)
