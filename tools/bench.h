@@ -10,6 +10,7 @@ int epsil_bench_integrators(FILE *out) __attribute__((weak));
 int epsil_bench_diagnose(int ncases, FILE *out) __attribute__((weak));
 int epsil_bench_latency(int argc, char **argv, FILE *out) __attribute__((weak));
 int epsil_bench_deadline(int argc, char **argv, FILE *out) __attribute__((weak));
+int epsil_bench_floor(int argc, char **argv, FILE *out) __attribute__((weak));
 int epsil_bench_recorder(int argc, char **argv, FILE *out) __attribute__((weak));
 
 #endif

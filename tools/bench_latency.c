@@ -52,6 +52,7 @@ typedef struct bopts {
     const char *run_dir;
     const char *manoeuvre;
     int no_ddsperf;
+    int stages;            /* bench floor: processes in the bare chain */
 } bopts;
 
 static int parse(int argc, char **argv, bopts *o, double def_duration, const char *what)
@@ -60,8 +61,17 @@ static int parse(int argc, char **argv, bopts *o, double def_duration, const cha
     o->duration_s = def_duration;
     o->domain = 150 + (int)(getpid() % 60);
     o->manoeuvre = "weave60";
+    o->stages = 6; /* rig-sim, rack-fusion, vehicle-gateway, shaper, a controller, rig-sim again */
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
+        if ((strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) && strcmp(what, "floor") == 0) {
+            printf("usage: epsil bench floor [--duration S] [--fifo PRIO] [--cpu N] [--stages N] [--json FILE]\n"
+                   "  a bare 1 kHz clock_nanosleep loop and, at the same time, a bare chain of N processes (default\n"
+                   "  6, as rig-sim -> rack-fusion -> vehicle-gateway -> shaper -> controller -> rig-sim), each\n"
+                   "  woken by a pipe write of the one before: the miss rate at each depth against the loop's.\n"
+                   "  Default scheduling, then SCHED_FIFO at PRIO (default 50) when permitted; --cpu N: all on CPU N\n");
+            return 1;
+        }
         if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
             printf("usage: epsil bench %s [--profile shm|net|both] [--duration S] [--fifo PRIO] [--domain N]\n"
                    "                 [--json FILE] [--config FILE] [--run-dir DIR] [--manoeuvre NAME]\n"
@@ -101,7 +111,13 @@ static int parse(int argc, char **argv, bopts *o, double def_duration, const cha
         else if (strcmp(a, "--config") == 0) o->config = v;
         else if (strcmp(a, "--run-dir") == 0) o->run_dir = v;
         else if (strcmp(a, "--manoeuvre") == 0) o->manoeuvre = v;
-        else {
+        else if (strcmp(a, "--stages") == 0 && strcmp(what, "floor") == 0) {
+            o->stages = (int)strtol(v, &end, 10);
+            if (*end || o->stages < 2 || o->stages > EPSIL_BARE_CHAIN_MAX) {
+                fprintf(stderr, "epsil bench floor: --stages %s: expected 2..%d processes\n", v, EPSIL_BARE_CHAIN_MAX);
+                return 2;
+            }
+        } else {
             fprintf(stderr, "epsil bench %s: unknown option '%s'\n", what, a);
             return 2;
         }
@@ -501,6 +517,116 @@ int epsil_bench_latency(int argc, char **argv, FILE *out)
     return rc ? rc : (pass ? 0 : 1);
 }
 
+/* ---- the bare chain (tools/bare_chain.c) -------------------------------------------------- */
+
+/* The chain's miss rate at a depth, floored at one miss (a ratio against 0), NAN without one. */
+static double chain_floor(const epsil_bare_chain_result *c, int hops)
+{
+    if (hops < 1 || hops >= c->stages)
+        return NAN;
+    const epsil_bare_stage *s = &c->stage[hops];
+    double tot = (double)(s->samples + s->misses);
+    return tot > 0 ? fmax((double)s->misses, 1.0) / tot : NAN;
+}
+
+/* The chain's table: per depth its misses, their ratio to loop_floor (the bare loop of the same
+ * run) and the token's age; and its JSON. */
+static cJSON *chain_report(const epsil_bare_chain_result *c, double loop_floor, FILE *out)
+{
+    const epsil_bare_result *l = &c->loop;
+    double l_rate = l->cycles ? (double)l->missed / (double)(l->cycles + l->missed) : NAN;
+    fprintf(out, "  bare chain of %d processes (stage 0 a bare loop, each later stage woken by the one before\n"
+                 "  through a pipe, counted by the services' input monitor); stage 0 missed %.4f %% of its periods:\n",
+            c->stages, 100.0 * l_rate);
+    fprintf(out, "    %4s %10s %8s %9s %8s %9s %9s\n", "hops", "samples", "misses", "rate_%", "x_loop", "age_p50", "age_p99");
+    cJSON *j = cJSON_CreateObject();
+    cJSON_AddNumberToObject(j, "stages", c->stages);
+    cJSON_AddNumberToObject(j, "stage0_missed_period_rate", l_rate);
+    cJSON *d = cJSON_AddArrayToObject(j, "depths");
+    for (int h = 1; h < c->stages; h++) {
+        const epsil_bare_stage *s = &c->stage[h];
+        double tot = (double)(s->samples + s->misses);
+        double rate = tot > 0 ? (double)s->misses / tot : NAN;
+        double p50 = 1e-3 * (double)epsil_hist_quantile(&s->age, 0.5), p99 = 1e-3 * (double)epsil_hist_quantile(&s->age, 0.99);
+        fprintf(out, "    %4d %10llu %8llu %9.4f %8.2f %9.0f %9.0f\n", h, (unsigned long long)s->samples,
+                (unsigned long long)s->misses, 100.0 * rate, rate / loop_floor, p50, p99);
+        cJSON *e = cJSON_CreateObject();
+        cJSON_AddNumberToObject(e, "hops", h);
+        cJSON_AddNumberToObject(e, "samples", (double)s->samples);
+        cJSON_AddNumberToObject(e, "misses", (double)s->misses);
+        cJSON_AddNumberToObject(e, "miss_rate", rate);
+        cJSON_AddNumberToObject(e, "ratio_to_loop", rate / loop_floor);
+        cJSON_AddNumberToObject(e, "age_p50_us", p50);
+        cJSON_AddNumberToObject(e, "age_p99_us", p99);
+        cJSON_AddItemToArray(d, e);
+    }
+    return j;
+}
+
+/* ---- floor --------------------------------------------------------------------------------- */
+
+static cJSON *floor_one(const bopts *o, int fifo, FILE *out)
+{
+    int cpu = o->cpu ? atoi(o->cpu) : -1;
+    int lfd = -1, cfd = -1;
+    pid_t loop = epsil_bare_loop_start(o->duration_s, fifo, cpu, &lfd);
+    pid_t chain = epsil_bare_chain_start(o->duration_s, fifo, cpu, o->stages, &cfd);
+    epsil_bare_result br;
+    epsil_bare_chain_result cr;
+    /* both end by themselves after duration_s; finish stops them only if they run over */
+    struct timespec ts = { (time_t)o->duration_s, (long)((o->duration_s - (double)(time_t)o->duration_s) * 1e9) };
+    while (nanosleep(&ts, &ts) != 0 && errno == EINTR) {
+    }
+    int lrc = loop > 0 ? epsil_bare_loop_finish(loop, lfd, &br) : -1;
+    int crc = chain > 0 ? epsil_bare_chain_finish(chain, cfd, &cr) : -1;
+    fprintf(out, "\n%s scheduling%s%s, %.0f s\n", fifo > 0 ? "SCHED_FIFO" : "default", cpu >= 0 ? ", on CPU " : "",
+            cpu >= 0 ? o->cpu : "", o->duration_s);
+    cJSON *j = cJSON_CreateObject();
+    cJSON_AddStringToObject(j, "scheduling", fifo > 0 ? "fifo" : "default");
+    if (cpu >= 0)
+        cJSON_AddNumberToObject(j, "cpu", cpu);
+    cJSON_AddNumberToObject(j, "duration_s", o->duration_s);
+    if (lrc < 0 || crc < 0) {
+        fprintf(out, "  the %s failed\n", lrc < 0 ? "bare loop" : "bare chain");
+        cJSON_AddStringToObject(j, "error", lrc < 0 ? "bare loop failed" : "bare chain failed");
+        return j;
+    }
+    double floor = epsil_bare_floor_rate(&br);
+    fprintf(out, "  bare loop (the benches' floor): %llu cycles, %llu wake-ups > 1 ms late, %llu periods missed "
+                 "= %.4f %% (max %.0f us)\n",
+            (unsigned long long)br.cycles, (unsigned long long)br.late, (unsigned long long)br.missed, 100.0 * floor,
+            br.max_late_us);
+    cJSON *b = cJSON_AddObjectToObject(j, "bare_loop");
+    cJSON_AddNumberToObject(b, "cycles", (double)br.cycles);
+    cJSON_AddNumberToObject(b, "late", (double)br.late);
+    cJSON_AddNumberToObject(b, "missed_periods", (double)br.missed);
+    cJSON_AddNumberToObject(b, "missed_period_rate", floor);
+    cJSON_AddItemToObject(j, "bare_chain", chain_report(&cr, floor, out));
+    return j;
+}
+
+int epsil_bench_floor(int argc, char **argv, FILE *out)
+{
+    bopts o;
+    int prc = parse(argc, argv, &o, 60.0, "floor");
+    if (prc)
+        return prc == 1 ? 0 : 2;
+    int prio = o.fifo > 0 ? o.fifo : 50;
+    int fifo_ok = fifo_allowed(prio);
+    if (!fifo_ok)
+        fprintf(stderr, "epsil bench floor: SCHED_FIFO %d not permitted: only default scheduling\n", prio);
+    fprintf(out, "epsil bench floor: a bare 1 kHz loop and a bare chain of %d processes at once, %.0f s per class\n",
+            o.stages, o.duration_s);
+    cJSON *root = cJSON_CreateObject();
+    cJSON_AddStringToObject(root, "bench", "floor");
+    cJSON *arr = cJSON_AddArrayToObject(root, "runs");
+    for (int f = 0; f < (fifo_ok ? 2 : 1); f++)
+        cJSON_AddItemToArray(arr, floor_one(&o, f ? prio : 0, out));
+    int rc = o.json && write_json(o.json, root) < 0 ? 1 : 0;
+    cJSON_Delete(root);
+    return rc;
+}
+
 /* ---- deadline ------------------------------------------------------------------------------ */
 
 static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain, FILE *out, int *pass)
@@ -514,9 +640,14 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
     int rfd = -1;
     /* the bare loop runs the stack's whole measured span (arm to stop) plus the start-up */
     pid_t bare = epsil_bare_loop_start(o->duration_s + 1.0, fifo, o->cpu ? atoi(o->cpu) : -1, &rfd);
+    /* and a bare chain as long as the services' (o->stages processes): the floor at each depth */
+    int cfd = -1;
+    pid_t chain = epsil_bare_chain_start(o->duration_s + 1.0, fifo, o->cpu ? atoi(o->cpu) : -1, o->stages, &cfd);
     int rc = run_stack(o, pname, domain, fifo, dir, &set, &err);
     epsil_bare_result br;
     int brc = bare > 0 ? epsil_bare_loop_finish(bare, rfd, &br) : -1;
+    epsil_bare_chain_result cr;
+    int crc = chain > 0 ? epsil_bare_chain_finish(chain, cfd, &cr) : -1;
     /* Two floors. The issue's literal one: late wake-ups per wake-up. The monitor (like the DDS
      * deadline status) counts every period without a sample, so a 13 ms stall is 13 misses for
      * an input but one late wake-up for the bare loop, which skips ahead; the like-for-like
@@ -535,7 +666,11 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
                  "    periods missed by them %llu = %.4f %% (the floor the ratio uses: misses counted per period)\n",
             (unsigned long long)br.cycles, (unsigned long long)br.late, 100.0 * bare_rate, br.max_late_us,
             (unsigned long long)br.missed, 100.0 * bare_miss_rate);
-    fprintf(out, "  %-18s %-20s %10s %8s %9s %7s\n", "service", "input", "samples", "misses", "rate_%", "ratio");
+    cJSON *chain_j = crc == 0 ? chain_report(&cr, floor_rate, out) : NULL;
+    if (crc < 0)
+        fprintf(out, "  bare chain: failed\n");
+    fprintf(out, "  %-18s %-20s %10s %8s %9s %7s %8s\n", "service", "input", "samples", "misses", "rate_%", "ratio",
+            "x_chain");
     cJSON *j = cJSON_CreateObject();
     cJSON_AddStringToObject(j, "profile", pname);
     cJSON_AddStringToObject(j, "scheduling", fifo > 0 ? "fifo" : "default");
@@ -551,9 +686,11 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
     cJSON_AddNumberToObject(b, "missed_periods", (double)br.missed);
     cJSON_AddNumberToObject(b, "missed_period_rate", bare_miss_rate);
     cJSON_AddNumberToObject(b, "max_late_us", br.max_late_us);
+    if (chain_j)
+        cJSON_AddItemToObject(j, "bare_chain", chain_j);
     cJSON *topics = cJSON_AddArrayToObject(j, "topics");
     cJSON *svcs = cJSON_AddArrayToObject(j, "services");
-    double worst = 0, worst_wake = 0;
+    double worst = 0, worst_wake = 0, worst_chain = 0;
     for (int i = 0; i < set.n; i++) {
         const epsil_ServiceStatus *st = &set.st[i];
         char lab[48];
@@ -569,8 +706,12 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
                 worst = ratio;
             if (rate / floor_wake > worst_wake)
                 worst_wake = rate / floor_wake;
-            fprintf(out, "  %-18s %-20s %10llu %8llu %9.4f %7.2f\n", lab, in->topic,
-                    (unsigned long long)in->samples, (unsigned long long)in->deadline_misses, 100.0 * rate, ratio);
+            /* against the bare chain at the input's depth: what this many processes cost here anyway */
+            double xc = crc == 0 ? rate / chain_floor(&cr, topic_hops(in->topic)) : NAN;
+            if (xc > worst_chain)
+                worst_chain = xc;
+            fprintf(out, "  %-18s %-20s %10llu %8llu %9.4f %7.2f %8.2f\n", lab, in->topic,
+                    (unsigned long long)in->samples, (unsigned long long)in->deadline_misses, 100.0 * rate, ratio, xc);
             cJSON *e = cJSON_CreateObject();
             cJSON_AddStringToObject(e, "service", lab);
             cJSON_AddStringToObject(e, "input", in->topic);
@@ -579,6 +720,9 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
             cJSON_AddNumberToObject(e, "dds_deadline_misses", (double)in->dds_deadline_misses);
             cJSON_AddNumberToObject(e, "miss_rate", rate);
             cJSON_AddNumberToObject(e, "ratio_to_bare", ratio);
+            cJSON_AddNumberToObject(e, "hops", topic_hops(in->topic));
+            if (crc == 0)
+                cJSON_AddNumberToObject(e, "ratio_to_chain", xc);
             cJSON_AddItemToArray(topics, e);
         }
     }
@@ -608,8 +752,13 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
     fprintf(out, "  worst miss-rate ratio to the bare loop's missed periods %.2f (target <= 1.5): %s; "
                  "to its late wake-ups %.2f; RSS < 20 MB: %s\n", worst, worst <= 1.5 ? "PASS" : "FAIL", worst_wake,
             rss_ok ? "PASS" : "FAIL");
+    if (crc == 0)
+        fprintf(out, "  worst ratio to the bare chain at the input's depth %.2f (no target: what %d processes in a row "
+                     "cost on this machine anyway)\n", worst_chain, o->stages);
     cJSON_AddNumberToObject(j, "worst_ratio", worst);
     cJSON_AddNumberToObject(j, "worst_ratio_to_late_wakeups", worst_wake);
+    if (crc == 0)
+        cJSON_AddNumberToObject(j, "worst_ratio_to_chain", worst_chain);
     if (rc < 0 || worst > 1.5 || !rss_ok)
         *pass = 0;
     return j;

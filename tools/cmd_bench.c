@@ -13,6 +13,7 @@ static void usage(FILE *f)
                "             CVODE vs fixed-step error against work\n"
                "  latency    per-hop latency of the services vs ddsperf ping-pong, same profile\n"
                "  deadline   deadline misses at 1 kHz vs a bare clock_nanosleep loop\n"
+               "  floor      the bare loop and a bare chain of processes (no DDS): this machine's floor\n"
                "  recorder   recorder throughput to HDF5 (samples/s, gaps)\n"
                "  diagnose   diagnose accuracy over generated cases [--cases N]\n"
                "             [--actuator-cases N (>= 60)] [--level steering|actuator]\n");
@@ -56,6 +57,8 @@ int epsil_cmd_bench(int argc, char **argv)
         rc = epsil_bench_latency(argc - 1, argv + 1, stdout);
     } else if (strcmp(name, "deadline") == 0 && epsil_bench_deadline) {
         rc = epsil_bench_deadline(argc - 1, argv + 1, stdout);
+    } else if (strcmp(name, "floor") == 0 && epsil_bench_floor) {
+        rc = epsil_bench_floor(argc - 1, argv + 1, stdout);
     } else if (strcmp(name, "recorder") == 0 && epsil_bench_recorder) {
         rc = epsil_bench_recorder(argc - 1, argv + 1, stdout);
     } else {

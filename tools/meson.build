@@ -1,7 +1,7 @@
 # The `epsil` command: one front-end, one source file per sub-command (cmd_NAME.c).
 tool_candidates = ['epsil.c', 'cmd_sim.c', 'cmd_analyze.c', 'cmd_bench.c', 'cmd_up.c', 'cmd_monitor.c',
   'cmd_replay.c', 'cmd_export.c', 'cmd_diagnose.c', 'cmd_ident.c', 'cmd_metrics.c', 'cmd_params.c',
-  'cmd_faults.c', 'lockstep.c', 'stack.c', 'diagnose.c', 'ident.c', 'metrics.c', 'recording.c',
+  'cmd_faults.c', 'lockstep.c', 'stack.c', 'bare_chain.c', 'diagnose.c', 'ident.c', 'metrics.c', 'recording.c',
   'netns.c', 'simargs.c', 'bench_chain.c', 'bench_sim.c', 'bench_latency.c', 'bench_diagnose.c', 'runread.c', 'generator.c', 'diagnose_actuator.c',
   'delayq.c']
 tool_srcs = []

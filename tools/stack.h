@@ -15,6 +15,7 @@
 #include <sys/types.h>
 
 #include "core/error.h"
+#include "core/histogram.h"
 #include "dds/status.h"
 
 typedef struct epsil_stack_opts {
@@ -79,5 +80,27 @@ pid_t epsil_bare_loop_start(double duration_s, int fifo, int cpu, int *rfd);
 int epsil_bare_loop_finish(pid_t pid, int rfd, epsil_bare_result *r);
 /* misses / (cycles + misses) of the loop's missed periods, floored at one (a ratio against 0). */
 double epsil_bare_floor_rate(const epsil_bare_result *r);
+
+/* The bare chain (tools/bare_chain.c): the floor of a pipeline. Stage 0 is a bare 1 kHz loop that
+ * hands a token (seq, its wake-up time) to stage 1 through a pipe, and each stage to the next, as
+ * rig-sim hands cycle k down the services; every stage counts its arrivals with the services'
+ * input monitor (dds/monitor.h). Each stage is a process in the services' class and on their CPU
+ * (cpu >= 0). No DDS, no compute: a lower bound for any chain of that many processes here. */
+#define EPSIL_BARE_CHAIN_MAX 8
+typedef struct epsil_bare_stage {
+    uint64_t samples, misses;  /* as an input of a service: misses / (samples + misses) */
+    epsil_histogram age;       /* arrival - stage 0's wake-up, per token */
+} epsil_bare_stage;
+typedef struct epsil_bare_chain_result {
+    int stages;
+    epsil_bare_result loop;                       /* stage 0's own wake-ups: a bare loop */
+    epsil_bare_stage stage[EPSIL_BARE_CHAIN_MAX]; /* index = hops from stage 0 (0: unused) */
+} epsil_bare_chain_result;
+/* 2 <= stages <= EPSIL_BARE_CHAIN_MAX; returns the leader's pid (> 0) or -errno. */
+pid_t epsil_bare_chain_start(double duration_s, int fifo, int cpu, int stages, int *rfd);
+/* Stop it (SIGTERM: the counts so far) and read them; 0, or -1 when it failed. */
+int epsil_bare_chain_finish(pid_t pid, int rfd, epsil_bare_chain_result *r);
+/* The miss rate of the stage that many hops down (1 .. stages-1), -1 when there is none. */
+double epsil_bare_chain_rate(const epsil_bare_chain_result *r, int hops);
 
 #endif

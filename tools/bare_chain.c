@@ -1,0 +1,194 @@
+/* The bare chain: the floor of a pipeline, as the bare loop is the floor of one timer.
+ *
+ * The services hand cycle k down a chain of processes (rig-sim → rack-fusion → vehicle-gateway →
+ * shaper → controllers → rig-sim), each woken by the one before it. A bare loop measures how
+ * often one process on this machine wakes more than 1 ms late; a chain's end is late whenever
+ * any process on the way was, and on this VM the two vCPUs stall almost independently
+ * (docs/timing.md), so the end of a chain sees more than one loop's stalls whatever its
+ * transport does. This measures that directly, with no DDS, no compute and no copy: stage 0 is a
+ * bare 1 kHz clock_nanosleep loop that writes (seq, t_ns) into a pipe; stage i blocks in read(),
+ * counts the token with the same input monitor the services use (dds/monitor.h: period 1 ms,
+ * tolerance 1 ms, a miss per period of silence, seq gaps), and passes it on. Every stage runs in
+ * the services' scheduling class and on their CPU (epsil_rt_setup). Stage 0's own late
+ * wake-ups are the bare loop's figures, measured in the same process group. */
+#include <errno.h>
+#include <signal.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+#include <sys/mman.h>
+#include <sys/prctl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "core/clock.h"
+#include "dds/monitor.h"
+#include "tools/stack.h"
+
+typedef struct token {
+    uint64_t seq;
+    int64_t t_ns; /* stage 0's wake-up: the cycle's origin, as rig-sim's t_source_ns */
+} token;
+
+static volatile sig_atomic_t chain_stop; /* stage 0 (the chain's leader process) only */
+
+static void chain_on_term(int sig)
+{
+    (void)sig;
+    chain_stop = 1;
+}
+
+static int read_full(int fd, void *buf, size_t n)
+{
+    size_t got = 0;
+    while (got < n) {
+        ssize_t r = read(fd, (char *)buf + got, n - got);
+        if (r < 0 && errno == EINTR)
+            continue;
+        if (r <= 0)
+            return got ? -1 : 0; /* 0: end of stream before anything */
+        got += (size_t)r;
+    }
+    return 1;
+}
+
+/* Stage i >= 1: read from in until the stream ends, count, forward to out (-1: the last stage). */
+static void stage_run(int in, int out, epsil_bare_stage *res)
+{
+    epsil_monitor m;
+    epsil_monitor_init(&m);
+    epsil_monitor_add(&m, "token", 1000000LL, -1);
+    token t;
+    while (read_full(in, &t, sizeof t) == 1) {
+        epsil_monitor_arrival(&m, 0, t.seq, t.t_ns, epsil_now_ns());
+        if (out >= 0 && write(out, &t, sizeof t) != (ssize_t)sizeof t)
+            break;
+    }
+    res->samples = m.in[0].samples;
+    res->misses = m.in[0].deadline_misses;
+    res->age = m.in[0].latency;
+}
+
+pid_t epsil_bare_chain_start(double duration_s, int fifo, int cpu, int stages, int *rfd)
+{
+    if (stages < 2 || stages > EPSIL_BARE_CHAIN_MAX)
+        return -EINVAL;
+    int fds[2];
+    if (pipe(fds) != 0)
+        return -errno;
+    pid_t pid = fork();
+    if (pid < 0) {
+        int e = errno;
+        close(fds[0]);
+        close(fds[1]);
+        return -e;
+    }
+    if (pid != 0) {
+        close(fds[1]);
+        *rfd = fds[0];
+        return pid;
+    }
+    /* the leader: stage 0; the later stages are its children */
+    close(fds[0]);
+    struct sigaction sa = { .sa_handler = chain_on_term };
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGTERM, &sa, NULL);
+    sigset_t term;
+    sigemptyset(&term);
+    sigaddset(&term, SIGTERM);
+    sigprocmask(SIG_UNBLOCK, &term, NULL); /* epsil up blocks it for its signalfd */
+    signal(SIGPIPE, SIG_IGN);
+    prctl(PR_SET_PDEATHSIG, SIGTERM);
+    epsil_bare_chain_result *res = mmap(NULL, sizeof *res, PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
+    if (res == MAP_FAILED)
+        _exit(1);
+    memset(res, 0, sizeof *res);
+    res->stages = stages;
+    int p[EPSIL_BARE_CHAIN_MAX][2]; /* p[i]: stage i → stage i+1 */
+    for (int i = 0; i < stages - 1; i++)
+        if (pipe(p[i]) != 0)
+            _exit(1);
+    pid_t kids[EPSIL_BARE_CHAIN_MAX] = { 0 };
+    for (int i = 1; i < stages; i++) {
+        kids[i] = fork();
+        if (kids[i] < 0)
+            _exit(1);
+        if (kids[i] == 0) {
+            prctl(PR_SET_PDEATHSIG, SIGKILL);
+            signal(SIGTERM, SIG_IGN); /* a stage ends when its input ends, after the leader's last cycle */
+            for (int j = 0; j < stages - 1; j++) {
+                if (j != i - 1)
+                    close(p[j][0]);
+                if (j != i)
+                    close(p[j][1]);
+            }
+            close(fds[1]);
+            epsil_rt_setup(fifo, cpu);
+            stage_run(p[i - 1][0], i < stages - 1 ? p[i][1] : -1, &res->stage[i]);
+            _exit(0);
+        }
+    }
+    for (int j = 0; j < stages - 1; j++) {
+        close(p[j][0]);
+        if (j != 0)
+            close(p[j][1]);
+    }
+    epsil_rt_setup(fifo, cpu);
+    epsil_period per;
+    int64_t t0 = epsil_now_ns();
+    epsil_period_init(&per, 1000000LL, t0);
+    int64_t end = t0 + (int64_t)(duration_s * 1e9);
+    token t = { 0, 0 };
+    while (!chain_stop && epsil_now_ns() < end) {
+        epsil_period_wait(&per);
+        t.seq++;
+        t.t_ns = epsil_now_ns();
+        if (write(p[0][1], &t, sizeof t) != (ssize_t)sizeof t && errno != EINTR)
+            break;
+    }
+    close(p[0][1]); /* the end of the stream: each stage finishes and exits in turn */
+    res->loop = (epsil_bare_result){ per.cycles, per.late, per.missed, (double)per.max_late_ns * 1e-3 };
+    res->stage[0].samples = per.cycles;
+    int ok = 1;
+    for (int i = 1; i < stages; i++) {
+        int st;
+        while (waitpid(kids[i], &st, 0) < 0 && errno == EINTR) {
+        }
+        ok &= WIFEXITED(st) && WEXITSTATUS(st) == 0;
+    }
+    const char *b = (const char *)res;
+    size_t left = sizeof *res;
+    while (ok && left) {
+        ssize_t w = write(fds[1], b, left);
+        if (w < 0 && errno == EINTR)
+            continue;
+        if (w <= 0)
+            ok = 0;
+        else {
+            b += w;
+            left -= (size_t)w;
+        }
+    }
+    _exit(ok ? 0 : 1);
+}
+
+int epsil_bare_chain_finish(pid_t pid, int rfd, epsil_bare_chain_result *r)
+{
+    memset(r, 0, sizeof *r);
+    kill(pid, SIGTERM); /* the run has ended: so has the chain's measurement */
+    /* the leader writes its result before it exits: read first, or a full pipe would block it */
+    int got = read_full(rfd, r, sizeof *r);
+    int st;
+    waitpid(pid, &st, 0);
+    close(rfd);
+    return got == 1 && WIFEXITED(st) && WEXITSTATUS(st) == 0 ? 0 : -1;
+}
+
+double epsil_bare_chain_rate(const epsil_bare_chain_result *r, int hops)
+{
+    if (hops < 1 || hops >= r->stages)
+        return -1.0;
+    const epsil_bare_stage *s = &r->stage[hops];
+    double tot = (double)(s->samples + s->misses);
+    return tot > 0 ? (double)s->misses / tot : -1.0;
+}
