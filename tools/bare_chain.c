@@ -11,11 +11,14 @@
  * tolerance 1 ms, a miss per period of silence, seq gaps), and passes it on. Every stage runs in
  * the services' scheduling class and on their CPU (epsil_rt_setup). Stage 0's own late
  * wake-ups are the bare loop's figures, measured in the same process group. */
+#include <cjson/cJSON.h>
 #include <errno.h>
+#include <math.h>
 #include <signal.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <string.h>
+#include <stdlib.h>
 #include <sys/mman.h>
 #include <sys/prctl.h>
 #include <sys/wait.h>
@@ -184,11 +187,59 @@ int epsil_bare_chain_finish(pid_t pid, int rfd, epsil_bare_chain_result *r)
     return got == 1 && WIFEXITED(st) && WEXITSTATUS(st) == 0 ? 0 : -1;
 }
 
-double epsil_bare_chain_rate(const epsil_bare_chain_result *r, int hops)
+/* The chain's miss rate at a depth, floored at one miss (a ratio against 0), NAN without one. */
+double epsil_bare_chain_floor(const epsil_bare_chain_result *c, int hops)
 {
-    if (hops < 1 || hops >= r->stages)
-        return -1.0;
-    const epsil_bare_stage *s = &r->stage[hops];
+    if (hops < 1 || hops >= c->stages)
+        return NAN;
+    const epsil_bare_stage *s = &c->stage[hops];
     double tot = (double)(s->samples + s->misses);
-    return tot > 0 ? (double)s->misses / tot : -1.0;
+    return tot > 0 ? fmax((double)s->misses, 1.0) / tot : NAN;
+}
+
+/* The chain's table: per depth its misses, their ratio to loop_floor (the bare loop of the same
+ * run) and the token's age; and its JSON. */
+cJSON *epsil_bare_chain_report(FILE *out, const epsil_bare_chain_result *c, double loop_floor)
+{
+    const epsil_bare_result *l = &c->loop;
+    double l_rate = l->cycles ? (double)l->missed / (double)(l->cycles + l->missed) : NAN;
+    fprintf(out, "  bare chain of %d processes (stage 0 a bare loop, each later stage woken by the one before\n"
+                 "  through a pipe, counted by the services' input monitor); stage 0 missed %.4f %% of its periods:\n",
+            c->stages, 100.0 * l_rate);
+    fprintf(out, "    %4s %10s %8s %9s %8s %9s %9s\n", "hops", "samples", "misses", "rate_%", "x_loop", "age_p50", "age_p99");
+    cJSON *j = cJSON_CreateObject();
+    cJSON_AddNumberToObject(j, "stages", c->stages);
+    cJSON_AddNumberToObject(j, "stage0_missed_period_rate", l_rate);
+    cJSON *d = cJSON_AddArrayToObject(j, "depths");
+    for (int h = 1; h < c->stages; h++) {
+        const epsil_bare_stage *s = &c->stage[h];
+        double tot = (double)(s->samples + s->misses);
+        double rate = tot > 0 ? (double)s->misses / tot : NAN;
+        double p50 = 1e-3 * (double)epsil_hist_quantile(&s->age, 0.5), p99 = 1e-3 * (double)epsil_hist_quantile(&s->age, 0.99);
+        fprintf(out, "    %4d %10llu %8llu %9.4f %8.2f %9.0f %9.0f\n", h, (unsigned long long)s->samples,
+                (unsigned long long)s->misses, 100.0 * rate, rate / loop_floor, p50, p99);
+        cJSON *e = cJSON_CreateObject();
+        cJSON_AddNumberToObject(e, "hops", h);
+        cJSON_AddNumberToObject(e, "samples", (double)s->samples);
+        cJSON_AddNumberToObject(e, "misses", (double)s->misses);
+        cJSON_AddNumberToObject(e, "miss_rate", rate);
+        cJSON_AddNumberToObject(e, "ratio_to_loop", rate / loop_floor);
+        cJSON_AddNumberToObject(e, "age_p50_us", p50);
+        cJSON_AddNumberToObject(e, "age_p99_us", p99);
+        cJSON_AddItemToArray(d, e);
+    }
+    return j;
+}
+
+/* Hops from rig-sim's publish to the arrival of a topic (t_source_ns is carried along). */
+int epsil_topic_hops(const char *topic)
+{
+    static const struct { const char *prefix; int hops; } t[] = {
+        { "RigSensors", 1 },   { "ActuatorFeedback", 1 }, { "RackState", 2 }, { "TieRodTarget", 3 },
+        { "DriverCommand", 3 }, { "VehicleState", 3 },     { "TieRodCommand", 4 }, { "ActuatorCommand", 5 },
+    };
+    for (size_t i = 0; i < sizeof t / sizeof t[0]; i++)
+        if (strncmp(topic, t[i].prefix, strlen(t[i].prefix)) == 0)
+            return t[i].hops;
+    return 1;
 }

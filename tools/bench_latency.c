@@ -130,19 +130,6 @@ static int parse(int argc, char **argv, bopts *o, double def_duration, const cha
     return 0;
 }
 
-/* Hops from rig-sim's publish to the arrival of a topic (t_source_ns is carried along). */
-static int topic_hops(const char *topic)
-{
-    static const struct { const char *prefix; int hops; } t[] = {
-        { "RigSensors", 1 },   { "ActuatorFeedback", 1 }, { "RackState", 2 }, { "TieRodTarget", 3 },
-        { "DriverCommand", 3 }, { "VehicleState", 3 },     { "TieRodCommand", 4 }, { "ActuatorCommand", 5 },
-    };
-    for (size_t i = 0; i < sizeof t / sizeof t[0]; i++)
-        if (strncmp(topic, t[i].prefix, strlen(t[i].prefix)) == 0)
-            return t[i].hops;
-    return 1;
-}
-
 static void svc_label(const epsil_ServiceStatus *st, char *out, size_t n)
 {
     if (strcmp(st->service, "actuator-controller") == 0)
@@ -402,7 +389,7 @@ static cJSON *latency_one(const bopts *o, epsil_profile p, int domain, FILE *out
             const epsil_InputStatus *in = &st->inputs[k];
             if (in->samples == 0)
                 continue;
-            int h = topic_hops(in->topic);
+            int h = epsil_topic_hops(in->topic);
             /* the hop alone (DDS source timestamp to arrival) against ddsperf's one hop */
             double r50 = dr.ok ? in->hop_p50_us / dr.p50_us : NAN;
             double r99 = dr.ok ? in->hop_p99_us / dr.p99_us : NAN;
@@ -517,52 +504,6 @@ int epsil_bench_latency(int argc, char **argv, FILE *out)
     return rc ? rc : (pass ? 0 : 1);
 }
 
-/* ---- the bare chain (tools/bare_chain.c) -------------------------------------------------- */
-
-/* The chain's miss rate at a depth, floored at one miss (a ratio against 0), NAN without one. */
-static double chain_floor(const epsil_bare_chain_result *c, int hops)
-{
-    if (hops < 1 || hops >= c->stages)
-        return NAN;
-    const epsil_bare_stage *s = &c->stage[hops];
-    double tot = (double)(s->samples + s->misses);
-    return tot > 0 ? fmax((double)s->misses, 1.0) / tot : NAN;
-}
-
-/* The chain's table: per depth its misses, their ratio to loop_floor (the bare loop of the same
- * run) and the token's age; and its JSON. */
-static cJSON *chain_report(const epsil_bare_chain_result *c, double loop_floor, FILE *out)
-{
-    const epsil_bare_result *l = &c->loop;
-    double l_rate = l->cycles ? (double)l->missed / (double)(l->cycles + l->missed) : NAN;
-    fprintf(out, "  bare chain of %d processes (stage 0 a bare loop, each later stage woken by the one before\n"
-                 "  through a pipe, counted by the services' input monitor); stage 0 missed %.4f %% of its periods:\n",
-            c->stages, 100.0 * l_rate);
-    fprintf(out, "    %4s %10s %8s %9s %8s %9s %9s\n", "hops", "samples", "misses", "rate_%", "x_loop", "age_p50", "age_p99");
-    cJSON *j = cJSON_CreateObject();
-    cJSON_AddNumberToObject(j, "stages", c->stages);
-    cJSON_AddNumberToObject(j, "stage0_missed_period_rate", l_rate);
-    cJSON *d = cJSON_AddArrayToObject(j, "depths");
-    for (int h = 1; h < c->stages; h++) {
-        const epsil_bare_stage *s = &c->stage[h];
-        double tot = (double)(s->samples + s->misses);
-        double rate = tot > 0 ? (double)s->misses / tot : NAN;
-        double p50 = 1e-3 * (double)epsil_hist_quantile(&s->age, 0.5), p99 = 1e-3 * (double)epsil_hist_quantile(&s->age, 0.99);
-        fprintf(out, "    %4d %10llu %8llu %9.4f %8.2f %9.0f %9.0f\n", h, (unsigned long long)s->samples,
-                (unsigned long long)s->misses, 100.0 * rate, rate / loop_floor, p50, p99);
-        cJSON *e = cJSON_CreateObject();
-        cJSON_AddNumberToObject(e, "hops", h);
-        cJSON_AddNumberToObject(e, "samples", (double)s->samples);
-        cJSON_AddNumberToObject(e, "misses", (double)s->misses);
-        cJSON_AddNumberToObject(e, "miss_rate", rate);
-        cJSON_AddNumberToObject(e, "ratio_to_loop", rate / loop_floor);
-        cJSON_AddNumberToObject(e, "age_p50_us", p50);
-        cJSON_AddNumberToObject(e, "age_p99_us", p99);
-        cJSON_AddItemToArray(d, e);
-    }
-    return j;
-}
-
 /* ---- floor --------------------------------------------------------------------------------- */
 
 static cJSON *floor_one(const bopts *o, int fifo, FILE *out)
@@ -601,7 +542,7 @@ static cJSON *floor_one(const bopts *o, int fifo, FILE *out)
     cJSON_AddNumberToObject(b, "late", (double)br.late);
     cJSON_AddNumberToObject(b, "missed_periods", (double)br.missed);
     cJSON_AddNumberToObject(b, "missed_period_rate", floor);
-    cJSON_AddItemToObject(j, "bare_chain", chain_report(&cr, floor, out));
+    cJSON_AddItemToObject(j, "bare_chain", epsil_bare_chain_report(out, &cr, floor));
     return j;
 }
 
@@ -666,7 +607,7 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
                  "    periods missed by them %llu = %.4f %% (the floor the ratio uses: misses counted per period)\n",
             (unsigned long long)br.cycles, (unsigned long long)br.late, 100.0 * bare_rate, br.max_late_us,
             (unsigned long long)br.missed, 100.0 * bare_miss_rate);
-    cJSON *chain_j = crc == 0 ? chain_report(&cr, floor_rate, out) : NULL;
+    cJSON *chain_j = crc == 0 ? epsil_bare_chain_report(out, &cr, floor_rate) : NULL;
     if (crc < 0)
         fprintf(out, "  bare chain: failed\n");
     fprintf(out, "  %-18s %-20s %10s %8s %9s %7s %8s\n", "service", "input", "samples", "misses", "rate_%", "ratio",
@@ -707,7 +648,7 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
             if (rate / floor_wake > worst_wake)
                 worst_wake = rate / floor_wake;
             /* against the bare chain at the input's depth: what this many processes cost here anyway */
-            double xc = crc == 0 ? rate / chain_floor(&cr, topic_hops(in->topic)) : NAN;
+            double xc = crc == 0 ? rate / epsil_bare_chain_floor(&cr, epsil_topic_hops(in->topic)) : NAN;
             if (xc > worst_chain)
                 worst_chain = xc;
             fprintf(out, "  %-18s %-20s %10llu %8llu %9.4f %7.2f %8.2f\n", lab, in->topic,
@@ -720,7 +661,7 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
             cJSON_AddNumberToObject(e, "dds_deadline_misses", (double)in->dds_deadline_misses);
             cJSON_AddNumberToObject(e, "miss_rate", rate);
             cJSON_AddNumberToObject(e, "ratio_to_bare", ratio);
-            cJSON_AddNumberToObject(e, "hops", topic_hops(in->topic));
+            cJSON_AddNumberToObject(e, "hops", epsil_topic_hops(in->topic));
             if (crc == 0)
                 cJSON_AddNumberToObject(e, "ratio_to_chain", xc);
             cJSON_AddItemToArray(topics, e);

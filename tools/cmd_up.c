@@ -128,7 +128,8 @@ static void usage(FILE *f)
                "                  re-arm through RunControl (default 2)\n"
                "  --floor         run a bare 1 kHz clock_nanosleep loop beside the armed run (same\n"
                "                  scheduling and CPU) and report each input's miss rate as a ratio to its\n"
-               "                  missed periods\n");
+               "                  missed periods; beside it a bare chain of 6 processes woken by pipes\n"
+               "                  (no DDS): each input also against that chain at the input's depth\n");
 }
 
 static int find_exe(const char *name, char *out, size_t outlen)
@@ -795,16 +796,18 @@ static void add_miss_deltas(cJSON *arr, const epsil_status_set *a, const epsil_s
 
 /* --floor: the bare loop's missed periods next to each input's miss rate (DESIGN: the VM's own
  * floor; misses / (samples + misses) against missed / (cycles + missed), the same unit). */
-static void floor_report(FILE *f, cJSON *fj, const epsil_status_set *set, pid_t pid, int fd)
+static void floor_report(FILE *f, cJSON *fj, const epsil_status_set *set, pid_t pid, int fd, pid_t cpid, int cfd)
 {
     epsil_bare_result br;
+    epsil_bare_chain_result cr;
+    int crc = cpid > 0 ? epsil_bare_chain_finish(cpid, cfd, &cr) : -1;
     if (epsil_bare_loop_finish(pid, fd, &br) < 0) {
         fprintf(f, "  floor: the bare loop failed\n");
         return;
     }
     double floor = epsil_bare_floor_rate(&br);
-    double worst = 0, worst_rate = 0;
-    char worst_in[80] = "";
+    double worst = 0, worst_rate = 0, worst_chain = 0;
+    char worst_in[80] = "", worst_chain_in[80] = "";
     for (int i = 0; i < set->n; i++) {
         const epsil_ServiceStatus *st = &set->st[i];
         if (strcmp(st->service, "recorder") == 0)
@@ -819,6 +822,16 @@ static void floor_report(FILE *f, cJSON *fj, const epsil_status_set *set, pid_t 
                 char lab[48];
                 service_label(st, lab, sizeof lab);
                 snprintf(worst_in, sizeof worst_in, "%s@%s", in->topic, lab);
+            }
+            /* the bare chain at the input's depth (tools/bare_chain.c) */
+            double xc = crc == 0 && tot > 0
+                            ? (double)in->deadline_misses / tot / epsil_bare_chain_floor(&cr, epsil_topic_hops(in->topic))
+                            : 0.0;
+            if (xc > worst_chain) {
+                worst_chain = xc;
+                char lab[48];
+                service_label(st, lab, sizeof lab);
+                snprintf(worst_chain_in, sizeof worst_chain_in, "%s@%s", in->topic, lab);
             }
         }
     }
@@ -835,6 +848,17 @@ static void floor_report(FILE *f, cJSON *fj, const epsil_status_set *set, pid_t 
     cJSON_AddNumberToObject(b, "worst_ratio", worst);
     cJSON_AddNumberToObject(b, "worst_miss_rate", worst_rate);
     cJSON_AddStringToObject(b, "worst_input", worst_in);
+    if (crc == 0) {
+        cJSON *cj = epsil_bare_chain_report(f, &cr, floor);
+        cJSON_AddNumberToObject(cj, "worst_ratio", worst_chain);
+        cJSON_AddStringToObject(cj, "worst_input", worst_chain_in);
+        cJSON_AddItemToObject(fj, "bare_chain", cj);
+        fprintf(f, "  floor of a chain: worst input against the bare chain at its depth %s, %.2f x (no target: what "
+                   "%d processes in a row cost here anyway)\n", worst_chain_in[0] ? worst_chain_in : "-", worst_chain,
+                cr.stages);
+    } else if (cpid > 0) {
+        fprintf(f, "  floor of a chain: the bare chain failed\n");
+    }
 }
 
 static cJSON *fault_analysis(up_run *u, const fault_times *ft, const epsil_status_set *s_fault,
@@ -1224,8 +1248,8 @@ int epsil_cmd_up(int argc, char **argv)
     u->sigfd = sigfd;
 
     int rc_exit = 0;
-    pid_t bare_pid = -1;
-    int bare_fd = -1;
+    pid_t bare_pid = -1, chain_pid = -1;
+    int bare_fd = -1, chain_fd = -1;
     pid_t roudi = 0;
     dds_entity_t pp = 0, w_rc = 0, r_st = 0;
     epsil_status_set *stset = &u->stset;
@@ -1413,8 +1437,13 @@ int epsil_cmd_up(int argc, char **argv)
         write_rc(w_rc, u->rc_seq++, EPSIL_RC_ARM, o.manoeuvre, duration);
         int64_t t_arm = epsil_now_ns();
         if (o.floor)
+        {
             bare_pid = epsil_bare_loop_start(duration, o.rt_priority ? atoi(o.rt_priority) : 0,
                                              o.cpu ? atoi(o.cpu) : -1, &bare_fd);
+            /* and the floor of a chain as long as the services' (rig-sim ... controller, rig-sim) */
+            chain_pid = epsil_bare_chain_start(duration, o.rt_priority ? atoi(o.rt_priority) : 0,
+                                               o.cpu ? atoi(o.cpu) : -1, 6, &chain_fd);
+        }
         int64_t t_end = t_arm + (int64_t)(duration * 1e9);
         int fphase = o.fault.kind ? 1 : 0; /* 1 pending, 2 on, 3 ended: wait, 4 re-armed, 5 done */
         int64_t pre_arm_ns = 0;
@@ -1623,7 +1652,7 @@ cleanup:
         print_summary(stdout, stset, &t, o.profile_name, o.domain, run_s, recording, arp, note);
         cJSON *fj = cJSON_CreateObject();
         if (bare_pid > 0)
-            floor_report(stdout, fj, stset, bare_pid, bare_fd);
+            floor_report(stdout, fj, stset, bare_pid, bare_fd, chain_pid, chain_fd);
         if (recording) {
             epsil_recording *r = NULL;
             uint64_t a = 0, b = 0;

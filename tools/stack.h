@@ -12,6 +12,7 @@
 #define EPSIL_TOOLS_STACK_H
 
 #include <stdint.h>
+#include <stdio.h>
 #include <sys/types.h>
 
 #include "core/error.h"
@@ -100,7 +101,14 @@ typedef struct epsil_bare_chain_result {
 pid_t epsil_bare_chain_start(double duration_s, int fifo, int cpu, int stages, int *rfd);
 /* Stop it (SIGTERM: the counts so far) and read them; 0, or -1 when it failed. */
 int epsil_bare_chain_finish(pid_t pid, int rfd, epsil_bare_chain_result *r);
-/* The miss rate of the stage that many hops down (1 .. stages-1), -1 when there is none. */
-double epsil_bare_chain_rate(const epsil_bare_chain_result *r, int hops);
+/* The miss rate of the stage that many hops down (1 .. stages-1), floored at one miss (a ratio
+ * against 0); NAN when there is no such stage. */
+double epsil_bare_chain_floor(const epsil_bare_chain_result *r, int hops);
+/* Print the chain's table (per depth: misses, their ratio to loop_floor, the bare loop of the same
+ * run, and the token's age p50/p99) and return it as JSON. */
+struct cJSON *epsil_bare_chain_report(FILE *out, const epsil_bare_chain_result *r, double loop_floor);
+/* Hops from rig-sim's publish to the arrival of a topic (t_source_ns is carried along): the depth
+ * of the bare chain an input compares with. */
+int epsil_topic_hops(const char *topic);
 
 #endif

@@ -4,6 +4,7 @@
  * lasted, by the same rule as the bare loop's missed periods. Only lower bounds on misses: this
  * VM adds its own. */
 #include <errno.h>
+#include <math.h>
 #include <setjmp.h>
 #include <signal.h>
 #include <stdarg.h>
@@ -67,10 +68,15 @@ static void test_stall_counted_at_every_depth(void **state)
             assert_true(r.stage[h].age.max_ns >= r.stage[h - 1].age.max_ns);
         }
     }
-    assert_true(epsil_bare_chain_rate(&r, 0) < 0.0);
-    assert_true(epsil_bare_chain_rate(&r, 6) < 0.0);
-    double rate5 = epsil_bare_chain_rate(&r, 5);
-    assert_true(rate5 > 0.0 && rate5 < 1.0);
+    assert_true(isnan(epsil_bare_chain_floor(&r, 0)));
+    assert_true(isnan(epsil_bare_chain_floor(&r, 6)));
+    double rate5 = epsil_bare_chain_floor(&r, 5);
+    assert_true(rate5 >= 58.0 / (double)(r.stage[5].samples + r.stage[5].misses) && rate5 < 1.0);
+    /* the depth an input compares with: hops from rig-sim's publish */
+    assert_int_equal(epsil_topic_hops("RigSensors"), 1);
+    assert_int_equal(epsil_topic_hops("ActuatorFeedback/L"), 1);
+    assert_int_equal(epsil_topic_hops("TieRodCommand"), 4);
+    assert_int_equal(epsil_topic_hops("ActuatorCommand/R"), 5);
 }
 
 static void test_finish_stops_early(void **state)
