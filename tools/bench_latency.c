@@ -76,13 +76,20 @@ static int parse(int argc, char **argv, bopts *o, double def_duration, const cha
             printf("usage: epsil bench %s [--profile shm|net|both] [--duration S] [--fifo PRIO] [--domain N]\n"
                    "                 [--json FILE] [--config FILE] [--run-dir DIR] [--manoeuvre NAME]\n"
                    "                 [--cpu N]%s\n"
-                   "  --cpu N: the control services (not the recorder)%s and the bare loop on CPU N\n",
-                   what, strcmp(what, "latency") == 0 ? " [--no-ddsperf]" : "",
-                   strcmp(what, "latency") == 0 ? ", ddsperf" : "");
+                   "  --cpu N: the control services (not the recorder)%s and the bare loop on CPU N\n%s",
+                   what, strcmp(what, "latency") == 0 ? " [--no-ddsperf]" : " [--no-chain]",
+                   strcmp(what, "latency") == 0 ? ", ddsperf" : "",
+                   strcmp(what, "latency") == 0 ? ""
+                                                : "  --no-chain: no bare chain of 6 processes beside the stack (the floor "
+                                                  "at each depth; it adds a little load)\n");
             return 1;
         }
         if (strcmp(a, "--no-ddsperf") == 0) {
             o->no_ddsperf = 1;
+            continue;
+        }
+        if (strcmp(a, "--no-chain") == 0 && strcmp(what, "deadline") == 0) {
+            o->stages = 0;
             continue;
         }
         if (!v) {
@@ -583,7 +590,8 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
     pid_t bare = epsil_bare_loop_start(o->duration_s + 1.0, fifo, o->cpu ? atoi(o->cpu) : -1, &rfd);
     /* and a bare chain as long as the services' (o->stages processes): the floor at each depth */
     int cfd = -1;
-    pid_t chain = epsil_bare_chain_start(o->duration_s + 1.0, fifo, o->cpu ? atoi(o->cpu) : -1, o->stages, &cfd);
+    pid_t chain = o->stages ? epsil_bare_chain_start(o->duration_s + 1.0, fifo, o->cpu ? atoi(o->cpu) : -1, o->stages, &cfd)
+                            : -1;
     int rc = run_stack(o, pname, domain, fifo, dir, &set, &err);
     epsil_bare_result br;
     int brc = bare > 0 ? epsil_bare_loop_finish(bare, rfd, &br) : -1;
@@ -608,7 +616,7 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
             (unsigned long long)br.cycles, (unsigned long long)br.late, 100.0 * bare_rate, br.max_late_us,
             (unsigned long long)br.missed, 100.0 * bare_miss_rate);
     cJSON *chain_j = crc == 0 ? epsil_bare_chain_report(out, &cr, floor_rate) : NULL;
-    if (crc < 0)
+    if (crc < 0 && o->stages)
         fprintf(out, "  bare chain: failed\n");
     fprintf(out, "  %-18s %-20s %10s %8s %9s %7s %8s\n", "service", "input", "samples", "misses", "rate_%", "ratio",
             "x_chain");

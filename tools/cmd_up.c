@@ -91,7 +91,8 @@ typedef struct up_opts {
     int profile_given;
     fault_spec fault;
     double fault_at_s, fault_for_s;
-    int floor;             /* --floor: a bare 1 kHz loop next to the run, misses as a ratio to it */
+    int floor;             /* --floor: a bare 1 kHz loop next to the run, misses as a ratio to it;
+                            * 2 (--floor-chain): and the bare chain (tools/bare_chain.c) */
 } up_opts;
 
 /* the layout being run, for the atexit cleanup (one `epsil up` per process) */
@@ -128,8 +129,9 @@ static void usage(FILE *f)
                "                  re-arm through RunControl (default 2)\n"
                "  --floor         run a bare 1 kHz clock_nanosleep loop beside the armed run (same\n"
                "                  scheduling and CPU) and report each input's miss rate as a ratio to its\n"
-               "                  missed periods; beside it a bare chain of 6 processes woken by pipes\n"
-               "                  (no DDS): each input also against that chain at the input's depth\n");
+               "                  missed periods\n"
+               "  --floor-chain   --floor, and beside it a bare chain of 6 processes woken by pipes (no\n"
+               "                  DDS): each input also against that chain at the input's depth\n");
 }
 
 static int find_exe(const char *name, char *out, size_t outlen)
@@ -524,6 +526,7 @@ static int parse(int argc, char **argv, up_opts *o)
         { "hosts", required_argument, 0, 'H' },    { "cleanup", no_argument, 0, 'C' },
         { "fault", required_argument, 0, 'F' },    { "fault-at", required_argument, 0, 'A' },
         { "fault-for", required_argument, 0, 'B' }, { "floor", no_argument, 0, 'L' },
+        { "floor-chain", no_argument, 0, 'Q' },
         { "cpu", required_argument, 0, 'U' },      { 0, 0, 0, 0 },
     };
     optind = 1;
@@ -535,6 +538,7 @@ static int parse(int argc, char **argv, up_opts *o)
         case 'H': o->hosts = optarg; break;
         case 'C': o->cleanup = 1; break;
         case 'L': o->floor = 1; break;
+        case 'Q': o->floor = 2; break;
         case 'F':
             if (parse_fault(optarg, &o->fault) < 0)
                 return 2;
@@ -1440,8 +1444,10 @@ int epsil_cmd_up(int argc, char **argv)
         {
             bare_pid = epsil_bare_loop_start(duration, o.rt_priority ? atoi(o.rt_priority) : 0,
                                              o.cpu ? atoi(o.cpu) : -1, &bare_fd);
-            /* and the floor of a chain as long as the services' (rig-sim ... controller, rig-sim) */
-            chain_pid = epsil_bare_chain_start(duration, o.rt_priority ? atoi(o.rt_priority) : 0,
+            /* and the floor of a chain as long as the services' (rig-sim ... controller, rig-sim): not
+             * by default, its six processes add load (a three-host run here is near two CPUs) */
+            if (o.floor == 2)
+                chain_pid = epsil_bare_chain_start(duration, o.rt_priority ? atoi(o.rt_priority) : 0,
                                                o.cpu ? atoi(o.cpu) : -1, 6, &chain_fd);
         }
         int64_t t_end = t_arm + (int64_t)(duration * 1e9);
