@@ -33,14 +33,6 @@ typedef struct token {
     int64_t t_ns; /* stage 0's wake-up: the cycle's origin, as rig-sim's t_source_ns */
 } token;
 
-static volatile sig_atomic_t chain_stop; /* stage 0 (the chain's leader process) only */
-
-static void chain_on_term(int sig)
-{
-    (void)sig;
-    chain_stop = 1;
-}
-
 static int read_full(int fd, void *buf, size_t n)
 {
     size_t got = 0;
@@ -76,32 +68,11 @@ pid_t epsil_bare_chain_start(double duration_s, int fifo, int cpu, int stages, i
 {
     if (stages < 2 || stages > EPSIL_BARE_CHAIN_MAX)
         return -EINVAL;
-    int fds[2];
-    if (pipe(fds) != 0)
-        return -errno;
-    pid_t pid = fork();
-    if (pid < 0) {
-        int e = errno;
-        close(fds[0]);
-        close(fds[1]);
-        return -e;
-    }
-    if (pid != 0) {
-        close(fds[1]);
-        *rfd = fds[0];
+    int wfd = -1;
+    pid_t pid = epsil_floor_fork(rfd, &wfd);
+    if (pid != 0)
         return pid;
-    }
     /* the leader: stage 0; the later stages are its children */
-    close(fds[0]);
-    struct sigaction sa = { .sa_handler = chain_on_term };
-    sigemptyset(&sa.sa_mask);
-    sigaction(SIGTERM, &sa, NULL);
-    sigset_t term;
-    sigemptyset(&term);
-    sigaddset(&term, SIGTERM);
-    sigprocmask(SIG_UNBLOCK, &term, NULL); /* epsil up blocks it for its signalfd */
-    signal(SIGPIPE, SIG_IGN);
-    prctl(PR_SET_PDEATHSIG, SIGTERM);
     epsil_bare_chain_result *res = mmap(NULL, sizeof *res, PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
     if (res == MAP_FAILED)
         _exit(1);
@@ -125,7 +96,7 @@ pid_t epsil_bare_chain_start(double duration_s, int fifo, int cpu, int stages, i
                 if (j != i)
                     close(p[j][1]);
             }
-            close(fds[1]);
+            close(wfd);
             epsil_rt_setup(fifo, cpu);
             stage_run(p[i - 1][0], i < stages - 1 ? p[i][1] : -1, &res->stage[i]);
             _exit(0);
@@ -142,7 +113,7 @@ pid_t epsil_bare_chain_start(double duration_s, int fifo, int cpu, int stages, i
     epsil_period_init(&per, 1000000LL, t0);
     int64_t end = t0 + (int64_t)(duration_s * 1e9);
     token t = { 0, 0 };
-    while (!chain_stop && epsil_now_ns() < end) {
+    while (!epsil_floor_stopped() && epsil_now_ns() < end) {
         epsil_period_wait(&per);
         t.seq++;
         t.t_ns = epsil_now_ns();
@@ -162,7 +133,7 @@ pid_t epsil_bare_chain_start(double duration_s, int fifo, int cpu, int stages, i
     const char *b = (const char *)res;
     size_t left = sizeof *res;
     while (ok && left) {
-        ssize_t w = write(fds[1], b, left);
+        ssize_t w = write(wfd, b, left);
         if (w < 0 && errno == EINTR)
             continue;
         if (w <= 0)

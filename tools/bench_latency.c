@@ -511,6 +511,17 @@ int epsil_bench_latency(int argc, char **argv, FILE *out)
     return rc ? rc : (pass ? 0 : 1);
 }
 
+/* The SCHED_FIFO priority of a bench's second class (--fifo, default 50); 0 when it is not
+ * permitted here (said on stderr), 1 when it is. */
+static int fifo_class(const bopts *o, const char *what, int *prio)
+{
+    *prio = o->fifo > 0 ? o->fifo : 50;
+    if (fifo_allowed(*prio))
+        return 1;
+    fprintf(stderr, "epsil bench %s: SCHED_FIFO %d not permitted: only default scheduling\n", what, *prio);
+    return 0;
+}
+
 /* ---- floor --------------------------------------------------------------------------------- */
 
 static cJSON *floor_one(const bopts *o, int fifo, FILE *out)
@@ -559,10 +570,8 @@ int epsil_bench_floor(int argc, char **argv, FILE *out)
     int prc = parse(argc, argv, &o, 60.0, "floor");
     if (prc)
         return prc == 1 ? 0 : 2;
-    int prio = o.fifo > 0 ? o.fifo : 50;
-    int fifo_ok = fifo_allowed(prio);
-    if (!fifo_ok)
-        fprintf(stderr, "epsil bench floor: SCHED_FIFO %d not permitted: only default scheduling\n", prio);
+    int prio;
+    int fifo_ok = fifo_class(&o, "floor", &prio);
     fprintf(out, "epsil bench floor: a bare 1 kHz loop and a bare chain of %d processes at once, %.0f s per class\n",
             o.stages, o.duration_s);
     cJSON *root = cJSON_CreateObject();
@@ -723,10 +732,8 @@ int epsil_bench_deadline(int argc, char **argv, FILE *out)
     int np = profiles_of(o.profile ? o.profile : "both", ps);
     if (np < 0)
         return 2;
-    int prio = o.fifo > 0 ? o.fifo : 50;
-    int fifo_ok = fifo_allowed(prio);
-    if (!fifo_ok)
-        fprintf(stderr, "epsil bench deadline: SCHED_FIFO %d not permitted: only default scheduling\n", prio);
+    int prio;
+    int fifo_ok = fifo_class(&o, "deadline", &prio);
     fprintf(out, "epsil bench deadline: %.0f s per run, manoeuvre %s, SCHED_FIFO priority %d\n", o.duration_s,
             o.manoeuvre, prio);
     cJSON *root = cJSON_CreateObject();

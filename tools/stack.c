@@ -460,7 +460,7 @@ void epsil_stack_free(epsil_stack *st)
     free(st);
 }
 
-static volatile sig_atomic_t bare_stop; /* the bare loop's child process only */
+static volatile sig_atomic_t bare_stop; /* the floor's child processes only (epsil_floor_fork) */
 
 static void bare_on_term(int sig)
 {
@@ -476,19 +476,26 @@ long epsil_cpu_parse(const char *s)
     return end != s && !*end && errno == 0 && c >= 0 && c < sysconf(_SC_NPROCESSORS_ONLN) ? c : -1;
 }
 
-pid_t epsil_bare_loop_start(double duration_s, int fifo, int cpu, int *rfd)
+pid_t epsil_floor_fork(int *rfd, int *wfd)
 {
     int fds[2];
     if (pipe(fds) != 0)
-        return -1;
+        return -errno;
     pid_t pid = fork();
+    if (pid < 0) {
+        int e = errno;
+        close(fds[0]);
+        close(fds[1]);
+        return -e;
+    }
     if (pid != 0) {
         close(fds[1]);
         *rfd = fds[0];
         return pid;
     }
     close(fds[0]);
-    /* SIGTERM (epsil_bare_loop_finish, or the parent's death) ends the loop early: the counts so
+    *wfd = fds[1];
+    /* SIGTERM (the finish call, or the parent's death) ends the measurement early: the counts so
      * far are still written, so a run stopped with ^C reports its floor at once */
     struct sigaction sa = { .sa_handler = bare_on_term };
     sigemptyset(&sa.sa_mask);
@@ -499,6 +506,20 @@ pid_t epsil_bare_loop_start(double duration_s, int fifo, int cpu, int *rfd)
     sigprocmask(SIG_UNBLOCK, &term, NULL); /* epsil up blocks it for its signalfd: the fork inherits that */
     signal(SIGPIPE, SIG_IGN);
     prctl(PR_SET_PDEATHSIG, SIGTERM);
+    return 0;
+}
+
+int epsil_floor_stopped(void)
+{
+    return bare_stop != 0;
+}
+
+pid_t epsil_bare_loop_start(double duration_s, int fifo, int cpu, int *rfd)
+{
+    int wfd = -1;
+    pid_t pid = epsil_floor_fork(rfd, &wfd);
+    if (pid != 0)
+        return pid;
     /* where the services run and how: their CPU (--cpu), class and memory locking */
     epsil_rt_setup(fifo, cpu);
     epsil_period per;
@@ -508,7 +529,7 @@ pid_t epsil_bare_loop_start(double duration_s, int fifo, int cpu, int *rfd)
     while (!bare_stop && epsil_now_ns() < end)
         epsil_period_wait(&per);
     epsil_bare_result r = { per.cycles, per.late, per.missed, (double)per.max_late_ns * 1e-3 };
-    ssize_t w = write(fds[1], &r, sizeof r);
+    ssize_t w = write(wfd, &r, sizeof r);
     _exit(w == (ssize_t)sizeof r ? 0 : 1);
 }
 

@@ -75,6 +75,11 @@ typedef struct epsil_bare_result {
 } epsil_bare_result;
 /* A --cpu argument: the CPU number, or -1 unless it is a whole number below the CPUs online. */
 long epsil_cpu_parse(const char *s);
+/* Fork a floor's measuring process with a pipe for its result: in the parent the child's pid
+ * (*rfd: the read end) or -errno; in the child 0 (*wfd: the write end), with SIGTERM (the finish
+ * call, or the parent's death) setting epsil_floor_stopped() and SIGPIPE ignored. */
+pid_t epsil_floor_fork(int *rfd, int *wfd);
+int epsil_floor_stopped(void);
 /* cpu >= 0: on that CPU; fifo > 0: SCHED_FIFO (epsil_rt_setup, as the services) */
 pid_t epsil_bare_loop_start(double duration_s, int fifo, int cpu, int *rfd);
 /* Stop it (SIGTERM: the counts so far) and read them; 0, or -1 when it failed. */
