@@ -55,8 +55,9 @@ static void test_stall_counted_at_every_depth(void **state)
     for (int h = 1; h < r.stages; h++) {
         /* one token per cycle of stage 0, none lost on the way */
         assert_int_equal(r.stage[h].samples, r.loop.cycles);
-        /* a silence of >= 60 ms: one miss past 1 ms + 1 ms of tolerance, one per period after */
-        assert_true(r.stage[h].misses >= 58);
+        /* a silence of >= 60 ms: one miss past 1 ms + 1 ms of tolerance, one per period after
+         * (58); 55, as a token delayed just before the stop shortens the silence that follows */
+        assert_true(r.stage[h].misses >= 55);
         assert_int_equal(r.stage[h].age.count, r.stage[h].samples);
         if (h > 1) {
             /* a token reaches stage h after stage h-1: its age there is at least as large, so
@@ -71,7 +72,7 @@ static void test_stall_counted_at_every_depth(void **state)
     assert_true(isnan(epsil_bare_chain_floor(&r, 0)));
     assert_true(isnan(epsil_bare_chain_floor(&r, 6)));
     double rate5 = epsil_bare_chain_floor(&r, 5);
-    assert_true(rate5 >= 58.0 / (double)(r.stage[5].samples + r.stage[5].misses) && rate5 < 1.0);
+    assert_true(rate5 >= 55.0 / (double)(r.stage[5].samples + r.stage[5].misses) && rate5 < 1.0);
     /* the depth an input compares with: hops from rig-sim's publish */
     assert_int_equal(epsil_topic_hops("RigSensors"), 1);
     assert_int_equal(epsil_topic_hops("ActuatorFeedback/L"), 1);
