@@ -558,6 +558,8 @@ static int scenario_kill(int argc, char **argv)
           (unsigned long long)cmd_now);
 
     /* restart it, re-arm: both back to 10 */
+    const epsil_ActuatorCommand *c_restart = epsil_input_latest(&s->cmd, 0);
+    uint64_t seq_restart = c_restart ? c_restart->seq : 0; /* rig-sim's cycle at the restart */
     int64_t t_restart = epsil_now_ns();
     start_one(s, GATEWAY);
     int back = 0;
@@ -568,17 +570,21 @@ static int scenario_kill(int argc, char **argv)
     check(back, "vehicle-gateway restarted and reporting");
     check(arm_until_active(s, 30.0), "both controllers re-armed to state 10 after the restart");
     /* the recorder noted the gateway's silence as a gap in TieRodTarget's seq (the gateway
-     * numbers its samples by the rig's cycle, so a restart continues at the cycle it joins) */
+     * numbers its samples by the rig's cycle, so a restart continues at the cycle it joins): at
+     * least the cycles rig-sim ran from the kill to the restart, counted in rig-sim's own cycles
+     * (the commands' seq), not in wall time, which a loaded VM runs behind (3565 cycles in 4.5 s
+     * once) */
     double down_s = (double)(t_restart - t_kill) * 1e-9;
+    double down_cycles = seq_restart > s->seq_at_kill[0] ? (double)(seq_restart - s->seq_at_kill[0]) : 0.0;
     pump(s, 1500);
     rec0 = epsil_status_set_find(&s->st, "recorder", 0);
     uint64_t gaps_after = 0;
     for (uint32_t k = 0; rec0 && k < rec0->n_inputs; k++)
         if (strcmp(rec0->inputs[k].topic, "TieRodTarget") == 0)
             gaps_after = rec0->inputs[k].seq_gaps;
-    check(rec0 && (double)(gaps_after - gaps_before) >= 0.8 * down_s * 1000.0,
-          "recorder counted the gateway's silence as a TieRodTarget gap (%llu samples for %.1f s down)",
-          (unsigned long long)(gaps_after - gaps_before), down_s);
+    check(rec0 && down_cycles > 1000.0 && (double)(gaps_after - gaps_before) >= 0.9 * down_cycles,
+          "recorder counted the gateway's silence as a TieRodTarget gap (%llu samples for %.0f rig cycles, %.1f s down)",
+          (unsigned long long)(gaps_after - gaps_before), down_cycles, down_s);
     for (int i = 0; i < NSVC; i++)
         check(alive(s->pid[i]), "%s running at the end", s->exe[i]);
 
