@@ -122,7 +122,6 @@ pid_t epsil_bare_chain_start(double duration_s, int fifo, int cpu, int stages, i
     }
     close(p[0][1]); /* the end of the stream: each stage finishes and exits in turn */
     res->loop = (epsil_bare_result){ per.cycles, per.late, per.missed, (double)per.max_late_ns * 1e-3 };
-    res->stage[0].samples = per.cycles;
     int ok = 1;
     for (int i = 1; i < stages; i++) {
         int st;

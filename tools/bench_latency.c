@@ -665,7 +665,8 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
             if (rate / floor_wake > worst_wake)
                 worst_wake = rate / floor_wake;
             /* against the bare chain at the input's depth: what this many processes cost here anyway */
-            double xc = crc == 0 ? rate / epsil_bare_chain_floor(&cr, epsil_topic_hops(in->topic)) : NAN;
+            int hops = epsil_topic_hops(in->topic);
+            double xc = crc == 0 ? rate / epsil_bare_chain_floor(&cr, hops) : NAN;
             if (xc > worst_chain)
                 worst_chain = xc;
             fprintf(out, "  %-18s %-20s %10llu %8llu %9.4f %7.2f %8.2f\n", lab, in->topic,
@@ -678,7 +679,7 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
             cJSON_AddNumberToObject(e, "dds_deadline_misses", (double)in->dds_deadline_misses);
             cJSON_AddNumberToObject(e, "miss_rate", rate);
             cJSON_AddNumberToObject(e, "ratio_to_bare", ratio);
-            cJSON_AddNumberToObject(e, "hops", epsil_topic_hops(in->topic));
+            cJSON_AddNumberToObject(e, "hops", hops);
             if (crc == 0)
                 cJSON_AddNumberToObject(e, "ratio_to_chain", xc);
             cJSON_AddItemToArray(topics, e);

@@ -1440,15 +1440,13 @@ int epsil_cmd_up(int argc, char **argv)
     {
         write_rc(w_rc, u->rc_seq++, EPSIL_RC_ARM, o.manoeuvre, duration);
         int64_t t_arm = epsil_now_ns();
-        if (o.floor)
-        {
-            bare_pid = epsil_bare_loop_start(duration, o.rt_priority ? atoi(o.rt_priority) : 0,
-                                             o.cpu ? atoi(o.cpu) : -1, &bare_fd);
+        if (o.floor) {
+            int fifo = o.rt_priority ? atoi(o.rt_priority) : 0, cpu = o.cpu ? atoi(o.cpu) : -1;
+            bare_pid = epsil_bare_loop_start(duration, fifo, cpu, &bare_fd);
             /* and the floor of a chain as long as the services' (rig-sim ... controller, rig-sim): not
              * by default, its six processes add load (a three-host run here is near two CPUs) */
             if (o.floor == 2)
-                chain_pid = epsil_bare_chain_start(duration, o.rt_priority ? atoi(o.rt_priority) : 0,
-                                               o.cpu ? atoi(o.cpu) : -1, 6, &chain_fd);
+                chain_pid = epsil_bare_chain_start(duration, fifo, cpu, 6, &chain_fd);
         }
         int64_t t_end = t_arm + (int64_t)(duration * 1e9);
         int fphase = o.fault.kind ? 1 : 0; /* 1 pending, 2 on, 3 ended: wait, 4 re-armed, 5 done */
