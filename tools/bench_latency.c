@@ -52,6 +52,7 @@ typedef struct bopts {
     const char *run_dir;
     const char *manoeuvre;
     int no_ddsperf;
+    int compose;           /* --compose: the six control services in one epsil-compose process */
     int stages;            /* bench floor: processes in the bare chain */
 } bopts;
 
@@ -75,13 +76,15 @@ static int parse(int argc, char **argv, bopts *o, double def_duration, const cha
         if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
             printf("usage: epsil bench %s [--profile shm|net|both] [--duration S] [--fifo PRIO] [--domain N]\n"
                    "                 [--json FILE] [--config FILE] [--run-dir DIR] [--manoeuvre NAME]\n"
-                   "                 [--cpu N]%s\n"
-                   "  --cpu N: the control services (not the recorder)%s and the bare loop on CPU N\n%s",
+                   "                 [--cpu N] [--compose]%s\n"
+                   "  --cpu N: the control services (not the recorder)%s and the bare loop on CPU N\n"
+                   "  --compose: the six control services in one process (epsil-compose): in-process hops\n%s",
                    what, strcmp(what, "latency") == 0 ? " [--no-ddsperf]" : " [--no-chain]",
                    strcmp(what, "latency") == 0 ? ", ddsperf" : "",
                    strcmp(what, "latency") == 0 ? ""
                                                 : "  --no-chain: no bare chain of 6 processes beside the stack (the floor "
-                                                  "at each depth; it adds a little load)\n");
+                                                  "at each depth; it adds a little load; off with --compose,\n"
+                                                  "              whose hops are not process hops)\n");
             return 1;
         }
         if (strcmp(a, "--no-ddsperf") == 0) {
@@ -90,6 +93,10 @@ static int parse(int argc, char **argv, bopts *o, double def_duration, const cha
         }
         if (strcmp(a, "--no-chain") == 0 && strcmp(what, "deadline") == 0) {
             o->stages = 0;
+            continue;
+        }
+        if (strcmp(a, "--compose") == 0 && strcmp(what, "floor") != 0) {
+            o->compose = 1;
             continue;
         }
         if (!v) {
@@ -302,7 +309,7 @@ static int run_stack(const bopts *o, const char *profile, int domain, int fifo, 
     epsil_stack_opts so = {
         .profile = profile, .domain = domain, .config = o->config, .manoeuvre = o->manoeuvre,
         .duration_s = o->duration_s + 30.0, .rt_priority = fifo, .cpu = o->cpu, .run_dir = dir,
-        .ready_timeout_s = 90.0,
+        .compose = o->compose, .ready_timeout_s = 90.0,
     };
     epsil_stack *st = NULL;
     epsil_status_set_init(final);
@@ -599,7 +606,7 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
     pid_t bare = epsil_bare_loop_start(o->duration_s + 1.0, fifo, o->cpu ? atoi(o->cpu) : -1, &rfd);
     /* and a bare chain as long as the services' (o->stages processes): the floor at each depth */
     int cfd = -1;
-    pid_t chain = o->stages ? epsil_bare_chain_start(o->duration_s + 1.0, fifo, o->cpu ? atoi(o->cpu) : -1, o->stages, &cfd)
+    pid_t chain = o->stages && !o->compose ? epsil_bare_chain_start(o->duration_s + 1.0, fifo, o->cpu ? atoi(o->cpu) : -1, o->stages, &cfd)
                             : -1;
     int rc = run_stack(o, pname, domain, fifo, dir, &set, &err);
     epsil_bare_result br;
@@ -616,8 +623,9 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
     /* a ratio against a zero floor: the floor is taken as one late wake-up in the run */
     double floor_rate = brc == 0 ? epsil_bare_floor_rate(&br) : NAN;
     double floor_wake = brc == 0 && br.cycles ? fmax((double)br.late, 1.0) / (double)br.cycles : NAN;
-    fprintf(out, "\n%s, %s scheduling%s%s (domain %d, %.0f s, logs %s)\n", pname, fifo > 0 ? "SCHED_FIFO" : "default",
-            o->cpu ? ", services and bare loop on CPU " : "", o->cpu ? o->cpu : "", domain, o->duration_s, dir);
+    fprintf(out, "\n%s, %s scheduling%s%s%s (domain %d, %.0f s, logs %s)\n", pname, fifo > 0 ? "SCHED_FIFO" : "default",
+            o->cpu ? ", services and bare loop on CPU " : "", o->cpu ? o->cpu : "",
+            o->compose ? ", control services in one process" : "", domain, o->duration_s, dir);
     if (rc < 0)
         fprintf(out, "  stack: %s\n", err.msg);
     fprintf(out, "  bare 1 kHz clock_nanosleep loop: %llu cycles, %llu wake-ups > 1 ms late = %.4f %% (max %.0f us);\n"
@@ -625,7 +633,7 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
             (unsigned long long)br.cycles, (unsigned long long)br.late, 100.0 * bare_rate, br.max_late_us,
             (unsigned long long)br.missed, 100.0 * bare_miss_rate);
     cJSON *chain_j = crc == 0 ? epsil_bare_chain_report(out, &cr, floor_rate) : NULL;
-    if (crc < 0 && o->stages)
+    if (crc < 0 && o->stages && !o->compose)
         fprintf(out, "  bare chain: failed\n");
     fprintf(out, "  %-18s %-20s %10s %8s %9s %7s %8s\n", "service", "input", "samples", "misses", "rate_%", "ratio",
             "x_chain");
@@ -634,6 +642,7 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
     cJSON_AddStringToObject(j, "scheduling", fifo > 0 ? "fifo" : "default");
     if (o->cpu)
         cJSON_AddNumberToObject(j, "cpu", atoi(o->cpu));
+    cJSON_AddBoolToObject(j, "compose", o->compose);
     cJSON_AddNumberToObject(j, "duration_s", o->duration_s);
     if (rc < 0)
         cJSON_AddStringToObject(j, "error", err.msg);

@@ -55,6 +55,8 @@ typedef struct child {
     int present;           /* binary found */
     int faulted;           /* killed/stopped on purpose by --fault: its exit is not a failure */
     int host;              /* --hosts: index of its host, else -1 */
+    int leader;            /* the child whose process runs this service: itself, or with --compose
+                            * the first of its host's control services (an epsil-compose process) */
 } child;
 
 /* which service each child is, in the hosts file's names */
@@ -93,6 +95,7 @@ typedef struct up_opts {
     double fault_at_s, fault_for_s;
     int floor;             /* --floor: a bare 1 kHz loop next to the run, misses as a ratio to it;
                             * 2 (--floor-chain): and the bare chain (tools/bare_chain.c) */
+    int compose;           /* --compose: each host's control services in one epsil-compose process */
 } up_opts;
 
 /* the layout being run, for the atexit cleanup (one `epsil up` per process) */
@@ -131,7 +134,11 @@ static void usage(FILE *f)
                "                  scheduling and CPU) and report each input's miss rate as a ratio to its\n"
                "                  missed periods\n"
                "  --floor-chain   --floor, and beside it a bare chain of 6 processes woken by pipes (no\n"
-               "                  DDS): each input also against that chain at the input's depth\n");
+               "                  DDS): each input also against that chain at the input's depth\n"
+               "  --compose       run each host's control services in one process (epsil-compose), a thread\n"
+               "                  and a participant each: a hop between two of them is a call in the\n"
+               "                  writer's thread, not a wake-up (docs/timing.md); the recorder stays apart.\n"
+               "                  A --fault on a service hits its whole process\n");
 }
 
 static int find_exe(const char *name, char *out, size_t outlen)
@@ -526,7 +533,7 @@ static int parse(int argc, char **argv, up_opts *o)
         { "hosts", required_argument, 0, 'H' },    { "cleanup", no_argument, 0, 'C' },
         { "fault", required_argument, 0, 'F' },    { "fault-at", required_argument, 0, 'A' },
         { "fault-for", required_argument, 0, 'B' }, { "floor", no_argument, 0, 'L' },
-        { "floor-chain", no_argument, 0, 'Q' },
+        { "floor-chain", no_argument, 0, 'Q' },    { "compose", no_argument, 0, 'K' },
         { "cpu", required_argument, 0, 'U' },      { 0, 0, 0, 0 },
     };
     optind = 1;
@@ -539,6 +546,7 @@ static int parse(int argc, char **argv, up_opts *o)
         case 'C': o->cleanup = 1; break;
         case 'L': o->floor = 1; break;
         case 'Q': o->floor = 2; break;
+        case 'K': o->compose = 1; break;
         case 'F':
             if (parse_fault(optarg, &o->fault) < 0)
                 return 2;
@@ -623,6 +631,7 @@ static double manoeuvre_duration(const char *config, const char *manoeuvre)
 typedef struct up_run {
     up_opts *o;
     child ch[SVC_N];
+    char compose_exe[PATH_MAX];
     epsil_hosts hosts;
     int use_hosts, monitor_host;
     char dds_cfg[EPSIL_HOSTS_MAX][PATH_MAX + 32];
@@ -657,7 +666,8 @@ static pid_t start_child(up_run *u, int i, int restart)
         av[n++] = "-f";
         av[n++] = rec_prio;
     }
-    av[n++] = c->exe;
+    const int composite = o->compose && c->leader == i && i != SVC_RECORDER;
+    av[n++] = composite ? u->compose_exe : c->exe;
     av[n++] = "--profile";
     av[n++] = (char *)o->profile_name;
     av[n++] = "--domain";
@@ -674,15 +684,22 @@ static pid_t start_child(up_run *u, int i, int restart)
         av[n++] = "--cpu";
         av[n++] = (char *)o->cpu;
     }
-    if (i == SVC_CTL_L || i == SVC_CTL_R) {
+    if (!composite && (i == SVC_CTL_L || i == SVC_CTL_R)) {
         av[n++] = "--side";
         av[n++] = i == SVC_CTL_L ? "left" : "right";
     }
-    if (i == SVC_GATEWAY) {
+    if (i == SVC_GATEWAY || (composite && u->ch[SVC_GATEWAY].leader == i)) {
         av[n++] = "--manoeuvre";
         av[n++] = (char *)o->manoeuvre;
         av[n++] = "--duration";
         av[n++] = u->dur;
+    }
+    if (composite) { /* the services it hosts, rig-sim (the clock master) started last */
+        for (int j = 0; j < SVC_RECORDER; j++)
+            if (j != SVC_RIG && u->ch[j].present && u->ch[j].leader == i)
+                av[n++] = (char *)svc_host_name[j];
+        if (u->ch[SVC_RIG].present && u->ch[SVC_RIG].leader == i)
+            av[n++] = (char *)svc_host_name[SVC_RIG];
     }
     if (i == SVC_RECORDER) {
         av[n++] = "--out";
@@ -1064,7 +1081,8 @@ static void rearm(up_run *u)
 static int fault_apply(up_run *u, int undo)
 {
     fault_spec *f = &u->o->fault;
-    child *c = f->kind == FAULT_NETEM ? NULL : &u->ch[f->svc];
+    const int fsvc = f->kind == FAULT_NETEM ? -1 : u->ch[f->svc].leader; /* --compose: its process */
+    child *c = fsvc < 0 ? NULL : &u->ch[fsvc];
     epsil_error e = { 0 };
     switch (f->kind) {
     case FAULT_KILL:
@@ -1075,7 +1093,7 @@ static int fault_apply(up_run *u, int undo)
             int st;
             if (!c->exited && waitpid(c->pid, &st, 0) == c->pid)
                 c->exited = 1;
-            if (start_child(u, f->svc, 1) < 0)
+            if (start_child(u, fsvc, 1) < 0)
                 return -1;
             c->faulted = 0;
         }
@@ -1089,7 +1107,7 @@ static int fault_apply(up_run *u, int undo)
             c->faulted = 1;
             kill(c->pid, SIGTERM);
         } else {
-            if (start_child(u, f->svc, 1) < 0)
+            if (start_child(u, fsvc, 1) < 0)
                 return -1;
             c->faulted = 0;
         }
@@ -1226,6 +1244,31 @@ int epsil_cmd_up(int argc, char **argv)
             free(u);
             return 1;
         }
+    }
+    for (int i = 0; i < SVC_N; i++)
+        ch[i].leader = i;
+    if (o.compose) {
+        if (find_exe("compose", u->compose_exe, sizeof u->compose_exe) < 0) {
+            fprintf(stderr, "epsil up: --compose: epsil-compose not found next to the epsil binary (build it first)\n");
+            free(u);
+            return 1;
+        }
+        /* one process per host (one host: one process), led by its first service that starts
+         * with the chain (rig-sim only leads a process of its own) */
+        for (int i = 0; i < SVC_RECORDER; i++) {
+            int lead = -1;
+            for (int j = 0; j < SVC_RECORDER && lead < 0; j++)
+                if (j != SVC_RIG && ch[j].host == ch[i].host)
+                    lead = j;
+            ch[i].leader = lead >= 0 ? lead : SVC_RIG;
+        }
+        for (int i = 0; i < SVC_RECORDER; i++)
+            if (ch[i].leader == i) {
+                if (u->use_hosts && ch[i].host >= 0)
+                    snprintf(ch[i].label, sizeof ch[i].label, "compose-%s", u->hosts.host[ch[i].host].name);
+                else
+                    snprintf(ch[i].label, sizeof ch[i].label, "compose");
+            }
     }
     int with_recorder = ch[SVC_RECORDER].present && !o.no_recorder;
     if (!ch[SVC_RECORDER].present)
@@ -1394,6 +1437,8 @@ int epsil_cmd_up(int argc, char **argv)
                 if (!(groups[g] & (1u << i)) || !ch[i].present)
                     continue;
                 any = 1;
+                if (ch[i].leader != i) /* (--compose: its process starts it, or has started it) */
+                    continue;
                 if (start_child(u, i, 0) < 0) {
                     rc_exit = 1;
                     goto cleanup;

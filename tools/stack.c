@@ -20,7 +20,9 @@
 #include "dds/profile.h"
 #include "dds/service.h"
 
-enum { ST_RIG, ST_FUSION, ST_GATEWAY, ST_SHAPER, ST_CTL_L, ST_CTL_R, ST_RECORDER, ST_N };
+/* ST_COMPOSE: with opts.compose, the process that hosts rig-sim .. the controllers (which then
+ * have no process of their own: present, for their statuses, but never spawned) */
+enum { ST_RIG, ST_FUSION, ST_GATEWAY, ST_SHAPER, ST_CTL_L, ST_CTL_R, ST_RECORDER, ST_COMPOSE, ST_N };
 
 static const struct {
     const char *dir, *service;
@@ -34,6 +36,7 @@ static const struct {
     { "actuator-controller", "actuator-controller", 0, "actuator-controller-left" },
     { "actuator-controller", "actuator-controller", 1, "actuator-controller-right" },
     { "recorder", "recorder", 0, "recorder" },
+    { "compose", NULL, 0, "compose" },
 };
 
 typedef struct stack_child {
@@ -219,7 +222,7 @@ int epsil_stack_start(const epsil_stack_opts *o, epsil_stack **out, epsil_error 
         goto fail;
     }
     for (int i = 0; i < ST_N; i++) {
-        if (i == ST_RECORDER && !o->record)
+        if ((i == ST_RECORDER && !o->record) || (i == ST_COMPOSE && !o->compose))
             continue;
         if (epsil_stack_exe(st, spec[i].dir, st->ch[i].exe, sizeof st->ch[i].exe) < 0) {
             rc = epsil_fail(err, -ENOENT, "epsil-%s not found in %s (build it first)", spec[i].dir, st->services_dir);
@@ -252,9 +255,9 @@ int epsil_stack_start(const epsil_stack_opts *o, epsil_stack **out, epsil_error 
     snprintf(dur, sizeof dur, "%g", o->duration_s);
     snprintf(prio, sizeof prio, "%d", o->rt_priority);
     for (int i = 0; i < ST_N; i++) {
-        if (!st->ch[i].present)
+        if (!st->ch[i].present || (o->compose && i < ST_RECORDER))
             continue;
-        char *av[24];
+        char *av[32];
         int n = 0;
         av[n++] = st->ch[i].exe;
         av[n++] = "--profile";
@@ -281,7 +284,7 @@ int epsil_stack_start(const epsil_stack_opts *o, epsil_stack **out, epsil_error 
             av[n++] = "--side";
             av[n++] = i == ST_CTL_L ? "left" : "right";
         }
-        if (i == ST_GATEWAY) {
+        if (i == ST_GATEWAY || i == ST_COMPOSE) {
             if (o->manoeuvre) {
                 av[n++] = "--manoeuvre";
                 av[n++] = (char *)o->manoeuvre;
@@ -295,6 +298,9 @@ int epsil_stack_start(const epsil_stack_opts *o, epsil_stack **out, epsil_error 
             av[n++] = "--out";
             av[n++] = (char *)o->record;
         }
+        if (i == ST_COMPOSE)
+            for (int k = ST_RIG; k < ST_RECORDER; k++)
+                av[n++] = (char *)spec[k].label;
         av[n] = NULL;
         char log[PATH_MAX + 64];
         snprintf(log, sizeof log, "%s/%s.log", st->run_dir, spec[i].label);
@@ -324,7 +330,7 @@ int epsil_stack_start(const epsil_stack_opts *o, epsil_stack **out, epsil_error 
                                 st->run_dir, spec[i].label);
                 goto fail;
             }
-            if (!epsil_status_set_find(&st->set, spec[i].service, spec[i].instance))
+            if (spec[i].service && !epsil_status_set_find(&st->set, spec[i].service, spec[i].instance))
                 ready = 0;
         }
         if (ready)

@@ -28,6 +28,7 @@ typedef struct epsil_stack_opts {
     int rt_priority;           /* > 0: every service --rt-priority N (this process: N-1) */
     const char *cpu;           /* every control service --cpu N (the recorder not), or NULL */
     int lockstep;              /* every service --lockstep */
+    int compose;               /* the six control services in one epsil-compose process */
     const char *run_dir;       /* logs go to run_dir/NAME.log (created) */
     const char *record;        /* recorder --out path, or NULL: no recorder */
     const char *services_dir;  /* build tree's services/ or the install dir; NULL: found next to

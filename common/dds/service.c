@@ -6,6 +6,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <poll.h>
 #include <sys/prctl.h>
 #include <sys/signalfd.h>
 #include <time.h>
@@ -26,6 +27,8 @@ static void usage(FILE *f, const char *name, unsigned opts)
                "  --domain N       DDS domain id (default 0)\n"
                "  --lockstep       deterministic: rig-sim steps when the commands of the cycle are in\n"
                "                   (bounded 5 s), no clock pacing; same answer as epsil sim\n"
+               "  --stop-fd N, --ready-fd N  (epsil-compose) stop when fd N is readable instead of on\n"
+               "                   SIGTERM/SIGINT; write 1 to eventfd N once ready\n"
                "Logs go to stderr; SIGTERM/SIGINT or a RunControl stop end the service.\n");
 }
 
@@ -36,13 +39,15 @@ int epsil_svc_parse(int argc, char **argv, const char *name, unsigned opts, epsi
     a->side = -1;
     a->manoeuvre = "ramp_steer";
     a->cpu = -1;
+    a->stop_fd = a->ready_fd = -1;
     static const struct option lo[] = {
         { "config", required_argument, 0, 'c' },   { "profile", required_argument, 0, 'p' },
         { "domain", required_argument, 0, 'd' },   { "side", required_argument, 0, 's' },
         { "manoeuvre", required_argument, 0, 'm' }, { "duration", required_argument, 0, 't' },
         { "out", required_argument, 0, 'o' },      { "rt-priority", required_argument, 0, 'r' },
         { "cpu", required_argument, 0, 'u' },      { "help", no_argument, 0, 'h' },
-        { "lockstep", no_argument, 0, 'L' },
+        { "lockstep", no_argument, 0, 'L' },        { "stop-fd", required_argument, 0, 'S' },
+        { "ready-fd", required_argument, 0, 'R' },
         { 0, 0, 0, 0 },
     };
     optind = 1;
@@ -93,6 +98,17 @@ int epsil_svc_parse(int argc, char **argv, const char *name, unsigned opts, epsi
         case 'r': a->rt_priority = atoi(optarg); break;
         case 'u': a->cpu = atoi(optarg); break;
         case 'L': a->lockstep = 1; break;
+        case 'S':
+        case 'R': {
+            long fd = strtol(optarg, &end, 10);
+            if (*end || end == optarg || fd < 0 || fd > 65535) {
+                fprintf(stderr, "epsil-%s: --%s %s: expected a file descriptor\n", name, c == 'S' ? "stop-fd" : "ready-fd",
+                        optarg);
+                return 2;
+            }
+            *(c == 'S' ? &a->stop_fd : &a->ready_fd) = (int)fd;
+            break;
+        }
         case 'h': usage(stdout, name, opts); return 1;
         default: goto bad;
         }
@@ -133,6 +149,8 @@ int epsil_svc_init(epsil_svc *s, const char *name, int instance, const epsil_svc
     s->domain = a->domain;
     s->lockstep = a->lockstep;
     s->sigfd = -1;
+    s->stop_fd = a->stop_fd;
+    s->ready_fd = a->ready_fd;
     atomic_init(&s->rc_arrived, 1); /* take whatever is there at the first poll */
     s->pp = s->rc_reader = s->status_writer = 0;
     s->t_start_ns = epsil_now_ns();
@@ -163,9 +181,11 @@ int epsil_svc_init(epsil_svc *s, const char *name, int instance, const epsil_svc
     sigaddset(&set, SIGINT);
     if (pthread_sigmask(SIG_BLOCK, &set, NULL) != 0)
         return epsil_fail(err, -errno, "pthread_sigmask: %s", strerror(errno));
-    s->sigfd = signalfd(-1, &set, SFD_NONBLOCK | SFD_CLOEXEC);
-    if (s->sigfd < 0)
-        return epsil_fail(err, -errno, "signalfd: %s", strerror(errno));
+    if (s->stop_fd < 0) { /* (with --stop-fd the process that hosts us takes the signals) */
+        s->sigfd = signalfd(-1, &set, SFD_NONBLOCK | SFD_CLOEXEC);
+        if (s->sigfd < 0)
+            return epsil_fail(err, -errno, "signalfd: %s", strerror(errno));
+    }
     if (a->rt_priority > 0 || a->cpu >= 0) {
         int r = epsil_rt_setup(a->rt_priority, a->cpu);
         if (r < 0)
@@ -226,7 +246,13 @@ void epsil_svc_publish_status(epsil_svc *s)
 
 void epsil_svc_ready(epsil_svc *s)
 {
-    epsil_notify_ready();
+    if (s->ready_fd >= 0) { /* hosted (epsil-compose): the host tells systemd once all are ready */
+        uint64_t one = 1;
+        if (write(s->ready_fd, &one, sizeof one) != (ssize_t)sizeof one)
+            epsil_warn(s->name, "ready fd %d: %s", s->ready_fd, strerror(errno));
+    } else {
+        epsil_notify_ready();
+    }
     epsil_info(s->name, "ready (profile %s, domain %d, period %.3f ms)", epsil_profile_name(s->profile), s->domain,
                (double)s->period_ns * 1e-6);
     epsil_svc_publish_status(s);
@@ -235,6 +261,14 @@ void epsil_svc_ready(epsil_svc *s)
 
 static void poll_signals(epsil_svc *s)
 {
+    if (s->stop_fd >= 0) { /* readable once the host process stops (never read: it stays so) */
+        struct pollfd pf = { .fd = s->stop_fd, .events = POLLIN };
+        if (poll(&pf, 1, 0) > 0 && !s->stop) {
+            epsil_info(s->name, "stop from the hosting process: stopping");
+            s->stop = 1;
+        }
+        return;
+    }
     struct signalfd_siginfo si;
     while (read(s->sigfd, &si, sizeof si) == (ssize_t)sizeof si) {
         if (!s->stop)

@@ -43,6 +43,10 @@ typedef struct epsil_svc_args {
     int rt_priority;          /* --rt-priority N (SCHED_FIFO, 0 = off) */
     int cpu;                  /* --cpu N (pin, -1 = off) */
     int lockstep;             /* --lockstep: deterministic, data-paced cycles (see below) */
+    int stop_fd;              /* --stop-fd N: stop when it is readable, instead of a signalfd of
+                               * SIGTERM/SIGINT (-1: off; epsil-compose, several services in one
+                               * process, where one signalfd would take a signal from the others) */
+    int ready_fd;             /* --ready-fd N: epsil_svc_ready writes 1 to this eventfd (-1: off) */
 } epsil_svc_args;
 
 /* Parse argv. Returns 0 to run, 1 when --help was printed (exit 0), 2 on a usage error (printed
@@ -58,6 +62,7 @@ typedef struct epsil_svc {
     int64_t period_ns;            /* [sim] dt_s */
     dds_entity_t pp, rc_reader, status_writer;
     int sigfd;
+    int stop_fd, ready_fd;        /* epsil_svc_args; -1 when not given */
     _Atomic int rc_arrived;       /* RunControl samples wait to be taken (its listener sets it) */
     int stop;                     /* a signal or RunControl stop arrived */
     int armed;                    /* last RunControl arm (1) / disarm (0) */

@@ -31,6 +31,16 @@ if _have_stack
             '--cpu', 'last'],
     depends : [epsil_exe] + _svc_deps,
     suite : 'integration', timeout : 120, is_parallel : false)
+  # --compose: the six control services in one epsil-compose process (in-process hops); the
+  # same checks (every cycle recorded, 0 < hop <= age), and no service process but it and the
+  # recorder
+  foreach p : [['shm', '73'], ['net', '74']]
+    test('stack-up-5s-compose-' + p[0], stack_test,
+      args : ['up', '--epsil', epsil_exe.full_path(), '--profile', p[0], '--domain', p[1], '--duration', '5',
+              '--compose'],
+      depends : [epsil_exe, service_exes['compose']] + _svc_deps,
+      suite : 'integration', timeout : 120, is_parallel : false)
+  endforeach
   foreach p : [['shm', '63'], ['net', '64']]
     test('stack-kill-gateway-' + p[0], stack_test,
       args : ['kill-gateway', '--services', _svc_dir, '--profile', p[0], '--domain', p[1]],

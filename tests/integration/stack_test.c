@@ -108,7 +108,7 @@ typedef struct pin_seen {
     int n;
     struct {
         pid_t pid;
-        int recorder, pinned;
+        int recorder, pinned, compose;
     } p[64];
 } pin_seen;
 
@@ -147,7 +147,8 @@ static void scan_pins(pid_t parent, const char *cpu, pin_seen *ps)
         }
         ps->p[k].pid = p;
         ps->p[k].recorder = strcmp(name, "epsil-recorder") == 0;
-        ps->p[k].pinned = strcmp(allowed, cpu) == 0;
+        ps->p[k].compose = strcmp(name, "epsil-compose") == 0;
+        ps->p[k].pinned = cpu && strcmp(allowed, cpu) == 0;
     }
     closedir(proc);
 }
@@ -159,6 +160,9 @@ static int scenario_up(int argc, char **argv)
     const char *domain = arg(argc, argv, "--domain", "61");
     const char *duration = arg(argc, argv, "--duration", "5");
     const char *cpu = arg(argc, argv, "--cpu", NULL);
+    int compose = 0; /* --compose: the six control services in one epsil-compose process */
+    for (int i = 2; i < argc; i++)
+        compose |= strcmp(argv[i], "--compose") == 0;
     if (cpu && strcmp(cpu, "last") == 0) { /* the last CPU: never the only one on a 1-CPU box */
         static char last[16];
         snprintf(last, sizeof last, "%ld", sysconf(_SC_NPROCESSORS_ONLN) - 1);
@@ -176,8 +180,10 @@ static int scenario_up(int argc, char **argv)
     snprintf(rundir, sizeof rundir, "%s/run", dir);
     const char *rt = rt_priority();
     char *av[] = { (char *)epsil, "up", "--profile", (char *)profile, "--domain", (char *)domain, "--duration",
-                   (char *)duration, "--json", json, "--run-dir", rundir, NULL, NULL, NULL, NULL, NULL };
+                   (char *)duration, "--json", json, "--run-dir", rundir, NULL, NULL, NULL, NULL, NULL, NULL };
     int an = 12;
+    if (compose)
+        av[an++] = "--compose";
     if (cpu) {
         av[an++] = "--cpu";
         av[an++] = (char *)cpu;
@@ -186,9 +192,9 @@ static int scenario_up(int argc, char **argv)
         av[an++] = "--rt-priority";
         av[an++] = (char *)rt;
     }
-    printf("running: %s up --profile %s --domain %s --duration %s --json %s --run-dir %s%s%s%s%s\n", epsil,
-           profile, domain, duration, json, rundir, cpu ? " --cpu " : "", cpu ? cpu : "", rt ? " --rt-priority " : "",
-           rt ? rt : "");
+    printf("running: %s up --profile %s --domain %s --duration %s --json %s --run-dir %s%s%s%s%s%s\n", epsil,
+           profile, domain, duration, json, rundir, compose ? " --compose" : "", cpu ? " --cpu " : "", cpu ? cpu : "",
+           rt ? " --rt-priority " : "", rt ? rt : "");
     fflush(stdout);
     pid_t pid = fork();
     if (pid == 0) {
@@ -197,7 +203,7 @@ static int scenario_up(int argc, char **argv)
     }
     int st = 0;
     pin_seen ps = { 0 };
-    if (cpu) /* look at the services' affinity while they run */
+    if (cpu || compose) /* look at the services' processes (and affinity) while they run */
         while (waitpid(pid, &st, WNOHANG) == 0) {
             scan_pins(pid, cpu, &ps);
             epsil_nap(200000000LL);
@@ -217,6 +223,17 @@ static int scenario_up(int argc, char **argv)
         if (sysconf(_SC_NPROCESSORS_ONLN) > 1)
             check(rec == 1 && rec_pinned == 0, "--cpu %s: the recorder is not pinned (%d recorder, %d pinned)", cpu,
                   rec, rec_pinned);
+    }
+    if (compose) {
+        int comp = 0, rec = 0, other = 0;
+        for (int k = 0; k < ps.n; k++) {
+            comp += ps.p[k].compose;
+            rec += ps.p[k].recorder;
+            other += !ps.p[k].compose && !ps.p[k].recorder;
+        }
+        check(comp == 1 && rec == 1 && other == 0,
+              "--compose: one epsil-compose process hosts the control services, the recorder apart (%d compose, %d "
+              "recorder, %d other service processes)", comp, rec, other);
     }
     check(WIFEXITED(st) && WEXITSTATUS(st) == 0, "epsil up exited with status %d",
           WIFEXITED(st) ? WEXITSTATUS(st) : -1);
