@@ -1699,7 +1699,17 @@ cleanup:
                 epsil_run_table_free(tab);
         }
         print_summary(stdout, stset, &t, o.profile_name, o.domain, run_s, recording, arp, note);
+        for (int i = 0; o.compose && i < SVC_RECORDER; i++) {
+            if (ch[i].leader != i || !ch[i].present)
+                continue;
+            printf("  %s (one process): ", ch[i].label);
+            for (int j = 0; j < SVC_RECORDER; j++)
+                if (ch[j].leader == i && ch[j].present)
+                    printf("%s ", svc_host_name[j]);
+            printf("- their cpu and rss above are the process's\n");
+        }
         cJSON *fj = cJSON_CreateObject();
+        cJSON_AddBoolToObject(fj, "compose", o.compose);
         if (bare_pid > 0)
             floor_report(stdout, fj, stset, bare_pid, bare_fd, chain_pid, chain_fd);
         if (recording) {

@@ -58,7 +58,7 @@ static const struct {
     { "actuator-controller-right", "right", epsil_actuator_controller_main, 0 },
 };
 #define N_KNOWN (sizeof known / sizeof known[0])
-#define MAX_ARGS 32
+#define MAX_ARGS 40
 #define READY_TIMEOUT_MS 60000
 
 typedef struct hosted {
@@ -111,7 +111,7 @@ static int wait_ready(hosted *h)
 
 int main(int argc, char **argv)
 {
-    const char *common[12];
+    const char *common[24];
     int nc = 0;
     const char *manoeuvre = NULL, *duration = NULL;
     static const struct option lo[] = {
@@ -145,8 +145,8 @@ int main(int argc, char **argv)
         case 'h': usage(stdout); return 0;
         default: usage(stderr); return 2;
         }
-        if (nc > 10) {
-            fprintf(stderr, "epsil-compose: an option given twice\n");
+        if (nc > 20) {
+            fprintf(stderr, "epsil-compose: too many options\n");
             return 2;
         }
     }

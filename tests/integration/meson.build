@@ -41,6 +41,12 @@ if _have_stack
       depends : [epsil_exe, service_exes['compose']] + _svc_deps,
       suite : 'integration', timeout : 120, is_parallel : false)
   endforeach
+  # epsil-compose alone: bad arguments refused, a failing service ends the process with its
+  # cause, SIGTERM stops every hosted service cleanly
+  test('compose-process', find_program('bash'),
+    args : [meson.current_source_dir() / 'test_compose.sh', service_exes['compose'].full_path(), '76'],
+    depends : [service_exes['compose']],
+    suite : 'integration', timeout : 90, is_parallel : false)
   foreach p : [['shm', '63'], ['net', '64']]
     test('stack-kill-gateway-' + p[0], stack_test,
       args : ['kill-gateway', '--services', _svc_dir, '--profile', p[0], '--domain', p[1]],
@@ -79,11 +85,11 @@ if _have_stack and 'recorder' in service_exes
   test_same_answer = executable('test_same_answer', 'test_same_answer.c',
     include_directories : top_inc,
     dependencies : [tools_dep])
-  foreach p : [['net', '66'], ['shm', '67']]
-    test('same-answer' + (p[0] == 'net' ? '' : '-shm'), test_same_answer,
-      args : ['--epsil', epsil_exe.full_path(), '--profile', p[0], '--domain', p[1]],
+  foreach p : [['net', '66', ''], ['shm', '67', ''], ['net', '75', '--compose']]
+    test('same-answer' + (p[0] == 'net' ? '' : '-shm') + (p[2] != '' ? '-compose' : ''), test_same_answer,
+      args : ['--epsil', epsil_exe.full_path(), '--profile', p[0], '--domain', p[1]] + (p[2] != '' ? [p[2]] : []),
       env : ['EPSIL_SERVICES_DIR=' + (meson.project_build_root() / 'services')],
-      depends : [epsil_exe] + _svc_deps,
+      depends : [epsil_exe, service_exes['compose']] + _svc_deps,
       suite : 'integration', timeout : 300, is_parallel : false)
   endforeach
 endif
@@ -103,6 +109,13 @@ if _have_stack
     # in CI since the services block on arrivals and hand their inputs out in order: 0 samples
     # lost by seq in the recording at a moderate load (suite 'multihost' kept as a name for it)
     suite : ['integration', 'multihost'], timeout : 180, is_parallel : false)
+  # the same layout with --compose: one process per host (rig: rig-sim, rack-fusion, both
+  # controllers; vehicle: gateway, shaper), the recorder in the logging namespace
+  test('netns-three-hosts-30s-compose', netns_test,
+    args : ['layout', '--epsil', epsil_exe.full_path(), '--hosts', _hosts_ini, '--domain', '88', '--duration', '30',
+            '--compose'],
+    depends : [epsil_exe, service_exes['compose']] + _svc_deps,
+    suite : ['integration', 'multihost'], timeout : 180, is_parallel : false)
   # kill / stop / restart pass at any load seen here: in CI (suite integration); the netem tests
   # stay in suite 'faults' only (by hand): 1 % loss keeps the controllers at 10 at a moderate
   # load (6/6) but not with two other agents saturating both cores (load 9-11: 2 of 3 failed, the
@@ -114,11 +127,13 @@ if _have_stack
                ['netem-delay', 'netem:vehicle:delay=2,jitter=1', '5', '86', '20', 'faults-netem'],
                ['kill-gateway', 'kill:vehicle-gateway', '2', '83', '20', 'integration'],
                ['stop-gateway', 'stop:vehicle-gateway', '2', '84', '20', 'integration'],
-               ['restart-gateway', 'restart:vehicle-gateway', '0', '85', '20', 'integration']]
+               ['restart-gateway', 'restart:vehicle-gateway', '0', '85', '20', 'integration'],
+               # --compose: the vehicle host's gateway and shaper are one process, the fault hits both
+               ['kill-gateway-compose', 'kill:vehicle-gateway', '2', '87', '20', 'integration', '--compose']]
     test('netns-fault-' + f[0], netns_test,
       args : ['fault', '--epsil', epsil_exe.full_path(), '--hosts', _hosts_ini, '--fault', f[1], '--for', f[2],
-              '--domain', f[3], '--duration', f[4]],
-      depends : [epsil_exe] + _svc_deps + _netdelay,
+              '--domain', f[3], '--duration', f[4]] + (f.length() > 6 ? [f[6]] : []),
+      depends : [epsil_exe, service_exes['compose']] + _svc_deps + _netdelay,
       suite : [f[5], 'faults'], timeout : 240, is_parallel : false)
   endforeach
 endif

@@ -229,6 +229,20 @@ static int write_config(const char *dir, char *out, size_t n)
     return 0;
 }
 
+/* The options after av[n] (three free slots and the NULL): --rt-priority 10 when permitted, and
+ * --compose when this test was given it (each host's control services in one process). */
+static void extra_opts(char **av, int n, int argc, char **argv, int rt)
+{
+    for (int i = 1; i < argc; i++)
+        if (strcmp(argv[i], "--compose") == 0)
+            av[n++] = "--compose";
+    if (rt) {
+        av[n++] = "--rt-priority";
+        av[n++] = "10";
+    }
+    av[n] = NULL;
+}
+
 static int scenario_layout(int argc, char **argv)
 {
     const char *epsil = arg(argc, argv, "--epsil", NULL), *hosts = arg(argc, argv, "--hosts", NULL);
@@ -243,8 +257,8 @@ static int scenario_layout(int argc, char **argv)
         return 1;
     int rt = rt_ok();
     char *av[] = { (char *)epsil, "up", "--hosts", (char *)hosts, "--domain", (char *)domain, "--duration",
-                   (char *)duration, "--config", cfg, "--json", json, "--run-dir", rundir,
-                   rt ? "--rt-priority" : NULL, "10", NULL };
+                   (char *)duration, "--config", cfg, "--json", json, "--run-dir", rundir, NULL, NULL, NULL, NULL };
+    extra_opts(av, 14, argc, argv, rt);
     pid_t pid;
     cJSON *root = run_up(av, &pid);
     if (!root)
@@ -319,7 +333,8 @@ static int scenario_fault(int argc, char **argv)
     int rt = rt_ok();
     char *av[] = { (char *)epsil, "up", "--hosts", (char *)hosts, "--domain", (char *)domain, "--duration",
                    (char *)duration, "--config", cfg, "--fault", (char *)spec, "--fault-at", "3", "--fault-for",
-                   (char *)for_s, "--json", json, "--run-dir", rundir, rt ? "--rt-priority" : NULL, "10", NULL };
+                   (char *)for_s, "--json", json, "--run-dir", rundir, NULL, NULL, NULL, NULL };
+    extra_opts(av, 20, argc, argv, rt);
     pid_t pid;
     cJSON *root = run_up(av, &pid);
     if (!root)

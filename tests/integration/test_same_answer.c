@@ -8,8 +8,9 @@
  * The pre-roll length must match too (the manoeuvre starts on the same cycle). And `epsil replay
  * --lockstep` of the live recording through each of the six services reproduces its outputs exactly.
  *
- *   test_same_answer --epsil PATH --profile net|shm --domain N [--config FILE.ini] [--keep]
- * (--config: the same parameter file for epsil sim --params and every service, e.g. the shaper on)
+ *   test_same_answer --epsil PATH --profile net|shm --domain N [--config FILE.ini] [--keep] [--compose]
+ * (--config: the same parameter file for epsil sim --params and every service, e.g. the shaper on;
+ * --compose: the six control services in one epsil-compose process, the same answer expected)
  * Exit 0 pass, 1 fail, 77 skip (shm without iox-roudi). */
 #include <errno.h>
 #include <stdarg.h>
@@ -86,9 +87,11 @@ int main(int argc, char **argv)
     const char *profile = arg(argc, argv, "--profile", "net");
     int domain = atoi(arg(argc, argv, "--domain", "65"));
     const char *config = arg(argc, argv, "--config", NULL);
-    int keep = 0;
-    for (int i = 1; i < argc; i++)
+    int keep = 0, compose = 0;
+    for (int i = 1; i < argc; i++) {
         keep |= strcmp(argv[i], "--keep") == 0;
+        compose |= strcmp(argv[i], "--compose") == 0;
+    }
     if (!epsil) {
         fprintf(stderr, "usage: test_same_answer --epsil PATH --profile net|shm --domain N\n");
         return 2;
@@ -139,7 +142,7 @@ int main(int argc, char **argv)
     char rec[4200];
     snprintf(rec, sizeof rec, "%s/rec.h5", dir);
     epsil_stack_opts so = { .profile = profile, .domain = domain, .manoeuvre = MANOEUVRE, .duration_s = DURATION_S,
-                            .lockstep = 1, .run_dir = dir, .record = rec, .config = config };
+                            .lockstep = 1, .run_dir = dir, .record = rec, .config = config, .compose = compose };
     epsil_error err = { 0 };
     epsil_stack *st = NULL;
     rc = epsil_stack_start(&so, &st, &err);
