@@ -29,6 +29,14 @@ enum { EPSIL_SVC_STATE_WAITING = 1, EPSIL_SVC_STATE_RUNNING = 2, EPSIL_SVC_STATE
 /* RunControl.command */
 enum { EPSIL_RC_NONE = 0, EPSIL_RC_ARM = 1, EPSIL_RC_DISARM = 2, EPSIL_RC_STOP = 3 };
 
+/* A service's main: `int EPSIL_SVC_MAIN(int argc, char **argv)` is main(), or epsil_NAME_main when
+ * the same main.c is built into epsil-compose (-DEPSIL_SVC_MAIN=..., services/meson.build). */
+#ifndef EPSIL_SVC_MAIN
+#define EPSIL_SVC_MAIN main
+#else
+int EPSIL_SVC_MAIN(int argc, char **argv);
+#endif
+
 /* What a service's main accepts beyond --config/--profile/--domain. */
 enum { EPSIL_SVC_OPT_SIDE = 1u, EPSIL_SVC_OPT_MANOEUVRE = 2u, EPSIL_SVC_OPT_OUT = 4u };
 

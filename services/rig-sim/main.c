@@ -25,13 +25,7 @@ static int cycle_inputs_in(epsil_input *cmd, epsil_input *drv, uint64_t k, int n
     return epsil_input_get(cmd, 0, k) && epsil_input_get(cmd, 1, k) && (!need_drv || epsil_input_get(drv, 0, k + 1));
 }
 
-/* EPSIL_SVC_MAIN: main, or epsil_NAME_main when built into epsil-compose (services/compose) */
-#ifndef EPSIL_SVC_MAIN
-#define EPSIL_SVC_MAIN main
-#else
-int EPSIL_SVC_MAIN(int argc, char **argv);
-#endif
-int EPSIL_SVC_MAIN(int argc, char **argv)
+int EPSIL_SVC_MAIN(int argc, char **argv) /* dds/service.h */
 {
     epsil_svc_args args;
     int prc = epsil_svc_parse(argc, argv, TAG, 0, &args);

@@ -115,13 +115,7 @@ static int gw_cycle(epsil_svc *s, void *ctx, const void *trigger)
     return 0;
 }
 
-/* EPSIL_SVC_MAIN: main, or epsil_NAME_main when built into epsil-compose (services/compose) */
-#ifndef EPSIL_SVC_MAIN
-#define EPSIL_SVC_MAIN main
-#else
-int EPSIL_SVC_MAIN(int argc, char **argv);
-#endif
-int EPSIL_SVC_MAIN(int argc, char **argv)
+int EPSIL_SVC_MAIN(int argc, char **argv) /* dds/service.h */
 {
     epsil_svc_args args;
     int prc = epsil_svc_parse(argc, argv, TAG, EPSIL_SVC_OPT_MANOEUVRE, &args);
