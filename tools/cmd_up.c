@@ -694,13 +694,10 @@ static pid_t start_child(up_run *u, int i, int restart)
         av[n++] = "--duration";
         av[n++] = u->dur;
     }
-    if (composite) { /* the services it hosts, rig-sim (the clock master) started last */
+    if (composite) /* the services it hosts (epsil-compose starts rig-sim, the clock master, last) */
         for (int j = 0; j < SVC_RECORDER; j++)
-            if (j != SVC_RIG && u->ch[j].present && u->ch[j].leader == i)
+            if (u->ch[j].present && u->ch[j].leader == i)
                 av[n++] = (char *)svc_host_name[j];
-        if (u->ch[SVC_RIG].present && u->ch[SVC_RIG].leader == i)
-            av[n++] = (char *)svc_host_name[SVC_RIG];
-    }
     if (i == SVC_RECORDER) {
         av[n++] = "--out";
         av[n++] = u->rec_path;

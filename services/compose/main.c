@@ -17,7 +17,7 @@
  *   SERVICE: rig-sim | rack-fusion | vehicle-gateway | shaper | actuator-controller-left |
  *            actuator-controller-right
  *
- * The services start one after the other (each parses its arguments and creates its endpoints
+ * The services start one after the other, rig-sim last (each parses its arguments and creates its endpoints
  * before the next starts: getopt and setenv are not thread-safe) and this thread takes SIGTERM
  * and SIGINT for all of them: it makes the stop eventfd readable and every service ends as it
  * would on the signal. A service that ends on its own (an error, or RunControl stop) ends the
@@ -180,6 +180,15 @@ int main(int argc, char **argv)
                 return 2;
             }
     }
+    /* rig-sim, the clock master, starts last whatever the order given: its first cycles then
+     * find every hosted reader up, as epsil up starts it last among separate processes */
+    for (int i = 0; i + 1 < n; i++)
+        if (strcmp(known[hs[i].kind].name, "rig-sim") == 0) {
+            hosted rig = hs[i];
+            memmove(&hs[i], &hs[i + 1], (size_t)(n - 1 - i) * sizeof *hs);
+            hs[n - 1] = rig;
+            break;
+        }
 
     /* every thread inherits the mask: only this one takes the signals */
     sigset_t set;

@@ -30,8 +30,8 @@ check "  with its cause (the missing config file)" grep -q "missing.ini" "$dir/o
 check "  and the process says which service ended" grep -q "rack-fusion ended before it was ready" "$dir/o4"
 check "  and starts no later service" bash -c "! grep -q 'shaper info: ready' '$dir/o4'"
 
-# two services in one process, then SIGTERM: both stop, the process exits 0
-"$exe" --profile net --domain "$domain" rack-fusion shaper >"$dir/o5" 2>&1 &
+# two services in one process, rig-sim given first, then SIGTERM: both stop, the process exits 0
+"$exe" --profile net --domain "$domain" rig-sim shaper >"$dir/o5" 2>&1 &
 pid=$!
 for _ in $(seq 1 300); do
   grep -q "services ready in one process" "$dir/o5" && break
@@ -40,6 +40,8 @@ for _ in $(seq 1 300); do
 done
 check "two services ready in one process" grep -q "2 services ready in one process" "$dir/o5"
 check "  each a service of its own (two ready lines)" test "$(grep -c ' info: ready (profile net' "$dir/o5")" -eq 2
+first_ready=$(grep -m1 ' info: ready (profile net' "$dir/o5" | sed 's/^\[[^]]*\] //; s/ info:.*//')
+check "  rig-sim, the clock master, started last (first ready: $first_ready)" test "$first_ready" = shaper
 kill -TERM $pid
 rc=124
 for _ in $(seq 1 150); do
