@@ -208,7 +208,7 @@ static void write_rc(dds_entity_t wr, uint64_t seq, int command, const char *man
     rc.command = (uint8_t)command;
     snprintf(rc.manoeuvre, sizeof rc.manoeuvre, "%s", manoeuvre ? manoeuvre : "");
     rc.duration_s = duration_s;
-    dds_write(wr, &rc);
+    epsil_write(wr, &rc, sizeof rc);
 }
 
 static int drain_signals(int sigfd)

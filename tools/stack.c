@@ -161,7 +161,7 @@ static void write_rc(epsil_stack *st, int command, const char *manoeuvre, double
     rc.command = (uint8_t)command;
     snprintf(rc.manoeuvre, sizeof rc.manoeuvre, "%s", manoeuvre ? manoeuvre : "");
     rc.duration_s = duration_s;
-    dds_write(st->w_rc, &rc);
+    epsil_write(st->w_rc, &rc, sizeof rc);
 }
 
 static int start_roudi(epsil_stack *st, epsil_error *err)

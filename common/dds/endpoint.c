@@ -167,15 +167,46 @@ int epsil_writers_create(epsil_writers *ws, dds_entity_t pp, epsil_profile p, ep
     return 0;
 }
 
-int epsil_writers_write(const epsil_writers *ws, const void *sample, size_t size)
+static dds_entity_t side_writer(const epsil_writers *ws, const void *sample)
 {
     const unsigned char side = *(const unsigned char *)sample;
     if (ws->routed && side > 1)
-        return -EINVAL; /* no partition for it: a side is 0 or 1 */
-    return epsil_write(ws->routed ? ws->w[side] : ws->w[0], sample, size);
+        return 0; /* no partition for it: a side is 0 or 1 */
+    return ws->routed ? ws->w[side] : ws->w[0];
+}
+
+int epsil_writers_write(const epsil_writers *ws, const void *sample, size_t size)
+{
+    dds_entity_t wr = side_writer(ws, sample);
+    return wr > 0 ? epsil_write(wr, sample, size) : -EINVAL;
+}
+
+int epsil_writers_write_later(const epsil_writers *ws, const void *sample, size_t size)
+{
+    dds_entity_t wr = side_writer(ws, sample);
+    return wr > 0 ? epsil_write_later(wr, sample, size) : -EINVAL;
+}
+
+void epsil_writers_flush(const epsil_writers *ws)
+{
+    for (int k = 0; k < (ws->routed ? 2 : 1); k++)
+        if (ws->w[k] > 0)
+            dds_write_flush(ws->w[k]);
+}
+
+void epsil_flush(dds_entity_t wr)
+{
+    dds_write_flush(wr);
 }
 
 int epsil_write(dds_entity_t wr, const void *sample, size_t size)
+{
+    int rc = epsil_write_later(wr, sample, size);
+    dds_write_flush(wr);
+    return rc;
+}
+
+int epsil_write_later(dds_entity_t wr, const void *sample, size_t size)
 {
     dds_return_t rc;
     void *chunk = NULL;

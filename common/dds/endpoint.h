@@ -93,6 +93,13 @@ int epsil_writers_write(const epsil_writers *ws, const void *sample, size_t size
  * serialisation; one loan outstanding at a time (Cyclone allows 8 per writer). Otherwise
  * dds_write serialises it. Returns 0 or negative errno. */
 int epsil_write(dds_entity_t wr, const void *sample, size_t size);
+/* The same, but the network send waits for epsil_flush(wr) (readers in this process have it at
+ * once; see EPSIL_DDS_BATCH_XML): a service writes its outputs whose remote readers are not on
+ * the cycle's path this way, lets the cycle run on, and flushes them after. */
+int epsil_write_later(dds_entity_t wr, const void *sample, size_t size);
+void epsil_flush(dds_entity_t wr);
+int epsil_writers_write_later(const epsil_writers *ws, const void *sample, size_t size);
+void epsil_writers_flush(const epsil_writers *ws);
 
 /* seq / t_source_ns of a control sample of topic id. */
 uint64_t epsil_sample_seq(epsil_topic_id id, const void *sample);

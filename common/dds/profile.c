@@ -120,6 +120,12 @@ int epsil_profile_apply(epsil_profile p, epsil_error *err)
     int rc = epsil_profile_uri(p, uri, sizeof uri, err);
     if (rc < 0)
         return rc;
+    /* epsil's own participants batch (dds/endpoint.h, epsil_write_later): every epsil write
+     * flushes, so only the writes a service defers wait, and only until its epsil_flush */
+    size_t n = strlen(uri);
+    if (n + sizeof EPSIL_DDS_BATCH_XML + 1 > sizeof uri)
+        return epsil_fail(err, -ENAMETOOLONG, "Cyclone config URI too long: %s", uri);
+    snprintf(uri + n, sizeof uri - n, ",%s", EPSIL_DDS_BATCH_XML);
     if (setenv("CYCLONEDDS_URI", uri, 1) != 0)
         return epsil_fail(err, -errno, "setenv CYCLONEDDS_URI: %s", strerror(errno));
     return 0;

@@ -29,7 +29,16 @@ int epsil_deploy_dir(char *out, size_t outlen, epsil_error *err);
  * Returns 0 or negative errno. */
 int epsil_profile_uri(epsil_profile p, char *out, size_t outlen, epsil_error *err);
 
-/* Set CYCLONEDDS_URI for this process (and its children) from the profile. */
+/* Layered over the profile's file by epsil_profile_apply: Cyclone's write batching. A write then
+ * delivers to the readers in its own process at once and leaves the network send to a flush
+ * (dds/endpoint.h: epsil_write flushes, epsil_write_later waits for epsil_flush), so a cycle
+ * that runs on to a same-process reader no longer waits for the sends before it (dds_write
+ * sends, then delivers locally). Not in the XML files: ddsperf and other peers read those, and
+ * they never flush. */
+#define EPSIL_DDS_BATCH_XML "<CycloneDDS><Domain><Internal><WriteBatch>true</WriteBatch></Internal></Domain></CycloneDDS>"
+
+/* Set CYCLONEDDS_URI for this process (and its children) from the profile, plus
+ * EPSIL_DDS_BATCH_XML. */
 int epsil_profile_apply(epsil_profile p, epsil_error *err);
 
 /* 1 if an iceoryx RouDi answers on this host (its socket accepts a connection), else 0. */

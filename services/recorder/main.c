@@ -303,6 +303,7 @@ static void bench_publish(recorder_io *io, uint64_t *seq, int64_t t0_ns, double 
         s.t_source_ns = epsil_now_ns();
         s.sw_angle_rad = 1e-3 * (double)(*seq % 1000);
         dds_write(io->bench_writer, &s);
+        dds_write_flush(io->bench_writer); /* a sample per datagram, as a service sends them */
         (*seq)++;
     }
 }

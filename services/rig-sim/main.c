@@ -1,9 +1,10 @@
 /* epsil-rig-sim: the clock master. Every period: take ActuatorCommand[k] (non-blocking; a side
  * whose command for k is not there is late: the newest one of the last two cycles not applied yet,
  * else hold), step the plant to k+1, stamp t_source_ns and
- * publish RigSensors[k+1] + ActuatorFeedback[k+1] (left, right). Between publishing and the next
- * tick it blocks on the commands' arrival, so the monitor's ActuatorCommand latency is the
- * chain's (rig-sim -> ... -> controllers -> rig-sim), not the wait until the tick.
+ * publish RigSensors[k+1] + ActuatorFeedback[k+1] (left, right), then sleep until the tick. The
+ * commands' listener stamps their arrival, so the monitor's ActuatorCommand latency is the
+ * chain's (rig-sim -> ... -> controllers -> rig-sim), not the wait until the tick; the thread
+ * wakes once a cycle.
  * --lockstep: no clock; cycle 0 starts once armed, and k -> k+1 waits (bounded, 5 s) for both
  * ActuatorCommand[k] and DriverCommand[k+1] (dds/service.h). */
 #include <stdio.h>
@@ -15,7 +16,6 @@
 #include "rig-sim/rig-sim.h"
 
 #define TAG "rig-sim"
-#define TICK_MARGIN_NS 60000LL   /* stop watching for commands this long before the tick */
 #define ARM_SETTLE_NS 500000000LL /* lockstep: after the arm, let it reach every service */
 #define LATE_MAX_CYCLES 2 /* a command this many cycles late is still applied (once) */
 
@@ -23,6 +23,19 @@
 static int cycle_inputs_in(epsil_input *cmd, epsil_input *drv, uint64_t k, int need_drv)
 {
     return epsil_input_get(cmd, 0, k) && epsil_input_get(cmd, 1, k) && (!need_drv || epsil_input_get(drv, 0, k + 1));
+}
+
+/* A cycle's outputs. The readers in this process (rack-fusion, the controllers, when composed)
+ * have them at once, and rack-fusion's RackState leaves for the vehicle host from within the
+ * last write; the sends to other hosts (the recorder's copies) go after it. */
+static void publish(dds_entity_t w_sens, const epsil_writers *w_fb, const epsil_RigSensors *sens,
+                    const epsil_ActuatorFeedback fb[2])
+{
+    epsil_write_later(w_sens, sens, sizeof *sens);
+    epsil_writers_write_later(w_fb, &fb[0], sizeof fb[0]);
+    epsil_writers_write_later(w_fb, &fb[1], sizeof fb[1]);
+    epsil_writers_flush(w_fb); /* the controllers' feedback first: a separate rack-fusion needs all three */
+    epsil_flush(w_sens);
 }
 
 int EPSIL_SVC_MAIN(int argc, char **argv) /* dds/service.h */
@@ -87,9 +100,7 @@ int EPSIL_SVC_MAIN(int argc, char **argv) /* dds/service.h */
         fb[i].seq = k;
         fb[i].t_source_ns = t_pub;
     }
-    epsil_write(w_sens, &sens, sizeof sens);
-    epsil_writers_write(&w_fb, &fb[0], sizeof fb[0]);
-    epsil_writers_write(&w_fb, &fb[1], sizeof fb[1]);
+    publish(w_sens, &w_fb, &sens, fb);
 
     int exit_code = 0;
     while (epsil_svc_poll(&s)) {
@@ -112,18 +123,7 @@ int EPSIL_SVC_MAIN(int argc, char **argv) /* dds/service.h */
             if (s.stop)
                 break;
         } else {
-            for (;;) {
-                int64_t now = epsil_now_ns();
-                epsil_input_poll(&in_cmd, now);
-                epsil_input_poll(&in_drv, now);
-                int64_t left = per.next_ns - TICK_MARGIN_NS - now;
-                if (cycle_inputs_in(&in_cmd, &in_drv, k, 0) || left <= 0 ||
-                    !(epsil_input_latest(&in_cmd, 0) && epsil_input_latest(&in_cmd, 1)))
-                    break; /* (no controller up yet: nothing to watch for) */
-                epsil_input *one[1] = { &in_cmd };
-                epsil_inputs_block(one, 1, left);
-            }
-            epsil_period_wait(&per);
+            epsil_period_wait(&per); /* (the commands' listener stamps their arrival: no watch) */
         }
         int64_t t0 = epsil_now_ns();
         epsil_input_poll(&in_cmd, t0);
@@ -161,9 +161,7 @@ int EPSIL_SVC_MAIN(int argc, char **argv) /* dds/service.h */
             fb[i].seq = k;
             fb[i].t_source_ns = t_pub;
         }
-        epsil_write(w_sens, &sens, sizeof sens);
-        epsil_writers_write(&w_fb, &fb[0], sizeof fb[0]);
-        epsil_writers_write(&w_fb, &fb[1], sizeof fb[1]);
+        publish(w_sens, &w_fb, &sens, fb);
         s.counters.cycles++;
         if (s.stats_reset) { /* first arm: the run's statistics start here */
             timer_late_base = per.late;

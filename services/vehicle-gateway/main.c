@@ -108,9 +108,15 @@ static int gw_cycle(epsil_svc *s, void *ctx, const void *trigger)
     tgt.seq = veh.seq = k;
     drv.seq = k + 1;
     tgt.t_source_ns = veh.t_source_ns = drv.t_source_ns = rack->t_source_ns;
-    epsil_write(g->w_tgt, &tgt, sizeof tgt);
-    epsil_write(g->w_drv, &drv, sizeof drv);
-    epsil_write(g->w_veh, &veh, sizeof veh);
+    /* the shaper, when in this process, runs inside the first write and sends TieRodCommand on;
+     * the gateway's own sends go after it: TieRodTarget (the path to a shaper elsewhere), then
+     * DriverCommand, VehicleState */
+    epsil_write_later(g->w_tgt, &tgt, sizeof tgt);
+    epsil_write_later(g->w_drv, &drv, sizeof drv);
+    epsil_write_later(g->w_veh, &veh, sizeof veh);
+    epsil_flush(g->w_tgt);
+    epsil_flush(g->w_drv);
+    epsil_flush(g->w_veh);
     s->counters.state = g->running ? EPSIL_SVC_STATE_RUNNING : EPSIL_SVC_STATE_WAITING;
     return 0;
 }

@@ -383,7 +383,7 @@ static void run_control(stack *s, int command)
     rc.t_source_ns = epsil_now_ns();
     rc.command = (uint8_t)command;
     snprintf(rc.manoeuvre, sizeof rc.manoeuvre, "weave60");
-    dds_write(s->w_rc, &rc);
+    epsil_write(s->w_rc, &rc, sizeof rc);
 }
 
 static int alive(pid_t pid)

@@ -130,11 +130,13 @@ static void publish_loop(dds_entity_t w, dds_entity_t w_status, double force, do
                                       .force_right_N = force };
             if (dds_write(w, &c) == DDS_RETCODE_OK)
                 res->written++;
+            dds_write_flush(w); /* (epsil_profile_apply batches: EPSIL_DDS_BATCH_XML) */
         }
         if (w_status > 0 && seq % 5 == 0) {
             epsil_ServiceStatus s = { .instance = 0, .seq = seq, .t_source_ns = now_ns() };
             snprintf(s.service, sizeof s.service, "test-shaper");
             dds_write(w_status, &s);
+            dds_write_flush(w_status);
         }
         seq++;
         next += period;
@@ -247,11 +249,13 @@ static void run_role(enum role r, const opts *o, result *res)
         if (wrc > 0) {
             epsil_RunControl stop = { .seq = 1, .t_source_ns = now_ns(), .command = 3 };
             dds_write(wrc, &stop);
+            dds_write_flush(wrc);
         }
         publish_loop(w, 0, FORCE_ROGUE_N, o->seconds, res);
         if (wrc > 0) {
             epsil_RunControl stop = { .seq = 2, .t_source_ns = now_ns(), .command = 3 };
             dds_write(wrc, &stop);
+            dds_write_flush(wrc);
         }
         break;
     }
