@@ -7,10 +7,8 @@
 #include <stdlib.h>
 #include <string.h>
 #include <poll.h>
-#include <sys/eventfd.h>
 #include <sys/prctl.h>
 #include <sys/signalfd.h>
-#include <sys/timerfd.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -140,13 +138,7 @@ static void cycle_kick(void *arg);
 static void on_run_control(dds_entity_t reader, void *arg)
 {
     (void)reader;
-    epsil_svc *s = arg;
-    atomic_store(&s->rc_arrived, 1);
-    if (s->rc_fd >= 0) {
-        uint64_t one = 1;
-        if (write(s->rc_fd, &one, sizeof one) < 0) { /* (full at 2^64 - 1: already readable) */
-        }
-    }
+    atomic_store(&((epsil_svc *)arg)->rc_arrived, 1);
 }
 
 int epsil_svc_init(epsil_svc *s, const char *name, int instance, const epsil_svc_args *a, epsil_error *err)
@@ -157,10 +149,6 @@ int epsil_svc_init(epsil_svc *s, const char *name, int instance, const epsil_svc
     s->domain = a->domain;
     s->lockstep = a->lockstep;
     s->sigfd = -1;
-    s->exec_fd = -1;
-    s->rc_fd = eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
-    if (s->rc_fd < 0)
-        return epsil_fail(err, -errno, "eventfd: %s", strerror(errno));
     s->stop_fd = a->stop_fd;
     s->ready_fd = a->ready_fd;
     atomic_init(&s->rc_arrived, 1); /* take whatever is there at the first poll */
@@ -293,9 +281,6 @@ static void poll_run_control(epsil_svc *s)
 {
     if (!atomic_exchange(&s->rc_arrived, 0))
         return;
-    uint64_t n;
-    if (s->rc_fd >= 0 && read(s->rc_fd, &n, sizeof n) < 0) { /* (EAGAIN: read already) */
-    }
     epsil_RunControl rc;
     void *ptrs[1] = { &rc };
     dds_sample_info_t info;
@@ -378,9 +363,6 @@ void epsil_svc_fini(epsil_svc *s)
     if (s->sigfd >= 0)
         close(s->sigfd);
     s->sigfd = -1;
-    if (s->rc_fd >= 0)
-        close(s->rc_fd);
-    s->rc_fd = -1;
 }
 
 int64_t epsil_svc_companion_deadline(const epsil_svc *s, int64_t t_source_ns, double fraction)
@@ -464,36 +446,9 @@ static int run_cycle(epsil_svc *s, const epsil_cycle_spec *c, const void *trigge
     return 0;
 }
 
-/* The executor's timer follows the waiting cycle: armed at its companion deadline while one
- * waits, disarmed once it ran. Two system calls for a cycle that waits on a companion, none for
- * one whose inputs came in order, and no wake-up of the service's thread unless a deadline
- * passes with the cycle still waiting. cycle_lock held. */
-static void exec_timer_sync(epsil_svc *s)
-{
-    if (s->exec_fd < 0)
-        return;
-    int64_t want = s->have_pending ? s->pending_deadline_ns : 0;
-    if (want == s->exec_armed_ns)
-        return;
-    struct itimerspec its;
-    memset(&its, 0, sizeof its);
-    its.it_value.tv_sec = want / 1000000000LL;
-    its.it_value.tv_nsec = want % 1000000000LL;
-    if (timerfd_settime(s->exec_fd, TFD_TIMER_ABSTIME, &its, NULL) == 0)
-        s->exec_armed_ns = want;
-}
-
-static void run_ready_cycles(epsil_svc *s);
-
 /* Run every cycle that is ready: its trigger sample is in and so are its companions, or their
  * deadline has passed. cycle_lock held. */
 static void run_ready(epsil_svc *s)
-{
-    run_ready_cycles(s);
-    exec_timer_sync(s);
-}
-
-static void run_ready_cycles(epsil_svc *s)
 {
     const epsil_cycle_spec *c = s->spec;
     while (atomic_load(&s->exec_on) && !s->stop && s->cycle_rc == 0) {
@@ -518,6 +473,7 @@ static void run_ready_cycles(epsil_svc *s)
                 return;
         }
         x = epsil_input_take_new(c->trigger, c->key);
+        s->next_deadline_ns = deadline + s->period_ns;
         s->have_pending = 0;
         int rc = run_cycle(s, c, x);
         if (rc < 0) {
@@ -542,31 +498,6 @@ static void cycle_kick(void *arg)
         while (atomic_exchange(&s->cycle_again, 0))
             run_ready(s);
         pthread_mutex_unlock(&s->cycle_lock);
-    }
-}
-
-/* The service's thread between its polls (epsil_svc_run): until the executor's timer fires, a
- * stop (the signal fd, or the hosting process's stop fd), a RunControl sample, or the next
- * status is due. */
-static void exec_sleep(epsil_svc *s)
-{
-    struct pollfd pf[3];
-    int n = 0;
-    if (s->exec_fd >= 0)
-        pf[n++] = (struct pollfd){ .fd = s->exec_fd, .events = POLLIN };
-    if (s->rc_fd >= 0)
-        pf[n++] = (struct pollfd){ .fd = s->rc_fd, .events = POLLIN };
-    int stop_fd = s->stop_fd >= 0 ? s->stop_fd : s->sigfd;
-    if (stop_fd >= 0)
-        pf[n++] = (struct pollfd){ .fd = stop_fd, .events = POLLIN };
-    int64_t left_ns = s->next_status_ns - epsil_now_ns();
-    if (s->exec_fd < 0 && left_ns > s->period_ns)
-        left_ns = s->period_ns;
-    int timeout_ms = left_ns <= 0 ? 0 : left_ns >= 1000000000LL ? 1000 : (int)((left_ns + 999999) / 1000000);
-    if (poll(pf, (nfds_t)n, timeout_ms) > 0 && s->exec_fd >= 0 && (pf[0].revents & POLLIN)) {
-        uint64_t ticks;
-        if (read(s->exec_fd, &ticks, sizeof ticks) < 0) { /* (EAGAIN: disarmed since) */
-        }
     }
 }
 
@@ -595,31 +526,36 @@ int epsil_svc_run(epsil_svc *s, const epsil_cycle_spec *c)
     s->spec = c;
     s->cycle_rc = 0;
     s->have_pending = 0;
+    s->next_deadline_ns = 0;
     if (s->lockstep || !s->params.dds.step_on_arrival)
         return run_on_thread(s, c);
-    s->exec_armed_ns = 0;
-    s->exec_fd = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
-    if (s->exec_fd < 0) /* (then the thread looks once a period, as a timer would tell it) */
-        epsil_warn(s->name, "timerfd_create: %s; polling once a period instead", strerror(errno));
     atomic_store(&s->exec_on, 1);
     cycle_kick(s); /* what arrived before */
     for (;;) {
         int go = epsil_svc_poll(s); /* (takes the lock itself, recursively) */
         pthread_mutex_lock(&s->cycle_lock);
         run_ready(s); /* the cycles whose companion deadline passed, and any left to this thread */
+        /* once a period, at the moment the next cycle's companions are due: if one is late then,
+         * the cycle runs on time without any wake-up from the listener */
+        int64_t now = epsil_now_ns();
+        int64_t wake_at = now + s->period_ns;
+        if (s->have_pending && s->pending_deadline_ns < wake_at)
+            wake_at = s->pending_deadline_ns;
+        else if (s->next_deadline_ns > now && s->next_deadline_ns < wake_at)
+            wake_at = s->next_deadline_ns;
         go = go && !s->stop && s->cycle_rc == 0;
         pthread_mutex_unlock(&s->cycle_lock);
         if (atomic_load(&s->cycle_again))
             cycle_kick(s);
         if (!go)
             break;
-        exec_sleep(s);
+        if (wake_at > now) {
+            struct timespec ts = { .tv_sec = wake_at / 1000000000LL, .tv_nsec = wake_at % 1000000000LL };
+            clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL);
+        }
     }
     atomic_store(&s->exec_on, 0);
     pthread_mutex_lock(&s->cycle_lock); /* a cycle under way on a listener ends first */
     pthread_mutex_unlock(&s->cycle_lock);
-    if (s->exec_fd >= 0)
-        close(s->exec_fd);
-    s->exec_fd = -1;
     return s->cycle_rc;
 }

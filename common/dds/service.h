@@ -96,9 +96,7 @@ typedef struct epsil_svc {
     int have_pending;             /* a trigger sample waits for its companions ... */
     uint64_t pending_seq;         /* ... of this cycle ... */
     int64_t pending_deadline_ns;  /* ... until then */
-    int exec_fd;                  /* timerfd: armed at pending_deadline_ns while a cycle waits (-1: none) */
-    int64_t exec_armed_ns;        /* where it is armed (0: disarmed) */
-    int rc_fd;                    /* eventfd the RunControl listener writes: wakes the thread (-1: none) */
+    int64_t next_deadline_ns;     /* the companion deadline the next cycle will have (guess) */
 } epsil_svc;
 
 /* One cycle of a data-triggered service (rack-fusion, vehicle-gateway, shaper, controllers):
@@ -123,9 +121,8 @@ typedef struct epsil_cycle_spec {
 /* Run the service's cycles until it must stop. With [dds] step_on_arrival = 1 (default; not
  * --lockstep) a cycle runs as soon as its last input arrives, inside the data-available listener
  * that took it: one thread wake-up per hop instead of two (listener, then a futex wake of the
- * service's thread). The service's thread then sleeps until a cycle's companion deadline passes
- * with the cycle still waiting (a timer armed only while one waits, so on-time cycles never wake
- * it), a signal or stop, a RunControl sample, or the next status (1 s). Otherwise the thread
+ * service's thread). The service's thread then only polls once a period (signals, RunControl,
+ * monitor, status) and runs the cycles whose companion deadline passed. Otherwise the thread
  * waits for the trigger and its companions and runs the cycle itself. Returns 0 or the cycle
  * function's error. */
 int epsil_svc_run(epsil_svc *s, const epsil_cycle_spec *spec);

@@ -11,20 +11,15 @@
  *   - step on arrival: most complete cycles run on the thread that delivered the last input (in
  *     one process Cyclone delivers on the writer's thread, here the test's), the deadline cycles
  *     on the service's thread; on the thread: every cycle on the service's thread;
- *   - step on arrival: on-time cycles do not wake the service's thread (its voluntary context
- *     switches stay at the status's once a second, not once a period);
  *   - a cycle function's error stops epsil_svc_run, which returns it.
  * No wall-clock bound is asserted: only orders, counts and "not before the deadline".
  *
  * Usage: test_executor [--domain N] (EPSIL_DEPLOY_DIR names deploy/) */
 #include <errno.h>
 #include <pthread.h>
-#include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/syscall.h>
-#include <unistd.h>
 
 #include "core/clock.h"
 #include "dds/service.h"
@@ -73,30 +68,13 @@ typedef struct svc_thread_arg {
     epsil_svc *s;
     epsil_cycle_spec *spec;
     int rc;
-    _Atomic long tid;
 } svc_thread_arg;
 
 static void *svc_main(void *p)
 {
     svc_thread_arg *a = p;
-    atomic_store(&a->tid, (long)syscall(SYS_gettid));
     a->rc = epsil_svc_run(a->s, a->spec);
     return NULL;
-}
-
-/* How often a thread of this process has gone to sleep (its voluntary context switches). */
-static long thread_sleeps(long tid)
-{
-    char path[64], line[128];
-    snprintf(path, sizeof path, "/proc/self/task/%ld/status", tid);
-    FILE *f = fopen(path, "r");
-    long n = -1;
-    while (f && fgets(line, sizeof line, f))
-        if (sscanf(line, "voluntary_ctxt_switches: %ld", &n) == 1)
-            break;
-    if (f)
-        fclose(f);
-    return n;
 }
 
 static int failures;
@@ -212,15 +190,9 @@ static void run_case(int on_arrival, int domain)
     epsil_cycle_spec spec = { .trigger = &in_sens, .key = 0, .comps = { &in_fb }, .n_comps = 1, .fraction = FRACTION,
                               .fn = cycle, .ctx = &c };
     svc_thread_arg ta = { .s = &s, .spec = &spec, .rc = 1 };
-    atomic_init(&ta.tid, 0);
     pthread_t th;
     pthread_create(&th, NULL, svc_main, &ta);
     c.log.svc_thread = th;
-    while (atomic_load(&ta.tid) == 0)
-        epsil_nap(1000000);
-    epsil_nap(50000000); /* (past its first poll) */
-    const long sleeps0 = thread_sleeps(atomic_load(&ta.tid));
-    const int64_t t_phase0 = epsil_now_ns();
 
     /* complete cycles, the three inputs in the three orders a rig-sim's publish can give */
     uint64_t k = 1;
@@ -234,17 +206,6 @@ static void run_case(int on_arrival, int domain)
         epsil_nap(1000000);
     }
     CHECK(wait_for(&c.log, N_COMPLETE), "%d complete cycles ran (%d)", N_COMPLETE, c.log.n);
-    if (on_arrival) {
-        /* cycles that run on arrival leave the service's thread asleep: it wakes for a status a
-         * second (and a companion deadline only if the writer was held up past one), not once a
-         * period as a thread that looks for late companions would (phase / period times) */
-        const long sleeps = thread_sleeps(atomic_load(&ta.tid)) - sleeps0;
-        const double phase_s = (double)(epsil_now_ns() - t_phase0) * 1e-9;
-        const double allowed = 3.0 + 2.0 * phase_s;
-        CHECK(sleeps0 >= 0 && sleeps <= allowed,
-              "the service's thread slept %ld times in %.2f s of on-time cycles (at most %.1f; a wake-up a "
-              "period would be %.0f)", sleeps, phase_s, allowed, phase_s * 1e9 / (double)PERIOD_NS);
-    }
     if (only_left > 0) {
         int left = 0, right = 0;
         epsil_ActuatorFeedback fb[16];
