@@ -114,7 +114,7 @@ int epsil_profile_uri(epsil_profile p, char *out, size_t outlen, epsil_error *er
     return 0;
 }
 
-int epsil_profile_apply(epsil_profile p, epsil_error *err)
+static int apply_with(epsil_profile p, const char *extra_xml, epsil_error *err)
 {
     char uri[8192];
     int rc = epsil_profile_uri(p, uri, sizeof uri, err);
@@ -123,12 +123,18 @@ int epsil_profile_apply(epsil_profile p, epsil_error *err)
     /* epsil's own participants batch (dds/endpoint.h, epsil_write_later): every epsil write
      * flushes, so only the writes a service defers wait, and only until its epsil_flush */
     size_t n = strlen(uri);
-    if (n + sizeof EPSIL_DDS_BATCH_XML + 1 > sizeof uri)
+    int m = snprintf(uri + n, sizeof uri - n, ",%s%s%s", EPSIL_DDS_BATCH_XML, extra_xml ? "," : "",
+                     extra_xml ? extra_xml : "");
+    if (m < 0 || (size_t)m >= sizeof uri - n)
         return epsil_fail(err, -ENAMETOOLONG, "Cyclone config URI too long: %s", uri);
-    snprintf(uri + n, sizeof uri - n, ",%s", EPSIL_DDS_BATCH_XML);
     if (setenv("CYCLONEDDS_URI", uri, 1) != 0)
         return epsil_fail(err, -errno, "setenv CYCLONEDDS_URI: %s", strerror(errno));
     return 0;
+}
+
+int epsil_profile_apply(epsil_profile p, epsil_error *err)
+{
+    return apply_with(p, NULL, err);
 }
 
 int epsil_roudi_running(void)
@@ -146,9 +152,14 @@ int epsil_roudi_running(void)
 
 dds_entity_t epsil_participant_create(epsil_profile p, int domain, epsil_error *err)
 {
+    return epsil_participant_create_xml(p, domain, NULL, err);
+}
+
+dds_entity_t epsil_participant_create_xml(epsil_profile p, int domain, const char *extra_xml, epsil_error *err)
+{
     if (domain < 0 || domain > 232)
         return epsil_fail(err, -EINVAL, "DDS domain %d out of range 0..232", domain);
-    int rc = epsil_profile_apply(p, err);
+    int rc = apply_with(p, extra_xml, err);
     if (rc < 0)
         return rc;
     if (p == EPSIL_PROFILE_SHM && !epsil_roudi_running())

@@ -48,5 +48,18 @@ int epsil_roudi_running(void);
  * clear message when RouDi is not running (Cyclone would block about a minute). Returns the
  * participant handle (> 0) or negative errno. */
 dds_entity_t epsil_participant_create(epsil_profile p, int domain, epsil_error *err);
+/* The same with a Cyclone XML fragment layered last (over the profile and EPSIL_DDS_BATCH_XML);
+ * NULL for none. Cyclone reads it when the process's first participant of the domain is made. */
+dds_entity_t epsil_participant_create_xml(epsil_profile p, int domain, const char *extra_xml, epsil_error *err);
+
+/* The recorder's receive sockets: 8 MiB asked (the kernel grants up to net.core.rmem_max, then
+ * doubles it: 8 MB with this machine's 4 MB). Cyclone's default (1 MiB asked, 2 MB granted)
+ * holds about 140 ms of the three-host stream (10 000 datagrams a second of ~1.5 kB kernel
+ * memory each); a recorder held up longer overflows it, and the writers keep only
+ * EPSIL_NET_WRITER_DEPTH samples to resend: a gap. The socket's memory is only used while the
+ * recorder is behind. */
+#define EPSIL_DDS_RECORDER_XML                                                                   \
+    "<CycloneDDS><Domain><Internal><SocketReceiveBufferSize min=\"default\" max=\"8MiB\"/>"       \
+    "</Internal></Domain></CycloneDDS>"
 
 #endif

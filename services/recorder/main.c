@@ -135,7 +135,7 @@ static int io_open(recorder_io *io, const opts *o, epsil_error *err)
     int rc = epsil_profile_parse(o->profile, &prof, err);
     if (rc < 0)
         return rc;
-    io->pp = epsil_participant_create(prof, o->domain, err);
+    io->pp = epsil_participant_create_xml(prof, o->domain, EPSIL_DDS_RECORDER_XML, err);
     if (io->pp < 0)
         return (int)io->pp;
     for (int t = 0; t < EPSIL_REC_NTOPICS; t++) {
