@@ -19,10 +19,10 @@
 #define ARM_SETTLE_NS 500000000LL /* lockstep: after the arm, let it reach every service */
 #define LATE_MAX_CYCLES 2 /* a command this many cycles late is still applied (once) */
 
-/* Both commands of cycle k (and, lockstep, the driver command for k+1) are kept. */
-static int cycle_inputs_in(epsil_input *cmd, epsil_input *drv, uint64_t k, int need_drv)
+/* Lockstep: both commands of cycle k and the driver command for k+1 are kept. */
+static int cycle_inputs_in(epsil_input *cmd, epsil_input *drv, uint64_t k)
 {
-    return epsil_input_get(cmd, 0, k) && epsil_input_get(cmd, 1, k) && (!need_drv || epsil_input_get(drv, 0, k + 1));
+    return epsil_input_get(cmd, 0, k) && epsil_input_get(cmd, 1, k) && epsil_input_get(drv, 0, k + 1);
 }
 
 /* A cycle's outputs. The readers in this process (rack-fusion, the controllers, when composed)
@@ -110,7 +110,7 @@ int EPSIL_SVC_MAIN(int argc, char **argv) /* dds/service.h */
                 int64_t now = epsil_now_ns();
                 epsil_input_poll(&in_cmd, now);
                 epsil_input_poll(&in_drv, now);
-                if (cycle_inputs_in(&in_cmd, &in_drv, k, 1) || now >= until)
+                if (cycle_inputs_in(&in_cmd, &in_drv, k) || now >= until)
                     break;
                 if (now >= next_svc) {
                     if (!epsil_svc_poll(&s))
