@@ -191,7 +191,7 @@ void epsil_writers_flush(const epsil_writers *ws)
 {
     for (int k = 0; k < (ws->routed ? 2 : 1); k++)
         if (ws->w[k] > 0)
-            dds_write_flush(ws->w[k]);
+            epsil_flush(ws->w[k]);
 }
 
 void epsil_flush(dds_entity_t wr)
@@ -202,7 +202,7 @@ void epsil_flush(dds_entity_t wr)
 int epsil_write(dds_entity_t wr, const void *sample, size_t size)
 {
     int rc = epsil_write_later(wr, sample, size);
-    dds_write_flush(wr);
+    epsil_flush(wr);
     return rc;
 }
 
