@@ -37,6 +37,7 @@
 #include "dds/profile.h"
 #include "dds/status.h"
 #include "tools/bench.h"
+#include "tools/netns.h"
 #include "tools/stack.h"
 
 #define DDSPERF "/usr/bin/ddsperf"
@@ -54,6 +55,7 @@ typedef struct bopts {
     int no_ddsperf;
     int compose;           /* --compose: the six control services in one epsil-compose process */
     int stages;            /* bench floor: processes in the bare chain */
+    const char *hosts;     /* bench floor --hosts: the chain on that layout's namespaces, by UDP */
 } bopts;
 
 static int parse(int argc, char **argv, bopts *o, double def_duration, const char *what)
@@ -67,10 +69,15 @@ static int parse(int argc, char **argv, bopts *o, double def_duration, const cha
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if ((strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) && strcmp(what, "floor") == 0) {
             printf("usage: epsil bench floor [--duration S] [--fifo PRIO] [--cpu N] [--stages N] [--json FILE]\n"
+                   "                         [--hosts FILE [--compose]]\n"
                    "  a bare 1 kHz clock_nanosleep loop and, at the same time, a bare chain of N processes (default\n"
                    "  6, as rig-sim -> rack-fusion -> vehicle-gateway -> shaper -> controller -> rig-sim), each\n"
                    "  woken by a pipe write of the one before: the miss rate at each depth against the loop's.\n"
-                   "  Default scheduling, then SCHED_FIFO at PRIO (default 50) when permitted; --cpu N: all on CPU N\n");
+                   "  Default scheduling, then SCHED_FIFO at PRIO (default 50) when permitted; --cpu N: all on CPU N\n"
+                   "  --hosts FILE: the chain on that layout (deploy/hosts/three-hosts.ini), each stage in the\n"
+                   "    network namespace of its service's host, woken by a UDP datagram (needs root; the\n"
+                   "    namespaces are made for the run and removed after); --compose: a stage per host's\n"
+                   "    process, as `epsil up --hosts FILE --compose` runs it (rig -> vehicle -> rig)\n");
             return 1;
         }
         if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
@@ -95,7 +102,7 @@ static int parse(int argc, char **argv, bopts *o, double def_duration, const cha
             o->stages = 0;
             continue;
         }
-        if (strcmp(a, "--compose") == 0 && strcmp(what, "floor") != 0) {
+        if (strcmp(a, "--compose") == 0) {
             o->compose = 1;
             continue;
         }
@@ -125,6 +132,7 @@ static int parse(int argc, char **argv, bopts *o, double def_duration, const cha
         else if (strcmp(a, "--config") == 0) o->config = v;
         else if (strcmp(a, "--run-dir") == 0) o->run_dir = v;
         else if (strcmp(a, "--manoeuvre") == 0) o->manoeuvre = v;
+        else if (strcmp(a, "--hosts") == 0 && strcmp(what, "floor") == 0) o->hosts = v;
         else if (strcmp(a, "--stages") == 0 && strcmp(what, "floor") == 0) {
             o->stages = (int)strtol(v, &end, 10);
             if (*end || o->stages < 2 || o->stages > EPSIL_BARE_CHAIN_MAX) {
@@ -531,17 +539,24 @@ static int fifo_class(const bopts *o, const char *what, int *prio)
 
 /* ---- floor --------------------------------------------------------------------------------- */
 
-static cJSON *floor_one(const bopts *o, int fifo, FILE *out)
+static volatile sig_atomic_t floor_interrupted; /* bench floor --hosts: SIGINT/SIGTERM, then clean up */
+static void floor_on_signal(int sig)
+{
+    (void)sig;
+    floor_interrupted = 1;
+}
+
+static cJSON *floor_one(const bopts *o, int fifo, const epsil_bare_route *route, int stages, FILE *out)
 {
     int cpu = o->cpu ? atoi(o->cpu) : -1;
     int lfd = -1, cfd = -1;
     pid_t loop = epsil_bare_loop_start(o->duration_s, fifo, cpu, &lfd);
-    pid_t chain = epsil_bare_chain_start(o->duration_s, fifo, cpu, o->stages, &cfd);
+    pid_t chain = epsil_bare_chain_start(o->duration_s, fifo, cpu, stages, route, &cfd);
     epsil_bare_result br;
     epsil_bare_chain_result cr;
     /* both end by themselves after duration_s; finish stops them only if they run over */
     struct timespec ts = { (time_t)o->duration_s, (long)((o->duration_s - (double)(time_t)o->duration_s) * 1e9) };
-    while (nanosleep(&ts, &ts) != 0 && errno == EINTR) {
+    while (nanosleep(&ts, &ts) != 0 && errno == EINTR && !floor_interrupted) {
     }
     int lrc = loop > 0 ? epsil_bare_loop_finish(loop, lfd, &br) : -1;
     int crc = chain > 0 ? epsil_bare_chain_finish(chain, cfd, &cr) : -1;
@@ -577,18 +592,62 @@ int epsil_bench_floor(int argc, char **argv, FILE *out)
     int prc = parse(argc, argv, &o, 60.0, "floor");
     if (prc)
         return prc == 1 ? 0 : 2;
+    if (o.compose && !o.hosts) {
+        fprintf(stderr, "epsil bench floor: --compose needs --hosts (a stage per host's process)\n");
+        return 2;
+    }
+    /* --hosts: the layout's namespaces for the run, removed after it, also on SIGINT/SIGTERM */
+    static epsil_hosts h;
+    epsil_bare_route route;
+    int stages = o.stages;
+    if (o.hosts) {
+        epsil_error err = { 0 };
+        if (epsil_hosts_load(o.hosts, &h, &err) < 0) {
+            fprintf(stderr, "epsil bench floor: %s\n", err.msg);
+            return 2;
+        }
+        struct sigaction sa;
+        memset(&sa, 0, sizeof sa);
+        sa.sa_handler = floor_on_signal;
+        sigaction(SIGINT, &sa, NULL);
+        sigaction(SIGTERM, &sa, NULL);
+        char tag[16];
+        snprintf(tag, sizeof tag, "bf%d", (int)getpid());
+        if (epsil_netns_create(&h, tag, &err) < 0) {
+            fprintf(stderr, "epsil bench floor: network namespaces: %s\n", err.msg);
+            return 1;
+        }
+        stages = epsil_bare_route_hosts(&h, o.compose, &route);
+        if (stages < 2) {
+            fprintf(stderr, "epsil bench floor: %s: the chain stays on one host, no route to measure\n", o.hosts);
+            epsil_netns_destroy(&h);
+            return 2;
+        }
+    }
     int prio;
     int fifo_ok = fifo_class(&o, "floor", &prio);
     fprintf(out, "epsil bench floor: a bare 1 kHz loop and a bare chain of %d processes at once, %.0f s per class\n",
-            o.stages, o.duration_s);
+            stages, o.duration_s);
+    if (o.hosts) {
+        fprintf(out, "  the chain's stages by UDP on %s%s:", o.hosts, o.compose ? ", a stage per host's process" : "");
+        for (int i = 0; i < stages; i++)
+            fprintf(out, "%s %s", i ? " ->" : "", route.addr[i]);
+        fprintf(out, "\n");
+    }
     cJSON *root = cJSON_CreateObject();
     cJSON_AddStringToObject(root, "bench", "floor");
+    if (o.hosts) {
+        cJSON_AddStringToObject(root, "hosts", o.hosts);
+        cJSON_AddBoolToObject(root, "compose", o.compose);
+    }
     cJSON *arr = cJSON_AddArrayToObject(root, "runs");
-    for (int f = 0; f < (fifo_ok ? 2 : 1); f++)
-        cJSON_AddItemToArray(arr, floor_one(&o, f ? prio : 0, out));
+    for (int f = 0; f < (fifo_ok ? 2 : 1) && !floor_interrupted; f++)
+        cJSON_AddItemToArray(arr, floor_one(&o, f ? prio : 0, o.hosts ? &route : NULL, stages, out));
+    if (o.hosts)
+        epsil_netns_destroy(&h);
     int rc = o.json && write_json(o.json, root) < 0 ? 1 : 0;
     cJSON_Delete(root);
-    return rc;
+    return floor_interrupted ? 130 : rc;
 }
 
 /* ---- deadline ------------------------------------------------------------------------------ */
@@ -606,7 +665,7 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
     pid_t bare = epsil_bare_loop_start(o->duration_s + 1.0, fifo, o->cpu ? atoi(o->cpu) : -1, &rfd);
     /* and a bare chain as long as the services' (o->stages processes): the floor at each depth */
     int cfd = -1;
-    pid_t chain = o->stages && !o->compose ? epsil_bare_chain_start(o->duration_s + 1.0, fifo, o->cpu ? atoi(o->cpu) : -1, o->stages, &cfd)
+    pid_t chain = o->stages && !o->compose ? epsil_bare_chain_start(o->duration_s + 1.0, fifo, o->cpu ? atoi(o->cpu) : -1, o->stages, NULL, &cfd)
                             : -1;
     int rc = run_stack(o, pname, domain, fifo, dir, &set, &err);
     epsil_bare_result br;

@@ -134,7 +134,10 @@ static void usage(FILE *f)
                "                  scheduling and CPU) and report each input's miss rate as a ratio to its\n"
                "                  missed periods\n"
                "  --floor-chain   --floor, and beside it a bare chain of 6 processes woken by pipes (no\n"
-               "                  DDS): each input also against that chain at the input's depth\n"
+               "                  DDS): each input also against that chain at the input's depth. With\n"
+               "                  --hosts the chain runs on the layout's hosts, woken by UDP datagrams\n"
+               "                  between their namespaces (with --compose a stage per host: rig,\n"
+               "                  vehicle, rig)\n"
                "  --compose       run each host's control services in one process (epsil-compose), a thread\n"
                "                  and a participant each: a hop between two of them is a call in the\n"
                "                  writer's thread, not a wake-up (docs/timing.md); the recorder stays apart.\n"
@@ -814,7 +817,8 @@ static void add_miss_deltas(cJSON *arr, const epsil_status_set *a, const epsil_s
 
 /* --floor: the bare loop's missed periods next to each input's miss rate (DESIGN: the VM's own
  * floor; misses / (samples + misses) against missed / (cycles + missed), the same unit). */
-static void floor_report(FILE *f, cJSON *fj, const epsil_status_set *set, pid_t pid, int fd, pid_t cpid, int cfd)
+static void floor_report(FILE *f, cJSON *fj, const epsil_status_set *set, pid_t pid, int fd, pid_t cpid, int cfd,
+                         const epsil_hosts *hosts, int compose)
 {
     epsil_bare_result br;
     epsil_bare_chain_result cr;
@@ -842,13 +846,14 @@ static void floor_report(FILE *f, cJSON *fj, const epsil_status_set *set, pid_t 
                 snprintf(worst_in, sizeof worst_in, "%s@%s", in->topic, lab);
             }
             /* the bare chain at the input's depth (tools/bare_chain.c) */
+            char lab[48];
+            service_label(st, lab, sizeof lab);
             double xc = crc == 0 && tot > 0
-                            ? (double)in->deadline_misses / tot / epsil_bare_chain_floor(&cr, epsil_topic_hops(in->topic))
+                            ? (double)in->deadline_misses / tot /
+                                  epsil_bare_chain_floor(&cr, epsil_input_depth(hosts, compose, in->topic, lab))
                             : 0.0;
             if (xc > worst_chain) {
                 worst_chain = xc;
-                char lab[48];
-                service_label(st, lab, sizeof lab);
                 snprintf(worst_chain_in, sizeof worst_chain_in, "%s@%s", in->topic, lab);
             }
         }
@@ -872,8 +877,8 @@ static void floor_report(FILE *f, cJSON *fj, const epsil_status_set *set, pid_t 
         cJSON_AddStringToObject(cj, "worst_input", worst_chain_in);
         cJSON_AddItemToObject(fj, "bare_chain", cj);
         fprintf(f, "  floor of a chain: worst input against the bare chain at its depth %s, %.2f x (no target: what "
-                   "%d processes in a row cost here anyway)\n", worst_chain_in[0] ? worst_chain_in : "-", worst_chain,
-                cr.stages);
+                   "%d processes in a row%s cost here anyway)\n", worst_chain_in[0] ? worst_chain_in : "-", worst_chain,
+                cr.stages, cr.udp ? " on the layout's hosts" : "");
     } else if (cpid > 0) {
         fprintf(f, "  floor of a chain: the bare chain failed\n");
     }
@@ -1487,8 +1492,13 @@ int epsil_cmd_up(int argc, char **argv)
             bare_pid = epsil_bare_loop_start(duration, fifo, cpu, &bare_fd);
             /* and the floor of a chain as long as the services' (rig-sim ... controller, rig-sim): not
              * by default, its six processes add load (a three-host run here is near two CPUs) */
-            if (o.floor == 2)
-                chain_pid = epsil_bare_chain_start(duration, fifo, cpu, 6, &chain_fd);
+            if (o.floor == 2) {
+                /* on a hosts layout the chain runs on the layout's route, by UDP between its
+                 * namespaces (a stage per process: per host with --compose) */
+                epsil_bare_route rt;
+                int stages = o.hosts ? epsil_bare_route_hosts(&u->hosts, o.compose, &rt) : 6;
+                chain_pid = stages < 2 ? -EINVAL : epsil_bare_chain_start(duration, fifo, cpu, stages, o.hosts ? &rt : NULL, &chain_fd);
+            }
         }
         int64_t t_end = t_arm + (int64_t)(duration * 1e9);
         int fphase = o.fault.kind ? 1 : 0; /* 1 pending, 2 on, 3 ended: wait, 4 re-armed, 5 done */
@@ -1708,7 +1718,7 @@ cleanup:
         cJSON *fj = cJSON_CreateObject();
         cJSON_AddBoolToObject(fj, "compose", o.compose);
         if (bare_pid > 0)
-            floor_report(stdout, fj, stset, bare_pid, bare_fd, chain_pid, chain_fd);
+            floor_report(stdout, fj, stset, bare_pid, bare_fd, chain_pid, chain_fd, o.hosts ? &u->hosts : NULL, o.compose);
         if (recording) {
             epsil_recording *r = NULL;
             uint64_t a = 0, b = 0;

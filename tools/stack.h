@@ -100,15 +100,25 @@ typedef struct epsil_bare_stage {
 } epsil_bare_stage;
 typedef struct epsil_bare_chain_result {
     int stages;
+    int udp;                                      /* 1: the tokens went as UDP datagrams (a route) */
     epsil_bare_result loop;                       /* stage 0's own wake-ups: a bare loop */
     epsil_bare_stage stage[EPSIL_BARE_CHAIN_MAX]; /* index = hops from stage 0 (0: unused) */
 } epsil_bare_chain_result;
-/* 2 <= stages <= EPSIL_BARE_CHAIN_MAX; returns the leader's pid (> 0) or -errno. */
-pid_t epsil_bare_chain_start(double duration_s, int fifo, int cpu, int stages, int *rfd);
+/* Where each stage runs when the tokens cross hosts: stage i in network namespace ns[i] (NULL or
+ * "": the caller's) at IPv4 address addr[i]; stage i sends to stage i + 1 by UDP, so a token
+ * takes the path a DDS sample between those hosts takes (veth, bridge, the receiver's socket
+ * wake-up). */
+typedef struct epsil_bare_route {
+    const char *ns[EPSIL_BARE_CHAIN_MAX];
+    const char *addr[EPSIL_BARE_CHAIN_MAX];
+} epsil_bare_route;
+/* 2 <= stages <= EPSIL_BARE_CHAIN_MAX; route NULL: pipes between the stages, all in the caller's
+ * namespace. Returns the leader's pid (> 0) or -errno. */
+pid_t epsil_bare_chain_start(double duration_s, int fifo, int cpu, int stages, const epsil_bare_route *route, int *rfd);
 /* Stop it (SIGTERM: the counts so far) and read them; 0, or -1 when it failed. */
 int epsil_bare_chain_finish(pid_t pid, int rfd, epsil_bare_chain_result *r);
 /* The miss rate of the stage that many hops down (1 .. stages-1), floored at one miss (a ratio
- * against 0); NAN when there is no such stage. */
+ * against 0); at 0 hops the bare loop's own missed periods; NAN when there is no such stage. */
 double epsil_bare_chain_floor(const epsil_bare_chain_result *r, int hops);
 /* Print the chain's table (per depth: misses, their ratio to loop_floor, the bare loop of the same
  * run, and the token's age p50/p99) and return it as JSON. */
@@ -116,5 +126,17 @@ struct cJSON *epsil_bare_chain_report(FILE *out, const epsil_bare_chain_result *
 /* Hops from rig-sim's publish to the arrival of a topic (t_source_ns is carried along): the depth
  * of the bare chain an input compares with. */
 int epsil_topic_hops(const char *topic);
+
+/* The bare chain of a hosts layout (tools/netns.h, namespaces up): rig-sim → rack-fusion →
+ * vehicle-gateway → shaper → actuator-controller-left → rig-sim on the hosts that run them.
+ * compose 0: a stage per service (6); compose 1: a stage per process, so consecutive services
+ * of one host are one stage (three-hosts.ini: rig → vehicle → rig, 3). Returns the stages. */
+struct epsil_hosts;
+int epsil_bare_route_hosts(const struct epsil_hosts *h, int compose, epsil_bare_route *r);
+/* The stage of that chain an input compares with: wake-ups from rig-sim's tick to the arrival of
+ * topic at service ("actuator-controller/L", as the status names it). h NULL or compose 0:
+ * epsil_topic_hops; composed: the host crossings on the sample's path (0: in rig-sim's own
+ * process, the bare loop itself). */
+int epsil_input_depth(const struct epsil_hosts *h, int compose, const char *topic, const char *service);
 
 #endif

@@ -116,6 +116,11 @@ if _have_stack
             '--compose'],
     depends : [epsil_exe, service_exes['compose']] + _svc_deps,
     suite : ['integration', 'multihost'], timeout : 180, is_parallel : false)
+  # the floor of the layout's round trip: the bare chain by UDP between the namespaces
+  test('netns-bench-floor-hosts', netns_test,
+    args : ['floor', '--epsil', epsil_exe.full_path(), '--hosts', _hosts_ini, '--duration', '3'],
+    depends : [epsil_exe],
+    suite : ['integration', 'multihost'], timeout : 60, is_parallel : false)
   # kill / stop / restart pass at any load seen here: in CI (suite integration); the netem tests
   # stay in suite 'faults' only (by hand): 1 % loss keeps the controllers at 10 at a moderate
   # load (6/6) but not with two other agents saturating both cores (load 9-11: 2 of 3 failed, the

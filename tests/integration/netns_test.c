@@ -10,6 +10,9 @@
  *       ramp the current to zero, the monitor counts the misses, the recorder keeps what it got
  *       and records the gap, the stack recovers (re-arm); for netem loss the bench stays at 10
  *       while the monitor counts the lost samples.
+ *   netns_test floor --epsil PATH --hosts FILE [--duration S]
+ *       epsil bench floor on the layout's route (composed: rig -> vehicle -> rig by UDP): every
+ *       token at every stage, ages growing down the route, no namespace left behind.
  * The bench runs with stale_limit_cycles = 50 and the fixed-step integrator (a shared 2-core VM
  * stalls the 1 kHz chain for tens of ms by itself; the fault under test is the injected one).
  * Exit status 0 pass, 1 fail, 77 skip (not root, no iproute2, binaries missing). */
@@ -140,10 +143,13 @@ static int rt_ok(void)
     return 1;
 }
 
+/* the namespaces' tag before the pid: "" for epsil up, "bf" for epsil bench floor */
+static const char *ns_tag = "";
+
 static int leftovers(pid_t up_pid)
 {
     char pfx[32];
-    snprintf(pfx, sizeof pfx, "epsil-%d-", (int)up_pid);
+    snprintf(pfx, sizeof pfx, "epsil-%s%d-", ns_tag, (int)up_pid);
     DIR *d = opendir("/run/netns");
     if (!d)
         return 0;
@@ -181,8 +187,8 @@ static cJSON *run_up(char *const av[], pid_t *pid_out)
         if (bridge_nf < 0 && access("/proc/sys/net/bridge/bridge-nf-call-iptables", F_OK) == 0) {
             char cmd[160];
             snprintf(cmd, sizeof cmd,
-                     "/usr/sbin/ip netns exec epsil-%d-br cat /proc/sys/net/bridge/bridge-nf-call-iptables 2>/dev/null",
-                     (int)pid);
+                     "/usr/sbin/ip netns exec epsil-%s%d-br cat /proc/sys/net/bridge/bridge-nf-call-iptables 2>/dev/null",
+                     ns_tag, (int)pid);
             FILE *pf = popen(cmd, "r");
             int v = -1;
             if (pf) {
@@ -195,8 +201,8 @@ static cJSON *run_up(char *const av[], pid_t *pid_out)
         nanosleep(&(struct timespec){ 0, 200000000L }, NULL);
     }
     *pid_out = pid;
-    check(WIFEXITED(st) && WEXITSTATUS(st) == 0, "epsil up exited with status %d", WIFEXITED(st) ? WEXITSTATUS(st) : -1);
-    check(leftovers(pid) == 0, "no namespace epsil-%d-* left behind", (int)pid);
+    check(WIFEXITED(st) && WEXITSTATUS(st) == 0, "%s exited with status %d", av[1], WIFEXITED(st) ? WEXITSTATUS(st) : -1);
+    check(leftovers(pid) == 0, "no namespace epsil-%s%d-* left behind", ns_tag, (int)pid);
     const char *json = NULL;
     for (int i = 0; av[i]; i++)
         if (strcmp(av[i], "--json") == 0)
@@ -475,10 +481,52 @@ static int scenario_fault(int argc, char **argv)
     return failures ? 1 : 0;
 }
 
+/* epsil bench floor --hosts FILE --compose: the bare chain on the layout's route (rig -> vehicle
+ * -> rig by UDP between the namespaces) beside the bare loop: every token of stage 0 reaches both
+ * later stages (the bridge loses nothing unloaded, and the stall count is the loop's business),
+ * a token's age only grows down the route and a UDP hop between namespaces takes time, and the
+ * namespaces are gone afterwards. */
+static int scenario_floor(int argc, char **argv)
+{
+    const char *epsil = arg(argc, argv, "--epsil", NULL), *hosts = arg(argc, argv, "--hosts", NULL);
+    const char *dur = arg(argc, argv, "--duration", "3");
+    char json[256];
+    snprintf(json, sizeof json, "/tmp/epsil-netns-floor-%d.json", (int)getpid());
+    ns_tag = "bf";
+    char *av[] = { (char *)epsil, "bench", "floor", "--hosts", (char *)hosts, "--compose", "--duration", (char *)dur,
+                   "--fifo", "10", "--json", json, NULL };
+    pid_t pid;
+    cJSON *root = run_up(av, &pid);
+    unlink(json);
+    const cJSON *runs = obj(root, "runs");
+    check(cJSON_GetArraySize(runs) >= 1, "%d scheduling classes measured", cJSON_GetArraySize(runs));
+    const cJSON *run;
+    cJSON_ArrayForEach(run, runs)
+    {
+        const cJSON *c = obj(run, "bare_chain");
+        const cJSON *tr = obj(c, "transport");
+        check(cJSON_IsString(tr) && strcmp(tr->valuestring, "udp") == 0 && num(c, "stages") == 3,
+              "%s: the chain is 3 stages by UDP (rig -> vehicle -> rig)", cJSON_GetStringValue(obj(run, "scheduling")));
+        double cycles = num(c, "stage0_cycles");
+        double age_prev = 0;
+        const cJSON *d;
+        cJSON_ArrayForEach(d, obj(c, "depths"))
+        {
+            check(cycles > 1000 && num(d, "samples") == cycles, "  hop %.0f: %.0f tokens of stage 0's %.0f cycles",
+                  num(d, "hops"), num(d, "samples"), cycles);
+            check(num(d, "age_p50_us") > age_prev, "  hop %.0f: age p50 %.0f us, after the hop before (%.0f us)",
+                  num(d, "hops"), num(d, "age_p50_us"), age_prev);
+            age_prev = num(d, "age_p50_us");
+        }
+    }
+    cJSON_Delete(root);
+    return failures ? 1 : 0;
+}
+
 int main(int argc, char **argv)
 {
     if (argc < 2) {
-        fprintf(stderr, "usage: netns_test layout|fault ...\n");
+        fprintf(stderr, "usage: netns_test layout|fault|floor ...\n");
         return 2;
     }
     const char *epsil = arg(argc, argv, "--epsil", NULL), *hosts = arg(argc, argv, "--hosts", NULL);
@@ -494,6 +542,8 @@ int main(int argc, char **argv)
         return scenario_layout(argc, argv);
     if (strcmp(argv[1], "fault") == 0)
         return scenario_fault(argc, argv);
+    if (strcmp(argv[1], "floor") == 0)
+        return scenario_floor(argc, argv);
     fprintf(stderr, "netns_test: unknown scenario %s\n", argv[1]);
     return 2;
 }
