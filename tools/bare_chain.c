@@ -120,14 +120,17 @@ static int udp_link(const epsil_bare_route *r, int i, int fd[2])
 }
 
 /* Stage i >= 1: read from in until the stream ends, count, forward to out (-1: the last stage). */
-static void stage_run(int in, int out, epsil_bare_stage *res)
+static void stage_run(int in, int out, int work_us, epsil_bare_stage *res)
 {
     epsil_monitor m;
     epsil_monitor_init(&m);
     epsil_monitor_add(&m, "token", 1000000LL, -1);
     token t;
     while (read_full(in, &t, sizeof t) == 1) {
-        epsil_monitor_arrival(&m, 0, t.seq, t.t_ns, epsil_now_ns());
+        int64_t now = epsil_now_ns();
+        epsil_monitor_arrival(&m, 0, t.seq, t.t_ns, now);
+        for (int64_t until = now + 1000LL * work_us; work_us > 0 && epsil_now_ns() < until;) {
+        }
         if (out >= 0 && write(out, &t, sizeof t) != (ssize_t)sizeof t)
             break;
     }
@@ -172,7 +175,7 @@ pid_t epsil_bare_chain_start(double duration_s, int fifo, int cpu, int stages, c
             }
             close(wfd);
             epsil_rt_setup(fifo, cpu);
-            stage_run(p[i - 1][0], i < stages - 1 ? p[i][1] : -1, &res->stage[i]);
+            stage_run(p[i - 1][0], i < stages - 1 ? p[i][1] : -1, route ? route->work_us : 0, &res->stage[i]);
             _exit(0);
         }
     }

@@ -56,6 +56,7 @@ typedef struct bopts {
     int compose;           /* --compose: the six control services in one epsil-compose process */
     int stages;            /* bench floor: processes in the bare chain */
     const char *hosts;     /* bench floor --hosts: the chain on that layout's namespaces, by UDP */
+    int work_us;           /* bench floor --work-us: each later stage spins that long per token */
 } bopts;
 
 static int parse(int argc, char **argv, bopts *o, double def_duration, const char *what)
@@ -77,7 +78,9 @@ static int parse(int argc, char **argv, bopts *o, double def_duration, const cha
                    "  --hosts FILE: the chain on that layout (deploy/hosts/three-hosts.ini), each stage in the\n"
                    "    network namespace of its service's host, woken by a UDP datagram (needs root; the\n"
                    "    namespaces are made for the run and removed after); --compose: a stage per host's\n"
-                   "    process, as `epsil up --hosts FILE --compose` runs it (rig -> vehicle -> rig)\n");
+                   "    process, as `epsil up --hosts FILE --compose` runs it (rig -> vehicle -> rig);\n"
+                   "    --work-us N: each later stage spins N us per token before it passes it on, as a\n"
+                   "    service computes and sends on the way\n");
             return 1;
         }
         if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
@@ -133,6 +136,13 @@ static int parse(int argc, char **argv, bopts *o, double def_duration, const cha
         else if (strcmp(a, "--run-dir") == 0) o->run_dir = v;
         else if (strcmp(a, "--manoeuvre") == 0) o->manoeuvre = v;
         else if (strcmp(a, "--hosts") == 0 && strcmp(what, "floor") == 0) o->hosts = v;
+        else if (strcmp(a, "--work-us") == 0 && strcmp(what, "floor") == 0) {
+            o->work_us = (int)strtol(v, &end, 10);
+            if (*end || o->work_us < 0 || o->work_us > 900) {
+                fprintf(stderr, "epsil bench floor: --work-us %s: expected 0..900 microseconds\n", v);
+                return 2;
+            }
+        }
         else if (strcmp(a, "--stages") == 0 && strcmp(what, "floor") == 0) {
             o->stages = (int)strtol(v, &end, 10);
             if (*end || o->stages < 2 || o->stages > EPSIL_BARE_CHAIN_MAX) {
@@ -592,8 +602,8 @@ int epsil_bench_floor(int argc, char **argv, FILE *out)
     int prc = parse(argc, argv, &o, 60.0, "floor");
     if (prc)
         return prc == 1 ? 0 : 2;
-    if (o.compose && !o.hosts) {
-        fprintf(stderr, "epsil bench floor: --compose needs --hosts (a stage per host's process)\n");
+    if ((o.compose || o.work_us) && !o.hosts) {
+        fprintf(stderr, "epsil bench floor: %s needs --hosts\n", o.compose ? "--compose" : "--work-us");
         return 2;
     }
     /* --hosts: the layout's namespaces for the run, removed after it, also on SIGINT/SIGTERM */
@@ -618,6 +628,7 @@ int epsil_bench_floor(int argc, char **argv, FILE *out)
             return 1;
         }
         stages = epsil_bare_route_hosts(&h, o.compose, &route);
+        route.work_us = o.work_us;
         if (stages < 2) {
             fprintf(stderr, "epsil bench floor: %s: the chain stays on one host, no route to measure\n", o.hosts);
             epsil_netns_destroy(&h);
@@ -632,6 +643,8 @@ int epsil_bench_floor(int argc, char **argv, FILE *out)
         fprintf(out, "  the chain's stages by UDP on %s%s:", o.hosts, o.compose ? ", a stage per host's process" : "");
         for (int i = 0; i < stages; i++)
             fprintf(out, "%s %s", i ? " ->" : "", route.addr[i]);
+        if (o.work_us)
+            fprintf(out, "; each later stage spins %d us per token", o.work_us);
         fprintf(out, "\n");
     }
     cJSON *root = cJSON_CreateObject();
@@ -639,6 +652,7 @@ int epsil_bench_floor(int argc, char **argv, FILE *out)
     if (o.hosts) {
         cJSON_AddStringToObject(root, "hosts", o.hosts);
         cJSON_AddBoolToObject(root, "compose", o.compose);
+        cJSON_AddNumberToObject(root, "work_us", o.work_us);
     }
     cJSON *arr = cJSON_AddArrayToObject(root, "runs");
     for (int f = 0; f < (fifo_ok ? 2 : 1) && !floor_interrupted; f++)

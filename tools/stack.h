@@ -111,6 +111,8 @@ typedef struct epsil_bare_chain_result {
 typedef struct epsil_bare_route {
     const char *ns[EPSIL_BARE_CHAIN_MAX];
     const char *addr[EPSIL_BARE_CHAIN_MAX];
+    int work_us; /* each later stage spins this long per token before it passes it on (a service's
+                  * compute and sends on the way, as CPU time a stalled vCPU can catch); 0: none */
 } epsil_bare_route;
 /* 2 <= stages <= EPSIL_BARE_CHAIN_MAX; route NULL: pipes between the stages, all in the caller's
  * namespace. Returns the leader's pid (> 0) or -errno. */

@@ -11,8 +11,9 @@
  *       and records the gap, the stack recovers (re-arm); for netem loss the bench stays at 10
  *       while the monitor counts the lost samples.
  *   netns_test floor --epsil PATH --hosts FILE [--duration S]
- *       epsil bench floor on the layout's route (composed: rig -> vehicle -> rig by UDP): every
- *       token at every stage, ages growing down the route, no namespace left behind.
+ *       epsil bench floor on the layout's route (composed: rig -> vehicle -> rig by UDP, the vehicle
+ *       stage spinning 200 us a token): every token at every stage, ages growing down the route by
+ *       at least the spin, no namespace left behind.
  * The bench runs with stale_limit_cycles = 50 and the fixed-step integrator (a shared 2-core VM
  * stalls the 1 kHz chain for tens of ms by itself; the fault under test is the injected one).
  * Exit status 0 pass, 1 fail, 77 skip (not root, no iproute2, binaries missing). */
@@ -493,8 +494,9 @@ static int scenario_floor(int argc, char **argv)
     char json[256];
     snprintf(json, sizeof json, "/tmp/epsil-netns-floor-%d.json", (int)getpid());
     ns_tag = "bf";
+    /* the vehicle stage spins 200 us per token, as the vehicle host's services compute and send */
     char *av[] = { (char *)epsil, "bench", "floor", "--hosts", (char *)hosts, "--compose", "--duration", (char *)dur,
-                   "--fifo", "10", "--json", json, NULL };
+                   "--fifo", "10", "--work-us", "200", "--json", json, NULL };
     pid_t pid;
     cJSON *root = run_up(av, &pid);
     unlink(json);
@@ -514,8 +516,12 @@ static int scenario_floor(int argc, char **argv)
         {
             check(cycles > 1000 && num(d, "samples") == cycles, "  hop %.0f: %.0f tokens of stage 0's %.0f cycles",
                   num(d, "hops"), num(d, "samples"), cycles);
-            check(num(d, "age_p50_us") > age_prev, "  hop %.0f: age p50 %.0f us, after the hop before (%.0f us)",
-                  num(d, "hops"), num(d, "age_p50_us"), age_prev);
+            /* a token leaves stage 1 at least 200 us after it came (its spin): every age at stage 2
+             * is the one at stage 1 + 200 us or more, so is the median, to within the
+             * histogram's bin (under 10 %) */
+            double least = num(d, "hops") >= 2 ? 0.9 * (age_prev + 200.0) : age_prev;
+            check(num(d, "age_p50_us") > least, "  hop %.0f: age p50 %.0f us, after the hop before (%.0f us%s)",
+                  num(d, "hops"), num(d, "age_p50_us"), age_prev, num(d, "hops") >= 2 ? " + 200 us of spin" : "");
             age_prev = num(d, "age_p50_us");
         }
     }
