@@ -670,42 +670,29 @@ static pid_t start_child(up_run *u, int i, int restart)
         av[n++] = rec_prio;
     }
     const int composite = o->compose && c->leader == i && i != SVC_RECORDER;
-    av[n++] = composite ? u->compose_exe : c->exe;
-    av[n++] = "--profile";
-    av[n++] = (char *)o->profile_name;
-    av[n++] = "--domain";
-    av[n++] = u->dom;
-    if (o->config) {
-        av[n++] = "--config";
-        av[n++] = (char *)o->config;
-    }
-    if (o->rt_priority && i != SVC_RECORDER) {
-        av[n++] = "--rt-priority";
-        av[n++] = (char *)o->rt_priority;
-    }
-    if (o->cpu && i != SVC_RECORDER) {
-        av[n++] = "--cpu";
-        av[n++] = (char *)o->cpu;
-    }
-    if (!composite && (i == SVC_CTL_L || i == SVC_CTL_R)) {
-        av[n++] = "--side";
-        av[n++] = i == SVC_CTL_L ? "left" : "right";
-    }
-    if (i == SVC_GATEWAY || (composite && u->ch[SVC_GATEWAY].leader == i)) {
-        av[n++] = "--manoeuvre";
-        av[n++] = (char *)o->manoeuvre;
-        av[n++] = "--duration";
-        av[n++] = u->dur;
-    }
+    const int control = i != SVC_RECORDER;
+    const int runs_gateway = i == SVC_GATEWAY || (composite && u->ch[SVC_GATEWAY].leader == i);
+    epsil_svc_cmd cmd = {
+        .exe = composite ? u->compose_exe : c->exe,
+        .profile = o->profile_name,
+        .domain = u->dom,
+        .config = o->config,
+        .rt_priority = control ? o->rt_priority : NULL,
+        .cpu = control ? o->cpu : NULL,
+        .side = composite ? NULL : i == SVC_CTL_L ? "left" : i == SVC_CTL_R ? "right" : NULL,
+        .manoeuvre = runs_gateway ? o->manoeuvre : NULL,
+        .duration = runs_gateway ? u->dur : NULL,
+        .out = i == SVC_RECORDER ? u->rec_path : NULL,
+    };
     if (composite) /* the services it hosts (epsil-compose starts rig-sim, the clock master, last) */
         for (int j = 0; j < SVC_RECORDER; j++)
             if (u->ch[j].present && u->ch[j].leader == i)
-                av[n++] = (char *)svc_host_name[j];
-    if (i == SVC_RECORDER) {
-        av[n++] = "--out";
-        av[n++] = u->rec_path;
+                cmd.hosted[cmd.n_hosted++] = svc_host_name[j];
+    if (epsil_svc_cmd_argv(&cmd, av, n, (int)(sizeof av / sizeof av[0])) < 0) {
+        fprintf(stderr, "epsil up: %s: command line too long\n", c->label);
+        errno = E2BIG;
+        return -1;
     }
-    av[n] = NULL;
     char log[PATH_MAX + 64];
     snprintf(log, sizeof log, "%s/%s.log", u->run_dir, c->label);
     if (restart) {

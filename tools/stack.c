@@ -84,6 +84,32 @@ pid_t epsil_stack_spawn(char *const argv[], const char *log, const char *env_nam
     _exit(127);
 }
 
+int epsil_svc_cmd_argv(const epsil_svc_cmd *c, char **av, int n, int max)
+{
+    const char *opt[][2] = {
+        { "--profile", c->profile }, { "--domain", c->domain },       { "--config", c->config },
+        { "--rt-priority", c->rt_priority }, { "--cpu", c->cpu },     { "--side", c->side },
+        { "--manoeuvre", c->manoeuvre }, { "--duration", c->duration }, { "--out", c->out },
+    };
+    int need = 1 + (c->lockstep ? 1 : 0) + c->n_hosted + 1;
+    for (size_t i = 0; i < sizeof opt / sizeof opt[0]; i++)
+        need += opt[i][1] ? 2 : 0;
+    if (n < 0 || c->n_hosted < 0 || c->n_hosted > (int)(sizeof c->hosted / sizeof c->hosted[0]) || n + need > max)
+        return -E2BIG;
+    av[n++] = (char *)c->exe;
+    for (size_t i = 0; i < sizeof opt / sizeof opt[0]; i++)
+        if (opt[i][1]) {
+            av[n++] = (char *)opt[i][0];
+            av[n++] = (char *)opt[i][1];
+        }
+    if (c->lockstep)
+        av[n++] = "--lockstep";
+    for (int i = 0; i < c->n_hosted; i++)
+        av[n++] = (char *)c->hosted[i];
+    av[n] = NULL;
+    return n;
+}
+
 static int find_services_dir(char *out, size_t n)
 {
     const char *env = getenv("EPSIL_SERVICES_DIR");
@@ -257,51 +283,28 @@ int epsil_stack_start(const epsil_stack_opts *o, epsil_stack **out, epsil_error 
     for (int i = 0; i < ST_N; i++) {
         if (!st->ch[i].present || (o->compose && i < ST_RECORDER))
             continue;
-        char *av[32];
-        int n = 0;
-        av[n++] = st->ch[i].exe;
-        av[n++] = "--profile";
-        av[n++] = (char *)st->o.profile;
-        av[n++] = "--domain";
-        av[n++] = dom;
-        if (o->config) {
-            av[n++] = "--config";
-            av[n++] = (char *)o->config;
-        }
-        if (i != ST_RECORDER) {
-            if (o->rt_priority > 0) {
-                av[n++] = "--rt-priority";
-                av[n++] = prio;
-            }
-            if (o->lockstep)
-                av[n++] = "--lockstep";
-            if (o->cpu) {
-                av[n++] = "--cpu";
-                av[n++] = (char *)o->cpu;
-            }
-        }
-        if (i == ST_CTL_L || i == ST_CTL_R) {
-            av[n++] = "--side";
-            av[n++] = i == ST_CTL_L ? "left" : "right";
-        }
-        if (i == ST_GATEWAY || i == ST_COMPOSE) {
-            if (o->manoeuvre) {
-                av[n++] = "--manoeuvre";
-                av[n++] = (char *)o->manoeuvre;
-            }
-            if (o->duration_s > 0) {
-                av[n++] = "--duration";
-                av[n++] = dur;
-            }
-        }
-        if (i == ST_RECORDER) {
-            av[n++] = "--out";
-            av[n++] = (char *)o->record;
-        }
+        const int control = i != ST_RECORDER;
+        epsil_svc_cmd c = {
+            .exe = st->ch[i].exe,
+            .profile = st->o.profile,
+            .domain = dom,
+            .config = o->config,
+            .rt_priority = control && o->rt_priority > 0 ? prio : NULL,
+            .lockstep = control && o->lockstep,
+            .cpu = control ? o->cpu : NULL,
+            .side = i == ST_CTL_L ? "left" : i == ST_CTL_R ? "right" : NULL,
+            .manoeuvre = i == ST_GATEWAY || i == ST_COMPOSE ? o->manoeuvre : NULL,
+            .duration = (i == ST_GATEWAY || i == ST_COMPOSE) && o->duration_s > 0 ? dur : NULL,
+            .out = i == ST_RECORDER ? o->record : NULL,
+        };
         if (i == ST_COMPOSE)
             for (int k = ST_RIG; k < ST_RECORDER; k++)
-                av[n++] = (char *)spec[k].label;
-        av[n] = NULL;
+                c.hosted[c.n_hosted++] = spec[k].label;
+        char *av[32];
+        if (epsil_svc_cmd_argv(&c, av, 0, 32) < 0) {
+            rc = epsil_fail(err, -E2BIG, "%s: command line too long", spec[i].label);
+            goto fail;
+        }
         char log[PATH_MAX + 64];
         snprintf(log, sizeof log, "%s/%s.log", st->run_dir, spec[i].label);
         unlink(log);

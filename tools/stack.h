@@ -61,6 +61,26 @@ int epsil_mkdir_p(const char *path);
  * (e.g. CYCLONEDDS_URI); append: add to the log (a restart) instead of truncating it. */
 pid_t epsil_stack_spawn(char *const argv[], const char *log, const char *env_name, const char *env_value, int append);
 
+/* A service's command line, as both launchers (this one and `epsil up`) start it: every string
+ * is used as given (NULL or 0: the option is not passed). */
+typedef struct epsil_svc_cmd {
+    const char *exe;               /* the service's executable, or epsil-compose */
+    const char *profile, *domain;  /* --profile, --domain (always) */
+    const char *config;            /* --config */
+    const char *rt_priority;       /* --rt-priority */
+    int lockstep;                  /* --lockstep */
+    const char *cpu;               /* --cpu */
+    const char *side;              /* a controller's --side left|right */
+    const char *manoeuvre;         /* the gateway's (or its process's) --manoeuvre */
+    const char *duration;          /* and --duration */
+    const char *out;               /* the recorder's --out */
+    const char *hosted[8];         /* epsil-compose: the services it runs, in order */
+    int n_hosted;
+} epsil_svc_cmd;
+/* Append c's argument vector to av[n ..] and terminate it with NULL; av holds max entries.
+ * Returns the index of the NULL (the new n), or -E2BIG when it does not fit. */
+int epsil_svc_cmd_argv(const epsil_svc_cmd *c, char **av, int n, int max);
+
 /* End child pid: send sig (0: none, it is ending by itself), wait up to timeout_ns, then
  * SIGKILL. Returns 1 when it exited within the time, 0 when it had to be killed; *status
  * (may be NULL) is its wait status. */
