@@ -89,6 +89,8 @@ static int udp_link(const epsil_bare_route *r, int i, int fd[2])
         if (ns && *ns && epsil_netns_enter(ns, &saved, &err) < 0) {
             fprintf(stderr, "bare chain: stage %d: %s\n", i + k, err.msg);
             epsil_netns_leave(&saved);
+            if (fd[0] >= 0)
+                close(fd[0]);
             return err.code;
         }
         int s = socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
@@ -283,19 +285,6 @@ cJSON *epsil_bare_chain_report(FILE *out, const epsil_bare_chain_result *c, doub
     return j;
 }
 
-/* Hops from rig-sim's publish to the arrival of a topic (t_source_ns is carried along). */
-int epsil_topic_hops(const char *topic)
-{
-    static const struct { const char *prefix; int hops; } t[] = {
-        { "RigSensors", 1 },   { "ActuatorFeedback", 1 }, { "RackState", 2 }, { "TieRodTarget", 3 },
-        { "DriverCommand", 3 }, { "VehicleState", 3 },     { "TieRodCommand", 4 }, { "ActuatorCommand", 5 },
-    };
-    for (size_t i = 0; i < sizeof t / sizeof t[0]; i++)
-        if (strncmp(topic, t[i].prefix, strlen(t[i].prefix)) == 0)
-            return t[i].hops;
-    return 1;
-}
-
 /* The chain's services in order, as the hosts file names them; the last is rig-sim again. */
 static const char *const chain_svc[] = { "rig-sim", "rack-fusion", "vehicle-gateway", "shaper",
                                          "actuator-controller-left", "rig-sim" };
@@ -330,6 +319,13 @@ static int writer_pos(const char *topic)
         if (strncmp(topic, t[i].prefix, strlen(t[i].prefix)) == 0)
             return t[i].pos;
     return 0;
+}
+
+/* Hops from rig-sim's publish to the arrival of a topic (t_source_ns is carried along): one past
+ * its writer, a process of its own. */
+int epsil_topic_hops(const char *topic)
+{
+    return writer_pos(topic) + 1;
 }
 
 int epsil_input_depth(const epsil_hosts *h, int compose, const char *topic, const char *service)
