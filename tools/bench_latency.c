@@ -70,7 +70,7 @@ static int parse(int argc, char **argv, bopts *o, double def_duration, const cha
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if ((strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) && strcmp(what, "floor") == 0) {
             printf("usage: epsil bench floor [--duration S] [--fifo PRIO] [--cpu N] [--stages N] [--json FILE]\n"
-                   "                         [--hosts FILE [--compose]]\n"
+                   "                         [--hosts FILE [--compose] [--work-us N]]\n"
                    "  a bare 1 kHz clock_nanosleep loop and, at the same time, a bare chain of N processes (default\n"
                    "  6, as rig-sim -> rack-fusion -> vehicle-gateway -> shaper -> controller -> rig-sim), each\n"
                    "  woken by a pipe write of the one before: the miss rate at each depth against the loop's.\n"
