@@ -1484,6 +1484,9 @@ int epsil_cmd_up(int argc, char **argv)
                  * namespaces (a stage per process: per host with --compose) */
                 epsil_bare_route rt;
                 int stages = o.hosts ? epsil_bare_route_hosts(&u->hosts, o.compose, &rt) : 6;
+                if (stages < 2)
+                    fprintf(stderr, "epsil up: --floor-chain: %s runs the whole chain in one process: no bare chain\n",
+                            o.hosts);
                 chain_pid = stages < 2 ? -EINVAL : epsil_bare_chain_start(duration, fifo, cpu, stages, o.hosts ? &rt : NULL, &chain_fd);
             }
         }
