@@ -59,6 +59,28 @@ static const char *arg(int argc, char **argv, const char *name, const char *def)
     return def;
 }
 
+/* A restarted service that cannot register with RouDi (seen about 2 in 32 runs: RouDi stops
+ * reading its socket after cleaning up the SIGKILLed gateway; docs/faults.md): print RouDi's
+ * threads, where each waits and, with gdb, their stacks, so that the failure explains itself. */
+static void dump_roudi(void)
+{
+    const char *cmd =
+        "for p in $(pgrep -x iox-roudi); do echo \"iox-roudi $p:\"; "
+        "for t in /proc/$p/task/*; do echo \"  $(cat $t/comm) state $(cut -d' ' -f3 $t/stat) wchan $(cat $t/wchan)\"; done; "
+        "[ -x /usr/bin/gdb ] && timeout 20 /usr/bin/gdb -p $p -batch -ex 'thread apply all bt 20' 2>/dev/null "
+        "| grep -E '^(Thread|#)' | head -80; done";
+    printf("RouDi at the failure:\n");
+    fflush(stdout);
+    FILE *f = popen(cmd, "r");
+    if (!f)
+        return;
+    char line[512];
+    while (fgets(line, sizeof line, f))
+        fputs(line, stdout);
+    pclose(f);
+    fflush(stdout);
+}
+
 static pid_t spawn(char *const av[], const char *log)
 {
     pid_t pid = fork();
@@ -585,6 +607,8 @@ static int scenario_kill(int argc, char **argv)
         back = status(s, GATEWAY) && status_rx(s, GATEWAY) > t_restart && status(s, GATEWAY)->uptime_s < 100;
     }
     check(back, "vehicle-gateway restarted and reporting");
+    if (!back && strcmp(s->profile, "shm") == 0)
+        dump_roudi();
     check(arm_until_active(s, 30.0), "both controllers re-armed to state 10 after the restart");
     /* the recorder noted the gateway's silence as a gap in TieRodTarget's seq (the gateway
      * numbers its samples by the rig's cycle, so a restart continues at the cycle it joins): at
