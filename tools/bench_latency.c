@@ -57,6 +57,7 @@ typedef struct bopts {
     int stages;            /* bench floor: processes in the bare chain */
     const char *hosts;     /* bench floor --hosts: the chain on that layout's namespaces, by UDP */
     int work_us;           /* bench floor --work-us: each later stage spins that long per token */
+    int stages_given;      /* bench floor: --stages on the command line */
 } bopts;
 
 static int parse(int argc, char **argv, bopts *o, double def_duration, const char *what)
@@ -145,6 +146,7 @@ static int parse(int argc, char **argv, bopts *o, double def_duration, const cha
         }
         else if (strcmp(a, "--stages") == 0 && strcmp(what, "floor") == 0) {
             o->stages = (int)strtol(v, &end, 10);
+            o->stages_given = 1;
             if (*end || o->stages < 2 || o->stages > EPSIL_BARE_CHAIN_MAX) {
                 fprintf(stderr, "epsil bench floor: --stages %s: expected 2..%d processes\n", v, EPSIL_BARE_CHAIN_MAX);
                 return 2;
@@ -602,6 +604,11 @@ int epsil_bench_floor(int argc, char **argv, FILE *out)
     int prc = parse(argc, argv, &o, 60.0, "floor");
     if (prc)
         return prc == 1 ? 0 : 2;
+    if (o.hosts && o.stages_given) {
+        fprintf(stderr, "epsil bench floor: --stages with --hosts: the layout gives the stages (a service or, with "
+                        "--compose, a host's process each)\n");
+        return 2;
+    }
     if ((o.compose || o.work_us) && !o.hosts) {
         fprintf(stderr, "epsil bench floor: %s needs --hosts\n", o.compose ? "--compose" : "--work-us");
         return 2;
