@@ -1,10 +1,16 @@
 #include "dds/profile.h"
 
+#include "core/log.h"
+
 #include <errno.h>
+#include <poll.h>
+#include <pthread.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/socket.h>
+#include <sys/eventfd.h>
 #include <sys/stat.h>
 #include <sys/un.h>
 #include <unistd.h>
@@ -150,6 +156,25 @@ int epsil_roudi_running(void)
     return ok && access("/dev/shm/iceoryx_mgmt", F_OK) == 0;
 }
 
+/* Warns once if the participant is not created within EPSIL_ROUDI_ANSWER_MS. A RouDi that
+ * stopped taking registrations after it removed a SIGKILLed client is a known iceoryx 2.0
+ * deadlock (eclipse-iceoryx/iceoryx #1546, #1711: its clean-up waits on a lock in shared memory
+ * that the killed publisher held), and only a restart of RouDi and its clients ends it. */
+#define EPSIL_ROUDI_ANSWER_MS 5000
+static void *registration_watch(void *arg)
+{
+    struct pollfd pf = { .fd = *(const int *)arg, .events = POLLIN };
+    int r;
+    while ((r = poll(&pf, 1, EPSIL_ROUDI_ANSWER_MS)) < 0 && errno == EINTR) {
+    }
+    if (r == 0)
+        epsil_warn("dds", "profile shm: RouDi has not taken this process's registration in %d s (iceoryx "
+                   "keeps trying for 60 s). If a shm service was killed, RouDi may be stuck removing it "
+                   "(iceoryx #1546): restart iox-roudi and every shm service on this host (docs/faults.md)",
+                   EPSIL_ROUDI_ANSWER_MS / 1000);
+    return NULL;
+}
+
 dds_entity_t epsil_participant_create(epsil_profile p, int domain, epsil_error *err)
 {
     return epsil_participant_create_xml(p, domain, NULL, err);
@@ -166,7 +191,22 @@ dds_entity_t epsil_participant_create_xml(epsil_profile p, int domain, const cha
         return epsil_fail(err, -EHOSTDOWN, "profile shm: iceoryx RouDi is not running (no %s socket or "
                           "/dev/shm/iceoryx_mgmt); start iox-roudi first (epsil up does) or use --profile net",
                           EPSIL_ROUDI_SOCKET);
+    /* under shm the first participant of a process registers with RouDi, and iceoryx keeps
+     * trying for 60 s without a word when RouDi does not answer */
+    int watch = p == EPSIL_PROFILE_SHM ? eventfd(0, EFD_CLOEXEC) : -1;
+    pthread_t watcher;
+    if (watch >= 0 && pthread_create(&watcher, NULL, registration_watch, &watch) != 0) {
+        close(watch);
+        watch = -1;
+    }
     dds_entity_t pp = dds_create_participant((dds_domainid_t)domain, NULL, NULL);
+    if (watch >= 0) {
+        uint64_t one = 1;
+        ssize_t w = write(watch, &one, sizeof one); /* (fails only on a counter overflow) */
+        (void)w;
+        pthread_join(watcher, NULL);
+        close(watch);
+    }
     if (pp < 0)
         return epsil_fail(err, -EIO, "dds_create_participant(domain %d, %s): %s (CYCLONEDDS_URI=%s)", domain,
                           epsil_profile_name(p), dds_strretcode(pp), getenv("CYCLONEDDS_URI"));

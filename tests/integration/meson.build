@@ -55,6 +55,13 @@ if _have_stack
       # two other agents building on this 2-core VM); the recorder runs with them
       suite : 'integration', timeout : 180, is_parallel : false)
   endforeach
+  # the recovery when RouDi stops taking registrations after the kill (iceoryx #1546, about 1
+  # run in 16 of the test above): RouDi is stopped at the restart, the test must restart RouDi
+  # and every service and re-arm
+  test('stack-kill-gateway-shm-roudi-stuck', stack_test,
+    args : ['kill-gateway', '--services', _svc_dir, '--profile', 'shm', '--domain', '65'],
+    env : ['EPSIL_IT_STOP_ROUDI=1'], depends : _svc_deps,
+    suite : 'integration', timeout : 180, is_parallel : false)
 endif
 
 # security (pure DDS, helper H): the net-secure profile keeps unauthenticated, unpermitted and

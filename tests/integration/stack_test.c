@@ -59,17 +59,20 @@ static const char *arg(int argc, char **argv, const char *name, const char *def)
     return def;
 }
 
-/* A restarted service that cannot register with RouDi (seen about 2 in 32 runs: RouDi stops
- * reading its socket after cleaning up the SIGKILLed gateway; docs/faults.md): print RouDi's
- * threads, where each waits and, with gdb, their stacks, so that the failure explains itself. */
-static void dump_roudi(void)
+/* Print the threads of the processes that `pids` (a shell word list, e.g. "$(pgrep -x
+ * iox-roudi)") names, where each waits and, with gdb, their stacks, so that a hang explains
+ * itself: RouDi when a restarted service cannot register (docs/faults.md), a service that never
+ * became ready. */
+static void dump_threads(const char *what, const char *pids)
 {
-    const char *cmd =
-        "for p in $(pgrep -x iox-roudi); do echo \"iox-roudi $p:\"; "
-        "for t in /proc/$p/task/*; do echo \"  $(cat $t/comm) state $(cut -d' ' -f3 $t/stat) wchan $(cat $t/wchan)\"; done; "
-        "[ -x /usr/bin/gdb ] && timeout 20 /usr/bin/gdb -p $p -batch -ex 'thread apply all bt 20' 2>/dev/null "
-        "| grep -E '^(Thread|#)' | head -80; done";
-    printf("RouDi at the failure:\n");
+    char cmd[1200];
+    snprintf(cmd, sizeof cmd,
+             "for p in %s; do echo \"%s $p:\"; "
+             "for t in /proc/$p/task/*; do echo \"  $(cat $t/comm) state $(cut -d' ' -f3 $t/stat) wchan $(cat $t/wchan)\"; done; "
+             "[ -x /usr/bin/gdb ] && timeout 20 /usr/bin/gdb -p $p -batch -ex 'thread apply all bt 20' 2>/dev/null "
+             "| grep -E '^(Thread|#)' | head -80; done",
+             pids, what);
+    printf("%s at the failure:\n", what);
     fflush(stdout);
     FILE *f = popen(cmd, "r");
     if (!f)
@@ -79,6 +82,11 @@ static void dump_roudi(void)
         fputs(line, stdout);
     pclose(f);
     fflush(stdout);
+}
+
+static void dump_roudi(void)
+{
+    dump_threads("iox-roudi", "$(pgrep -x iox-roudi)");
 }
 
 static pid_t spawn(char *const av[], const char *log)
@@ -435,6 +443,86 @@ static int arm_until_active(stack *s, double timeout_s)
     return 0;
 }
 
+static pid_t start_roudi(const char *tmp)
+{
+    char deploy[512], toml[600], log[400];
+    snprintf(log, sizeof log, "%s/iox-roudi.log", tmp);
+    epsil_deploy_dir(deploy, sizeof deploy, NULL);
+    snprintf(toml, sizeof toml, "%s/roudi.toml", deploy);
+    char *av[] = { "/usr/bin/iox-roudi", "-c", toml, NULL };
+    pid_t pid = spawn(av, log);
+    for (int i = 0; i < 250 && !epsil_roudi_running(); i++)
+        epsil_nap(20000000LL);
+    check(epsil_roudi_running(), "iox-roudi started");
+    return pid;
+}
+
+/* Wait up to timeout_s for a status from every service received after t_ns; name the missing. */
+static int all_ready(stack *s, int64_t t_ns, double timeout_s)
+{
+    int ready = 0;
+    for (int64_t until = epsil_now_ns() + (int64_t)(timeout_s * 1e9); !ready && epsil_now_ns() < until;) {
+        pump(s, 100);
+        ready = 1;
+        for (int i = 0; i < NSVC; i++)
+            if (!status(s, i) || status_rx(s, i) <= t_ns)
+                ready = 0;
+    }
+    for (int i = 0; i < NSVC && !ready; i++)
+        if (!status(s, i) || status_rx(s, i) <= t_ns) {
+            printf("not ready: %s%s\n", svc_dir[i], i == CTL_L ? " left" : i == CTL_R ? " right" : "");
+            char pid[24];
+            snprintf(pid, sizeof pid, "%d", (int)s->pid[i]);
+            if (s->pid[i] > 0)
+                dump_threads(svc_dir[i], pid);
+        }
+    if (!ready && strcmp(s->profile, "shm") == 0)
+        dump_roudi();
+    return ready;
+}
+
+/* RouDi no longer takes registrations: the restarted service's log has our watcher's warning
+ * (dds/profile.c) or iceoryx's own failed sends to RouDi's socket. */
+static int roudi_refuses(const char *log)
+{
+    FILE *f = fopen(log, "r");
+    if (!f)
+        return 0;
+    char line[1024];
+    int hit = 0;
+    while (!hit && fgets(line, sizeof line, f))
+        hit = strstr(line, "RouDi has not taken") ||
+              (strstr(line, "UnixDomainSocket::timedSend") && strstr(line, "Resource temporarily unavailable"));
+    fclose(f);
+    return hit;
+}
+
+/* End every service, also one that hangs on a RouDi that does not answer: SIGTERM, then
+ * SIGKILL what still runs after 5 s. */
+static void end_services(stack *s)
+{
+    for (int i = 0; i < NSVC; i++)
+        if (s->pid[i] > 0)
+            kill(s->pid[i], SIGTERM);
+    for (int t = 0; t <= 100; t++) {
+        int left = 0;
+        for (int i = 0; i < NSVC; i++) {
+            int st;
+            if (s->pid[i] > 0 && waitpid(s->pid[i], &st, WNOHANG) == s->pid[i])
+                s->pid[i] = 0;
+            if (s->pid[i] > 0 && t == 100) {
+                kill(s->pid[i], SIGKILL);
+                waitpid(s->pid[i], &st, 0);
+                s->pid[i] = 0;
+            }
+            left += s->pid[i] > 0;
+        }
+        if (!left)
+            break;
+        epsil_nap(50000000LL);
+    }
+}
+
 static int scenario_kill(int argc, char **argv)
 {
     stack S;
@@ -491,17 +579,8 @@ static int scenario_kill(int argc, char **argv)
     if (epsil_profile_parse(s->profile, &prof, &err) < 0)
         return 2;
     pid_t roudi = 0;
-    if (prof == EPSIL_PROFILE_SHM && !epsil_roudi_running()) {
-        char deploy[512], toml[600], log[400];
-        snprintf(log, sizeof log, "%s/iox-roudi.log", tmp);
-        epsil_deploy_dir(deploy, sizeof deploy, NULL);
-        snprintf(toml, sizeof toml, "%s/roudi.toml", deploy);
-        char *av[] = { "/usr/bin/iox-roudi", "-c", toml, NULL };
-        roudi = spawn(av, log);
-        for (int i = 0; i < 250 && !epsil_roudi_running(); i++)
-            epsil_nap(20000000LL);
-        check(epsil_roudi_running(), "iox-roudi started");
-    }
+    if (prof == EPSIL_PROFILE_SHM && !epsil_roudi_running())
+        roudi = start_roudi(tmp);
     /* the driver talks over UDP (as epsil up does): not a RouDi client, whatever the profile */
     s->pp = epsil_participant_create(EPSIL_PROFILE_NET, atoi(s->domain), &err);
     check(s->pp > 0, "participant (%s)", s->pp > 0 ? "ok" : err.msg);
@@ -517,17 +596,7 @@ static int scenario_kill(int argc, char **argv)
      * than 30 s once (the recorder, RouDi just started) */
     for (int i = 0; i < NSVC; i++)
         start_one(s, i);
-    int ready = 0;
-    for (int t = 0; t < 900 && !ready; t++) {
-        pump(s, 100);
-        ready = 1;
-        for (int i = 0; i < NSVC; i++)
-            if (!status(s, i))
-                ready = 0;
-    }
-    for (int i = 0; i < NSVC && !ready; i++)
-        if (!status(s, i))
-            printf("not ready: %s%s\n", svc_dir[i], i == CTL_L ? " left" : i == CTL_R ? " right" : "");
+    int ready = all_ready(s, 0, 90.0);
     check(ready, "all seven services ready (recorder included)");
     if (!ready)
         goto stop;
@@ -601,14 +670,36 @@ static int scenario_kill(int argc, char **argv)
     uint64_t seq_restart = c_restart ? c_restart->seq : 0; /* rig-sim's cycle at the restart */
     int64_t t_restart = epsil_now_ns();
     start_one(s, GATEWAY);
-    int back = 0;
-    for (int t = 0; t < 150 && !back; t++) {
+    if (getenv("EPSIL_IT_STOP_ROUDI") && roudi > 0) /* the test of the recovery below */
+        kill(roudi, SIGSTOP);
+    int back = 0, refused = 0;
+    for (int t = 0; t < 150 && !back && !refused; t++) {
         pump(s, 100);
         back = status(s, GATEWAY) && status_rx(s, GATEWAY) > t_restart && status(s, GATEWAY)->uptime_s < 100;
+        refused = !back && prof == EPSIL_PROFILE_SHM && roudi_refuses(s->log[GATEWAY]);
     }
-    check(back, "vehicle-gateway restarted and reporting");
-    if (!back && strcmp(s->profile, "shm") == 0)
+    if (refused) {
+        /* RouDi stuck removing the killed gateway (iceoryx #1546, #1711; docs/faults.md): the
+         * recovery is a restart of RouDi and of every service on it, as a bench operator would */
+        printf("RouDi does not take the restarted gateway's registration; restarting RouDi and every service\n");
         dump_roudi();
+        check(roudi > 0, "RouDi is this test's own, so it can restart it (another RouDi ran before the test)");
+        if (roudi <= 0)
+            goto stop;
+        end_services(s);
+        kill(roudi, SIGKILL);
+        waitpid(roudi, NULL, 0);
+        roudi = start_roudi(tmp);
+        t_restart = epsil_now_ns();
+        for (int i = 0; i < NSVC; i++)
+            start_one(s, i);
+        back = all_ready(s, t_restart, 90.0);
+        check(back, "every service restarted on a new RouDi and reporting");
+    } else {
+        check(back, "vehicle-gateway restarted and reporting");
+        if (!back && prof == EPSIL_PROFILE_SHM)
+            dump_roudi();
+    }
     check(arm_until_active(s, 30.0), "both controllers re-armed to state 10 after the restart");
     /* the recorder noted the gateway's silence as a gap in TieRodTarget's seq (the gateway
      * numbers its samples by the rig's cycle, so a restart continues at the cycle it joins): at
@@ -623,9 +714,12 @@ static int scenario_kill(int argc, char **argv)
     for (uint32_t k = 0; rec0 && k < rec0->n_inputs; k++)
         if (strcmp(rec0->inputs[k].topic, "TieRodTarget") == 0)
             gaps_after = rec0->inputs[k].seq_gaps;
-    check(rec0 && down_cycles > 1000.0 && (double)(gaps_after - gaps_before) >= 0.9 * down_cycles,
-          "recorder counted the gateway's silence as a TieRodTarget gap (%llu samples for %.0f rig cycles, %.1f s down)",
-          (unsigned long long)(gaps_after - gaps_before), down_cycles, down_s);
+    if (refused) /* (the recorder that saw the silence was restarted with RouDi before the gap's end) */
+        printf("recorder gap: not checked, the recorder was restarted with RouDi\n");
+    else
+        check(rec0 && down_cycles > 1000.0 && (double)(gaps_after - gaps_before) >= 0.9 * down_cycles,
+              "recorder counted the gateway's silence as a TieRodTarget gap (%llu samples for %.0f rig cycles, %.1f s down)",
+              (unsigned long long)(gaps_after - gaps_before), down_cycles, down_s);
     for (int i = 0; i < NSVC; i++)
         check(alive(s->pid[i]), "%s running at the end", s->exe[i]);
 
