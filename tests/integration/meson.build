@@ -85,6 +85,14 @@ test('executor', test_executor, args : ['--domain', '72'],
   env : ['EPSIL_DEPLOY_DIR=' + (meson.project_source_root() / 'deploy')],
   suite : 'integration', timeout : 60, is_parallel : false)
 
+# Cyclone's threads in a SCHED_FIFO service: all at its class and priority (tev included)
+test_dds_threads = executable('test_dds_threads', 'test_dds_threads.c',
+  include_directories : top_inc,
+  dependencies : [edds_dep, core_dep])
+test('dds-threads', test_dds_threads, args : ['--domain', '79'],
+  env : ['EPSIL_DEPLOY_DIR=' + (meson.project_source_root() / 'deploy')],
+  suite : 'integration', timeout : 30)
+
 # same answer two ways (helper Q, issue item 9): the services with --lockstep over DDS, recorded
 # and exported, against `epsil sim` on the same manoeuvre and seed, cycle by cycle (no tolerance).
 # net always; shm too (it starts iox-roudi itself when none is running).

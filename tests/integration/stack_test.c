@@ -481,20 +481,33 @@ static int all_ready(stack *s, int64_t t_ns, double timeout_s)
     return ready;
 }
 
-/* RouDi no longer takes registrations: the restarted service's log has our watcher's warning
- * (dds/profile.c) or iceoryx's own failed sends to RouDi's socket. */
-static int roudi_refuses(const char *log)
+static long file_size(const char *path)
+{
+    struct stat st;
+    return stat(path, &st) == 0 ? (long)st.st_size : 0;
+}
+
+/* 1 if the log, from offset `from` on, has a line with `needle`. */
+static int log_has(const char *log, long from, const char *needle)
 {
     FILE *f = fopen(log, "r");
     if (!f)
         return 0;
     char line[1024];
     int hit = 0;
-    while (!hit && fgets(line, sizeof line, f))
-        hit = strstr(line, "RouDi has not taken") ||
-              (strstr(line, "UnixDomainSocket::timedSend") && strstr(line, "Resource temporarily unavailable"));
+    if (fseek(f, from, SEEK_SET) == 0)
+        while (!hit && fgets(line, sizeof line, f))
+            hit = strstr(line, needle) != NULL;
     fclose(f);
     return hit;
+}
+
+/* RouDi no longer takes registrations: the restarted service's log, from offset `from` (where
+ * the restart began), has our watcher's warning (dds/profile.c) or iceoryx's own failed sends to
+ * RouDi's socket (timedSend ... EAGAIN). */
+static int roudi_refuses(const char *log, long from)
+{
+    return log_has(log, from, "RouDi has not taken") || log_has(log, from, "UnixDomainSocket::timedSend");
 }
 
 /* End every service, also one that hangs on a RouDi that does not answer: SIGTERM, then
@@ -669,6 +682,7 @@ static int scenario_kill(int argc, char **argv)
     const epsil_ActuatorCommand *c_restart = epsil_input_latest(&s->cmd, 0);
     uint64_t seq_restart = c_restart ? c_restart->seq : 0; /* rig-sim's cycle at the restart */
     int64_t t_restart = epsil_now_ns();
+    long log_from = file_size(s->log[GATEWAY]);
     start_one(s, GATEWAY);
     if (getenv("EPSIL_IT_STOP_ROUDI") && roudi > 0) /* the test of the recovery below */
         kill(roudi, SIGSTOP);
@@ -676,14 +690,18 @@ static int scenario_kill(int argc, char **argv)
     for (int t = 0; t < 150 && !back && !refused; t++) {
         pump(s, 100);
         back = status(s, GATEWAY) && status_rx(s, GATEWAY) > t_restart && status(s, GATEWAY)->uptime_s < 100;
-        refused = !back && prof == EPSIL_PROFILE_SHM && roudi_refuses(s->log[GATEWAY]);
+        refused = !back && prof == EPSIL_PROFILE_SHM && roudi_refuses(s->log[GATEWAY], log_from);
     }
     if (refused) {
         /* RouDi stuck removing the killed gateway (iceoryx #1546, #1711; docs/faults.md): the
          * recovery is a restart of RouDi and of every service on it, as a bench operator would */
         printf("RouDi does not take the restarted gateway's registration; restarting RouDi and every service\n");
+        int named = 0; /* the service itself says what is wrong, 5 s into its registration */
+        for (int t = 0; t < 70 && !(named = log_has(s->log[GATEWAY], log_from, "RouDi has not taken")); t++)
+            pump(s, 100);
+        check(named, "the restarted gateway names the RouDi that does not take its registration");
         dump_roudi();
-        check(roudi > 0, "RouDi is this test's own, so it can restart it (another RouDi ran before the test)");
+        check(roudi > 0, "RouDi is this test's own, so the test may restart it");
         if (roudi <= 0)
             goto stop;
         end_services(s);
