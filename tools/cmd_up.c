@@ -816,6 +816,7 @@ static void floor_report(FILE *f, cJSON *fj, const epsil_status_set *set, pid_t 
     }
     double floor = epsil_bare_floor_rate(&br);
     double worst = 0, worst_rate = 0, worst_chain = 0;
+    double all_missed = 0, all_due = 0; /* every control input together: the run's misses per deadline */
     char worst_in[80] = "", worst_chain_in[80] = "";
     for (int i = 0; i < set->n; i++) {
         const epsil_ServiceStatus *st = &set->st[i];
@@ -825,6 +826,8 @@ static void floor_report(FILE *f, cJSON *fj, const epsil_status_set *set, pid_t 
             const epsil_InputStatus *in = &st->inputs[k];
             double tot = (double)(in->samples + in->deadline_misses);
             double r = tot > 0 ? (double)in->deadline_misses / tot / floor : 0.0;
+            all_missed += (double)in->deadline_misses;
+            all_due += tot;
             if (r > worst) {
                 worst = r;
                 worst_rate = (double)in->deadline_misses / tot;
@@ -849,7 +852,13 @@ static void floor_report(FILE *f, cJSON *fj, const epsil_status_set *set, pid_t 
                "(max %.0f us); worst input %s, %.4f %% of its cycles, at %.2f x that (target <= 1.5)\n",
             (unsigned long long)br.cycles, (unsigned long long)br.late, (unsigned long long)br.missed, 100.0 * floor,
             br.max_late_us, worst_in[0] ? worst_in : "-", 100.0 * worst_rate, worst);
+    double all_rate = all_due > 0 ? all_missed / all_due : 0.0;
+    fprintf(f, "         every control input together: %.0f misses of %.0f deadlines = %.4f %%, %.2f x the loop's "
+               "(the verdict stays with the worst input)\n",
+            all_missed, all_due, 100.0 * all_rate, floor > 0 ? all_rate / floor : 0.0);
     cJSON *b = cJSON_AddObjectToObject(fj, "bare_loop");
+    cJSON_AddNumberToObject(b, "all_inputs_miss_rate", all_rate);
+    cJSON_AddNumberToObject(b, "all_inputs_ratio", floor > 0 ? all_rate / floor : 0.0);
     cJSON_AddNumberToObject(b, "cycles", (double)br.cycles);
     cJSON_AddNumberToObject(b, "late", (double)br.late);
     cJSON_AddNumberToObject(b, "missed_periods", (double)br.missed);

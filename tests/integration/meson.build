@@ -33,11 +33,12 @@ if _have_stack
     suite : 'integration', timeout : 120, is_parallel : false)
   # --compose: the six control services in one epsil-compose process (in-process hops); the
   # same checks (every cycle recorded, 0 < hop <= age), and no service process but it and the
-  # recorder
-  foreach p : [['shm', '73'], ['net', '74']]
+  # recorder; net also with --floor (the bare loop's report: every input together within the
+  # worst)
+  foreach p : [['shm', '73', []], ['net', '74', ['--floor']]]
     test('stack-up-5s-compose-' + p[0], stack_test,
       args : ['up', '--epsil', epsil_exe.full_path(), '--profile', p[0], '--domain', p[1], '--duration', '5',
-              '--compose'],
+              '--compose'] + p[2],
       depends : [epsil_exe, service_exes['compose']] + _svc_deps,
       suite : 'integration', timeout : 120, is_parallel : false)
   endforeach

@@ -191,8 +191,11 @@ static int scenario_up(int argc, char **argv)
     const char *duration = arg(argc, argv, "--duration", "5");
     const char *cpu = arg(argc, argv, "--cpu", NULL);
     int compose = 0; /* --compose: the six control services in one epsil-compose process */
-    for (int i = 2; i < argc; i++)
+    int floor_loop = 0; /* --floor: the bare loop beside the run, and its report */
+    for (int i = 2; i < argc; i++) {
         compose |= strcmp(argv[i], "--compose") == 0;
+        floor_loop |= strcmp(argv[i], "--floor") == 0;
+    }
     if (cpu && strcmp(cpu, "last") == 0) { /* the last CPU: never the only one on a 1-CPU box */
         static char last[16];
         snprintf(last, sizeof last, "%ld", sysconf(_SC_NPROCESSORS_ONLN) - 1);
@@ -210,10 +213,12 @@ static int scenario_up(int argc, char **argv)
     snprintf(rundir, sizeof rundir, "%s/run", dir);
     const char *rt = rt_priority();
     char *av[] = { (char *)epsil, "up", "--profile", (char *)profile, "--domain", (char *)domain, "--duration",
-                   (char *)duration, "--json", json, "--run-dir", rundir, NULL, NULL, NULL, NULL, NULL, NULL };
+                   (char *)duration, "--json", json, "--run-dir", rundir, NULL, NULL, NULL, NULL, NULL, NULL, NULL };
     int an = 12;
     if (compose)
         av[an++] = "--compose";
+    if (floor_loop)
+        av[an++] = "--floor";
     if (cpu) {
         av[an++] = "--cpu";
         av[an++] = (char *)cpu;
@@ -222,9 +227,9 @@ static int scenario_up(int argc, char **argv)
         av[an++] = "--rt-priority";
         av[an++] = (char *)rt;
     }
-    printf("running: %s up --profile %s --domain %s --duration %s --json %s --run-dir %s%s%s%s%s%s\n", epsil,
-           profile, domain, duration, json, rundir, compose ? " --compose" : "", cpu ? " --cpu " : "", cpu ? cpu : "",
-           rt ? " --rt-priority " : "", rt ? rt : "");
+    printf("running: %s up --profile %s --domain %s --duration %s --json %s --run-dir %s%s%s%s%s%s%s\n", epsil,
+           profile, domain, duration, json, rundir, compose ? " --compose" : "", floor_loop ? " --floor" : "",
+           cpu ? " --cpu " : "", cpu ? cpu : "", rt ? " --rt-priority " : "", rt ? rt : "");
     fflush(stdout);
     pid_t pid = fork();
     if (pid == 0) {
@@ -317,6 +322,19 @@ static int scenario_up(int argc, char **argv)
     double rs = rec ? num(rec, "samples") : 0, rg = rec ? num(rec, "gaps") : -1;
     check(rec && rs > 8 * 0.7 * expect && rg >= 0 && rg <= 1e-4 * rs,
           "recording holds every cycle of every topic (%.0f samples, %.0f lost by seq)", rs, rg);
+    if (floor_loop) {
+        /* the bare loop ran the whole run beside it; every input together cannot miss more often
+         * than the worst one, nor by more against the same loop */
+        const cJSON *b = cJSON_GetObjectItemCaseSensitive(root, "bare_loop");
+        double bc = b ? num(b, "cycles") : 0, fr = b ? num(b, "missed_period_rate") : -1;
+        check(b && bc > 0.7 * expect && fr >= 0 && fr < 1, "bare loop beside the run: %.0f cycles, %.4f %% periods missed",
+              bc, 100.0 * fr);
+        double ar = b ? num(b, "all_inputs_miss_rate") : -1, wr = b ? num(b, "worst_miss_rate") : -1;
+        double ax = b ? num(b, "all_inputs_ratio") : -1, wx = b ? num(b, "worst_ratio") : -1;
+        check(ar >= 0 && ar <= wr + 1e-12 && ax >= 0 && ax <= wx + 1e-9,
+              "every input together %.4f %% (%.2f x the loop) within the worst input's %.4f %% (%.2f x)", 100.0 * ar, ax,
+              100.0 * wr, wx);
+    }
     cJSON_Delete(root);
     return failures ? 1 : 0;
 }
