@@ -86,7 +86,7 @@ test('executor', test_executor, args : ['--domain', '72'],
   env : ['EPSIL_DEPLOY_DIR=' + (meson.project_source_root() / 'deploy')],
   suite : 'integration', timeout : 60, is_parallel : false)
 
-# Cyclone's threads in a SCHED_FIFO service: all at its class and priority (tev included)
+# Cyclone's threads in a SCHED_FIFO service: all at its class and priority (tev included, docs/timing.md)
 test_dds_threads = executable('test_dds_threads', 'test_dds_threads.c',
   include_directories : top_inc,
   dependencies : [edds_dep, core_dep])

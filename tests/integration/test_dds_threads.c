@@ -1,11 +1,11 @@
 /* The scheduling of Cyclone's threads in a real-time service: in a process at SCHED_FIFO
  * (--rt-priority), every thread Cyclone starts for a participant inherits the process's class
  * and priority. The receive threads must (a sample is taken and its cycle stepped there); the
- * timed-event thread `tev` (deadline checks, heartbeats, acknowledgements) too: moved to
- * timeshare in a trial (Cyclone's Threads/Thread[@name=tev]/Scheduling), a ten-minute three-host
- * run missed 3.40x the bare loop against 1.99x in the run after it with the build before, and
- * every process took 30-60 % more CPU per cycle (docs/timing.md). This guards that choice: a
- * Threads setting layered into the profile would show here.
+ * timed-event thread `tev` (deadline checks, heartbeats, acknowledgements) too. Moved to
+ * timeshare in a trial (Cyclone's Threads/Thread[@name=tev]/Scheduling), four alternating
+ * ten-minute three-host runs showed no difference beyond the runs' spread (docs/timing.md), so
+ * the simpler setting stays. This guards it: a Threads setting layered into the profile would
+ * show here.
  *
  * Usage: test_dds_threads [--domain N] (EPSIL_DEPLOY_DIR names deploy/). Skips (77) where the
  * process may not use SCHED_FIFO. */
