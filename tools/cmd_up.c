@@ -852,13 +852,13 @@ static void floor_report(FILE *f, cJSON *fj, const epsil_status_set *set, pid_t 
                "(max %.0f us); worst input %s, %.4f %% of its cycles, at %.2f x that (target <= 1.5)\n",
             (unsigned long long)br.cycles, (unsigned long long)br.late, (unsigned long long)br.missed, 100.0 * floor,
             br.max_late_us, worst_in[0] ? worst_in : "-", 100.0 * worst_rate, worst);
-    double all_rate = all_due > 0 ? all_missed / all_due : 0.0;
+    double all_rate = all_due > 0 ? all_missed / all_due : 0.0, all_ratio = floor > 0 ? all_rate / floor : 0.0;
     fprintf(f, "         every control input together: %.0f misses of %.0f deadlines = %.4f %%, %.2f x the loop's "
                "(the verdict stays with the worst input)\n",
-            all_missed, all_due, 100.0 * all_rate, floor > 0 ? all_rate / floor : 0.0);
+            all_missed, all_due, 100.0 * all_rate, all_ratio);
     cJSON *b = cJSON_AddObjectToObject(fj, "bare_loop");
     cJSON_AddNumberToObject(b, "all_inputs_miss_rate", all_rate);
-    cJSON_AddNumberToObject(b, "all_inputs_ratio", floor > 0 ? all_rate / floor : 0.0);
+    cJSON_AddNumberToObject(b, "all_inputs_ratio", all_ratio);
     cJSON_AddNumberToObject(b, "cycles", (double)br.cycles);
     cJSON_AddNumberToObject(b, "late", (double)br.late);
     cJSON_AddNumberToObject(b, "missed_periods", (double)br.missed);
