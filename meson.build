@@ -6,7 +6,6 @@ project('epsil', 'c',
 
 cc = meson.get_compiler('c')
 add_project_arguments('-D_GNU_SOURCE', '-Wno-format-truncation', language : 'c')
-fs = import('fs')
 
 m_dep       = cc.find_library('m')
 thread_dep  = dependency('threads')

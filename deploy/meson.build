@@ -1,3 +1,3 @@
-# Cyclone XML profiles and systemd units are data: installed, not built.
-install_data(run_command('sh', '-c', 'ls *.xml 2>/dev/null || true', check : false).stdout().split(),
+# Cyclone XML profiles are data: installed, not built.
+install_data('cyclonedds-shm.xml', 'cyclonedds-net.xml', 'cyclonedds-net-secure.xml',
   install_dir : get_option('datadir') / 'epsil')

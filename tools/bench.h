@@ -6,11 +6,11 @@
 #include <stdio.h>
 
 int epsil_bench_sim(int argc, char **argv, FILE *out);
-int epsil_bench_integrators(FILE *out) __attribute__((weak));
-int epsil_bench_diagnose(int ncases, FILE *out) __attribute__((weak));
-int epsil_bench_latency(int argc, char **argv, FILE *out) __attribute__((weak));
-int epsil_bench_deadline(int argc, char **argv, FILE *out) __attribute__((weak));
-int epsil_bench_floor(int argc, char **argv, FILE *out) __attribute__((weak));
-int epsil_bench_recorder(int argc, char **argv, FILE *out) __attribute__((weak));
+int epsil_bench_integrators(FILE *out);
+int epsil_bench_diagnose(int ncases, FILE *out);
+int epsil_bench_latency(int argc, char **argv, FILE *out);
+int epsil_bench_deadline(int argc, char **argv, FILE *out);
+int epsil_bench_floor(int argc, char **argv, FILE *out);
+int epsil_bench_recorder(int argc, char **argv, FILE *out);
 
 #endif

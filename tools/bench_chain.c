@@ -105,10 +105,8 @@ int epsil_bench_sim(int argc, char **argv, FILE *out)
         epsil_run_table_free(t);
     }
 
-    if (epsil_bench_integrators) {
-        fprintf(out, "\n== plant integrators: error against work (reference: fixed 0.01 ms) ==\n");
-        if (epsil_bench_integrators(out) < 0)
-            failures++;
-    }
+    fprintf(out, "\n== plant integrators: error against work (reference: fixed 0.01 ms) ==\n");
+    if (epsil_bench_integrators(out) < 0)
+        failures++;
     return failures ? 1 : 0;
 }

@@ -42,10 +42,6 @@ int epsil_cmd_bench(int argc, char **argv)
         }
         rc = 0;
         if (strcmp(level, "actuator") != 0) {
-            if (!epsil_bench_diagnose) {
-                fprintf(stderr, "epsil bench: diagnose benchmark not built\n");
-                return 1;
-            }
             rc = epsil_bench_diagnose(n, stdout);
         }
         if (strcmp(level, "steering") != 0) {
@@ -53,16 +49,16 @@ int epsil_cmd_bench(int argc, char **argv)
             if (rc == 0)
                 rc = ra;
         }
-    } else if (strcmp(name, "latency") == 0 && epsil_bench_latency) {
+    } else if (strcmp(name, "latency") == 0) {
         rc = epsil_bench_latency(argc - 1, argv + 1, stdout);
-    } else if (strcmp(name, "deadline") == 0 && epsil_bench_deadline) {
+    } else if (strcmp(name, "deadline") == 0) {
         rc = epsil_bench_deadline(argc - 1, argv + 1, stdout);
-    } else if (strcmp(name, "floor") == 0 && epsil_bench_floor) {
+    } else if (strcmp(name, "floor") == 0) {
         rc = epsil_bench_floor(argc - 1, argv + 1, stdout);
-    } else if (strcmp(name, "recorder") == 0 && epsil_bench_recorder) {
+    } else if (strcmp(name, "recorder") == 0) {
         rc = epsil_bench_recorder(argc - 1, argv + 1, stdout);
     } else {
-        fprintf(stderr, "epsil bench: unknown or unbuilt benchmark '%s'\n", name);
+        fprintf(stderr, "epsil bench: unknown benchmark '%s'\n", name);
         usage(stderr);
         return 2;
     }

@@ -258,11 +258,8 @@ int epsil_cmd_faults(int argc, char **argv)
         fflush(stdout);
         fflush(stderr);
         pid_t pid = fork();
-        if (pid == 0) {
-            if (!epsil_cmd_up)
-                _exit(1);
+        if (pid == 0)
             _exit(epsil_cmd_up(n, av));
-        }
         int st = 0;
         while (pid > 0 && waitpid(pid, &st, 0) < 0 && errno == EINTR)
             ;

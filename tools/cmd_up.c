@@ -38,11 +38,6 @@
 
 #define TAG "up"
 
-/* optional parts built by others: the tool links without them */
-#pragma weak epsil_gateway_new
-#pragma weak epsil_gateway_free
-#pragma weak epsil_gateway_duration
-
 enum { SVC_RIG, SVC_FUSION, SVC_GATEWAY, SVC_SHAPER, SVC_CTL_L, SVC_CTL_R, SVC_RECORDER, SVC_N };
 
 typedef struct child {
@@ -609,11 +604,9 @@ static int parse(int argc, char **argv, up_opts *o)
     return 0;
 }
 
-/* Manoeuvre duration from the gateway step (weak: 10 s if the gateway code is not linked). */
+/* Manoeuvre duration from the gateway step (10 s for a manoeuvre without an end). */
 static double manoeuvre_duration(const char *config, const char *manoeuvre)
 {
-    if (!epsil_gateway_new || !epsil_gateway_duration || !epsil_gateway_free)
-        return 10.0;
     epsil_params p;
     epsil_error err = { 0 };
     epsil_params_defaults(&p);

@@ -14,7 +14,7 @@ static void usage(FILE *f, const command *cmds, size_t n)
     fprintf(f, "usage: epsil COMMAND [ARGS...]   (epsil COMMAND --help for its options)\n\n"
                "epsil: steering hardware-in-the-loop bench (build %s)\n\ncommands:\n", EPSIL_BUILD_REV);
     for (size_t i = 0; i < n; i++)
-        fprintf(f, "  %-9s %s%s\n", cmds[i].name, cmds[i].help, cmds[i].fn ? "" : " [not built]");
+        fprintf(f, "  %-9s %s\n", cmds[i].name, cmds[i].help);
 }
 
 int epsil_main(int argc, char **argv)
@@ -34,10 +34,6 @@ int epsil_main(int argc, char **argv)
     }
     for (size_t i = 0; i < n; i++) {
         if (strcmp(argv[1], cmds[i].name) == 0) {
-            if (!cmds[i].fn) {
-                fprintf(stderr, "epsil: command '%s' is not built in this version\n", argv[1]);
-                return 1;
-            }
             return cmds[i].fn(argc - 1, argv + 1);
         }
     }

@@ -19,7 +19,7 @@ int epsil_main(int argc, char **argv);
     X(bench,    "benchmarks: sim, latency, deadline, diagnose, recorder") \
     X(params,   "print the parameter table (units, ranges, defaults) or a default file")
 
-#define EPSIL_DECLARE(name, help) int epsil_cmd_##name(int argc, char **argv) __attribute__((weak));
+#define EPSIL_DECLARE(name, help) int epsil_cmd_##name(int argc, char **argv);
 EPSIL_COMMANDS(EPSIL_DECLARE)
 #undef EPSIL_DECLARE
 

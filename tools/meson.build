@@ -1,15 +1,10 @@
 # The `epsil` command: one front-end, one source file per sub-command (cmd_NAME.c).
-tool_candidates = ['epsil.c', 'cmd_sim.c', 'cmd_analyze.c', 'cmd_bench.c', 'cmd_up.c', 'cmd_monitor.c',
+tool_srcs = files(
+  'epsil.c', 'cmd_sim.c', 'cmd_analyze.c', 'cmd_bench.c', 'cmd_up.c', 'cmd_monitor.c',
   'cmd_replay.c', 'cmd_export.c', 'cmd_diagnose.c', 'cmd_ident.c', 'cmd_metrics.c', 'cmd_params.c',
-  'cmd_faults.c', 'lockstep.c', 'stack.c', 'bare_chain.c', 'diagnose.c', 'ident.c', 'metrics.c', 'recording.c',
-  'netns.c', 'simargs.c', 'bench_chain.c', 'bench_sim.c', 'bench_latency.c', 'bench_diagnose.c', 'runread.c', 'generator.c', 'diagnose_actuator.c',
-  'delayq.c']
-tool_srcs = []
-foreach f : tool_candidates
-  if fs.exists(f)
-    tool_srcs += f
-  endif
-endforeach
+  'cmd_faults.c', 'lockstep.c', 'stack.c', 'bare_chain.c', 'diagnose.c', 'ident.c', 'metrics.c',
+  'recording.c', 'netns.c', 'simargs.c', 'bench_chain.c', 'bench_sim.c', 'bench_latency.c',
+  'bench_diagnose.c', 'generator.c', 'diagnose_actuator.c', 'delayq.c')
 tool_step_deps = []
 foreach svc, d : step_libs
   tool_step_deps += d
@@ -23,10 +18,8 @@ epsil_exe = executable('epsil', 'main.c', include_directories : top_inc, depende
   install : true)
 
 # epsil-netdelay: netem's delay/jitter/loss on NFQUEUE for kernels without the netem qdisc
-# (tools/netns.c starts it in a host's namespace). Built only with libnetfilter-queue-dev.
-nfq_dep = dependency('libnetfilter_queue', required : false)
-mnl_dep = dependency('libmnl', required : false)
-if nfq_dep.found() and mnl_dep.found() and fs.exists('netdelay.c')
-  netdelay_exe = executable('epsil-netdelay', 'netdelay.c', 'delayq.c', include_directories : top_inc,
-    dependencies : [core_dep, nfq_dep, mnl_dep, m_dep], install : true)
-endif
+# (tools/netns.c starts it in a host's namespace).
+nfq_dep = dependency('libnetfilter_queue')
+mnl_dep = dependency('libmnl')
+netdelay_exe = executable('epsil-netdelay', 'netdelay.c', 'delayq.c', include_directories : top_inc,
+  dependencies : [core_dep, nfq_dep, mnl_dep, m_dep], install : true)
