@@ -4,10 +4,10 @@
 #include <string.h>
 #include <time.h>
 
-#include "io/analyze.h"
+#include "analysis/analyze.h"
 #include "rig-sim/rig-sim.h"
 #include "tools/bench.h"
-#include "tools/lockstep.h"
+#include "sim/lockstep.h"
 
 static double now_s(void)
 {

@@ -5,7 +5,7 @@
 #include <string.h>
 #include <unistd.h>
 
-#include "io/analyze.h"
+#include "analysis/analyze.h"
 #include "io/runfile.h"
 #include "tools/epsil.h"
 

@@ -14,7 +14,7 @@
 #include "control/feedforward.h"
 #include "io/plot.h"
 #include "io/runfile.h"
-#include "io/stats.h"
+#include "signal/stats.h"
 #include "model/rig.h"
 #include "rig-sim/rig-sim.h"
 #include "tools/epsil.h"

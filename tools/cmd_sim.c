@@ -6,11 +6,11 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "io/analyze.h"
+#include "analysis/analyze.h"
 #include "io/progress.h"
 #include "io/runfile.h"
 #include "tools/epsil.h"
-#include "tools/lockstep.h"
+#include "sim/lockstep.h"
 #include "tools/simargs.h"
 
 static volatile sig_atomic_t interrupted;

@@ -28,7 +28,7 @@
 #include "dds/profile.h"
 #include "dds/service.h"
 #include "dds/status.h"
-#include "io/analyze.h"
+#include "analysis/analyze.h"
 #include "io/progress.h"
 #include "tools/epsil.h"
 #include "tools/stack.h"

@@ -36,7 +36,7 @@
 #include "model/bench.h"
 #include "model/rig.h"
 #include "tools/diagnose.h"
-#include "tools/lockstep.h"
+#include "sim/lockstep.h"
 
 /* ---------- names ---------- */
 

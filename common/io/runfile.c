@@ -1,7 +1,7 @@
 /* Run table in memory, units from names, checks shared by the readers, atomic commit. */
 #include "io/runfile.h"
 #include "io/runfile_priv.h"
-#include "io/stats.h"
+#include "signal/stats.h"
 #include "core/params.h"
 
 #include <ctype.h>

@@ -22,7 +22,7 @@
 #include "recorder/recorder.h"
 #include "recorder/recorder_h5.h"
 #include "rig-sim/rig-sim.h"
-#include "tools/lockstep.h"
+#include "sim/lockstep.h"
 #include "shaper/shaper.h"
 #include "tools/recording.h"
 #include "vehicle-gateway/vehicle-gateway.h"

@@ -14,7 +14,7 @@
 
 #include <cmocka.h>
 
-#include "io/analyze.h"
+#include "analysis/analyze.h"
 #include "io/runfile.h"
 
 static uint64_t rng = 1;

@@ -26,7 +26,7 @@
 #include "io/runfile.h"
 #include "tools/diagnose_actuator.h"
 #include "tools/epsil.h"
-#include "tools/lockstep.h"
+#include "sim/lockstep.h"
 
 static void make(int e0, int e1, unsigned long seed, int manoeuvre, int noise, epsil_dact_gen_run *g)
 {

@@ -30,7 +30,7 @@
 #include "core/params.h"
 #include "io/runfile.h"
 #include "tools/diagnose.h"
-#include "tools/lockstep.h"
+#include "sim/lockstep.h"
 
 /* the real bench: the model file, its EPS as nominal, with one steering parameter changed */
 static void truth_params(epsil_params *p, unsigned seed)

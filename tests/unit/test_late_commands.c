@@ -24,7 +24,7 @@
 #include "core/rng.h"
 #include "rack-fusion/rack-fusion.h"
 #include "rig-sim/rig-sim.h"
-#include "tools/lockstep.h"
+#include "sim/lockstep.h"
 #include "shaper/shaper.h"
 #include "vehicle-gateway/vehicle-gateway.h"
 

@@ -10,8 +10,8 @@
 #include <math.h>
 #include <string.h>
 
-#include "io/analyze.h"
-#include "tools/lockstep.h"
+#include "analysis/analyze.h"
+#include "sim/lockstep.h"
 
 static void weave_tracks(void **state)
 {

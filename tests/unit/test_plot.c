@@ -13,7 +13,7 @@
 #include <cmocka.h>
 
 #include "io/plot.h"
-#include "io/stats.h"
+#include "signal/stats.h"
 
 static char dir[256];
 

@@ -9,7 +9,7 @@
 
 #include <math.h>
 
-#include "tools/lockstep.h"
+#include "sim/lockstep.h"
 
 static epsil_run_table *run(const epsil_params *p, double dur)
 {

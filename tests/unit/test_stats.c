@@ -9,7 +9,7 @@
 
 #include <cmocka.h>
 
-#include "io/stats.h"
+#include "signal/stats.h"
 
 /* xorshift64*: seeded, platform independent */
 static uint64_t rng = 0x9E3779B97F4A7C15ull;

@@ -1,7 +1,7 @@
 /* Force-tracking analysis (thesis 5.1): eq. 19 error, statistics, slopes, plots, JSON. */
-#include "io/analyze.h"
+#include "analysis/analyze.h"
 #include "io/plot.h"
-#include "io/stats.h"
+#include "signal/stats.h"
 
 #include <cjson/cJSON.h>
 #include <errno.h>

@@ -1,6 +1,6 @@
 /* Statistics and signal tools: moments, percentiles, histogram PDF (eq. 20), normal pdf
  * (eq. 21), KDE, regressions, zero-phase Butterworth, derivative, FFT, Welch PSD, xcorr. */
-#include "io/stats.h"
+#include "signal/stats.h"
 
 #include <errno.h>
 #include <math.h>

@@ -1,4 +1,4 @@
-#include "tools/lockstep.h"
+#include "sim/lockstep.h"
 
 #include <math.h>
 #include <stdio.h>
