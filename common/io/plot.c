@@ -435,20 +435,13 @@ static void draw_series(cairo_t *cr, const frame *fr, const series *s)
     }
 }
 
-static void render(const epsil_plot *p, cairo_t *cr)
+/* The frame: data ranges, ticks (with headroom for the legend) and margins. */
+static void layout(const epsil_plot *p, cairo_t *cr, double fs, frame *f, double *xs, double *ys)
 {
     const double W = p->w, H = p->h;
-    double fs = fmin(W, H) / 45.0;
-    fs = fs < 10 ? 10 : fs > 18 ? 18 : fs;
-    cairo_set_source_rgb(cr, 1, 1, 1);
-    cairo_paint(cr);
-    cairo_select_font_face(cr, "DejaVu Sans", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
-    cairo_set_font_size(cr, fs);
-
-    frame f;
-    double xs, ys, dlo, dhi;
+    double dlo, dhi;
     data_range(p, 0, &dlo, &dhi);
-    axis(p->xlo, p->xhi, dlo, dhi, (int)(W / 110), &f.xlo, &f.xhi, &xs);
+    axis(p->xlo, p->xhi, dlo, dhi, (int)(W / 110), &f->xlo, &f->xhi, xs);
     data_range(p, 1, &dlo, &dhi);
     size_t nlab = 0;
     for (size_t i = 0; i < p->ns; i++)
@@ -460,57 +453,163 @@ static void render(const epsil_plot *p, cairo_t *cr)
         if (frac < 0.5)
             dhi += frac / (1.0 - frac) * (dhi - dlo);
     }
-    axis(p->ylo, p->yhi, dlo, dhi, (int)(H / 70), &f.ylo, &f.yhi, &ys);
+    axis(p->ylo, p->yhi, dlo, dhi, (int)(H / 70), &f->ylo, &f->yhi, ys);
 
     /* left margin from the widest y tick label */
     double maxw = 0;
     char buf[64];
-    for (double v = ceil(f.ylo / ys - 1e-9) * ys; v <= f.yhi + 1e-9 * ys; v += ys) {
+    for (double v = ceil(f->ylo / *ys - 1e-9) * *ys; v <= f->yhi + 1e-9 * *ys; v += *ys) {
         cairo_text_extents_t e;
-        tick_label(v, ys, buf, sizeof buf);
+        tick_label(v, *ys, buf, sizeof buf);
         cairo_text_extents(cr, buf, &e);
         maxw = fmax(maxw, e.x_advance);
     }
-    f.x0 = maxw + 2.2 * fs + 12;
-    f.x1 = W - 1.5 * fs;
-    f.y0 = p->title ? 2.6 * fs : 1.2 * fs;
-    f.y1 = H - 3.4 * fs;
+    f->x0 = maxw + 2.2 * fs + 12;
+    f->x1 = W - 1.5 * fs;
+    f->y0 = p->title ? 2.6 * fs : 1.2 * fs;
+    f->y1 = H - 3.4 * fs;
+}
 
-    /* grid and ticks */
+static void draw_grid(cairo_t *cr, const frame *f, double xs, double ys)
+{
+    char buf[64];
     cairo_set_line_width(cr, 1.0);
-    for (double v = ceil(f.xlo / xs - 1e-9) * xs; v <= f.xhi + 1e-9 * xs; v += xs) {
-        double x = round(X(&f, v)) + 0.5;
+    for (double v = ceil(f->xlo / xs - 1e-9) * xs; v <= f->xhi + 1e-9 * xs; v += xs) {
+        double x = round(X(f, v)) + 0.5;
         cairo_set_source_rgb(cr, 0.9, 0.9, 0.9);
-        cairo_move_to(cr, x, f.y0);
-        cairo_line_to(cr, x, f.y1);
+        cairo_move_to(cr, x, f->y0);
+        cairo_line_to(cr, x, f->y1);
         cairo_stroke(cr);
         cairo_set_source_rgb(cr, 0, 0, 0);
-        cairo_move_to(cr, x, f.y1);
-        cairo_line_to(cr, x, f.y1 + 5);
+        cairo_move_to(cr, x, f->y1);
+        cairo_line_to(cr, x, f->y1 + 5);
         cairo_stroke(cr);
         tick_label(v, xs, buf, sizeof buf);
-        text_at(cr, buf, x, f.y1 + 8, 0.5, 0.0);
+        text_at(cr, buf, x, f->y1 + 8, 0.5, 0.0);
     }
-    for (double v = ceil(f.ylo / ys - 1e-9) * ys; v <= f.yhi + 1e-9 * ys; v += ys) {
-        double y = round(Y(&f, v)) + 0.5;
+    for (double v = ceil(f->ylo / ys - 1e-9) * ys; v <= f->yhi + 1e-9 * ys; v += ys) {
+        double y = round(Y(f, v)) + 0.5;
         cairo_set_source_rgb(cr, 0.9, 0.9, 0.9);
-        cairo_move_to(cr, f.x0, y);
-        cairo_line_to(cr, f.x1, y);
+        cairo_move_to(cr, f->x0, y);
+        cairo_line_to(cr, f->x1, y);
         cairo_stroke(cr);
         cairo_set_source_rgb(cr, 0, 0, 0);
-        cairo_move_to(cr, f.x0 - 5, y);
-        cairo_line_to(cr, f.x0, y);
+        cairo_move_to(cr, f->x0 - 5, y);
+        cairo_line_to(cr, f->x0, y);
         cairo_stroke(cr);
         tick_label(v, ys, buf, sizeof buf);
-        text_at(cr, buf, f.x0 - 8, y, 1.0, 0.5);
+        text_at(cr, buf, f->x0 - 8, y, 1.0, 0.5);
     }
     /* zero lines help reading error plots */
     cairo_set_source_rgb(cr, 0.6, 0.6, 0.6);
-    if (f.ylo < 0 && f.yhi > 0) {
-        cairo_move_to(cr, f.x0, round(Y(&f, 0)) + 0.5);
-        cairo_line_to(cr, f.x1, round(Y(&f, 0)) + 0.5);
+    if (f->ylo < 0 && f->yhi > 0) {
+        cairo_move_to(cr, f->x0, round(Y(f, 0)) + 0.5);
+        cairo_line_to(cr, f->x1, round(Y(f, 0)) + 0.5);
         cairo_stroke(cr);
     }
+}
+
+/* Frame, axis labels and title. */
+static void draw_labels(const epsil_plot *p, cairo_t *cr, const frame *f, double fs)
+{
+    cairo_set_source_rgb(cr, 0, 0, 0);
+    cairo_set_line_width(cr, 1.0);
+    cairo_rectangle(cr, round(f->x0) + 0.5, round(f->y0) + 0.5, round(f->x1 - f->x0), round(f->y1 - f->y0));
+    cairo_stroke(cr);
+
+    if (p->xlabel)
+        text_at(cr, p->xlabel, 0.5 * (f->x0 + f->x1), p->h - 0.5 * fs, 0.5, 1.0);
+    if (p->ylabel) {
+        cairo_save(cr);
+        cairo_translate(cr, 0.5 * fs + 2, 0.5 * (f->y0 + f->y1));
+        cairo_rotate(cr, -M_PI / 2);
+        text_at(cr, p->ylabel, 0, 0, 0.5, 0.0);
+        cairo_restore(cr);
+    }
+    if (p->title) {
+        cairo_save(cr);
+        cairo_select_font_face(cr, "DejaVu Sans", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_BOLD);
+        cairo_set_font_size(cr, fs * 1.15);
+        text_at(cr, p->title, 0.5 * (f->x0 + f->x1), 0.6 * fs, 0.5, 0.0);
+        cairo_restore(cr);
+    }
+}
+
+/* One legend entry's swatch at (sx, cy). */
+static void legend_swatch(cairo_t *cr, const series *s, double sx, double cy, double fs)
+{
+    if (s->kind == K_HIST) {
+        set_color(cr, s->color, 0.5);
+        cairo_rectangle(cr, sx, cy - 0.35 * fs, 1.6 * fs, 0.7 * fs);
+        cairo_fill(cr);
+    } else if (s->kind == K_SCATTER) {
+        set_color(cr, s->color, 0.8);
+        cairo_arc(cr, sx + 0.8 * fs, cy, 0.3 * fs, 0, 2 * M_PI);
+        cairo_fill(cr);
+    } else {
+        double dash[] = { 6.0, 4.0 };
+        set_color(cr, s->color, 1.0);
+        if (s->kind == K_FIT && s->color >= 0)
+            cairo_set_source_rgb(cr, 0.6 * palette[s->color][0], 0.6 * palette[s->color][1],
+                                 0.6 * palette[s->color][2]);
+        cairo_set_dash(cr, dash, s->dashed ? 2 : 0, 0);
+        cairo_set_line_width(cr, s->width);
+        cairo_move_to(cr, sx, cy);
+        cairo_line_to(cr, sx + 1.6 * fs, cy);
+        cairo_stroke(cr);
+        cairo_set_dash(cr, NULL, 0, 0);
+    }
+}
+
+/* Legend, top right inside the plot area. */
+static void draw_legend(const epsil_plot *p, cairo_t *cr, const frame *f, double fs)
+{
+    size_t nl = 0;
+    double lw = 0;
+    for (size_t i = 0; i < p->ns; i++) {
+        if (!p->s[i].label)
+            continue;
+        cairo_text_extents_t e;
+        cairo_text_extents(cr, p->s[i].label, &e);
+        lw = fmax(lw, e.x_advance);
+        nl++;
+    }
+    if (!nl)
+        return;
+    double lh = 1.4 * fs, bw = lw + 3.2 * fs, bh = nl * lh + 0.6 * fs;
+    double bx = f->x1 - bw - 8, by = f->y0 + 8;
+    cairo_set_source_rgba(cr, 1, 1, 1, 0.85);
+    cairo_rectangle(cr, bx, by, bw, bh);
+    cairo_fill_preserve(cr);
+    cairo_set_source_rgb(cr, 0.7, 0.7, 0.7);
+    cairo_set_line_width(cr, 1.0);
+    cairo_stroke(cr);
+    size_t j = 0;
+    for (size_t i = 0; i < p->ns; i++) {
+        const series *s = &p->s[i];
+        if (!s->label)
+            continue;
+        double cy = by + 0.3 * fs + (j + 0.5) * lh, sx = bx + 0.5 * fs;
+        legend_swatch(cr, s, sx, cy, fs);
+        cairo_set_source_rgb(cr, 0, 0, 0);
+        text_at(cr, s->label, sx + 2.2 * fs, cy, 0.0, 0.5);
+        j++;
+    }
+}
+
+static void render(const epsil_plot *p, cairo_t *cr)
+{
+    double fs = fmin(p->w, p->h) / 45.0;
+    fs = fs < 10 ? 10 : fs > 18 ? 18 : fs;
+    cairo_set_source_rgb(cr, 1, 1, 1);
+    cairo_paint(cr);
+    cairo_select_font_face(cr, "DejaVu Sans", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
+    cairo_set_font_size(cr, fs);
+
+    frame f;
+    double xs, ys;
+    layout(p, cr, fs, &f, &xs, &ys);
+    draw_grid(cr, &f, xs, ys);
 
     /* series, clipped to the plot area */
     cairo_save(cr);
@@ -526,82 +625,8 @@ static void render(const epsil_plot *p, cairo_t *cr)
     cairo_restore(cr);
     cairo_set_dash(cr, NULL, 0, 0);
 
-    /* frame */
-    cairo_set_source_rgb(cr, 0, 0, 0);
-    cairo_set_line_width(cr, 1.0);
-    cairo_rectangle(cr, round(f.x0) + 0.5, round(f.y0) + 0.5, round(f.x1 - f.x0), round(f.y1 - f.y0));
-    cairo_stroke(cr);
-
-    /* labels */
-    if (p->xlabel)
-        text_at(cr, p->xlabel, 0.5 * (f.x0 + f.x1), H - 0.5 * fs, 0.5, 1.0);
-    if (p->ylabel) {
-        cairo_save(cr);
-        cairo_translate(cr, 0.5 * fs + 2, 0.5 * (f.y0 + f.y1));
-        cairo_rotate(cr, -M_PI / 2);
-        text_at(cr, p->ylabel, 0, 0, 0.5, 0.0);
-        cairo_restore(cr);
-    }
-    if (p->title) {
-        cairo_save(cr);
-        cairo_select_font_face(cr, "DejaVu Sans", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_BOLD);
-        cairo_set_font_size(cr, fs * 1.15);
-        text_at(cr, p->title, 0.5 * (f.x0 + f.x1), 0.6 * fs, 0.5, 0.0);
-        cairo_restore(cr);
-    }
-
-    /* legend, top right inside the plot area */
-    size_t nl = 0;
-    double lw = 0;
-    for (size_t i = 0; i < p->ns; i++) {
-        if (!p->s[i].label)
-            continue;
-        cairo_text_extents_t e;
-        cairo_text_extents(cr, p->s[i].label, &e);
-        lw = fmax(lw, e.x_advance);
-        nl++;
-    }
-    if (nl) {
-        double lh = 1.4 * fs, bw = lw + 3.2 * fs, bh = nl * lh + 0.6 * fs;
-        double bx = f.x1 - bw - 8, by = f.y0 + 8;
-        cairo_set_source_rgba(cr, 1, 1, 1, 0.85);
-        cairo_rectangle(cr, bx, by, bw, bh);
-        cairo_fill_preserve(cr);
-        cairo_set_source_rgb(cr, 0.7, 0.7, 0.7);
-        cairo_set_line_width(cr, 1.0);
-        cairo_stroke(cr);
-        size_t j = 0;
-        for (size_t i = 0; i < p->ns; i++) {
-            const series *s = &p->s[i];
-            if (!s->label)
-                continue;
-            double cy = by + 0.3 * fs + (j + 0.5) * lh, sx = bx + 0.5 * fs;
-            if (s->kind == K_HIST) {
-                set_color(cr, s->color, 0.5);
-                cairo_rectangle(cr, sx, cy - 0.35 * fs, 1.6 * fs, 0.7 * fs);
-                cairo_fill(cr);
-            } else if (s->kind == K_SCATTER) {
-                set_color(cr, s->color, 0.8);
-                cairo_arc(cr, sx + 0.8 * fs, cy, 0.3 * fs, 0, 2 * M_PI);
-                cairo_fill(cr);
-            } else {
-                double dash[] = { 6.0, 4.0 };
-                set_color(cr, s->color, 1.0);
-                if (s->kind == K_FIT && s->color >= 0)
-                    cairo_set_source_rgb(cr, 0.6 * palette[s->color][0], 0.6 * palette[s->color][1],
-                                         0.6 * palette[s->color][2]);
-                cairo_set_dash(cr, dash, s->dashed ? 2 : 0, 0);
-                cairo_set_line_width(cr, s->width);
-                cairo_move_to(cr, sx, cy);
-                cairo_line_to(cr, sx + 1.6 * fs, cy);
-                cairo_stroke(cr);
-                cairo_set_dash(cr, NULL, 0, 0);
-            }
-            cairo_set_source_rgb(cr, 0, 0, 0);
-            text_at(cr, s->label, sx + 2.2 * fs, cy, 0.0, 0.5);
-            j++;
-        }
-    }
+    draw_labels(p, cr, &f, fs);
+    draw_legend(p, cr, &f, fs);
 }
 
 static int ends_with(const char *s, const char *suf)
