@@ -73,6 +73,10 @@ int epsil_params_write_file(const epsil_params *p, const char *path, epsil_error
 /* Help text of every parameter: section, key, default, range, description. */
 void epsil_params_help(FILE *f);
 
+/* The same as markdown, one table per section (key, unit from the key's suffix, default, range,
+ * meaning): the text of docs/parameters.md. Returns 0 or -EIO. */
+int epsil_params_write_markdown(FILE *f);
+
 /* Resolve a data path (e.g. the .tir file): absolute as is, else relative to the source tree
  * (EPSIL_SOURCE_ROOT) unless it exists relative to the working directory. */
 void epsil_resolve_data_path(const char *path, char *out, size_t outlen);

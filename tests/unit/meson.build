@@ -16,3 +16,7 @@ foreach n : lib_tests + tool_tests
     test(n, t, suite : 'unit', timeout : 300, env : test_env)
   endif
 endforeach
+# docs/parameters.md is the output of `epsil params --markdown` and agrees with params.def as text
+test('docs-parameters', find_program('bash'),
+  args : [files('test_docs_parameters.sh'), epsil_exe, meson.project_source_root()],
+  suite : 'unit', timeout : 60)
