@@ -14,3 +14,7 @@ foreach n : lib_tests + tool_tests
     dependencies : n in tool_tests ? [tools_dep, cmocka_dep] : lib_test_deps)
   test(n, t, suite : 'unit', timeout : 300, env : test_env)
 endforeach
+# docs/parameters.md is the output of `epsil params --markdown` and agrees with params.def as text
+test('docs-parameters', find_program('bash'),
+  args : [files('test_docs_parameters.sh'), epsil_exe, meson.project_source_root()],
+  suite : 'unit', timeout : 60)
