@@ -177,8 +177,16 @@ static char *counting_reader(char *str, int num, void *stream)
         const char *q = r;
         while (*q == ' ' || *q == '\t')
             q++;
-        if (*q == '[')
+        if (*q == '[') {
             c->header_line = c->line;
+            /* inih skips a header without its ']' and files the keys under the section before */
+            if (!c->failed && !strchr(q, ']')) {
+                size_t n = strcspn(q, "\r\n");
+                c->failed = 1;
+                epsil_fail(c->err, -EINVAL, "%s:%d: section header '%.*s' has no closing ']'", c->path,
+                           c->line, (int)(n > 64 ? 64 : n), q);
+            }
+        }
     }
     return r;
 }
@@ -189,6 +197,12 @@ static int on_key(void *user, const char *section, const char *name, const char 
     if (c->failed)
         return 0;
     int si = section_index(section);
+    if (si < 0 && !section[0]) {
+        c->failed = 1;
+        epsil_fail(c->err, -EINVAL, "%s:%d: key '%s' before any [section] header", c->path, c->line,
+                   name ? name : "");
+        return 0;
+    }
     if (si < 0) {
         c->failed = 1;
         epsil_fail(c->err, -ENOENT, "%s:%d: unknown section [%s]", c->path, c->header_line, section);

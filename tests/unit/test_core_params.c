@@ -118,6 +118,12 @@ static void bad_inputs(void **state)
     expect_error("[assist]\nTmax_Nm =\n", -EINVAL, ":2:", "no value");
     /* syntax error */
     expect_error("[assist]\nthis is not ini\n", -EINVAL, ":2:", "syntax");
+    /* a header without its ']': named at its own line, not as the keys' "unknown section" */
+    expect_error("[assist\nTmax_Nm = 1\n", -EINVAL, ":1:", "no closing ']'");
+    snprintf(buf, sizeof buf, "%s[steering\nk1_Nm_per_rad = 100\n", assist_ok);
+    expect_error(buf, -EINVAL, ":8:", "'[steering'");
+    /* a key before any section header */
+    expect_error("Tmax_Nm = 1\n[assist]\n", -EINVAL, ":1:", "before any [section]");
     /* duplicate key */
     snprintf(buf, sizeof buf, "%sn = 3\n", assist_ok);
     expect_error(buf, -EINVAL, ":8:", "twice");
