@@ -18,7 +18,7 @@
 #include "model/rig.h"
 #include "rig-sim/rig-sim.h"
 #include "tools/epsil.h"
-#include "tools/ident.h"
+#include "analysis/ident.h"
 
 static inline double sgn(double x) { return (x > 0.0) - (x < 0.0); }
 

@@ -12,7 +12,7 @@
 #include "io/plot.h"
 #include "io/runfile.h"
 #include "tools/epsil.h"
-#include "tools/metrics.h"
+#include "analysis/metrics.h"
 
 static void usage(FILE *f)
 {

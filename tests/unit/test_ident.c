@@ -17,7 +17,7 @@
 #include "core/params.h"
 #include "io/runfile.h"
 #include "tools/epsil.h"
-#include "tools/ident.h"
+#include "analysis/ident.h"
 
 static void assert_rel(double got, double want, double tol)
 {

@@ -14,7 +14,7 @@
 
 #include "io/runfile.h"
 #include "tools/epsil.h"
-#include "tools/metrics.h"
+#include "analysis/metrics.h"
 
 #define G 9.80665
 #define D2R (M_PI / 180.0)

@@ -30,8 +30,8 @@
  *                           enclosed by +-0.2 g (0.4 g / slope)
  *  angle_hysteresis_0g_deg  |difference| of the branches' angles at ay = 0 (ay vs angle loop)
  * A quantity whose window holds fewer than min_points samples on a branch is NaN (valid = 0). */
-#ifndef EPSIL_TOOLS_METRICS_H
-#define EPSIL_TOOLS_METRICS_H
+#ifndef EPSIL_ANALYSIS_METRICS_H
+#define EPSIL_ANALYSIS_METRICS_H
 
 #include <stddef.h>
 

@@ -18,8 +18,8 @@
  *  - eq. 10 (EPS form) fit: a = s(v) sign(th) min(Tmax, Tsat (|th|/th_sat)^n + k |th|),
  *    Tsat = Tmax - k th_sat, s(v) = 1 / (1 + v / v_ref), by Levenberg-Marquardt (numerical
  *    Jacobian, bounds by projection, several starts). */
-#ifndef EPSIL_TOOLS_IDENT_H
-#define EPSIL_TOOLS_IDENT_H
+#ifndef EPSIL_ANALYSIS_IDENT_H
+#define EPSIL_ANALYSIS_IDENT_H
 
 #include <stddef.h>
 

@@ -1,5 +1,5 @@
 /* Identification analyses (thesis 4.2, 3.2.2, 4.4.1). See ident.h. */
-#include "tools/ident.h"
+#include "analysis/ident.h"
 
 #include <math.h>
 #include <stdlib.h>

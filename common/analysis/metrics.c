@@ -1,5 +1,5 @@
 /* On-centre metrics. See metrics.h. */
-#include "tools/metrics.h"
+#include "analysis/metrics.h"
 
 #include <math.h>
 #include <stdlib.h>
