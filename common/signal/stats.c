@@ -469,3 +469,34 @@ int epsil_xcorr_lag(const double *a, const double *b, size_t n, long max_lag, lo
         *corr = bestc;
     return 0;
 }
+
+/* ---- windowed derivative and mean ------------------------------------------------------- */
+
+int epsil_derivative_window(const double *x, const double *t, size_t n, size_t hw, double dt_s,
+                            double *out)
+{
+    if (hw < 1 || (!t && !(dt_s > 0.0)))
+        return -EINVAL;
+    for (size_t i = 0; i < n; i++) {
+        size_t a = i >= hw ? i - hw : 0, b = i + hw < n ? i + hw : n - 1;
+        if (b == a)
+            out[i] = 0.0;
+        else if (t)
+            out[i] = (x[b] - x[a]) / (t[b] - t[a]);
+        else
+            out[i] = (x[b] - x[a]) / ((double)(b - a) * dt_s);
+    }
+    return 0;
+}
+
+int epsil_moving_mean(const double *x, size_t n, size_t hw, double *out)
+{
+    for (size_t i = 0; i < n; i++) {
+        size_t a = i >= hw ? i - hw : 0, b = i + hw < n ? i + hw : n - 1;
+        double sum = 0.0;
+        for (size_t k = a; k <= b; k++)
+            sum += x[k];
+        out[i] = sum / (double)(b - a + 1);
+    }
+    return 0;
+}

@@ -72,4 +72,15 @@ long epsil_welch_psd(const double *x, size_t n, double fs_Hz, size_t nseg, doubl
 int epsil_xcorr_lag(const double *a, const double *b, size_t n, long max_lag, long *lag,
                     double *corr);
 
+/* Centred difference over +-hw samples, shortened to one side at the ends:
+ * out[i] = (x[b] - x[a]) / (t[b] - t[a]) with a = max(0, i - hw), b = min(n - 1, i + hw);
+ * without t (NULL) the time step is dt_s: (x[b] - x[a]) / ((b - a) dt_s); 0 where a == b.
+ * in and out must not alias. -EINVAL unless hw >= 1 and (t or dt_s > 0). */
+int epsil_derivative_window(const double *x, const double *t, size_t n, size_t hw, double dt_s,
+                            double *out);
+
+/* Moving mean over +-hw samples, shortened at the ends: out[i] = mean of x[a..b], a and b as
+ * above. in and out must not alias. */
+int epsil_moving_mean(const double *x, size_t n, size_t hw, double *out);
+
 #endif

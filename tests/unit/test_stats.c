@@ -296,6 +296,55 @@ static void test_percentile_vs_sort(void **state)
     }
 }
 
+/* windowed derivative and moving mean against chords and means of closed-form signals */
+static void test_window_derivative_and_mean(void **state)
+{
+    (void)state;
+    enum { N = 200 };
+    const double dt = 0.01, c = 3.0;
+    const size_t hw = 5;
+    double x[N], t[N], d[N], m[N];
+    for (int i = 0; i < N; i++) {
+        t[i] = i * dt;
+        x[i] = c * t[i] * t[i];
+    }
+    assert_int_equal(epsil_derivative_window(x, NULL, N, hw, dt, d), 0);
+    for (size_t i = 0; i < N; i++) {
+        /* a symmetric chord of c t^2 has slope 2 c t; a shortened one the chord's slope
+         * c (ta + tb) */
+        size_t a = i >= hw ? i - hw : 0, b = i + hw < N ? i + hw : N - 1;
+        double want = c * (a + b) * dt;
+        assert_true(fabs(d[i] - want) < 1e-9);
+        if (i >= hw && i + hw < N)
+            assert_true(fabs(d[i] - 2.0 * c * t[i]) < 1e-9);
+    }
+    /* with a time column: uneven steps, a line is differentiated exactly */
+    for (int i = 0; i < N; i++) {
+        t[i] = i * dt + 0.004 * sin(0.7 * i);
+        x[i] = -2.5 * t[i] + 1.0;
+    }
+    assert_int_equal(epsil_derivative_window(x, t, N, 3, 0.0, d), 0);
+    for (int i = 0; i < N; i++)
+        assert_true(fabs(d[i] + 2.5) < 1e-9);
+    assert_true(epsil_derivative_window(x, NULL, N, 0, dt, d) < 0);
+    assert_true(epsil_derivative_window(x, NULL, N, 2, 0.0, d) < 0);
+    /* one sample: no chord, 0 */
+    assert_int_equal(epsil_derivative_window(x, NULL, 1, 2, dt, d), 0);
+    assert_true(d[0] == 0.0);
+    /* moving mean of a line: the line inside, the mid-point of the shortened window at the ends */
+    for (int i = 0; i < N; i++)
+        x[i] = 0.5 * i - 7.0;
+    assert_int_equal(epsil_moving_mean(x, N, hw, m), 0);
+    for (size_t i = 0; i < N; i++) {
+        size_t a = i >= hw ? i - hw : 0, b = i + hw < N ? i + hw : N - 1;
+        assert_true(fabs(m[i] - 0.5 * (x[a] + x[b])) < 1e-12);
+    }
+    /* hw = 0 is the identity */
+    assert_int_equal(epsil_moving_mean(x, N, 0, m), 0);
+    for (int i = 0; i < N; i++)
+        assert_true(m[i] == x[i]);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -309,6 +358,7 @@ int main(void)
         cmocka_unit_test(test_psd_sine_peak),
         cmocka_unit_test(test_lowpass_and_derivative),
         cmocka_unit_test(test_xcorr_lag),
+        cmocka_unit_test(test_window_derivative_and_mean),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
