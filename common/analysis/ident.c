@@ -1,4 +1,4 @@
-/* Identification analyses (thesis 4.2, 3.2.2, 4.4.1). See ident.h. */
+/* Identification estimators on sampled data (thesis 4.2, 3.2.2, 4.4.1). See ident.h. */
 #include "analysis/ident.h"
 
 #include <math.h>
@@ -6,6 +6,7 @@
 #include <string.h>
 
 #include "control/feedforward.h"
+#include "signal/stats.h"
 
 static inline double sgn(double x) { return (x > 0.0) - (x < 0.0); }
 
@@ -94,24 +95,19 @@ static int ls_solve(const ls_acc *a, double *beta)
 
 /* ------------------------------------------------------------------ eq. 14 */
 
-static int line_fit(const double *x, const double *y, const size_t *idx, size_t m, double *c0, double *c1)
+/* least-squares line y = c0 + c1 x over the samples idx[0..m), gathered into xs, ys */
+static int line_fit(const double *x, const double *y, const size_t *idx, size_t m, double *xs, double *ys,
+                    double *c0, double *c1)
 {
-    double sx = 0, sy = 0, sxx = 0, sxy = 0;
     for (size_t k = 0; k < m; k++) {
-        double xv = x[idx[k]], yv = y[idx[k]];
-        sx += xv;
-        sy += yv;
+        xs[k] = x[idx[k]];
+        ys[k] = y[idx[k]];
     }
-    double mx = sx / (double)m, my = sy / (double)m;
-    for (size_t k = 0; k < m; k++) {
-        double dx = x[idx[k]] - mx, dy = y[idx[k]] - my;
-        sxx += dx * dx;
-        sxy += dx * dy;
-    }
-    if (!(sxx > 0.0))
+    epsil_linfit f;
+    if (epsil_linear_fit(xs, ys, m, &f) < 0)
         return -EINVAL;
-    *c1 = sxy / sxx;
-    *c0 = my - *c1 * mx;
+    *c0 = f.intercept;
+    *c1 = f.slope;
     return 0;
 }
 
@@ -134,9 +130,12 @@ int epsil_ident_triangle_fit(const double *t, const double *v, const double *F, 
     if (vp == 0.0)
         return epsil_fail(err, -EINVAL, "triangle: the speed never leaves zero");
     size_t *i1 = malloc(n * sizeof *i1), *i2 = malloc(n * sizeof *i2);
-    if (!i1 || !i2) {
+    double *xs = malloc(n * sizeof *xs), *ys = malloc(n * sizeof *ys);
+    if (!i1 || !i2 || !xs || !ys) {
         free(i1);
         free(i2);
+        free(xs);
+        free(ys);
         return epsil_fail(err, -ENOMEM, "triangle: out of memory");
     }
     size_t m1 = 0, m2 = 0, above = 0, moving = 0;
@@ -164,8 +163,8 @@ int epsil_ident_triangle_fit(const double *t, const double *v, const double *F, 
         rc = epsil_fail(err, -EINVAL, "triangle: too few samples on a branch (%zu rising, %zu falling)", m1, m2);
         goto out;
     }
-    if (line_fit(t, v, i1, m1, &av1, &a1) < 0 || line_fit(t, v, i2, m2, &av2, &a2) < 0 ||
-        line_fit(t, F, i1, m1, &f01, &f11) < 0 || line_fit(t, F, i2, m2, &f02, &f12) < 0) {
+    if (line_fit(t, v, i1, m1, xs, ys, &av1, &a1) < 0 || line_fit(t, v, i2, m2, xs, ys, &av2, &a2) < 0 ||
+        line_fit(t, F, i1, m1, xs, ys, &f01, &f11) < 0 || line_fit(t, F, i2, m2, xs, ys, &f02, &f12) < 0) {
         rc = epsil_fail(err, -EINVAL, "triangle: degenerate branch (constant time)");
         goto out;
     }
@@ -206,6 +205,8 @@ int epsil_ident_triangle_fit(const double *t, const double *v, const double *F, 
 out:
     free(i1);
     free(i2);
+    free(xs);
+    free(ys);
     return rc;
 }
 

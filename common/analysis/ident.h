@@ -114,7 +114,7 @@ long epsil_ident_direction_average(const double *th, const double *a, const doub
                                    double th_max, size_t nbins, size_t min_per_dir, double *th_c,
                                    double *a_c, size_t cap);
 
-/* ==== procedures on the bench (implemented in cmd_ident.c) ====================================
+/* ==== procedures on the bench (ident_rig.c, ident_procedures.c; analysis: ident_analyze.c) ===
  * The plant is rig-sim (its [truth]-scaled parameters are the real bench's). Inertia, friction and
  * breakaway run on the thesis' fixture: the steering system replaced by a light bar (the two
  * tie-rod ends joined through a 2 kg bar, no assist, no rack friction; the actuators, rockers,
@@ -131,6 +131,8 @@ long epsil_ident_direction_average(const double *th, const double *a, const doub
  * rp (F_left + F_right) - T_tb is binned against T_tb / k1 and averaged over both directions.
  * Every procedure produces a run table in the DESIGN run format plus ident_segment / ident_ramp
  * columns, and the same analysis reads those tables back from files (--recording). */
+#include <stdio.h>
+
 #include "core/params.h"
 #include "io/runfile.h"
 
@@ -138,6 +140,7 @@ long epsil_ident_direction_average(const double *th, const double *a, const doub
 #define EPSIL_IDENT_MAX_TRI 32
 #define EPSIL_IDENT_MAX_BRK 32
 #define EPSIL_IDENT_MAX_CURVE 1024
+#define EPSIL_IDENT_MAX_RECORDINGS 16
 
 enum { EPSIL_IDENT_INERTIA = 1, EPSIL_IDENT_FRICTION = 2, EPSIL_IDENT_BREAKAWAY = 4, EPSIL_IDENT_ASSIST = 8,
        EPSIL_IDENT_ALL = 15 };
@@ -203,5 +206,37 @@ int epsil_ident_bench(const epsil_params *p, const epsil_ident_options *o, epsil
 int epsil_ident_analyze_run(const epsil_run_table *t, const epsil_params *p, const epsil_ident_options *o,
                             epsil_ident_result *res, epsil_error *err);
 void epsil_ident_finish(epsil_ident_result *res);
+
+/* The procedure a run holds: its ident_procedure metadata or, without it, o->procedures when that
+ * names exactly one (EPSIL_IDENT_* bit); -EINVAL (named) otherwise. */
+int epsil_ident_procedure_of(const epsil_run_table *t, const epsil_ident_options *o, epsil_error *err);
+
+/* Read recorded runs (CSV/HDF5, at most EPSIL_IDENT_MAX_RECORDINGS) and analyse them into res
+ * (zeroed first), inertia runs first so that the friction record fit uses the identified mass;
+ * then epsil_ident_finish. */
+int epsil_ident_recordings(const char *const *paths, size_t n, const epsil_params *p, const epsil_ident_options *o,
+                           epsil_ident_result *res, epsil_error *err);
+
+/* ==== reports (ident_report.c) ================================================================ */
+
+/* Parameter table (identified, and with have_truth the true value and the error in %), then one
+ * line per side. */
+void epsil_ident_print(FILE *f, const epsil_ident_result *r, const epsil_ident_truth *t, int have_truth);
+/* The numbers as JSON text (definitions, identified, sides, comparison with have_truth); caller
+ * frees; NULL when out of memory. */
+char *epsil_ident_json(const epsil_ident_result *r, const epsil_ident_truth *t, int have_truth);
+/* The parameter set `in` with the identified [controller] mass_eq_kg, ff_sigma1..5 and [assist]
+ * values (breakaway and force constant as comments), written atomically to path. */
+int epsil_ident_write_params(const epsil_params *in, const epsil_ident_result *r, const char *path,
+                             epsil_error *err);
+/* PNG plots into dir (created if missing): friction_left/right.png (fig. 56), assist.png,
+ * inertia_left/right.png (eq. 14 per triangle). */
+int epsil_ident_write_plots(const epsil_ident_result *r, const char *dir, epsil_error *err);
+/* The procedures' runs as dir/ident_PROCEDURE_driveSIDE.csv (dir created if missing). */
+int epsil_ident_save_runs(epsil_run_table *const *runs, size_t n, const char *dir, epsil_error *err);
+
+/* Text to path, atomically (path.tmp renamed), with a final newline; "-" is stdout. Shared by the
+ * ident and metrics reports. */
+int epsil_report_write_text(const char *path, const char *text, epsil_error *err);
 
 #endif
