@@ -4,7 +4,7 @@ analysis_srcs = ['analyze.c']
 # diagnose: one engine, the steering and actuator levels as tables
 analysis_srcs += []
 # identification estimators and procedures, on-centre metrics
-analysis_srcs += ['ident.c', 'ident_analyze.c', 'ident_rig.c', 'ident_procedures.c', 'ident_report.c', 'metrics.c']
+analysis_srcs += ['ident.c', 'ident_analyze.c', 'ident_rig.c', 'ident_procedures.c', 'ident_report.c', 'metrics.c', 'metrics_report.c']
 analysis_lib = static_library('epsil_analysis', analysis_srcs, include_directories : top_inc,
   dependencies : [sim_dep, io_dep, signal_dep, cjson_dep])
 analysis_dep = declare_dependency(link_with : analysis_lib,

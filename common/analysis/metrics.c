@@ -1,9 +1,11 @@
-/* On-centre metrics. See metrics.h. */
+/* On-centre metrics: the computation. See metrics.h. */
 #include "analysis/metrics.h"
 
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+
+#include "signal/stats.h"
 
 #define RAD2DEG (180.0 / M_PI)
 
@@ -29,48 +31,36 @@ int epsil_metrics_branches(const double *t, const double *a, size_t n, const eps
     double *r = malloc(n * sizeof *r);
     if (!r)
         return -ENOMEM;
+    epsil_derivative_window(a, t, n, hw, dt, r);
     double rmax = 0.0;
-    for (size_t i = 0; i < n; i++) {
-        size_t lo = i >= hw ? i - hw : 0, hi = i + hw < n ? i + hw : n - 1;
-        r[i] = (a[hi] - a[lo]) / (t[hi] - t[lo]);
+    for (size_t i = 0; i < n; i++)
         rmax = fmax(rmax, fabs(r[i]));
-    }
     for (size_t i = 0; i < n; i++)
         br[i] = fabs(r[i]) <= o->rate_frac * rmax ? 0 : (r[i] > 0 ? 1 : -1);
     free(r);
     return 0;
 }
 
-/* y = slope x + intercept per branch over |w| <= wmax (w the window variable) */
+/* y = slope x + intercept per branch over |w| <= wmax (w the window variable); xs, ys: n scratch */
 static void fit(const double *x, const double *y, const double *w, double wmax, const signed char *br, size_t n,
-                size_t min_pts, epsil_metrics_line out[2])
+                size_t min_pts, double *xs, double *ys, epsil_metrics_line out[2])
 {
     for (int b = 0; b < 2; b++) {
         int want = b == 0 ? 1 : -1;
-        double sx = 0, sy = 0, sxx = 0, sxy = 0;
         size_t m = 0;
         for (size_t i = 0; i < n; i++) {
             if (br[i] != want || !(fabs(w[i]) <= wmax))
                 continue;
-            sx += x[i];
-            sy += y[i];
-            m++;
+            xs[m] = x[i];
+            ys[m++] = y[i];
         }
         out[b].n = m;
         out[b].slope = out[b].intercept = NAN;
-        if (m < min_pts || m < 2)
+        epsil_linfit f;
+        if (m < min_pts || m < 2 || epsil_linear_fit(xs, ys, m, &f) < 0)
             continue;
-        double mx = sx / (double)m, my = sy / (double)m;
-        for (size_t i = 0; i < n; i++) {
-            if (br[i] != want || !(fabs(w[i]) <= wmax))
-                continue;
-            sxx += (x[i] - mx) * (x[i] - mx);
-            sxy += (x[i] - mx) * (y[i] - my);
-        }
-        if (!(sxx > 0.0))
-            continue;
-        out[b].slope = sxy / sxx;
-        out[b].intercept = my - out[b].slope * mx;
+        out[b].slope = f.slope;
+        out[b].intercept = f.intercept;
     }
 }
 
@@ -125,21 +115,22 @@ int epsil_metrics_compute(const double *t, const double *swa, const double *swt,
     }
     size_t mp = o->min_points;
     double g = EPSIL_G_MPS2;
-    double *deg = malloc(n * sizeof *deg);
+    double *deg = malloc(3 * n * sizeof *deg);
     if (!deg) {
         free(br);
         return epsil_fail(err, -ENOMEM, "metrics: out of memory");
     }
+    double *xs = deg + n, *ys = deg + 2 * n;
     for (size_t i = 0; i < n; i++)
         deg[i] = swa[i] * RAD2DEG;
-    fit(ay, swt, ay, o->feel_window_mps2, br, n, mp, m->feel);
-    fit(ay, swt, ay, o->lin_window_g * g, br, n, mp, m->lin);
+    fit(ay, swt, ay, o->feel_window_mps2, br, n, mp, xs, ys, m->feel);
+    fit(ay, swt, ay, o->lin_window_g * g, br, n, mp, xs, ys, m->lin);
     double tz = o->zero_torque_frac * m->torque_max_Nm;
-    fit(swt, ay, swt, tz, br, n, mp, m->ret_ay);
-    fit(swt, deg, swt, tz, br, n, mp, m->ret_angle);
+    fit(swt, ay, swt, tz, br, n, mp, xs, ys, m->ret_ay);
+    fit(swt, deg, swt, tz, br, n, mp, xs, ys, m->ret_angle);
     double amax_abs = fmax(-amin, amax) * RAD2DEG;
-    fit(deg, swt, deg, o->stiff_frac * amax_abs, br, n, mp, m->stiff);
-    fit(deg, ay, ay, o->sens_window_g * g, br, n, mp, m->sens);
+    fit(deg, swt, deg, o->stiff_frac * amax_abs, br, n, mp, xs, ys, m->stiff);
+    fit(deg, ay, ay, o->sens_window_g * g, br, n, mp, xs, ys, m->sens);
     free(deg);
     free(br);
 
@@ -160,4 +151,29 @@ int epsil_metrics_compute(const double *t, const double *swa, const double *swt,
     double d0 = -m->sens[0].intercept / m->sens[0].slope, d1 = -m->sens[1].intercept / m->sens[1].slope;
     m->angle_hysteresis_0g_deg = fabs(d0 - d1);
     return 0;
+}
+
+const char *const epsil_metrics_columns[] = {"t_s", "sw_angle_rad", "sw_torque_Nm", "lat_acc_mps2", NULL};
+
+int epsil_metrics_table(epsil_run_table *t, double skip_s, const epsil_metrics_options *o, epsil_metrics *m,
+                        epsil_error *err)
+{
+    for (const char *const *c = epsil_metrics_columns; *c; c++)
+        if (!epsil_run_table_column(t, *c))
+            return epsil_fail(err, -EINVAL, "metrics: the run has no column '%s'", *c);
+    const double *ts = epsil_run_table_column(t, "t_s");
+    size_t i0 = 0;
+    while (i0 < t->nrows && ts[i0] - ts[0] < skip_s)
+        i0++;
+    if (i0 > 0) {
+        /* drop the skipped rows (in place, column by column) */
+        for (size_t c = 0; c < t->ncols; c++)
+            memmove(t->cols[c], t->cols[c] + i0, (t->nrows - i0) * sizeof(double));
+        if (t->row_line)
+            memmove(t->row_line, t->row_line + i0, (t->nrows - i0) * sizeof(size_t));
+        epsil_run_table_resize(t, t->nrows - i0, NULL);
+    }
+    return epsil_metrics_compute(epsil_run_table_column(t, "t_s"), epsil_run_table_column(t, "sw_angle_rad"),
+                                 epsil_run_table_column(t, "sw_torque_Nm"), epsil_run_table_column(t, "lat_acc_mps2"),
+                                 epsil_run_table_column(t, "vehicle_speed_mps"), t->nrows, o, m, err);
 }

@@ -35,7 +35,10 @@
 
 #include <stddef.h>
 
+#include <stdio.h>
+
 #include "core/error.h"
+#include "io/runfile.h"
 
 #define EPSIL_G_MPS2 9.80665
 
@@ -80,5 +83,28 @@ int epsil_metrics_compute(const double *t_s, const double *sw_angle_rad, const d
 /* branch of each sample (+1, -1, 0 excluded) as used by epsil_metrics_compute (for plots). */
 int epsil_metrics_branches(const double *t_s, const double *sw_angle_rad, size_t n,
                            const epsil_metrics_options *o, signed char *branch);
+
+/* Columns a run needs (NULL-terminated; vehicle_speed_mps is optional), for epsil_run_validate. */
+extern const char *const epsil_metrics_columns[];
+
+/* On a run table: the rows of the first skip_s seconds dropped (in place), then
+ * epsil_metrics_compute on its columns. */
+int epsil_metrics_table(epsil_run_table *t, double skip_s, const epsil_metrics_options *o, epsil_metrics *m,
+                        epsil_error *err);
+
+/* ---- reports (metrics_report.c) ---- */
+
+/* The table: a header naming the run and its ranges, one line per number. */
+void epsil_metrics_print(FILE *f, const epsil_metrics *m, const epsil_metrics_options *o, const char *run);
+/* JSON text {"run", "metrics", "definitions", "options", "run_ranges"}; caller frees; NULL when out
+ * of memory. */
+char *epsil_metrics_json(const epsil_metrics *m, const epsil_metrics_options *o, const char *run);
+/* The JSON to path (atomically; "-" stdout). */
+int epsil_metrics_write_json(const epsil_metrics *m, const epsil_metrics_options *o, const char *run,
+                             const char *path, epsil_error *err);
+/* PNG plots of the (skipped) table t into dir (created if missing), each branch with its fit:
+ * torque_vs_latacc.png, latacc_vs_angle.png, torque_vs_angle.png. */
+int epsil_metrics_plots(const epsil_run_table *t, const epsil_metrics_options *o, const epsil_metrics *m,
+                        const char *dir, epsil_error *err);
 
 #endif

@@ -179,6 +179,51 @@ static void test_command(void **state)
     drop(&w);
 }
 
+/* on a run table: the first skip_s seconds (here a transient with a 100 N m torque offset) are
+ * left out; what remains gives the closed-form values and the same numbers as the arrays */
+static void test_table_skip(void **state)
+{
+    (void)state;
+    const double T0 = 0.25, gT = 1.4, sens = 16.0;
+    const size_t P = 1500; /* 1.5 s of prefix before t = 0 */
+    weave w;
+    make(&w, T0, gT, sens, 0.0, 0.0, 0.0);
+    epsil_run_table *t = epsil_run_table_new();
+    epsil_error err = {0};
+    const char *names[5] = {"t_s", "sw_angle_rad", "sw_torque_Nm", "lat_acc_mps2", "vehicle_speed_mps"};
+    for (int c = 0; c < 5; c++)
+        assert_true(epsil_run_table_add_column(t, names[c], &err) >= 0);
+    for (size_t k = 0; k < P; k++) {
+        double row[5] = {-(double)(P - k) * 1e-3, 0.01, 100.0, 0.1, 5.0};
+        assert_int_equal(epsil_run_table_append_row(t, row, &err), 0);
+    }
+    for (size_t i = 0; i < w.n; i++) {
+        double row[5] = {w.t[i], w.a[i], w.T[i], w.ay[i], w.v[i]};
+        assert_int_equal(epsil_run_table_append_row(t, row, &err), 0);
+    }
+    epsil_metrics_options o;
+    epsil_metrics_defaults(&o);
+    epsil_metrics m, ref;
+    assert_int_equal(epsil_metrics_table(t, ((double)P - 0.5) * 1e-3, &o, &m, &err), 0);
+    assert_int_equal(t->nrows, w.n);
+    near(m.torque_at_0g_Nm, T0, 1e-9);
+    near(m.on_centre_gradient_Nm_per_g, gT * G, 1e-8);
+    near(m.speed_mean_mps, 27.8, 1e-9);
+    assert_int_equal(epsil_metrics_compute(w.t, w.a, w.T, w.ay, w.v, w.n, &o, &ref, &err), 0);
+    assert_true(m.torque_at_0g_Nm == ref.torque_at_0g_Nm && m.deadband_deg == ref.deadband_deg &&
+                m.sensitivity_g_per_100deg == ref.sensitivity_g_per_100deg && m.n_branch[0] == ref.n_branch[0]);
+    /* a run without the lateral acceleration is refused, naming the column */
+    epsil_run_table *u = epsil_run_table_new();
+    for (int c = 0; c < 3; c++)
+        assert_true(epsil_run_table_add_column(u, names[c], &err) >= 0);
+    err = (epsil_error){0};
+    assert_true(epsil_metrics_table(u, 0.0, &o, &m, &err) < 0);
+    assert_non_null(strstr(err.msg, "lat_acc_mps2"));
+    epsil_run_table_free(u);
+    epsil_run_table_free(t);
+    drop(&w);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -186,6 +231,7 @@ int main(void)
         cmocka_unit_test(test_hysteresis_and_noise),
         cmocka_unit_test(test_bad_input),
         cmocka_unit_test(test_command),
+        cmocka_unit_test(test_table_skip),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
