@@ -153,13 +153,15 @@ static int parse_args(int argc, char **argv, ident_args *a)
     return 0;
 }
 
-/* the outputs after a successful identification: saved runs, table, JSON, parameters, plots */
+/* the outputs after a successful identification: saved runs, table, JSON, parameters, plots;
+ * each failure with its own message */
 static int write_outputs(const ident_args *a, const epsil_params *p, const epsil_ident_result *res,
-                         epsil_run_table *const *runs, size_t nruns, int have_truth, epsil_error *err)
+                         epsil_run_table *const *runs, size_t nruns, int have_truth)
 {
     int status = 0;
-    if (a->save && epsil_ident_save_runs(runs, nruns, a->save, err) < 0) {
-        fprintf(stderr, "epsil ident: %s\n", err->msg);
+    epsil_error e[4] = {{0}};
+    if (a->save && epsil_ident_save_runs(runs, nruns, a->save, &e[0]) < 0) {
+        fprintf(stderr, "epsil ident: %s\n", e[0].msg);
         status = 1;
     }
     epsil_ident_truth truth;
@@ -168,18 +170,18 @@ static int write_outputs(const ident_args *a, const epsil_params *p, const epsil
         epsil_ident_print(stdout, res, &truth, have_truth);
     if (a->json) {
         char *txt = epsil_ident_json(res, &truth, have_truth);
-        if (!txt || epsil_report_write_text(a->json, txt, err) < 0) {
-            fprintf(stderr, "epsil ident: %s\n", txt ? err->msg : "JSON out of memory");
+        if (!txt || epsil_report_write_text(a->json, txt, &e[1]) < 0) {
+            fprintf(stderr, "epsil ident: %s\n", txt ? e[1].msg : "JSON out of memory");
             status = 1;
         }
         free(txt);
     }
-    if (a->out && epsil_ident_write_params(p, res, a->out, err) < 0) {
-        fprintf(stderr, "epsil ident: %s\n", err->msg);
+    if (a->out && epsil_ident_write_params(p, res, a->out, &e[2]) < 0) {
+        fprintf(stderr, "epsil ident: %s\n", e[2].msg);
         status = 1;
     }
-    if (a->plots && epsil_ident_write_plots(res, a->plots, err) < 0) {
-        fprintf(stderr, "epsil ident: %s\n", err->msg);
+    if (a->plots && epsil_ident_write_plots(res, a->plots, &e[3]) < 0) {
+        fprintf(stderr, "epsil ident: %s\n", e[3].msg);
         status = 1;
     }
     return status;
@@ -214,7 +216,7 @@ int epsil_cmd_ident(int argc, char **argv)
     if (rc < 0)
         fprintf(stderr, "epsil ident: %s\n", err.msg);
     else
-        status = write_outputs(&a, &p, res, runs, nruns, have_truth, &err);
+        status = write_outputs(&a, &p, res, runs, nruns, have_truth);
     for (size_t k = 0; k < nruns; k++)
         epsil_run_table_free(runs[k]);
     free(res);

@@ -339,6 +339,61 @@ static void test_bench_end_to_end(void **state)
     free(r2);
 }
 
+/* the reports of a result set by hand: the parameter file carries the identified values (the
+ * eq. 10 exponent clamped to the parameter's range [1, 10]), the JSON the same numbers, and
+ * NaN (not identified) leaves the input's value */
+static void test_reports(void **state)
+{
+    (void)state;
+    epsil_params p;
+    epsil_params_defaults(&p);
+    epsil_ident_result *r = calloc(1, sizeof *r);
+    r->procedures = EPSIL_IDENT_INERTIA | EPSIL_IDENT_ASSIST;
+    r->mass_eq_kg = 31.25;
+    for (int j = 0; j < 5; j++)
+        r->ff_sigma[j] = NAN;
+    r->Fs_N = NAN;
+    r->k_act_N_per_A = NAN;
+    r->have_assist = 1;
+    r->assist = (epsil_ident_assist){.Tmax_Nm = 44.5, .theta_sat_rad = 0.07, .n = 12.0, .k_Nm_per_rad = 18.0,
+                                     .v_ref_mps = 27.0};
+    char dir[] = "/tmp/epsil_ident_rep_XXXXXX";
+    assert_non_null(mkdtemp(dir));
+    char path[256];
+    snprintf(path, sizeof path, "%s/p.ini", dir);
+    epsil_error err = {0};
+    assert_int_equal(epsil_ident_write_params(&p, r, path, &err), 0);
+    epsil_params q;
+    epsil_params_defaults(&q);
+    assert_int_equal(epsil_params_load(&q, path, &err), 0);
+    assert_rel(q.controller.mass_eq_kg, 31.25, 1e-9);
+    assert_rel(q.controller.ff_sigma4, p.controller.ff_sigma4, 1e-12);
+    assert_rel(q.assist.Tmax_Nm, 44.5, 1e-9);
+    assert_rel(q.assist.n, 10.0, 1e-12);
+    assert_rel(q.assist.v_ref_mps, 27.0, 1e-9);
+    epsil_ident_truth tr;
+    epsil_ident_truth_of(&p, &tr);
+    char *js = epsil_ident_json(r, &tr, 1);
+    assert_non_null(js);
+    assert_non_null(strstr(js, "\"mass_eq_kg\":\t31.25"));
+    assert_non_null(strstr(js, "\"Tmax_Nm\":\t44.5"));
+    assert_non_null(strstr(js, "\"comparison\""));
+    free(js);
+    snprintf(path, sizeof path, "%s/r.json", dir);
+    assert_int_equal(epsil_report_write_text(path, "{}", &err), 0);
+    FILE *f = fopen(path, "r");
+    char buf[16] = {0};
+    assert_non_null(f);
+    assert_non_null(fgets(buf, sizeof buf, f));
+    fclose(f);
+    assert_string_equal(buf, "{}\n");
+    unlink(path);
+    snprintf(path, sizeof path, "%s/p.ini", dir);
+    unlink(path);
+    rmdir(dir);
+    free(r);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -350,6 +405,7 @@ int main(void)
         cmocka_unit_test(test_assist_fit),
         cmocka_unit_test(test_direction_average),
         cmocka_unit_test(test_bench_end_to_end),
+        cmocka_unit_test(test_reports),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
