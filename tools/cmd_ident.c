@@ -11,8 +11,6 @@
 #include "analysis/ident.h"
 #include "tools/epsil.h"
 
-/* ============================================================ command */
-
 static void usage(FILE *f)
 {
     fprintf(f,
