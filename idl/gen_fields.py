@@ -10,8 +10,8 @@ checks need (seq and t_source_ns offsets, the key). The topics are the @topic st
 other struct holds as a member, in the order of the files given and of the structs in them (the
 order of the cycle, idl/meson.build). Units come from the member names' suffixes (DESIGN.md: SI
 units in the names): _Nm -> "N.m", _mps2 -> "m/s^2", ...; counts, flags and states are "1",
-strings "". The IDL subset: modules, const long, @key/@topic/@final, the integer types, double,
-string<N>, fixed arrays, members of another struct of the same files.
+strings "". The IDL subset: modules, const long, @key/@topic/@final, octet, unsigned long,
+(unsigned) long long, double, string<N>, fixed arrays, members of another struct of the files.
 """
 import os
 import re
@@ -19,7 +19,6 @@ import sys
 
 PRIMITIVES = {
     'octet': ('EPSIL_FIELD_U8', 'uint8_t'),
-    'long': ('EPSIL_FIELD_I32', 'int32_t'),
     'unsigned long': ('EPSIL_FIELD_U32', 'uint32_t'),
     'long long': ('EPSIL_FIELD_I64', 'int64_t'),
     'unsigned long long': ('EPSIL_FIELD_U64', 'uint64_t'),
@@ -213,8 +212,7 @@ enum epsil_field_kind {
     EPSIL_FIELD_I64,     /* long long */
     EPSIL_FIELD_F64,     /* double */
     EPSIL_FIELD_STR,     /* string<N>: char[N+1], NUL terminated */
-    EPSIL_FIELD_STRUCT,  /* another struct of the IDL files (count > 1: a fixed array of it) */
-    EPSIL_FIELD_I32      /* long */
+    EPSIL_FIELD_STRUCT   /* another struct of the IDL files (count > 1: a fixed array of it) */
 };
 
 /* How instances of a type are told apart (its @key members). */

@@ -5,7 +5,7 @@
 
 #include "io/runfile.h"
 #include "tools/epsil.h"
-#include "tools/recording.h"
+#include "io/recording.h"
 
 static void usage(FILE *f)
 {

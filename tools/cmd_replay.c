@@ -28,7 +28,7 @@
 #include "rig-sim/rig-sim.h"
 #include "shaper/shaper.h"
 #include "tools/epsil.h"
-#include "tools/recording.h"
+#include "tools/replay.h"
 #include "vehicle-gateway/vehicle-gateway.h"
 
 /* ---- comparison --------------------------------------------------------------------------- */

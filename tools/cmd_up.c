@@ -33,7 +33,7 @@
 #include "tools/epsil.h"
 #include "tools/stack.h"
 #include "tools/netns.h"
-#include "tools/recording.h"
+#include "io/recording.h"
 #include "vehicle-gateway/vehicle-gateway.h"
 
 #define TAG "up"

@@ -3,16 +3,16 @@ tool_srcs = files(
   'epsil.c', 'cmd_sim.c', 'cmd_analyze.c', 'cmd_bench.c', 'cmd_up.c', 'cmd_monitor.c',
   'cmd_replay.c', 'cmd_export.c', 'cmd_diagnose.c', 'cmd_ident.c', 'cmd_metrics.c', 'cmd_params.c',
   'cmd_faults.c', 'stack.c', 'bare_chain.c', 'diagnose.c', 'ident.c', 'metrics.c',
-  'recording.c', 'netns.c', 'simargs.c', 'bench_chain.c', 'bench_sim.c', 'bench_latency.c',
-  'bench_diagnose.c', 'generator.c', 'diagnose_actuator.c', 'delayq.c')
+  'netns.c', 'simargs.c', 'bench_chain.c', 'bench_sim.c', 'bench_latency.c',
+  'bench_diagnose.c', 'bench_recorder.c', 'generator.c', 'diagnose_actuator.c', 'delayq.c')
 tool_step_deps = []
 foreach svc, d : step_libs
   tool_step_deps += d
 endforeach
 tools_lib = static_library('epsil_tools', tool_srcs,
-  include_directories : top_inc,
+  include_directories : top_inc, link_with : recorder_host_lib,
   dependencies : tool_step_deps + [analysis_dep, sim_dep, io_dep, edds_dep, control_dep, model_dep, core_dep, sundials_dep, cjson_dep, hdf5_dep])
-tools_dep = declare_dependency(link_whole : tools_lib,
+tools_dep = declare_dependency(link_whole : tools_lib, link_with : recorder_host_lib,
   dependencies : tool_step_deps + [analysis_dep, sim_dep, io_dep, edds_dep, control_dep, model_dep, core_dep, sundials_dep, cjson_dep, hdf5_dep])
 epsil_exe = executable('epsil', 'main.c', include_directories : top_inc, dependencies : tools_dep,
   install : true)

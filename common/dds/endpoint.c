@@ -15,6 +15,7 @@
 
 #include "core/clock.h"
 #include "epsil_control.h"
+#include "epsil_fields.h"
 #include "epsil_health.h"
 #include "epsil_rig.h"
 #include "epsil_vehicle.h"
@@ -235,59 +236,43 @@ int64_t epsil_sample_t_source(epsil_topic_id id, const void *sample)
     return v;
 }
 
-static int all_finite(const double *v, size_t n)
-{
-    for (size_t i = 0; i < n; i++)
-        if (!isfinite(v[i]))
-            return 0;
-    return 1;
-}
+/* The topic table and the generated field tables (epsil_fields.h) number the topics alike. */
+_Static_assert((int)EPSIL_T_COUNT == (int)EPSIL_IDL_NTOPICS, "topic count");
+_Static_assert((int)EPSIL_T_RIG_SENSORS == (int)EPSIL_IDL_RIG_SENSORS &&
+               (int)EPSIL_T_ACTUATOR_FEEDBACK == (int)EPSIL_IDL_ACTUATOR_FEEDBACK &&
+               (int)EPSIL_T_ACTUATOR_COMMAND == (int)EPSIL_IDL_ACTUATOR_COMMAND &&
+               (int)EPSIL_T_RACK_STATE == (int)EPSIL_IDL_RACK_STATE &&
+               (int)EPSIL_T_TIEROD_TARGET == (int)EPSIL_IDL_TIE_ROD_TARGET &&
+               (int)EPSIL_T_TIEROD_COMMAND == (int)EPSIL_IDL_TIE_ROD_COMMAND &&
+               (int)EPSIL_T_DRIVER_COMMAND == (int)EPSIL_IDL_DRIVER_COMMAND &&
+               (int)EPSIL_T_VEHICLE_STATE == (int)EPSIL_IDL_VEHICLE_STATE &&
+               (int)EPSIL_T_RUN_CONTROL == (int)EPSIL_IDL_RUN_CONTROL &&
+               (int)EPSIL_T_SERVICE_STATUS == (int)EPSIL_IDL_SERVICE_STATUS,
+               "epsil_topic_id in the order of the IDL topics");
 
+/* The checks over the generated member table, control topics only (run control and status are
+ * not checked): every double member finite, and the one range rule, the side key in 0..1. */
 int epsil_sample_valid(epsil_topic_id id, const void *s)
 {
-    switch (id) {
-    case EPSIL_T_RIG_SENSORS: {
-        const epsil_RigSensors *x = s;
-        return all_finite((const double[]){ x->sw_angle_rad, x->sw_torque_Nm, x->rack_pos_laser_m, x->vehicle_speed_mps }, 4);
-    }
-    case EPSIL_T_ACTUATOR_FEEDBACK: {
-        const epsil_ActuatorFeedback *x = s;
-        return x->side <= 1 && all_finite((const double[]){ x->rod_pos_m, x->rod_vel_mps, x->loadcell_force_N,
-                                                            x->current_A, x->tierod_perp_N }, 5);
-    }
-    case EPSIL_T_ACTUATOR_COMMAND: {
-        const epsil_ActuatorCommand *x = s;
-        return x->side <= 1 && all_finite((const double[]){ x->current_cmd_A, x->force_target_N, x->force_ff_N }, 3);
-    }
-    case EPSIL_T_RACK_STATE: {
-        const epsil_RackState *x = s;
-        return all_finite((const double[]){ x->rack_pos_m, x->rack_vel_mps, x->rack_acc_mps2, x->sw_angle_rad,
-                                            x->sw_torque_Nm, x->vehicle_speed_mps }, 6);
-    }
-    case EPSIL_T_TIEROD_TARGET: {
-        const epsil_TieRodTarget *x = s;
-        return all_finite((const double[]){ x->force_left_N, x->force_right_N, x->perp_left_N, x->perp_right_N,
-                                            x->vehicle_speed_mps, x->sw_angle_rad, x->lat_acc_mps2 }, 7);
-    }
-    case EPSIL_T_TIEROD_COMMAND: {
-        const epsil_TieRodCommand *x = s;
-        return all_finite((const double[]){ x->force_left_N, x->force_right_N, x->model_sw_torque_Nm,
-                                            x->model_rack_pos_m }, 4);
-    }
-    case EPSIL_T_DRIVER_COMMAND: {
-        const epsil_DriverCommand *x = s;
-        return all_finite((const double[]){ x->sw_angle_rad, x->sw_rate_rad_per_s, x->sw_acc_rad_per_s2,
-                                            x->vehicle_speed_mps }, 4);
-    }
-    case EPSIL_T_VEHICLE_STATE: {
-        const epsil_VehicleState *x = s;
-        return all_finite((const double[]){ x->x_m, x->y_m, x->yaw_rad, x->speed_mps, x->yaw_rate_rad_per_s,
-                                            x->lat_acc_mps2, x->slip_front_rad, x->slip_rear_rad,
-                                            x->road_wheel_angle_rad }, 9);
-    }
-    default:
+    const epsil_topic_info *t = epsil_topic_get(id);
+    if (!t || t->kind != EPSIL_TOPIC_CONTROL)
         return 1;
+    const epsil_type_info *ti = epsil_idl_topic((int)id);
+    for (size_t i = 0; i < ti->n_fields; i++) {
+        const epsil_field *f = &ti->fields[i];
+        const char *p = (const char *)s + f->offset;
+        if (f->kind == EPSIL_FIELD_F64) {
+            for (size_t j = 0; j < f->count; j++) {
+                double v;
+                memcpy(&v, p + j * sizeof v, sizeof v);
+                if (!isfinite(v))
+                    return 0;
+            }
+        } else if (f->key && ti->key == EPSIL_KEY_SIDE && *(const uint8_t *)p > 1) {
+            return 0;
+        }
     }
+    return 1;
 }
 
 void epsil_wake_init(epsil_wake *w)

@@ -104,7 +104,8 @@ void epsil_writers_flush(const epsil_writers *ws);
 /* seq / t_source_ns of a control sample of topic id. */
 uint64_t epsil_sample_seq(epsil_topic_id id, const void *sample);
 int64_t epsil_sample_t_source(epsil_topic_id id, const void *sample);
-/* 1 if every floating-point field of a control sample is finite (side in 0..1 for keyed). */
+/* 1 if every double member of a control sample is finite and a side key is 0..1 (over the
+ * generated member table, epsil_fields.h); run control and status samples: 1. */
 int epsil_sample_valid(epsil_topic_id id, const void *sample);
 
 /* One per waiting thread (a service): the data-available listeners of its inputs count arrivals

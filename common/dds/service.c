@@ -192,7 +192,7 @@ int epsil_svc_init(epsil_svc *s, const char *name, int instance, const epsil_svc
             epsil_warn(s->name, "real-time set-up (priority %d, cpu %d) failed: %s; running without", a->rt_priority,
                        a->cpu, strerror(-r));
     }
-    s->pp = epsil_participant_create(s->profile, s->domain, err);
+    s->pp = epsil_participant_create_xml(s->profile, s->domain, a->dds_xml, err);
     if (s->pp < 0)
         return s->pp;
     s->rc_reader = epsil_reader_create(s->pp, s->profile, EPSIL_T_RUN_CONTROL, err);
@@ -225,6 +225,10 @@ dds_entity_t epsil_svc_writer(epsil_svc *s, epsil_topic_id id, epsil_error *err)
 
 void epsil_svc_publish_status(epsil_svc *s)
 {
+    if (s->status_fn) {
+        s->status_fn(s, s->status_arg);
+        return;
+    }
     int64_t now = epsil_now_ns();
     double cpu = epsil_cpu_time_s();
     uint64_t dc = s->counters.cycles - s->cycles_last;
@@ -274,6 +278,7 @@ static void poll_signals(epsil_svc *s)
         if (!s->stop)
             epsil_info(s->name, "signal %u: stopping", si.ssi_signo);
         s->stop = 1;
+        s->signals++;
     }
 }
 

@@ -55,6 +55,8 @@ typedef struct epsil_svc_args {
                                * SIGTERM/SIGINT (-1: off; epsil-compose, several services in one
                                * process, where one signalfd would take a signal from the others) */
     int ready_fd;             /* --ready-fd N: epsil_svc_ready writes 1 to this eventfd (-1: off) */
+    const char *dds_xml;      /* set by the main, not an option: a Cyclone XML fragment layered
+                               * over the profile's (EPSIL_DDS_RECORDER_XML); NULL: none */
 } epsil_svc_args;
 
 /* Parse argv. Returns 0 to run, 1 when --help was printed (exit 0), 2 on a usage error (printed
@@ -73,6 +75,7 @@ typedef struct epsil_svc {
     int stop_fd, ready_fd;        /* epsil_svc_args; -1 when not given */
     _Atomic int rc_arrived;       /* RunControl samples wait to be taken (its listener sets it) */
     int stop;                     /* a signal or RunControl stop arrived */
+    unsigned signals;             /* SIGTERM/SIGINT received (the recorder: a second one skips its tail) */
     int armed;                    /* last RunControl arm (1) / disarm (0) */
     uint64_t arm_count;           /* arm commands received (edges) */
     epsil_RunControl rc;          /* last RunControl received */
@@ -97,6 +100,10 @@ typedef struct epsil_svc {
     uint64_t pending_seq;         /* ... of this cycle ... */
     int64_t pending_deadline_ns;  /* ... until then */
     int64_t next_deadline_ns;     /* the companion deadline the next cycle will have (guess) */
+    /* a service that publishes a ServiceStatus of its own instead of the shell's (the recorder:
+     * two, with its per-topic counts): epsil_svc_publish_status calls it; set after init */
+    void (*status_fn)(struct epsil_svc *s, void *arg);
+    void *status_arg;
 } epsil_svc;
 
 /* One cycle of a data-triggered service (rack-fusion, vehicle-gateway, shaper, controllers):

@@ -1,82 +1,16 @@
-/* recorder, pure part: the topic/field tables that mirror the IDL structs (the HDF5 writer and
- * reader build their compound types from them), per-topic row buffers appended in blocks, and
- * loss counting by `seq` per topic instance (side for the actuator topics, service+instance for
- * ServiceStatus). No DDS, no clocks, no files here: services/recorder/recorder_h5.h writes and
- * reads the HDF5 file, main.c wires DDS. */
+/* recorder, pure part: per-topic row buffers appended in blocks, and loss counting by `seq` per
+ * topic instance (side for the actuator topics, service+instance for ServiceStatus). The topics
+ * and their members are the generated tables (epsil_fields.h, through io/recording_h5.h). No
+ * DDS, no clocks, no files here: io/recording_h5.h writes and reads the HDF5 file, main.c wires
+ * DDS. */
 #ifndef EPSIL_SERVICE_RECORDER_H
 #define EPSIL_SERVICE_RECORDER_H
 
 #include <stddef.h>
 #include <stdint.h>
 
-#include "epsil_control.h"
-#include "epsil_health.h"
-#include "epsil_rig.h"
-#include "epsil_vehicle.h"
 #include "core/error.h"
-
-/* Every topic of the bench, in the order of the cycle (DESIGN.md). */
-typedef enum epsil_rec_topic {
-    EPSIL_REC_RIG_SENSORS,
-    EPSIL_REC_ACTUATOR_FEEDBACK,
-    EPSIL_REC_ACTUATOR_COMMAND,
-    EPSIL_REC_RACK_STATE,
-    EPSIL_REC_TIEROD_TARGET,
-    EPSIL_REC_TIEROD_COMMAND,
-    EPSIL_REC_DRIVER_COMMAND,
-    EPSIL_REC_VEHICLE_STATE,
-    EPSIL_REC_RUN_CONTROL,
-    EPSIL_REC_SERVICE_STATUS,
-    EPSIL_REC_NTOPICS
-} epsil_rec_topic;
-
-/* Member kinds of the IDL structs (all topics are flat @final structs: no pointers). */
-enum epsil_rec_kind {
-    EPSIL_REC_U8,    /* octet */
-    EPSIL_REC_U32,   /* unsigned long */
-    EPSIL_REC_U64,   /* unsigned long long */
-    EPSIL_REC_I64,   /* long long */
-    EPSIL_REC_F64,   /* double */
-    EPSIL_REC_STR,   /* string<N>: char[N+1], NUL terminated */
-    EPSIL_REC_SUB    /* fixed array of a nested struct (ServiceStatus.inputs) */
-};
-
-typedef struct epsil_rec_field {
-    const char *name;
-    size_t offset;
-    enum epsil_rec_kind kind;
-    size_t size;                         /* bytes of one element (STR: capacity incl. NUL) */
-    size_t count;                        /* SUB: array length, else 1 */
-    const struct epsil_rec_field *sub;   /* SUB: members of the element */
-    size_t n_sub;
-} epsil_rec_field;
-
-enum epsil_rec_key { EPSIL_REC_KEY_NONE, EPSIL_REC_KEY_SIDE, EPSIL_REC_KEY_SERVICE };
-
-typedef struct epsil_rec_topic_info {
-    const char *name;           /* DDS topic name and HDF5 dataset name, e.g. "RigSensors" */
-    size_t size;                /* sizeof the generated C struct */
-    size_t seq_offset;          /* uint64_t seq */
-    size_t t_source_offset;     /* int64_t t_source_ns */
-    enum epsil_rec_key key;     /* how instances are told apart for the seq counting */
-    const epsil_rec_field *fields;
-    size_t n_fields;
-} epsil_rec_topic_info;
-
-const epsil_rec_topic_info *epsil_rec_topic_get(epsil_rec_topic t);
-/* Topic by DDS/dataset name; -1 if unknown. */
-int epsil_rec_topic_find(const char *name);
-
-/* Unit of a member from its name suffix (_s _ns _us _rad _Nm _m _N _mps _mps2 _A _rad_per_s
- * _rad_per_s2 _MB); "1" for counts, flags, states and seq; "" for strings. */
-const char *epsil_rec_unit(const char *field_name);
-
-static inline uint64_t epsil_rec_seq(const epsil_rec_topic_info *ti, const void *row)
-{
-    uint64_t s;
-    __builtin_memcpy(&s, (const char *)row + ti->seq_offset, sizeof s);
-    return s;
-}
+#include "io/recording_h5.h"
 
 /* ---- loss counting by seq --------------------------------------------------------------- */
 
@@ -113,7 +47,6 @@ enum epsil_seq_class epsil_seq_counter_add(epsil_seq_counter *c, uint64_t seq);
 
 typedef struct epsil_recorder epsil_recorder;
 
-#define EPSIL_REC_INSTANCE_NAME 48
 #define EPSIL_REC_MAX_INSTANCES 32   /* per topic; more are counted in the last slot */
 
 typedef struct epsil_rec_instance {
@@ -139,6 +72,26 @@ int epsil_recorder_add(epsil_recorder *r, epsil_rec_topic t, const void *sample)
 const void *epsil_recorder_rows(const epsil_recorder *r, epsil_rec_topic t, size_t *n);
 void epsil_recorder_clear(epsil_recorder *r, epsil_rec_topic t);
 size_t epsil_recorder_buffered(const epsil_recorder *r);   /* rows buffered over all topics */
+
+/* What the next checkpoint writes (io/recording_h5.h): every topic's buffered rows and the loss
+ * table of every instance (/gaps). The pointers stay valid until the next add or clear.
+ * Returns 0 or -ENOMEM. */
+int epsil_recorder_pending(epsil_recorder *r, epsil_rec_pending *p);
+/* Empty every topic's buffer (after a checkpoint). */
+void epsil_recorder_clear_all(epsil_recorder *r);
+
+/* Checkpoint the recorder into the file: its pending rows and loss table appended and flushed,
+ * its buffers emptied. (The glue of the pure part and the file, for the service and the tools.) */
+static inline int epsil_recorder_checkpoint(epsil_recorder *r, epsil_rec_h5 *h, epsil_error *err)
+{
+    epsil_rec_pending p;
+    int rc = epsil_recorder_pending(r, &p);
+    if (rc < 0)
+        return epsil_fail(err, rc, "recorder: out of memory for the loss table");
+    rc = epsil_rec_h5_checkpoint(h, &p, err);
+    epsil_recorder_clear_all(r);
+    return rc;
+}
 
 /* Per-instance counters (in order of first appearance per topic). Returns the number of
  * instances; copies at most max into out (out may be NULL). */

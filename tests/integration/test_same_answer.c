@@ -27,7 +27,7 @@
 #include "dds/endpoint.h"
 #include "dds/profile.h"
 #include "io/runfile.h"
-#include "tools/recording.h"
+#include "io/recording.h"
 #include "tools/stack.h"
 #include "epsil_control.h"
 #include "epsil_rig.h"

@@ -20,11 +20,11 @@
 #include "core/params.h"
 #include "rack-fusion/rack-fusion.h"
 #include "recorder/recorder.h"
-#include "recorder/recorder_h5.h"
+#include "io/recording_h5.h"
 #include "rig-sim/rig-sim.h"
 #include "sim/lockstep.h"
 #include "shaper/shaper.h"
-#include "tools/recording.h"
+#include "tools/replay.h"
 #include "vehicle-gateway/vehicle-gateway.h"
 
 #define MANOEUVRE "weave60"
@@ -162,9 +162,9 @@ static int generate(void **state)
             return -1;
         }
         if (k % 500 == 499)
-            assert_int_equal(epsil_rec_h5_checkpoint(h, r, &err), 0);
+            assert_int_equal(epsil_recorder_checkpoint(r, h, &err), 0);
     }
-    assert_int_equal(epsil_rec_h5_checkpoint(h, r, &err), 0);
+    assert_int_equal(epsil_recorder_checkpoint(r, h, &err), 0);
     assert_int_equal(epsil_rec_h5_close(h, &err), 0);
     epsil_recorder_free(r);
     free(ini);

@@ -16,7 +16,7 @@
 
 #include "core/params.h"
 #include "recorder/recorder.h"
-#include "recorder/recorder_h5.h"
+#include "io/recording_h5.h"
 
 static void test_seq_counter_basic(void **state)
 {
@@ -206,23 +206,52 @@ static void check_layout(const char *what, const epsil_rec_field *f, size_t n, s
         fail_msg("%s: table ends at %zu, struct size %zu: a member is missing from the table", what, end, size);
 }
 
+/* The unit of a member name in the generated tables (every member of that name, in any topic or
+ * in ServiceStatus.inputs, has the same one). */
+static const char *unit_of(const char *member)
+{
+    const char *unit = NULL;
+    for (int t = 0; t < EPSIL_REC_NTOPICS; t++) {
+        const epsil_rec_topic_info *ti = epsil_rec_topic_get((epsil_rec_topic)t);
+        for (size_t i = 0; i < ti->n_fields; i++) {
+            const epsil_rec_field *f = &ti->fields[i];
+            for (size_t j = 0; j < (f->kind == EPSIL_REC_SUB ? f->n_sub : 1); j++) {
+                const epsil_rec_field *g = f->kind == EPSIL_REC_SUB ? &f->sub[j] : f;
+                if (strcmp(g->name, member) != 0)
+                    continue;
+                if (unit && strcmp(unit, g->unit) != 0)
+                    fail_msg("%s: units %s and %s", member, unit, g->unit);
+                unit = g->unit;
+            }
+        }
+    }
+    if (!unit)
+        fail_msg("no member %s in any topic", member);
+    return unit;
+}
+
 static void test_units(void **state)
 {
     (void)state;
-    assert_string_equal(epsil_rec_unit("sw_angle_rad"), "rad");
-    assert_string_equal(epsil_rec_unit("sw_torque_Nm"), "N.m");   /* as io/runfile.h */
-    assert_string_equal(epsil_rec_unit("rack_pos_m"), "m");
-    assert_string_equal(epsil_rec_unit("loadcell_force_N"), "N");
-    assert_string_equal(epsil_rec_unit("rod_vel_mps"), "m/s");
-    assert_string_equal(epsil_rec_unit("rack_acc_mps2"), "m/s^2");
-    assert_string_equal(epsil_rec_unit("current_cmd_A"), "A");
-    assert_string_equal(epsil_rec_unit("yaw_rate_rad_per_s"), "rad/s");
-    assert_string_equal(epsil_rec_unit("sw_acc_rad_per_s2"), "rad/s^2");
-    assert_string_equal(epsil_rec_unit("t_source_ns"), "ns");
-    assert_string_equal(epsil_rec_unit("duration_s"), "s");
-    assert_string_equal(epsil_rec_unit("latency_p99_us"), "us");
-    assert_string_equal(epsil_rec_unit("seq"), "1");
-    assert_string_equal(epsil_rec_unit("fsm_state"), "1");
+    assert_string_equal(unit_of("sw_angle_rad"), "rad");
+    assert_string_equal(unit_of("sw_torque_Nm"), "N.m");   /* as io/runfile.h */
+    assert_string_equal(unit_of("rack_pos_m"), "m");
+    assert_string_equal(unit_of("loadcell_force_N"), "N");
+    assert_string_equal(unit_of("rod_vel_mps"), "m/s");
+    assert_string_equal(unit_of("rack_acc_mps2"), "m/s^2");
+    assert_string_equal(unit_of("current_cmd_A"), "A");
+    assert_string_equal(unit_of("yaw_rate_rad_per_s"), "rad/s");
+    assert_string_equal(unit_of("sw_acc_rad_per_s2"), "rad/s^2");
+    assert_string_equal(unit_of("t_source_ns"), "ns");
+    assert_string_equal(unit_of("duration_s"), "s");
+    assert_string_equal(unit_of("latency_p99_us"), "us");
+    assert_string_equal(unit_of("seq"), "1");
+    assert_string_equal(unit_of("fsm_state"), "1");
+    assert_string_equal(unit_of("rss_MB"), "MB");
+    assert_string_equal(unit_of("uptime_s"), "s");
+    assert_string_equal(unit_of("cpu_us_per_cycle"), "1");   /* no unit suffix at the end */
+    assert_string_equal(unit_of("manoeuvre"), "");           /* strings */
+    assert_string_equal(unit_of("service"), "");
     /* the field tables cover the generated structs member by member (no member missing: each
      * one starts where the previous ends, after alignment, and the last ends the struct) */
     for (int t = 0; t < EPSIL_REC_NTOPICS; t++) {
@@ -321,9 +350,9 @@ static void round_trip(int pack, int deflate)
             }
         }
         if (k % 300 == 299)
-            assert_int_equal(epsil_rec_h5_checkpoint(h, r, &err), 0);
+            assert_int_equal(epsil_recorder_checkpoint(r, h, &err), 0);
     }
-    assert_int_equal(epsil_rec_h5_checkpoint(h, r, &err), 0);
+    assert_int_equal(epsil_recorder_checkpoint(r, h, &err), 0);
     assert_int_equal(epsil_rec_h5_close(h, &err), 0);
     epsil_recorder_free(r);
 
@@ -357,7 +386,7 @@ static void round_trip(int pack, int deflate)
             char name[96], *u = NULL;
             snprintf(name, sizeof name, "units.%s", ti->fields[m].name);
             assert_int_equal(epsil_rec_file_dataset_attr(f, (epsil_rec_topic)t, name, &u, &err), 0);
-            assert_string_equal(u, epsil_rec_unit(ti->fields[m].name));
+            assert_string_equal(u, ti->fields[m].unit);
             free(u);
         }
     }

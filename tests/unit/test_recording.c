@@ -14,9 +14,9 @@
 
 #include "io/runfile.h"
 #include "recorder/recorder.h"
-#include "recorder/recorder_h5.h"
+#include "io/recording_h5.h"
 #include "tools/epsil.h"
-#include "tools/recording.h"
+#include "io/recording.h"
 
 #define K0 10u
 #define K1 109u
@@ -65,7 +65,7 @@ static void write_synthetic(const char *path, int with_rack, int with_rig)
         epsil_VehicleState v = { .seq = k, .lat_acc_mps2 = val(k, 4.0) };
         add(r, h, EPSIL_REC_VEHICLE_STATE, &v);
     }
-    assert_int_equal(epsil_rec_h5_checkpoint(h, r, &err), 0);
+    assert_int_equal(epsil_recorder_checkpoint(r, h, &err), 0);
     assert_int_equal(epsil_rec_h5_close(h, &err), 0);
     epsil_recorder_free(r);
 }

@@ -1,11 +1,23 @@
-/* The recorder's HDF5 writer and reader (see recorder_h5.h). */
-#include "recorder/recorder_h5.h"
+/* The recording format's HDF5 writer and reader (io/recording_h5.h). */
+#include "io/recording_h5.h"
 
 #include <errno.h>
 #include <hdf5.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+
+/* ---- topics ------------------------------------------------------------------------------- */
+
+const epsil_rec_topic_info *epsil_rec_topic_get(epsil_rec_topic t)
+{
+    return epsil_idl_topic((int)t);
+}
+
+int epsil_rec_topic_find(const char *name)
+{
+    return epsil_idl_topic_find(name);
+}
 
 /* ---- types -------------------------------------------------------------------------------- */
 
@@ -130,7 +142,7 @@ static int unit_attrs(hid_t ds, const char *prefix, const epsil_rec_field *f, si
                 return -EIO;
             continue;
         }
-        if (attr_string(ds, name, epsil_rec_unit(f[i].name)) < 0)
+        if (attr_string(ds, name, f[i].unit) < 0)
             return -EIO;
     }
     return 0;
@@ -297,45 +309,12 @@ int epsil_rec_h5_append(epsil_rec_h5 *h, epsil_rec_topic t, const void *rows, si
     return 0;
 }
 
-int epsil_rec_h5_drain(epsil_rec_h5 *h, epsil_recorder *r, epsil_error *err)
+int epsil_rec_h5_write_gaps(epsil_rec_h5 *h, const epsil_rec_gap_row *rows, size_t n, epsil_error *err)
 {
-    for (int t = 0; t < EPSIL_REC_NTOPICS; t++) {
-        size_t n;
-        const void *rows = epsil_recorder_rows(r, (epsil_rec_topic)t, &n);
-        int rc = epsil_rec_h5_append(h, (epsil_rec_topic)t, rows, n, err);
-        if (rc < 0)
-            return rc;
-        epsil_recorder_clear(r, (epsil_rec_topic)t);
-    }
-    return 0;
-}
-
-int epsil_rec_h5_write_gaps(epsil_rec_h5 *h, const epsil_recorder *r, epsil_error *err)
-{
-    size_t n = epsil_recorder_instances(r, NULL, 0);
-    epsil_rec_instance *inst = calloc(n ? n : 1, sizeof *inst);
-    epsil_rec_gap_row *rows = calloc(n ? n : 1, sizeof *rows);
-    if (!inst || !rows) {
-        free(inst);
-        free(rows);
-        return epsil_fail(err, -ENOMEM, "%s: out of memory", h->path);
-    }
-    epsil_recorder_instances(r, inst, n);
     uint64_t samples = 0, gaps = 0;
     for (size_t i = 0; i < n; i++) {
-        epsil_rec_gap_row *g = &rows[i];
-        snprintf(g->topic, sizeof g->topic, "%s", epsil_rec_topic_get(inst[i].topic)->name);
-        snprintf(g->instance, sizeof g->instance, "%s", inst[i].instance);
-        g->received = inst[i].c.received;
-        g->gaps = inst[i].c.gaps;
-        g->gap_events = inst[i].c.gap_events;
-        g->duplicates = inst[i].c.duplicates;
-        g->late = inst[i].c.late;
-        g->restarts = inst[i].c.restarts;
-        g->first_seq = inst[i].c.first_seq;
-        g->last_seq = inst[i].c.last_seq;
-        samples += g->received;
-        gaps += g->gaps;
+        samples += rows[i].received;
+        gaps += rows[i].gaps;
     }
     int rc = 0;
     hsize_t size[1] = { n };
@@ -346,16 +325,16 @@ int epsil_rec_h5_write_gaps(epsil_rec_h5 *h, const epsil_recorder *r, epsil_erro
     if (rc == 0 && (attr_num(h->file, "samples_total", H5T_NATIVE_UINT64, &samples) < 0 ||
                     attr_num(h->file, "seq_gaps_total", H5T_NATIVE_UINT64, &gaps) < 0))
         rc = -EIO;
-    free(inst);
-    free(rows);
     return rc < 0 ? epsil_fail(err, rc, "%s: cannot write /gaps", h->path) : 0;
 }
 
-int epsil_rec_h5_checkpoint(epsil_rec_h5 *h, epsil_recorder *r, epsil_error *err)
+int epsil_rec_h5_checkpoint(epsil_rec_h5 *h, const epsil_rec_pending *p, epsil_error *err)
 {
-    int rc = epsil_rec_h5_drain(h, r, err);
+    int rc = 0;
+    for (int t = 0; t < EPSIL_REC_NTOPICS && rc == 0; t++)
+        rc = epsil_rec_h5_append(h, (epsil_rec_topic)t, p->rows[t], p->n[t], err);
     if (rc == 0)
-        rc = epsil_rec_h5_write_gaps(h, r, err);
+        rc = epsil_rec_h5_write_gaps(h, p->gaps, p->n_gaps, err);
     if (rc == 0 && H5Fflush(h->file, H5F_SCOPE_GLOBAL) < 0)
         rc = epsil_fail(err, -EIO, "%s: flush failed", h->path);
     return rc;

@@ -1,4 +1,4 @@
-#include "tools/recording.h"
+#include "io/recording.h"
 
 #include <errno.h>
 #include <math.h>
@@ -7,7 +7,6 @@
 #include <string.h>
 #include <unistd.h>
 
-#include "recorder/recorder_h5.h"
 
 struct epsil_rec_index {
     uint64_t first;
@@ -207,33 +206,40 @@ static const struct {
     [SRC_VEH] = { EPSIL_REC_VEHICLE_STATE, 0 },     [SRC_TRT] = { EPSIL_REC_TIEROD_TARGET, 0 },
 };
 
+/* A column of the run table: a double member of a source topic (named as in the IDL; its
+ * offset comes from the generated tables). */
 typedef struct column {
     const char *name;
     src_id src;
-    size_t offset;      /* double member of the source struct */
+    const char *member;
     int required;
 } column;
 
-#define AF(m) offsetof(epsil_ActuatorFeedback, m)
 static const column columns_all[] = {
-    { "sw_angle_rad", SRC_RIG, offsetof(epsil_RigSensors, sw_angle_rad), 1 },
-    { "sw_torque_Nm", SRC_RIG, offsetof(epsil_RigSensors, sw_torque_Nm), 1 },
-    { "rack_pos_m", SRC_RACK, offsetof(epsil_RackState, rack_pos_m), 1 },
-    { "tierod_force_left_N", SRC_AFB_L, AF(loadcell_force_N), 1 },
-    { "tierod_force_right_N", SRC_AFB_R, AF(loadcell_force_N), 1 },
-    { "vehicle_speed_mps", SRC_RIG, offsetof(epsil_RigSensors, vehicle_speed_mps), 1 },
-    { "tierod_perp_left_N", SRC_AFB_L, AF(tierod_perp_N), 0 },
-    { "tierod_perp_right_N", SRC_AFB_R, AF(tierod_perp_N), 0 },
-    { "force_target_left_N", SRC_ACMD_L, offsetof(epsil_ActuatorCommand, force_target_N), 0 },
-    { "force_target_right_N", SRC_ACMD_R, offsetof(epsil_ActuatorCommand, force_target_N), 0 },
-    { "current_left_A", SRC_AFB_L, AF(current_A), 0 },
-    { "current_right_A", SRC_AFB_R, AF(current_A), 0 },
-    { "act_pos_left_m", SRC_AFB_L, AF(rod_pos_m), 0 },
-    { "act_pos_right_m", SRC_AFB_R, AF(rod_pos_m), 0 },
-    { "lat_acc_mps2", SRC_VEH, offsetof(epsil_VehicleState, lat_acc_mps2), 0 },
+    { "sw_angle_rad", SRC_RIG, "sw_angle_rad", 1 },
+    { "sw_torque_Nm", SRC_RIG, "sw_torque_Nm", 1 },
+    { "rack_pos_m", SRC_RACK, "rack_pos_m", 1 },
+    { "tierod_force_left_N", SRC_AFB_L, "loadcell_force_N", 1 },
+    { "tierod_force_right_N", SRC_AFB_R, "loadcell_force_N", 1 },
+    { "vehicle_speed_mps", SRC_RIG, "vehicle_speed_mps", 1 },
+    { "tierod_perp_left_N", SRC_AFB_L, "tierod_perp_N", 0 },
+    { "tierod_perp_right_N", SRC_AFB_R, "tierod_perp_N", 0 },
+    { "force_target_left_N", SRC_ACMD_L, "force_target_N", 0 },
+    { "force_target_right_N", SRC_ACMD_R, "force_target_N", 0 },
+    { "current_left_A", SRC_AFB_L, "current_A", 0 },
+    { "current_right_A", SRC_AFB_R, "current_A", 0 },
+    { "act_pos_left_m", SRC_AFB_L, "rod_pos_m", 0 },
+    { "act_pos_right_m", SRC_AFB_R, "rod_pos_m", 0 },
+    { "lat_acc_mps2", SRC_VEH, "lat_acc_mps2", 0 },
 };
-#undef AF
 #define NCOLS (sizeof columns_all / sizeof columns_all[0])
+
+/* Offset of a column's member in its source topic's struct. */
+static size_t column_offset(const column *c)
+{
+    const epsil_field *f = epsil_idl_field_find(epsil_rec_topic_get(sources[c->src].topic), c->member);
+    return f && f->kind == EPSIL_FIELD_F64 ? f->offset : EPSIL_FIELD_NONE;
+}
 
 int epsil_recording_join(epsil_recording *r, epsil_run_table **out, epsil_error *err)
 {
@@ -247,12 +253,17 @@ int epsil_recording_join(epsil_recording *r, epsil_run_table **out, epsil_error 
     /* rack position: the fused estimate, else the laser */
     if (!have[SRC_RACK]) {
         cols[2].src = SRC_RIG;
-        cols[2].offset = offsetof(epsil_RigSensors, rack_pos_laser_m);
+        cols[2].member = "rack_pos_laser_m";
     }
     if (!have[SRC_VEH] && have[SRC_TRT]) {
         cols[NCOLS - 1].src = SRC_TRT;
-        cols[NCOLS - 1].offset = offsetof(epsil_TieRodTarget, lat_acc_mps2);
+        cols[NCOLS - 1].member = "lat_acc_mps2";
     }
+    size_t offset[NCOLS];
+    for (size_t c = 0; c < NCOLS; c++)
+        if ((offset[c] = column_offset(&cols[c])) == EPSIL_FIELD_NONE)
+            return epsil_fail(err, -EINVAL, "recording: column %s: %s has no double member %s", cols[c].name,
+                              epsil_rec_topic_get(sources[cols[c].src].topic)->name, cols[c].member);
     uint64_t k0 = 0, k1 = UINT64_MAX;
     for (size_t c = 0; c < NCOLS; c++) {
         if (!cols[c].required)
@@ -301,7 +312,7 @@ int epsil_recording_join(epsil_recording *r, epsil_run_table **out, epsil_error 
             const column *c = &cols[used[j]];
             const void *row = epsil_recording_find(r, sources[c->src].topic, sources[c->src].side, k);
             if (row)
-                memcpy(&held[j], (const char *)row + c->offset, sizeof(double));
+                memcpy(&held[j], (const char *)row + offset[used[j]], sizeof(double));
             else
                 missing[j]++;
             data[j][i] = held[j];
@@ -350,125 +361,4 @@ int epsil_recording_is_recorder_file(const char *path)
     free(fmt);
     epsil_rec_file_close(f);
     return yes;
-}
-
-/* ---- epsil bench recorder (tools/bench.h) ------------------------------------------------- */
-
-#include <time.h>
-#include <sys/stat.h>
-
-#include "core/clock.h"
-#include "tools/bench.h"
-
-/* One cycle of synthetic 1 kHz traffic (every control topic, both sides) through the recorder's
- * buffers and HDF5 writer with a checkpoint every 1000 cycles, as the live recorder does;
- * baseline: fwrite of the same bytes to a plain file in the same run. */
-int epsil_bench_recorder(int argc, char **argv, FILE *out)
-{
-    double seconds = 60.0;   /* recorded run length (1 kHz cycles) */
-    int deflate = 0;
-    const char *dir = "/tmp";
-    for (int i = 1; i + 1 < argc; i++) {
-        if (strcmp(argv[i], "--run-s") == 0)
-            seconds = atof(argv[++i]);
-        else if (strcmp(argv[i], "--deflate") == 0)
-            deflate = atoi(argv[++i]);
-        else if (strcmp(argv[i], "--dir") == 0)
-            dir = argv[++i];
-    }
-    const long cycles = (long)(seconds * 1000.0);
-    char path[512], raw[512];
-    snprintf(path, sizeof path, "%s/epsil-bench-recorder-%d.h5", dir, (int)getpid());
-    snprintf(raw, sizeof raw, "%s/epsil-bench-recorder-%d.bin", dir, (int)getpid());
-    epsil_rec_h5_meta meta = { .config_ini = "", .build_rev = EPSIL_BUILD_REV, .source = "epsil bench recorder",
-                               .period_s = 0.001, .chunk_rows = EPSIL_REC_BLOCK_ROWS, .deflate = deflate };
-    epsil_rec_h5 *h = NULL;
-    epsil_recorder *r = NULL;
-    epsil_error err = { 0 };
-    if (epsil_rec_h5_create(path, &meta, &h, &err) < 0 || epsil_recorder_new(EPSIL_REC_BLOCK_ROWS, &r, &err) < 0) {
-        fprintf(stderr, "bench recorder: %s\n", err.msg);
-        epsil_rec_h5_close(h, NULL);
-        return -EIO;
-    }
-    FILE *fraw = fopen(raw, "wb");
-    unsigned char buf[EPSIL_REC_NTOPICS][2][sizeof(epsil_ServiceStatus)];
-    memset(buf, 0, sizeof buf);
-    uint64_t samples = 0, bytes = 0, gaps = 0;
-    int rc = 0;
-    int64_t t_raw = 0;
-    const int64_t t0 = epsil_now_ns();
-    for (long k = 0; k < cycles && rc == 0; k++) {
-        for (int t = 0; t < EPSIL_REC_NTOPICS && rc == 0; t++) {
-            if (t == EPSIL_REC_RUN_CONTROL || t == EPSIL_REC_SERVICE_STATUS)
-                continue;
-            const epsil_rec_topic_info *ti = epsil_rec_topic_get((epsil_rec_topic)t);
-            const int sides = ti->key == EPSIL_REC_KEY_SIDE ? 2 : 1;
-            for (int s = 0; s < sides && rc == 0; s++) {
-                unsigned char *row = buf[t][s];
-                row[0] = ti->key == EPSIL_REC_KEY_SIDE ? (unsigned char)s : row[0];
-                uint64_t kk = (uint64_t)k;
-                memcpy(row + ti->seq_offset, &kk, sizeof kk);
-                for (size_t f = 0; f < ti->n_fields; f++)
-                    if (ti->fields[f].kind == EPSIL_REC_F64) {
-                        double v = 1e-3 * (double)k + (double)f;   /* changing values, cheap */
-                        memcpy(row + ti->fields[f].offset, &v, sizeof v);
-                    }
-                int full = epsil_recorder_add(r, (epsil_rec_topic)t, row);
-                samples++;
-                bytes += ti->size;
-                if (full) {
-                    size_t n;
-                    const void *rows = epsil_recorder_rows(r, (epsil_rec_topic)t, &n);
-                    rc = epsil_rec_h5_append(h, (epsil_rec_topic)t, rows, n, &err);
-                    int64_t a = epsil_now_ns();
-                    if (fraw && fwrite(rows, ti->size, n, fraw) != n)
-                        rc = -EIO;
-                    t_raw += epsil_now_ns() - a;
-                    epsil_recorder_clear(r, (epsil_rec_topic)t);
-                }
-            }
-        }
-        if (rc == 0 && (k % 1000 == 999 || k == cycles - 1)) {
-            /* the baseline writes what the checkpoint is about to drain */
-            int64_t a = epsil_now_ns();
-            for (int t = 0; t < EPSIL_REC_NTOPICS && fraw; t++) {
-                size_t n;
-                const void *rows = epsil_recorder_rows(r, (epsil_rec_topic)t, &n);
-                if (n && fwrite(rows, epsil_rec_topic_get((epsil_rec_topic)t)->size, n, fraw) != n)
-                    rc = -EIO;
-            }
-            if (fraw)
-                fflush(fraw);
-            t_raw += epsil_now_ns() - a;
-            if (rc == 0)
-                rc = epsil_rec_h5_checkpoint(h, r, &err);
-        }
-    }
-    for (int t = 0; t < EPSIL_REC_NTOPICS; t++) {
-        epsil_seq_counter c;
-        epsil_recorder_topic_counter(r, (epsil_rec_topic)t, &c);
-        gaps += c.gaps;
-    }
-    int rc2 = epsil_rec_h5_close(h, rc == 0 ? &err : NULL);
-    const double wall = (double)(epsil_now_ns() - t0 - t_raw) * 1e-9;
-    if (fraw)
-        fclose(fraw);
-    struct stat st;
-    double mb = stat(path, &st) == 0 ? (double)st.st_size / 1e6 : 0.0;
-    unlink(path);
-    unlink(raw);
-    epsil_recorder_free(r);
-    if (rc < 0 || rc2 < 0) {
-        fprintf(stderr, "bench recorder: %s\n", err.msg);
-        return rc < 0 ? rc : rc2;
-    }
-    const double raw_s = (double)t_raw * 1e-9;
-    fprintf(out, "recorder -> HDF5 (deflate %d): %llu samples (%.0f s of 1 kHz traffic, %.1f MB of rows) in %.2f s: "
-            "%.0f samples/s, %llu lost by seq\n", deflate, (unsigned long long)samples, seconds, (double)bytes / 1e6,
-            wall, (double)samples / (wall > 0 ? wall : 1e-9), (unsigned long long)gaps);
-    fprintf(out, "  baseline fwrite of the same rows: %.3f s (%.0f samples/s); HDF5 path / raw = %.1fx\n", raw_s,
-            raw_s > 0 ? (double)samples / raw_s : 0.0, raw_s > 0 ? wall / raw_s : 0.0);
-    fprintf(out, "  file %.1f MB for %.0f s: %.1f MB per minute at 1 kHz%s\n", mb, seconds, mb * 60.0 / seconds,
-            deflate ? " (synthetic rows compress far better than measured ones)" : "");
-    return 0;
 }

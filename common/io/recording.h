@@ -1,9 +1,9 @@
-/* Reading a recorder HDF5 file (services/recorder/recorder_h5.h) in the tools: every topic in
- * memory, lookup by (topic, side, seq), the parameter set it was recorded with, and the join of
- * the topics on seq into a run table of DESIGN.md's run format (for export, up, diagnose,
- * analyze). */
-#ifndef EPSIL_TOOLS_RECORDING_H
-#define EPSIL_TOOLS_RECORDING_H
+/* Reading a recording (the recorder's HDF5 file, io/recording_h5.h): every topic in memory,
+ * lookup by (topic, side, seq), the parameter set it was recorded with, and the join of the
+ * topics on seq into a run table of DESIGN.md's run format (for export, up, diagnose, analyze,
+ * replay). */
+#ifndef EPSIL_IO_RECORDING_H
+#define EPSIL_IO_RECORDING_H
 
 #include <stddef.h>
 #include <stdint.h>
@@ -11,7 +11,7 @@
 #include "core/error.h"
 #include "core/params.h"
 #include "io/runfile.h"
-#include "recorder/recorder.h"
+#include "io/recording_h5.h"
 
 typedef struct epsil_recording {
     char *path;
@@ -63,43 +63,6 @@ int epsil_recording_join(epsil_recording *r, epsil_run_table **out, epsil_error 
 
 /* Load + join: the run table of a recorder file. */
 int epsil_recording_to_table(const char *h5path, epsil_run_table **out, epsil_error *err);
-
-/* ---- replay (tools/cmd_replay.c) ---------------------------------------------------------- */
-
-#define EPSIL_REPLAY_MAX_FIELDS 64
-
-typedef struct epsil_replay_field {
-    char topic[32], field[48];
-    double max_abs_diff;
-    uint64_t mismatches;      /* cycles where |diff| > tolerance */
-} epsil_replay_field;
-
-typedef struct epsil_replay_result {
-    uint64_t cycles;          /* steps replayed */
-    uint64_t compared;        /* recorded output samples compared */
-    uint64_t mismatch_cycles; /* steps with any field beyond the tolerance */
-    uint64_t first_mismatch_seq;
-    uint64_t null_inputs;     /* inputs fed NULL (stale in the live run) */
-    uint64_t held_inputs;     /* inputs missing in the recording, previous one fed */
-    uint64_t skipped;         /* outputs not replayable (an input never seen) */
-    size_t nfields;
-    epsil_replay_field fields[EPSIL_REPLAY_MAX_FIELDS];
-} epsil_replay_result;
-
-typedef struct epsil_replay_opts {
-    double tolerance;         /* 0: identical */
-    const char *manoeuvre;    /* vehicle-gateway: NULL = from the recorded RunControl arm */
-    double duration_s;
-    int default_arm;          /* controllers when no RunControl was recorded (0, as the shells) */
-    int lockstep;             /* the run was --lockstep: the shells' lockstep semantics (dds/service.h):
-                               * controllers armed from cycle 0 without an edge, the gateway's pre-roll */
-} epsil_replay_opts;
-
-/* Feed the recorded inputs of `service` (rack-fusion, vehicle-gateway, shaper,
- * actuator-controller:left|right, rig-sim) through its step function with parameters p and
- * compare with its recorded outputs. opts may be NULL. Returns 0 (see res) or negative errno. */
-int epsil_replay_service(epsil_recording *r, const char *service, const epsil_params *p,
-                         const epsil_replay_opts *opts, epsil_replay_result *res, epsil_error *err);
 
 /* 1 if path is a recorder file (HDF5 with format attribute epsil-recording/...). */
 int epsil_recording_is_recorder_file(const char *path);
