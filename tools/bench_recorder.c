@@ -313,8 +313,8 @@ static int bench_publish(int argc, char **argv, FILE *out)
     dds_entity_t w = load_writer(profile, atoi(domain), &pp, &err);
     const int64_t t0 = epsil_now_ns();
     uint64_t sent = w > 0 ? publish(w, rate, duration_s) : 0;
+    const double dur = (double)(epsil_now_ns() - t0) * 1e-9;   /* the rate over the publishing */
     int rc_stop = stop_recorder(&h);
-    const double dur = (double)(epsil_now_ns() - t0) * 1e-9;
     if (pp > 0)
         dds_delete(pp);
     uint64_t rows = 0, gaps = 0;

@@ -1,4 +1,4 @@
-/* tools/recording + epsil export: a synthetic recorder file (known values per cycle) joins on
+/* io/recording + epsil export: a synthetic recorder file (known values per cycle) joins on
  * seq into DESIGN.md's run format; a lost sample holds the previous value and is counted; a
  * missing required topic is an error naming it. */
 #include <stdarg.h>
@@ -12,11 +12,11 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "io/recording.h"
+#include "io/recording_h5.h"
 #include "io/runfile.h"
 #include "recorder/recorder.h"
-#include "io/recording_h5.h"
 #include "tools/epsil.h"
-#include "io/recording.h"
 
 #define K0 10u
 #define K1 109u
