@@ -14,7 +14,8 @@ static void usage(FILE *f)
                "  latency    per-hop latency of the services vs ddsperf ping-pong, same profile\n"
                "  deadline   deadline misses at 1 kHz vs a bare clock_nanosleep loop\n"
                "  floor      the bare loop and a bare chain of processes (no DDS): this machine's floor\n"
-               "  recorder   recorder throughput to HDF5 (samples/s, gaps)\n"
+               "  recorder   recorder throughput to HDF5 (samples/s, gaps); --publish RATE [--duration S]\n"
+               "             [--profile P] [--domain N]: the recorder service under a load generator\n"
                "  diagnose   diagnose accuracy over generated cases [--cases N]\n"
                "             [--actuator-cases N (>= 60)] [--level steering|actuator]\n");
 }
