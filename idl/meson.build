@@ -15,9 +15,10 @@ endforeach
 # The field tables of every IDL struct (name, kind, C type, offset, count, unit, key), for the
 # recorder, the recording format and the sample checks: epsil_fields.h, from the same files.
 python3 = find_program('python3')
+fields_name = 'epsil_fields'
 idl_fields = custom_target('idl_fields',
   input : idl_files,
-  output : ['epsil_fields.h', 'epsil_fields.c'],
+  output : [fields_name + '.h', fields_name + '.c'],
   depend_files : files('gen_fields.py'),
   command : [python3, files('gen_fields.py'), '@OUTPUT0@', '@OUTPUT1@', '@INPUT@'])
 idl_srcs += idl_fields
