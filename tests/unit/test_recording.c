@@ -1,4 +1,4 @@
-/* tools/recording + epsil export: a synthetic recorder file (known values per cycle) joins on
+/* io/recording + epsil export: a synthetic recorder file (known values per cycle) joins on
  * seq into DESIGN.md's run format; a lost sample holds the previous value and is counted; a
  * missing required topic is an error naming it. */
 #include <stdarg.h>
@@ -12,11 +12,11 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "io/recording.h"
+#include "io/recording_h5.h"
 #include "io/runfile.h"
 #include "recorder/recorder.h"
-#include "recorder/recorder_h5.h"
 #include "tools/epsil.h"
-#include "tools/recording.h"
 
 #define K0 10u
 #define K1 109u
@@ -65,7 +65,7 @@ static void write_synthetic(const char *path, int with_rack, int with_rig)
         epsil_VehicleState v = { .seq = k, .lat_acc_mps2 = val(k, 4.0) };
         add(r, h, EPSIL_REC_VEHICLE_STATE, &v);
     }
-    assert_int_equal(epsil_rec_h5_checkpoint(h, r, &err), 0);
+    assert_int_equal(epsil_recorder_checkpoint(r, h, &err), 0);
     assert_int_equal(epsil_rec_h5_close(h, &err), 0);
     epsil_recorder_free(r);
 }
