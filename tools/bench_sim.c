@@ -14,7 +14,7 @@
 #include "core/params.h"
 #include "model/bench.h"
 #include "rig-sim/rig-sim.h"
-#include "rig-sim/rig-sim_extra.h"
+#include "model/plant_cvode.h"
 
 #define BS_DT 1e-3
 #define BS_N 2000 /* periods: 2 s */

@@ -1,5 +1,5 @@
 # rig-sim: the pure step (rig-sim.c, linked by tools and tests) and its DDS main.
-_lib = static_library('step_rig_sim', 'rig-sim.c', 'rig-sim_extra.c',
+_lib = static_library('step_rig_sim', 'rig-sim.c',
   include_directories : top_inc, dependencies : svc_common_deps + [io_dep])
 step_libs += { 'rig-sim' : declare_dependency(link_with : _lib, dependencies : svc_common_deps + [io_dep]) }
 service_exes += { 'rig-sim' : executable('epsil-rig-sim', 'main.c',

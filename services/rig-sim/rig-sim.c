@@ -8,7 +8,7 @@
 
 #include "core/rng.h"
 #include "model/bench.h"
-#include "rig-sim/rig-sim_extra.h"
+#include "model/plant_cvode.h"
 
 struct epsil_rigsim {
     epsil_bench_model m;

@@ -11,7 +11,7 @@
 
 #include "core/params.h"
 #include "model/bench.h"
-#include "rig-sim/rig-sim_extra.h"
+#include "model/plant_cvode.h"
 
 /* no friction, no damping, no assist, ideal robot */
 static void conservative(epsil_params *p)

@@ -2,9 +2,9 @@
  * integration of the bench plant of model/bench.h, one control period at a time: the commands
  * are held over the period, so each period starts with CVodeReInit (the RHS is discontinuous at
  * period boundaries) and stops exactly at the boundary (CVodeSetStopTime). Absolute tolerance
- * per state = atol x a state scale (rad, m, N m, A ... see rig-sim_extra.c). */
-#ifndef EPSIL_SERVICE_RIG_SIM_EXTRA_H
-#define EPSIL_SERVICE_RIG_SIM_EXTRA_H
+ * per state = atol x a state scale (rad, m, N m, A ... see plant_cvode.c). */
+#ifndef EPSIL_MODEL_PLANT_CVODE_H
+#define EPSIL_MODEL_PLANT_CVODE_H
 
 #include "core/error.h"
 #include "model/bench.h"

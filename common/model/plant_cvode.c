@@ -1,5 +1,5 @@
-/* CVODE integration of the bench plant. See rig-sim_extra.h. */
-#include "rig-sim/rig-sim_extra.h"
+/* CVODE integration of the bench plant. See plant_cvode.h. */
+#include "model/plant_cvode.h"
 
 #include <math.h>
 #include <stdio.h>
