@@ -15,6 +15,7 @@
 #include "core/clock.h"
 #include "core/log.h"
 #include "core/notify.h"
+#include "epsil_rig.h"
 
 static void usage(FILE *f, const char *name, unsigned opts)
 {
@@ -287,6 +288,8 @@ static void poll_run_control(epsil_svc *s)
     while (dds_take(s->rc_reader, ptrs, &info, 1, 1) == 1) {
         if (!info.valid_data)
             continue;
+        if (s->on_run_control)
+            s->on_run_control(s, s->on_run_control_arg, &rc);
         s->rc = rc;
         switch (rc.command) {
         case EPSIL_RC_ARM:
@@ -396,30 +399,6 @@ const void *epsil_svc_wait_trigger(epsil_svc *s, epsil_input *in, int key)
     }
 }
 
-void epsil_preroll_init(epsil_preroll *pr, double dt_s)
-{
-    memset(pr, 0, sizeof *pr);
-    pr->dt_s = dt_s;
-}
-
-int epsil_preroll_step(epsil_preroll *pr, uint64_t k, int state_l, int state_r)
-{
-    if (pr->done)
-        return 1;
-    const int active = state_l == 10 && state_r == 10;
-    if (active && !pr->have_active) {
-        pr->have_active = 1;
-        pr->active_at = k;
-    }
-    /* the same test as tools/lockstep.c's pre-roll loop */
-    if (active && (double)(k - pr->active_at) * pr->dt_s >= EPSIL_LOCKSTEP_SETTLE_S) {
-        pr->done = 1;
-        pr->start_cycle = k;
-        return 1;
-    }
-    return 0;
-}
-
 int epsil_svc_wait_armed(epsil_svc *s, int64_t timeout_ns)
 {
     int64_t until = epsil_now_ns() + timeout_ns;
@@ -429,6 +408,20 @@ int epsil_svc_wait_armed(epsil_svc *s, int64_t timeout_ns)
             epsil_nap(1000000LL);
     }
     return s->armed;
+}
+
+void epsil_svc_controller_states(epsil_svc *s, epsil_input *acmd, uint64_t k, int state[2])
+{
+    (void)s;
+    state[0] = state[1] = -1;
+    if (k == 0)
+        return;
+    epsil_input *one[1] = { acmd };
+    epsil_inputs_wait(one, 1, k - 1, epsil_now_ns() + EPSIL_LOCKSTEP_WAIT_NS);
+    for (int i = 0; i < 2; i++) {
+        const epsil_ActuatorCommand *c = epsil_input_get(acmd, i, k - 1);
+        state[i] = c ? c->fsm_state : -1;
+    }
 }
 
 /* --- the cycle executor --------------------------------------------------------------------- */
@@ -511,6 +504,8 @@ static int run_on_thread(epsil_svc *s, const epsil_cycle_spec *c)
             epsil_inputs_wait((epsil_input *const *)c->comps, c->n_comps, epsil_sample_seq(c->trigger->topic, x),
                               epsil_svc_companion_deadline(s, epsil_sample_t_source(c->trigger->topic, x), c->fraction));
         pthread_mutex_lock(&s->cycle_lock);
+        if (c->wait_arm && s->lockstep && !s->armed) /* (the arm's first cycle, as in the sim) */
+            epsil_svc_wait_armed(s, EPSIL_LOCKSTEP_WAIT_NS);
         int rc = run_cycle(s, c, x);
         pthread_mutex_unlock(&s->cycle_lock);
         if (rc < 0) {
@@ -558,4 +553,76 @@ int epsil_svc_run(epsil_svc *s, const epsil_cycle_spec *c)
     pthread_mutex_lock(&s->cycle_lock); /* a cycle under way on a listener ends first */
     pthread_mutex_unlock(&s->cycle_lock);
     return s->cycle_rc;
+}
+
+/* --- the clock master's executor -------------------------------------------------------------- */
+
+/* --lockstep: wait (bounded) until every input has its samples of cycle k + lead, polling the
+ * service once a period meanwhile. */
+static void lockstep_wait_inputs(epsil_svc *s, const epsil_clock_spec *c, uint64_t k)
+{
+    int64_t until = epsil_now_ns() + EPSIL_LOCKSTEP_WAIT_NS, next_svc = epsil_now_ns() + s->period_ns;
+    for (;;) {
+        int64_t now = epsil_now_ns();
+        for (int i = 0; i < c->n_ins; i++)
+            epsil_input_poll(c->ins[i], now);
+        int all = 1;
+        for (int i = 0; i < c->n_ins && all; i++)
+            all = epsil_input_has_all(c->ins[i], k + c->lead[i]);
+        if (all || now >= until)
+            break;
+        if (now >= next_svc) {
+            if (!epsil_svc_poll(s))
+                break;
+            next_svc = now + s->period_ns;
+        }
+        epsil_inputs_block(c->ins, c->n_ins, next_svc - now);
+    }
+}
+
+/* --lockstep: cycle 0 starts once armed, and once the arm had time to reach every service. */
+static void lockstep_wait_arm(epsil_svc *s)
+{
+    epsil_info(s->name, "lockstep: waiting for the arm");
+    while (!s->armed && epsil_svc_poll(s))
+        epsil_nap(1000000LL);
+    int64_t until = epsil_now_ns() + EPSIL_LOCKSTEP_ARM_SETTLE_NS;
+    while (epsil_now_ns() < until && epsil_svc_poll(s))
+        epsil_nap(1000000LL);
+    epsil_info(s->name, "lockstep: armed, cycle 0");
+}
+
+int epsil_svc_run_clock(epsil_svc *s, const epsil_clock_spec *c)
+{
+    if (s->lockstep)
+        lockstep_wait_arm(s);
+    s->counters.state = EPSIL_SVC_STATE_RUNNING;
+    epsil_period per;
+    epsil_period_init(&per, s->period_ns, epsil_now_ns());
+    uint64_t k = 0, timer_late_base = 0;
+    int rc = c->start ? c->start(s, c->ctx, 0) : 0;
+    while (rc == 0 && epsil_svc_poll(s)) {
+        if (s->lockstep) {
+            lockstep_wait_inputs(s, c, k);
+            if (s->stop)
+                break;
+        } else {
+            epsil_period_wait(&per); /* (the inputs' listeners stamp their arrival: no watch) */
+        }
+        int64_t t0 = epsil_now_ns();
+        for (int i = 0; i < c->n_ins; i++)
+            epsil_input_poll(c->ins[i], t0);
+        if ((rc = c->fn(s, c->ctx, k)) < 0)
+            break;
+        k++;
+        s->counters.cycles++;
+        if (s->stats_reset) { /* first arm: the run's statistics start here */
+            timer_late_base = per.late;
+            s->stats_reset = 0;
+        }
+        s->counters.timer_late = per.late - timer_late_base;
+        if (epsil_now_ns() - t0 > s->period_ns)
+            s->counters.overruns++;
+    }
+    return rc;
 }

@@ -4,6 +4,9 @@
  *
  *   epsil_svc s; epsil_svc_init(&s, "shaper", 0, &args, &err);  ... create inputs/writers ...
  *   epsil_svc_ready(&s);
+ *   epsil_svc_run(&s, &spec);      (data-triggered: rack-fusion, vehicle-gateway, shaper, controllers)
+ *   epsil_svc_run_clock(&s, &spec); (the clock master: rig-sim)
+ *   or, a service with a loop of its own (the recorder):
  *   while (epsil_svc_poll(&s)) { ... one cycle, s.counters.cycles++ ... }
  *   epsil_svc_fini(&s);                                           (publishes a last status) */
 #ifndef EPSIL_DDS_SERVICE_H
@@ -61,6 +64,14 @@ typedef struct epsil_svc_args {
  * to stderr; exit 2). */
 int epsil_svc_parse(int argc, char **argv, const char *name, unsigned opts, epsil_svc_args *a);
 
+struct epsil_svc;
+/* Called for every RunControl sample the poll takes, before the shell applies it (armed,
+ * arm_count, stop), on the service's thread with the cycle lock held: never during a cycle, and
+ * no cycle sees the command before it returns. A service prepares there what the command's
+ * cycles will need, so that no cycle reads files or allocates (vehicle-gateway: builds the
+ * manoeuvre an arm names). Set s.on_run_control (and its arg) after epsil_svc_init. */
+typedef void (*epsil_run_control_fn)(struct epsil_svc *s, void *arg, const epsil_RunControl *rc);
+
 typedef struct epsil_svc {
     char name[32];
     uint8_t instance;
@@ -97,6 +108,8 @@ typedef struct epsil_svc {
     uint64_t pending_seq;         /* ... of this cycle ... */
     int64_t pending_deadline_ns;  /* ... until then */
     int64_t next_deadline_ns;     /* the companion deadline the next cycle will have (guess) */
+    epsil_run_control_fn on_run_control; /* see below; NULL: none */
+    void *on_run_control_arg;
 } epsil_svc;
 
 /* One cycle of a data-triggered service (rack-fusion, vehicle-gateway, shaper, controllers):
@@ -116,6 +129,7 @@ typedef struct epsil_cycle_spec {
     double fraction;              /* companion deadline, fraction of the period (epsil_svc_companion_deadline) */
     epsil_cycle_fn fn;
     void *ctx;
+    int wait_arm;                 /* --lockstep: a cycle waits (bounded) until the service is armed */
 } epsil_cycle_spec;
 
 /* Run the service's cycles until it must stop. With [dds] step_on_arrival = 1 (default; not
@@ -127,31 +141,46 @@ typedef struct epsil_cycle_spec {
  * function's error. */
 int epsil_svc_run(epsil_svc *s, const epsil_cycle_spec *spec);
 
-/* --lockstep (same answer as `epsil sim`, tools/lockstep.c): rig-sim does not pace on the clock,
- * it starts cycle 0 once armed and steps k -> k+1 when both ActuatorCommand[k] and
- * DriverCommand[k+1] are there (bounded by EPSIL_LOCKSTEP_WAIT_NS, then it holds and counts a
- * late cycle); every companion wait is bounded by EPSIL_LOCKSTEP_WAIT_NS instead of a fraction
- * of the period; the controllers take the arm as it is from cycle 0 (no edge cycle) and the
- * vehicle-gateway (and the shaper, if enabled) hold the pre-roll of tools/lockstep.c (initial
- * vehicle forces, manoeuvre at its start) until both controllers are in state 10 plus 0.5 s. */
+/* --lockstep (same answer as `epsil sim`, common/sim/lockstep.c), the executors' part:
+ * epsil_svc_run_clock (rig-sim) does not pace on the clock; it starts cycle 0 once armed (plus
+ * EPSIL_LOCKSTEP_ARM_SETTLE_NS, for the arm to reach every service) and steps k -> k+1 when its
+ * inputs of the cycle are there (ActuatorCommand[k], DriverCommand[k+1]; bounded by
+ * EPSIL_LOCKSTEP_WAIT_NS, then it holds and counts a late cycle); epsil_svc_run waits for every
+ * cycle's companions up to EPSIL_LOCKSTEP_WAIT_NS instead of a fraction of the period, runs the
+ * cycles on the service's thread, and with epsil_cycle_spec.wait_arm holds a cycle (bounded)
+ * until the service is armed. The services' own lockstep rules are in their steps: the
+ * controllers take the arm as it is from cycle 0 (actuator-controller.h, epsil_actctl_arm), the
+ * vehicle-gateway (and the shaper, if enabled) hold the pre-roll (vehicle-gateway.h,
+ * epsil_preroll), paced by the controllers' states (epsil_svc_controller_states). */
 #define EPSIL_LOCKSTEP_WAIT_NS 5000000000LL
-#define EPSIL_LOCKSTEP_SETTLE_S 0.5
+#define EPSIL_LOCKSTEP_ARM_SETTLE_NS 500000000LL
 
-/* Pre-roll of the lockstep tool, fed with the controllers' FSM states of cycle k-1 (from
- * ActuatorCommand[k-1]; k = 0: none). Pure bookkeeping. */
-typedef struct epsil_preroll {
-    double dt_s;
-    int have_active;
-    uint64_t active_at;
-    int done;
-    uint64_t start_cycle;         /* first cycle of the manoeuvre once done */
-} epsil_preroll;
-void epsil_preroll_init(epsil_preroll *pr, double dt_s);
-/* Cycle k with the states after the controllers' step k-1 (state_l/r < 0: unknown, e.g. k = 0).
- * Returns 1 from the first cycle of the manoeuvre on (as tools/lockstep.c breaks its pre-roll). */
-int epsil_preroll_step(epsil_preroll *pr, uint64_t k, int state_l, int state_r);
 /* In lockstep mode, poll the service (bounded) until it is armed. Returns 1 if armed. */
 int epsil_svc_wait_armed(epsil_svc *s, int64_t timeout_ns);
+
+/* --lockstep: the controllers' FSM states after their step k-1, from ActuatorCommand[k-1] of
+ * input acmd (waited for up to EPSIL_LOCKSTEP_WAIT_NS); -1 where unknown (k = 0, or missing). */
+void epsil_svc_controller_states(epsil_svc *s, epsil_input *acmd, uint64_t k, int state[2]);
+
+/* A clock master's cycle (rig-sim): cycle k applies the inputs of cycle k and publishes the
+ * outputs of k + 1; start publishes those of cycle 0 (k = 0). With the service's cycle counters
+ * as in epsil_cycle_fn. Returns 0, or a negative errno that stops the service. */
+typedef int (*epsil_tick_fn)(epsil_svc *s, void *ctx, uint64_t k);
+
+typedef struct epsil_clock_spec {
+    epsil_input *ins[4];          /* polled before every cycle */
+    uint64_t lead[4];             /* --lockstep: cycle k waits for ins[i]'s samples of k + lead[i] */
+    int n_ins;
+    epsil_tick_fn start;          /* cycle 0's outputs (NULL: none) */
+    epsil_tick_fn fn;             /* cycle k -> k + 1 */
+    void *ctx;
+} epsil_clock_spec;
+
+/* Run a clock master until it must stop: once a period on the clock (epsil_period: a late
+ * wake-up is counted in timer_late and the schedule skips forward), or under --lockstep as
+ * above. Counts cycles and overruns (a cycle longer than a period, the wait excluded). Sets
+ * the state RUNNING once cycle 0 starts. Returns 0 or the cycle function's error. */
+int epsil_svc_run_clock(epsil_svc *s, const epsil_clock_spec *spec);
 
 /* Block SIGTERM/SIGINT into a signalfd, load the parameters, create the participant (profile,
  * domain), the RunControl reader and the ServiceStatus writer. Returns 0 or negative errno. */

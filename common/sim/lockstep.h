@@ -1,6 +1,8 @@
 /* The whole bench chain in lockstep in one process, through the services' own step functions,
  * in DESIGN.md's cycle order: rig-sim -> rack-fusion -> vehicle-gateway -> shaper ->
- * actuator-controller L/R -> rig-sim. Deterministic for a given [sim] seed. */
+ * actuator-controller L/R -> rig-sim, with the rules their shells follow under --lockstep taken
+ * from the steps themselves (the gateway's session and pre-roll, the shaper's pre-roll, the
+ * controllers' arm, rig-sim's command intake). Deterministic for a given [sim] seed. */
 #ifndef EPSIL_TOOLS_LOCKSTEP_H
 #define EPSIL_TOOLS_LOCKSTEP_H
 
@@ -12,6 +14,7 @@
 struct epsil_rigsim;
 struct epsil_fusion;
 struct epsil_gateway;
+struct epsil_gateway_session;
 struct epsil_shaper;
 struct epsil_actctl;
 
@@ -23,9 +26,11 @@ typedef struct epsil_chain {
     struct epsil_gateway *gw;
     struct epsil_shaper *shaper;
     struct epsil_actctl *ctl[2];
+    struct epsil_gateway_session *gws; /* the gateway service's run (--lockstep); gw is its gateway */
 } epsil_chain;
 /* Create all of them from p (the gateway with manoeuvre for duration_s, <= 0: its own). On an
- * error nothing is left allocated; returns 0 or negative errno. */
+ * error nothing is left allocated; returns 0 or negative errno. gw may be stepped directly
+ * (after epsil_gateway_first_command) when gws is not used. */
 int epsil_chain_new(const epsil_params *p, const char *manoeuvre, double duration_s, epsil_chain *c,
                     epsil_error *err);
 /* Free what is there (NULL members are skipped) and zero c. */

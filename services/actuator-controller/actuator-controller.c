@@ -319,6 +319,34 @@ int epsil_actctl_step(epsil_actctl *c, const epsil_actctl_inputs *in, epsil_Actu
     return 0;
 }
 
+void epsil_actctl_arm_init(epsil_actctl_arm *a, int lockstep)
+{
+    memset(a, 0, sizeof *a);
+    a->lockstep = lockstep;
+}
+
+int epsil_actctl_arm_step(epsil_actctl_arm *a, int armed, uint64_t arm_count, const epsil_actctl_inputs *in)
+{
+    if (a->lockstep) {
+        a->arms_seen = arm_count;
+        return armed;
+    }
+    if (arm_count != a->arms_seen) {
+        a->arms_seen = arm_count;
+        a->edge = 1;
+    }
+    if (a->edge == 1) {
+        a->edge = 2;
+        return 0;
+    }
+    if (a->edge == 2) {
+        if (armed && !(in->target && in->rack))
+            return 0;
+        a->edge = 0;
+    }
+    return armed;
+}
+
 const epsil_actctl_trip *epsil_actctl_last_trip(const epsil_actctl *c)
 {
     return c && c->trip.count ? &c->trip : NULL;

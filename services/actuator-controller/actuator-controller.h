@@ -26,6 +26,31 @@ void epsil_actctl_free(epsil_actctl *c);
 int epsil_actctl_step(epsil_actctl *c, const epsil_actctl_inputs *in, epsil_ActuatorCommand *cmd);
 int epsil_actctl_state(const epsil_actctl *c);
 
+/* The arm the FSM is given each cycle (epsil_actctl_inputs.arm). control/fsm.h walks from 0 only
+ * on a rising edge of arm and, after a fault, only once arm was released and given again; the
+ * run's arm is a level (RunControl arm ... disarm) and a count of arm commands. Each new arm
+ * command is therefore presented as an edge: arm low for one cycle, then high on the first cycle
+ * whose target and rack state are both there (an edge on a stale cycle would be refused by the
+ * FSM's freshness check and lost). --lockstep: the arm as it is from cycle 0 on, no edge cycle
+ * (rig-sim starts cycle 0 once armed, as the sim does). */
+typedef struct epsil_actctl_arm {
+    int lockstep;
+    uint64_t arms_seen;   /* arm commands already presented */
+    int edge;             /* 1: the low cycle is next, 2: waiting for a fresh cycle, 0: none */
+} epsil_actctl_arm;
+void epsil_actctl_arm_init(epsil_actctl_arm *a, int lockstep);
+/* The arm for this cycle: armed and arm_count as RunControl left them (the shell's armed and
+ * arm_count), in: the cycle's inputs (only target and rack are looked at: present or NULL). */
+int epsil_actctl_arm_step(epsil_actctl_arm *a, int armed, uint64_t arm_count, const epsil_actctl_inputs *in);
+
+/* A companion (TieRodCommand, RackState) up to this many cycles behind its cycle still counts as
+ * fresh (not --lockstep: there only the cycle's own): under load an upstream service can run a
+ * cycle or two behind for a while; its 1-2 ms old target is data, holding an older one and
+ * counting a miss every cycle tripped the stale limit on scheduling bursts while the chain was
+ * alive. The monitor still counts the late arrival as a deadline miss (dds/endpoint.h,
+ * epsil_input_get_recent). */
+#define EPSIL_ACTCTL_LATE_MAX_CYCLES 2
+
 /* Why the last trip to state 0 happened (the checks of control/fsm.h that failed, with the
  * numbers behind them), for the log and the status: a bench engineer must see at once whether
  * it was a late target, a stroke limit or a drive fault. */

@@ -207,3 +207,32 @@ void epsil_rigsim_sample(epsil_rigsim *r, epsil_RigSensors *sens, epsil_Actuator
 }
 
 uint64_t epsil_rigsim_late_cycles(const epsil_rigsim *r) { return r->late; }
+
+void epsil_rigsim_intake_init(epsil_rigsim_intake *t, int lockstep)
+{
+    memset(t, 0, sizeof *t);
+    t->lockstep = lockstep;
+    t->max_behind = lockstep ? 0 : EPSIL_RIGSIM_LATE_MAX_CYCLES;
+}
+
+void epsil_rigsim_intake_pick(epsil_rigsim_intake *t, uint64_t k, const epsil_rigsim_arrivals *a,
+                              epsil_rigsim_choice *c)
+{
+    c->late = 0;
+    for (int i = 0; i < 2; i++) {
+        const epsil_ActuatorCommand *x = a->cmd_k[i], *l = a->cmd_newest[i];
+        if (l || x)
+            t->seen[i] = 1;
+        if (!x && t->max_behind > 0 && l && l->seq <= k && l->seq + t->max_behind >= k
+            && (!t->used_any[i] || l->seq > t->used_seq[i]))
+            x = l;
+        if (x) {
+            t->used_seq[i] = x->seq;
+            t->used_any[i] = 1;
+        }
+        c->cmd[i] = x;
+        if ((!x || x->seq != k) && t->seen[i])
+            c->late = 1;
+    }
+    c->drv = t->lockstep && a->drv_next ? a->drv_next : a->drv_newest;
+}

@@ -43,6 +43,42 @@ int epsil_rigsim_step(epsil_rigsim *r, const epsil_ActuatorCommand *cmd_left,
                       const epsil_ActuatorCommand *cmd_right, const epsil_DriverCommand *drv,
                       epsil_RigSensors *sens, epsil_ActuatorFeedback fb[2], epsil_error *err);
 
+/* Which commands rig-sim applies at tick k, as a drive applies the newest set-point it has
+ * (docs/timing.md): a side's ActuatorCommand[k] if it is there at tick k; else the newest
+ * command of that side received, if it is at most max_behind cycles older than k and newer than
+ * the one applied last (a command that came after its tick is applied at the next tick; of two
+ * late ones, the newer; each at most once); else none: the drive holds the last one applied.
+ * max_behind: EPSIL_RIGSIM_LATE_MAX_CYCLES, 0 under --lockstep (only ActuatorCommand[k] at tick
+ * k). The driver command of the period: under --lockstep DriverCommand[k+1] if it is there,
+ * else (and on the clock) the newest one received; none: the robot holds its target. */
+#define EPSIL_RIGSIM_LATE_MAX_CYCLES 2
+typedef struct epsil_rigsim_intake {
+    int lockstep;
+    uint64_t max_behind;
+    int seen[2];                 /* a command of that side was ever received */
+    int used_any[2];
+    uint64_t used_seq[2];        /* seq of the command of that side applied last */
+} epsil_rigsim_intake;
+void epsil_rigsim_intake_init(epsil_rigsim_intake *t, int lockstep);
+
+/* What has arrived by tick k (NULL: nothing). */
+typedef struct epsil_rigsim_arrivals {
+    const epsil_ActuatorCommand *cmd_k[2];      /* each side's ActuatorCommand[k] */
+    const epsil_ActuatorCommand *cmd_newest[2]; /* each side's newest ActuatorCommand */
+    const epsil_DriverCommand *drv_next;        /* DriverCommand[k+1] */
+    const epsil_DriverCommand *drv_newest;      /* the newest DriverCommand */
+} epsil_rigsim_arrivals;
+
+/* What epsil_rigsim_step is given for tick k (pointers into the arrivals; NULL: hold). */
+typedef struct epsil_rigsim_choice {
+    const epsil_ActuatorCommand *cmd[2];
+    const epsil_DriverCommand *drv;
+    int late;                    /* a side already heard from has no ActuatorCommand[k] applied
+                                  * (before that, holding is the start-up, not a late cycle) */
+} epsil_rigsim_choice;
+void epsil_rigsim_intake_pick(epsil_rigsim_intake *t, uint64_t k, const epsil_rigsim_arrivals *a,
+                              epsil_rigsim_choice *c);
+
 void epsil_rigsim_truth_get(const epsil_rigsim *r, epsil_rigsim_truth *t);
 uint64_t epsil_rigsim_late_cycles(const epsil_rigsim *r);
 

@@ -1,8 +1,9 @@
 /* epsil-shaper: TieRodTarget[k] (trigger) + RackState[k] -> TieRodCommand[k] (pass-through when
  * [shaper] enabled = 0). A RackState for k still missing at the deadline is passed as NULL.
- * --lockstep with the shaper enabled: during the pre-roll (until both controllers are in state 10
- * plus 0.5 s, from ActuatorCommand[k-1], as the gateway decides it) the targets pass through and
- * the models are not stepped, as in tools/lockstep.c. */
+ * --lockstep with the shaper enabled: during the pre-roll (vehicle-gateway.h, epsil_preroll: until
+ * both controllers are in state 10 plus 0.5 s, from ActuatorCommand[k-1], as the gateway decides
+ * it) the targets pass through and the models are not stepped (epsil_shaper_preroll), as in the
+ * sim. */
 #include <string.h>
 
 #include "core/clock.h"
@@ -10,6 +11,7 @@
 #include "dds/service.h"
 #include "epsil_rig.h"
 #include "shaper/shaper.h"
+#include "vehicle-gateway/vehicle-gateway.h"
 
 #define TAG "shaper"
 #define COMPANION_FRACTION 0.65
@@ -29,28 +31,18 @@ static int shaper_cycle(epsil_svc *s, void *ctx, const void *trigger)
     uint64_t k = tgt->seq;
     epsil_TieRodCommand cmd;
     memset(&cmd, 0, sizeof cmd);
-    int preroll = 0, rc;
+    int preroll = 0, rc = 0;
     if (p->track && !p->pr.done) {
-        int st[2] = { -1, -1 };
-        if (k > 0) {
-            epsil_input *c1[1] = { p->in_acmd };
-            epsil_inputs_wait(c1, 1, k - 1, epsil_now_ns() + EPSIL_LOCKSTEP_WAIT_NS);
-            for (int i = 0; i < 2; i++) {
-                const epsil_ActuatorCommand *c = epsil_input_get(p->in_acmd, i, k - 1);
-                st[i] = c ? c->fsm_state : -1;
-            }
-        }
+        int st[2];
+        epsil_svc_controller_states(s, p->in_acmd, k, st);
         preroll = !epsil_preroll_step(&p->pr, k, st[0], st[1]);
     } else if (p->track) {
         epsil_input_poll(p->in_acmd, epsil_now_ns());
     }
-    if (preroll) {
-        cmd.force_left_N = tgt->force_left_N;
-        cmd.force_right_N = tgt->force_right_N;
-        rc = 0;
-    } else {
+    if (preroll)
+        epsil_shaper_preroll(tgt, &cmd);
+    else
         rc = epsil_shaper_step(p->sh, tgt, epsil_input_get(p->in_rack, 0, k), &cmd);
-    }
     if (rc < 0) {
         epsil_errorf(TAG, "shaper step %llu failed: %d", (unsigned long long)k, rc);
         return rc;

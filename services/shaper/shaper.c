@@ -4,6 +4,7 @@
 
 #include <math.h>
 #include <stdlib.h>
+#include <string.h>
 
 #include "control/shaper_model.h"
 
@@ -82,4 +83,13 @@ int epsil_shaper_step(epsil_shaper *s, const epsil_TieRodTarget *target, const e
     cmd->model_sw_torque_Nm = out.model_sw_torque_Nm;
     cmd->model_rack_pos_m = out.model_rack_pos_m;
     return 0;
+}
+
+void epsil_shaper_preroll(const epsil_TieRodTarget *target, epsil_TieRodCommand *cmd)
+{
+    memset(cmd, 0, sizeof *cmd);
+    cmd->seq = target->seq;
+    cmd->t_source_ns = target->t_source_ns;
+    cmd->force_left_N = target->force_left_N;
+    cmd->force_right_N = target->force_right_N;
 }

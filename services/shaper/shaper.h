@@ -15,4 +15,8 @@ void epsil_shaper_free(epsil_shaper *s);
 int epsil_shaper_step(epsil_shaper *s, const epsil_TieRodTarget *target, const epsil_RackState *rack,
                       epsil_TieRodCommand *cmd);
 
+/* The lockstep pre-roll's cycle (vehicle-gateway.h, epsil_preroll): the targets' forces pass
+ * through (seq and t_source_ns too, the rest 0) and the models are not stepped, as the sim runs it. */
+void epsil_shaper_preroll(const epsil_TieRodTarget *target, epsil_TieRodCommand *cmd);
+
 #endif

@@ -192,6 +192,16 @@ void epsil_gateway_first_command(epsil_gateway *g, epsil_DriverCommand *drv)
     next_command(g, 0.0, drv);
 }
 
+/* The tyre forces at the vehicle's state for rack position x and speed u, and the tie-rod
+ * forces they give through the kingpin geometry (the step's, and the pre-roll's hold). */
+static void forces_at(const epsil_gateway *g, double x, double u, epsil_vehicle_forces *f, epsil_kingpin_out *ko)
+{
+    epsil_vehicle_eval(g->veh, x, u, f);
+    const epsil_kingpin_wheel wl = { f->Fy_N[EPSIL_WHEEL_FL], f->Mz_Nm[EPSIL_WHEEL_FL], f->Fz_N[EPSIL_WHEEL_FL] };
+    const epsil_kingpin_wheel wr = { f->Fy_N[EPSIL_WHEEL_FR], f->Mz_Nm[EPSIL_WHEEL_FR], f->Fz_N[EPSIL_WHEEL_FR] };
+    epsil_kingpin_forces(&g->kg, f->delta_rad, x, &wl, &wr, ko);
+}
+
 int epsil_gateway_step(epsil_gateway *g, const epsil_RackState *rack, epsil_TieRodTarget *target,
                        epsil_VehicleState *veh, epsil_DriverCommand *drv_next)
 {
@@ -204,11 +214,8 @@ int epsil_gateway_step(epsil_gateway *g, const epsil_RackState *rack, epsil_TieR
     g->rack_hold = x;
     const double u = g->speed_cmd;
     epsil_vehicle_forces f;
-    epsil_vehicle_eval(g->veh, x, u, &f);
-    const epsil_kingpin_wheel wl = { f.Fy_N[EPSIL_WHEEL_FL], f.Mz_Nm[EPSIL_WHEEL_FL], f.Fz_N[EPSIL_WHEEL_FL] };
-    const epsil_kingpin_wheel wr = { f.Fy_N[EPSIL_WHEEL_FR], f.Mz_Nm[EPSIL_WHEEL_FR], f.Fz_N[EPSIL_WHEEL_FR] };
     epsil_kingpin_out ko;
-    epsil_kingpin_forces(&g->kg, f.delta_rad, x, &wl, &wr, &ko);
+    forces_at(g, x, u, &f, &ko);
 
     memset(target, 0, sizeof *target);
     target->seq = rack->seq;
@@ -245,6 +252,19 @@ int epsil_gateway_step(epsil_gateway *g, const epsil_RackState *rack, epsil_TieR
     return rc;
 }
 
+int epsil_gateway_hold_forces(const epsil_gateway *g, const epsil_RackState *rack, double hold_N[2])
+{
+    hold_N[0] = hold_N[1] = 0.0;
+    if (!isfinite(rack->rack_pos_m))
+        return -EINVAL;
+    epsil_vehicle_forces f;
+    epsil_kingpin_out ko;
+    forces_at(g, rack->rack_pos_m, g->speed_cmd, &f, &ko);
+    hold_N[0] = ko.tierod_axial_N[0];
+    hold_N[1] = ko.tierod_axial_N[1];
+    return 0;
+}
+
 int epsil_gateway_preroll_hold(const epsil_params *p, const char *manoeuvre, double duration_s,
                                const epsil_RackState *rack, double hold_N[2], epsil_error *err)
 {
@@ -254,16 +274,239 @@ int epsil_gateway_preroll_hold(const epsil_params *p, const char *manoeuvre, dou
     if (rc < 0)
         return rc;
     epsil_DriverCommand d0;
-    epsil_TieRodTarget t0;
-    epsil_VehicleState v0;
-    memset(&t0, 0, sizeof t0);
-    memset(&v0, 0, sizeof v0);
     epsil_gateway_first_command(peek, &d0);
-    rc = epsil_gateway_step(peek, rack, &t0, &v0, &d0);
-    if (rc == 0) {
-        hold_N[0] = t0.force_left_N;
-        hold_N[1] = t0.force_right_N;
-    }
+    rc = epsil_gateway_hold_forces(peek, rack, hold_N);
     epsil_gateway_free(peek);
+    return rc;
+}
+
+/* --- the lockstep pre-roll --- */
+
+void epsil_preroll_init(epsil_preroll *pr, double dt_s)
+{
+    memset(pr, 0, sizeof *pr);
+    pr->dt_s = dt_s;
+}
+
+int epsil_preroll_step(epsil_preroll *pr, uint64_t k, int state_l, int state_r)
+{
+    if (pr->done)
+        return 1;
+    const int active = state_l == 10 && state_r == 10;
+    if (active && !pr->have_active) {
+        pr->have_active = 1;
+        pr->active_at = k;
+    }
+    if ((active && (double)(k - pr->active_at) * pr->dt_s >= EPSIL_LOCKSTEP_SETTLE_S)
+        || (pr->max_cycles > 0 && k >= pr->max_cycles)) {
+        pr->done = 1;
+        pr->start_cycle = k;
+        return 1;
+    }
+    return 0;
+}
+
+/* --- the gateway over a run --- */
+
+typedef struct session_slot {
+    char manoeuvre[64];
+    double duration_s;            /* as asked (<= 0: the manoeuvre's own) */
+    epsil_gateway *gw;
+    epsil_DriverCommand drv0;     /* its first command */
+} session_slot;
+
+struct epsil_gateway_session {
+    epsil_params p;
+    int lockstep;
+    session_slot slot[EPSIL_GATEWAY_SESSION_MAX];
+    int n_slots;
+    int cur;                      /* the run's slot */
+    double duration_s;            /* the run's duration as asked */
+    int switched;                 /* the first armed cycle is past: no more swaps */
+    int running;
+    int have_hold;
+    double hold_N[2];
+    epsil_preroll pr;
+};
+
+static int find_slot(const epsil_gateway_session *s, const char *manoeuvre, double duration_s)
+{
+    for (int i = 0; i < s->n_slots; i++)
+        if (strcmp(s->slot[i].manoeuvre, manoeuvre) == 0 && s->slot[i].duration_s == duration_s)
+            return i;
+    return -1;
+}
+
+static int add_slot(epsil_gateway_session *s, const char *manoeuvre, double duration_s, epsil_error *err)
+{
+    if (strlen(manoeuvre) >= sizeof s->slot[0].manoeuvre)
+        return epsil_fail(err, -ENAMETOOLONG, "vehicle-gateway: manoeuvre name '%s' is too long", manoeuvre);
+    if (s->n_slots >= EPSIL_GATEWAY_SESSION_MAX)
+        return epsil_fail(err, -ENOSPC, "vehicle-gateway: %d manoeuvres already built for this run",
+                          EPSIL_GATEWAY_SESSION_MAX);
+    session_slot *sl = &s->slot[s->n_slots];
+    int rc = epsil_gateway_new(&s->p, manoeuvre, duration_s, &sl->gw, err);
+    if (rc < 0)
+        return rc;
+    snprintf(sl->manoeuvre, sizeof sl->manoeuvre, "%s", manoeuvre);
+    sl->duration_s = duration_s;
+    epsil_gateway_first_command(sl->gw, &sl->drv0);
+    return s->n_slots++;
+}
+
+int epsil_gateway_session_new(const epsil_params *p, const char *manoeuvre, double duration_s, int lockstep,
+                              epsil_gateway_session **ret, epsil_error *err)
+{
+    *ret = NULL;
+    epsil_gateway_session *s = calloc(1, sizeof *s);
+    if (!s)
+        return epsil_fail(err, -ENOMEM, "vehicle-gateway: out of memory");
+    s->p = *p;
+    s->lockstep = lockstep;
+    s->duration_s = duration_s;
+    epsil_preroll_init(&s->pr, p->sim.dt_s);
+    int rc = add_slot(s, manoeuvre, duration_s, err);
+    if (rc < 0) {
+        free(s);
+        return rc;
+    }
+    s->cur = rc;
+    *ret = s;
+    return 0;
+}
+
+void epsil_gateway_session_free(epsil_gateway_session *s)
+{
+    if (!s)
+        return;
+    for (int i = 0; i < s->n_slots; i++)
+        epsil_gateway_free(s->slot[i].gw);
+    free(s);
+}
+
+/* The duration the swap gives the arm's manoeuvre. */
+static double arm_duration(const epsil_gateway_session *s, double duration_s)
+{
+    return duration_s > 0 ? duration_s : s->duration_s;
+}
+
+static int names_other(const epsil_gateway_session *s, const char *manoeuvre)
+{
+    return manoeuvre && manoeuvre[0] && strcmp(manoeuvre, s->slot[s->cur].manoeuvre) != 0;
+}
+
+int epsil_gateway_session_load(epsil_gateway_session *s, const char *manoeuvre, double duration_s,
+                               epsil_error *err)
+{
+    if (s->switched || !names_other(s, manoeuvre))
+        return 0;
+    const double dur = arm_duration(s, duration_s);
+    if (find_slot(s, manoeuvre, dur) >= 0)
+        return 0;
+    int rc = add_slot(s, manoeuvre, dur, err);
+    return rc < 0 ? rc : 0;
+}
+
+epsil_gateway *epsil_gateway_session_gateway(const epsil_gateway_session *s)
+{
+    return s->slot[s->cur].gw;
+}
+
+const char *epsil_gateway_session_manoeuvre(const epsil_gateway_session *s)
+{
+    return s->slot[s->cur].manoeuvre;
+}
+
+void epsil_gateway_session_first_command(const epsil_gateway_session *s, epsil_DriverCommand *drv)
+{
+    *drv = s->slot[s->cur].drv0;
+}
+
+int epsil_gateway_session_running(const epsil_gateway_session *s)
+{
+    return s->running;
+}
+
+int epsil_gateway_session_wants_states(const epsil_gateway_session *s)
+{
+    return s->lockstep && !s->running;
+}
+
+epsil_preroll *epsil_gateway_session_preroll(epsil_gateway_session *s)
+{
+    return &s->pr;
+}
+
+void epsil_gateway_session_hold(const epsil_gateway_session *s, double hold_N[2])
+{
+    hold_N[0] = s->hold_N[0];
+    hold_N[1] = s->hold_N[1];
+}
+
+/* The first armed cycle: the arm's manoeuvre, if built, replaces the run's; the run starts (on
+ * the clock; under --lockstep the pre-roll decides). */
+static unsigned on_arm(epsil_gateway_session *s, const epsil_gateway_session_in *in)
+{
+    unsigned ev = 0;
+    s->switched = 1;
+    if (names_other(s, in->manoeuvre)) {
+        const double dur = arm_duration(s, in->duration_s);
+        const int i = find_slot(s, in->manoeuvre, dur);
+        if (i >= 0) {
+            s->cur = i;
+            s->duration_s = dur;
+            ev |= EPSIL_GWS_SWAPPED;
+        } else {
+            ev |= EPSIL_GWS_KEPT;
+        }
+    }
+    if (!s->lockstep) {
+        s->running = 1;
+        ev |= EPSIL_GWS_STARTED;
+    }
+    return ev;
+}
+
+int epsil_gateway_session_step(epsil_gateway_session *s, const epsil_gateway_session_in *in,
+                               epsil_TieRodTarget *target, epsil_VehicleState *veh, epsil_DriverCommand *drv_next,
+                               unsigned *events)
+{
+    const epsil_RackState *rack = in->rack;
+    const session_slot *sl;
+    unsigned ev = 0;
+    if (!s->switched && in->armed)
+        ev |= on_arm(s, in);
+    sl = &s->slot[s->cur];
+    if (s->lockstep && !s->have_hold) {
+        /* the first step's forces of the manoeuvre not stepped yet: the vehicle at its start */
+        if (epsil_gateway_hold_forces(sl->gw, rack, s->hold_N) < 0)
+            ev |= EPSIL_GWS_HOLD_FAILED;
+        s->have_hold = 1;
+        ev |= EPSIL_GWS_HOLD;
+    }
+    if (s->lockstep && !s->running && epsil_preroll_step(&s->pr, rack->seq, in->fsm_state[0], in->fsm_state[1])) {
+        s->running = 1;
+        ev |= EPSIL_GWS_STARTED;
+    }
+    int rc = 0;
+    memset(target, 0, sizeof *target);
+    memset(veh, 0, sizeof *veh);
+    if (s->running) {
+        memset(drv_next, 0, sizeof *drv_next);
+        rc = epsil_gateway_step(sl->gw, rack, target, veh, drv_next);
+    } else if (s->lockstep) {
+        *drv_next = sl->drv0; /* the pre-roll: the initial forces, nothing else */
+        target->force_left_N = s->hold_N[0];
+        target->force_right_N = s->hold_N[1];
+    } else {
+        *drv_next = sl->drv0;
+        target->vehicle_speed_mps = sl->drv0.vehicle_speed_mps;
+        target->sw_angle_rad = sl->drv0.sw_angle_rad;
+        veh->speed_mps = sl->drv0.vehicle_speed_mps;
+    }
+    target->seq = veh->seq = rack->seq;
+    drv_next->seq = rack->seq + 1;
+    target->t_source_ns = veh->t_source_ns = drv_next->t_source_ns = rack->t_source_ns;
+    *events = ev;
     return rc;
 }
