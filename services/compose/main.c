@@ -109,11 +109,17 @@ static int wait_ready(hosted *h)
     return 1; /* (its end, later, is counted on the shared done_fd) */
 }
 
-int main(int argc, char **argv)
-{
+/* The options every hosted service is given (--profile shm: net, see above) and the gateway's
+ * --manoeuvre / --duration. */
+typedef struct compose_opts {
     const char *common[24];
-    int nc = 0;
-    const char *manoeuvre = NULL, *duration = NULL;
+    int nc;
+    const char *manoeuvre, *duration;
+} compose_opts;
+
+/* Returns 0 to run (optind at the first SERVICE), 1 after --help, 2 on a usage error. */
+static int parse_options(int argc, char **argv, compose_opts *o)
+{
     static const struct option lo[] = {
         { "config", required_argument, 0, 'c' },  { "profile", required_argument, 0, 'p' },
         { "domain", required_argument, 0, 'd' },  { "rt-priority", required_argument, 0, 'r' },
@@ -121,7 +127,9 @@ int main(int argc, char **argv)
         { "manoeuvre", required_argument, 0, 'm' }, { "duration", required_argument, 0, 't' },
         { "help", no_argument, 0, 'h' },          { 0, 0, 0, 0 },
     };
-    int c;
+    memset(o, 0, sizeof *o);
+    const char **common = o->common;
+    int c, nc = 0;
     while ((c = getopt_long(argc, argv, "+c:p:d:r:u:m:t:h", lo, NULL)) != -1) {
         switch (c) {
         case 'c': common[nc++] = "--config"; common[nc++] = optarg; break;
@@ -140,9 +148,9 @@ int main(int argc, char **argv)
         case 'r': common[nc++] = "--rt-priority"; common[nc++] = optarg; break;
         case 'u': common[nc++] = "--cpu"; common[nc++] = optarg; break;
         case 'L': common[nc++] = "--lockstep"; break;
-        case 'm': manoeuvre = optarg; break;
-        case 't': duration = optarg; break;
-        case 'h': usage(stdout); return 0;
+        case 'm': o->manoeuvre = optarg; break;
+        case 't': o->duration = optarg; break;
+        case 'h': usage(stdout); return 1;
         default: usage(stderr); return 2;
         }
         if (nc > 20) {
@@ -150,33 +158,26 @@ int main(int argc, char **argv)
             return 2;
         }
     }
-    int n = argc - optind;
-    if (n <= 0) {
-        fprintf(stderr, "epsil-compose: no SERVICE given\n");
-        usage(stderr);
-        return 2;
-    }
-    hosted *hs = calloc((size_t)n, sizeof *hs);
-    if (!hs) {
-        fprintf(stderr, "epsil-compose: out of memory\n");
-        return 1;
-    }
+    o->nc = nc;
+    return 0;
+}
+
+/* The n services named, each once, rig-sim last. Returns 0, or 2 (usage, printed). */
+static int parse_services(int n, char **names, hosted *hs)
+{
     for (int i = 0; i < n; i++) {
-        const char *name = argv[optind + i];
         hs[i].kind = -1;
         for (size_t k = 0; k < N_KNOWN; k++)
-            if (strcmp(name, known[k].name) == 0)
+            if (strcmp(names[i], known[k].name) == 0)
                 hs[i].kind = (int)k;
         if (hs[i].kind < 0) {
-            fprintf(stderr, "epsil-compose: unknown service '%s'\n", name);
+            fprintf(stderr, "epsil-compose: unknown service '%s'\n", names[i]);
             usage(stderr);
-            free(hs);
             return 2;
         }
         for (int j = 0; j < i; j++)
             if (hs[j].kind == hs[i].kind) {
-                fprintf(stderr, "epsil-compose: service '%s' given twice\n", name);
-                free(hs);
+                fprintf(stderr, "epsil-compose: service '%s' given twice\n", names[i]);
                 return 2;
             }
     }
@@ -189,6 +190,132 @@ int main(int argc, char **argv)
             hs[n - 1] = rig;
             break;
         }
+    return 0;
+}
+
+/* The hosted service's argv: its name, the common options, its own, the stop and ready fds. */
+static void build_argv(hosted *h, const compose_opts *o, int stop_fd)
+{
+    int a = 0;
+    h->argv[a++] = (char *)known[h->kind].name;
+    for (int j = 0; j < o->nc; j++)
+        h->argv[a++] = (char *)o->common[j];
+    if (known[h->kind].side) {
+        h->argv[a++] = "--side";
+        h->argv[a++] = (char *)known[h->kind].side;
+    }
+    if (known[h->kind].manoeuvre && o->manoeuvre) {
+        h->argv[a++] = "--manoeuvre";
+        h->argv[a++] = (char *)o->manoeuvre;
+    }
+    if (known[h->kind].manoeuvre && o->duration) {
+        h->argv[a++] = "--duration";
+        h->argv[a++] = (char *)o->duration;
+    }
+    snprintf(h->fdbuf[0], sizeof h->fdbuf[0], "%d", stop_fd);
+    snprintf(h->fdbuf[1], sizeof h->fdbuf[1], "%d", h->ready_fd);
+    h->argv[a++] = "--stop-fd";
+    h->argv[a++] = h->fdbuf[0];
+    h->argv[a++] = "--ready-fd";
+    h->argv[a++] = h->fdbuf[1];
+    h->argv[a] = NULL;
+    h->argc = a;
+}
+
+/* Start the services one after the other, each once the one before is ready. Returns 0, or 1
+ * when one could not start or ended before it was ready (the started ones are left to stop). */
+static int start_all(hosted *hs, int n, const compose_opts *o, int stop_fd, int done_fd)
+{
+    for (int i = 0; i < n; i++) {
+        hosted *h = &hs[i];
+        h->ready_fd = eventfd(0, EFD_CLOEXEC);
+        if (h->ready_fd < 0) {
+            fprintf(stderr, "epsil-compose: eventfd: %s\n", strerror(errno));
+            return 1;
+        }
+        h->done_fd = done_fd;
+        build_argv(h, o, stop_fd);
+        int e = pthread_create(&h->th, NULL, run_hosted, h);
+        if (e != 0) {
+            fprintf(stderr, "epsil-compose: thread for %s: %s\n", known[h->kind].name, strerror(e));
+            return 1;
+        }
+        h->started = 1;
+        int r = wait_ready(h);
+        if (r <= 0) {
+            fprintf(stderr, "epsil-compose: %s %s before it was ready; stopping the others\n", known[h->kind].name,
+                    r == 0 ? "ended" : "took more than 60 s");
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* Until a signal or until any service ends. */
+static void wait_stop(int sigfd, int done_fd)
+{
+    struct pollfd pf[2] = { { .fd = sigfd, .events = POLLIN }, { .fd = done_fd, .events = POLLIN } };
+    for (;;) {
+        if (poll(pf, 2, -1) < 0) {
+            if (errno == EINTR)
+                continue;
+            return;
+        }
+        if (pf[0].revents & POLLIN) {
+            struct signalfd_siginfo si;
+            if (read(sigfd, &si, sizeof si) == (ssize_t)sizeof si)
+                fprintf(stderr, "epsil-compose: signal %u: stopping all services\n", si.ssi_signo);
+            return;
+        }
+        if (pf[1].revents & POLLIN) {
+            fprintf(stderr, "epsil-compose: a service ended: stopping the others\n");
+            return;
+        }
+    }
+}
+
+/* Stop every started service and join it; returns the first non-zero exit code (or exit_code). */
+static int stop_all(hosted *hs, int n, int stop_fd, int exit_code)
+{
+    uint64_t one = 1;
+    if (write(stop_fd, &one, sizeof one) < 0)
+        fprintf(stderr, "epsil-compose: stop eventfd: %s\n", strerror(errno));
+    epsil_notify_stopping();
+    for (int i = 0; i < n; i++) {
+        if (!hs[i].started)
+            continue;
+        pthread_join(hs[i].th, NULL);
+        if (hs[i].rc != 0) {
+            fprintf(stderr, "epsil-compose: %s exited with %d\n", known[hs[i].kind].name, hs[i].rc);
+            if (exit_code == 0)
+                exit_code = hs[i].rc;
+        }
+        close(hs[i].ready_fd);
+    }
+    return exit_code;
+}
+
+int main(int argc, char **argv)
+{
+    compose_opts o;
+    int prc = parse_options(argc, argv, &o);
+    if (prc)
+        return prc == 1 ? 0 : 2;
+    int n = argc - optind;
+    if (n <= 0) {
+        fprintf(stderr, "epsil-compose: no SERVICE given\n");
+        usage(stderr);
+        return 2;
+    }
+    hosted *hs = calloc((size_t)n, sizeof *hs);
+    if (!hs) {
+        fprintf(stderr, "epsil-compose: out of memory\n");
+        return 1;
+    }
+    if (parse_services(n, argv + optind, hs) != 0) {
+        free(hs);
+        return 2;
+    }
 
     /* every thread inherits the mask: only this one takes the signals */
     sigset_t set;
@@ -205,93 +332,13 @@ int main(int argc, char **argv)
         return 1;
     }
 
-    int exit_code = 0, stopping = 0;
-    for (int i = 0; i < n && !stopping; i++) {
-        hosted *h = &hs[i];
-        h->ready_fd = eventfd(0, EFD_CLOEXEC);
-        if (h->ready_fd < 0) {
-            fprintf(stderr, "epsil-compose: eventfd: %s\n", strerror(errno));
-            exit_code = 1;
-            break;
-        }
-        h->done_fd = done_fd;
-        int a = 0;
-        h->argv[a++] = (char *)known[h->kind].name;
-        for (int j = 0; j < nc; j++)
-            h->argv[a++] = (char *)common[j];
-        if (known[h->kind].side) {
-            h->argv[a++] = "--side";
-            h->argv[a++] = (char *)known[h->kind].side;
-        }
-        if (known[h->kind].manoeuvre && manoeuvre) {
-            h->argv[a++] = "--manoeuvre";
-            h->argv[a++] = (char *)manoeuvre;
-        }
-        if (known[h->kind].manoeuvre && duration) {
-            h->argv[a++] = "--duration";
-            h->argv[a++] = (char *)duration;
-        }
-        snprintf(h->fdbuf[0], sizeof h->fdbuf[0], "%d", stop_fd);
-        snprintf(h->fdbuf[1], sizeof h->fdbuf[1], "%d", h->ready_fd);
-        h->argv[a++] = "--stop-fd";
-        h->argv[a++] = h->fdbuf[0];
-        h->argv[a++] = "--ready-fd";
-        h->argv[a++] = h->fdbuf[1];
-        h->argv[a] = NULL;
-        h->argc = a;
-        int e = pthread_create(&h->th, NULL, run_hosted, h);
-        if (e != 0) {
-            fprintf(stderr, "epsil-compose: thread for %s: %s\n", known[h->kind].name, strerror(e));
-            exit_code = 1;
-            break;
-        }
-        h->started = 1;
-        int r = wait_ready(h);
-        if (r <= 0) {
-            fprintf(stderr, "epsil-compose: %s %s before it was ready; stopping the others\n", known[h->kind].name,
-                    r == 0 ? "ended" : "took more than 60 s");
-            exit_code = 1;
-            break;
-        }
-    }
+    int exit_code = start_all(hs, n, &o, stop_fd, done_fd);
     if (exit_code == 0) {
         epsil_notify_ready();
         fprintf(stderr, "epsil-compose: %d services ready in one process (pid %ld)\n", n, (long)getpid());
-        /* wait for a signal or for any service to end */
-        struct pollfd pf[2] = { { .fd = sigfd, .events = POLLIN }, { .fd = done_fd, .events = POLLIN } };
-        while (!stopping) {
-            if (poll(pf, 2, -1) < 0) {
-                if (errno == EINTR)
-                    continue;
-                break;
-            }
-            if (pf[0].revents & POLLIN) {
-                struct signalfd_siginfo si;
-                if (read(sigfd, &si, sizeof si) == (ssize_t)sizeof si)
-                    fprintf(stderr, "epsil-compose: signal %u: stopping all services\n", si.ssi_signo);
-                stopping = 1;
-            }
-            if (pf[1].revents & POLLIN) {
-                fprintf(stderr, "epsil-compose: a service ended: stopping the others\n");
-                stopping = 1;
-            }
-        }
+        wait_stop(sigfd, done_fd);
     }
-    uint64_t one = 1;
-    if (write(stop_fd, &one, sizeof one) < 0)
-        fprintf(stderr, "epsil-compose: stop eventfd: %s\n", strerror(errno));
-    epsil_notify_stopping();
-    for (int i = 0; i < n; i++) {
-        if (!hs[i].started)
-            continue;
-        pthread_join(hs[i].th, NULL);
-        if (hs[i].rc != 0) {
-            fprintf(stderr, "epsil-compose: %s exited with %d\n", known[hs[i].kind].name, hs[i].rc);
-            if (exit_code == 0)
-                exit_code = hs[i].rc;
-        }
-        close(hs[i].ready_fd);
-    }
+    exit_code = stop_all(hs, n, stop_fd, exit_code);
     close(sigfd);
     close(stop_fd);
     close(done_fd);
