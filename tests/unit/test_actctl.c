@@ -8,8 +8,9 @@
  * "chicane" where the EPS boost is high; there a 5 ms assist lag must ring), the FSM
  * reaching 10 in exactly 4 fsm_step_cycles cycles, the safe ramp after stale targets (current
  * ~0 within ramp_time_s + 5 ms of the fault, state leaves 10 and does not re-arm by itself),
- * NaN / out-of-range / repeated-seq targets rejected, the current never beyond i_limit_A; and the
- * rocker correction against the virtual-work ratio of the rig kinematics. */
+ * NaN / out-of-range / repeated-seq targets rejected, the current never beyond i_limit_A; the
+ * rocker correction against the virtual-work ratio of the rig kinematics; and the arm the shell
+ * presents (an edge per arm command, on a cycle with its inputs; lockstep: as it is). */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -559,6 +560,130 @@ static void synthetic_faults(void **state)
     }
 }
 
+/* The arm the shell's RunControl state gives the FSM (epsil_actctl_arm). Expectations from
+ * control/fsm.h: the machine leaves 0 only on a rising edge of arm with no latched fault; a
+ * failed check on a rising edge (e.g. freshness before any target arrived) sends it back to 0
+ * and latches the fault; a latched fault needs arm released and given again. */
+typedef struct arm_rig {
+    epsil_actctl *c;
+    epsil_actctl_arm arm;
+    uint64_t k;
+} arm_rig;
+
+/* One cycle with fresh inputs (target: 1 there, 0 not arrived) under the shell's armed /
+ * arm_count; returns the arm presented, *state the FSM state after the step. */
+static int arm_cycle(arm_rig *r, int armed, uint64_t arm_count, int target, int *state)
+{
+    uint64_t k = ++r->k;
+    epsil_TieRodCommand t = {.seq = k, .force_left_N = 1000.0, .force_right_N = 1000.0};
+    epsil_RackState rk = {.seq = k};
+    epsil_ActuatorFeedback f = {.side = 0, .seq = k, .loadcell_force_N = 900.0};
+    epsil_actctl_inputs in = {.target = target ? &t : NULL, .rack = &rk, .fb = &f};
+    in.arm = epsil_actctl_arm_step(&r->arm, armed, arm_count, &in);
+    epsil_ActuatorCommand cmd;
+    assert_int_equal(epsil_actctl_step(r->c, &in, &cmd), 0);
+    *state = cmd.fsm_state;
+    return in.arm;
+}
+
+static void arm_rig_new(arm_rig *r, int lockstep)
+{
+    epsil_params p;
+    epsil_params_defaults(&p);
+    epsil_error err = {0};
+    memset(r, 0, sizeof *r);
+    assert_int_equal(epsil_actctl_new(&p, 0, &r->c, &err), 0);
+    epsil_actctl_arm_init(&r->arm, lockstep);
+}
+
+static void arm_edge_on_fresh_cycle(void **state)
+{
+    (void)state;
+    epsil_params p;
+    epsil_params_defaults(&p);
+    const int n = p.controller.fsm_step_cycles, lim = p.controller.stale_limit_cycles;
+    arm_rig r;
+    int st;
+    arm_rig_new(&r, 0);
+    /* disarmed: idle */
+    assert_int_equal(arm_cycle(&r, 0, 0, 1, &st), 0);
+    assert_int_equal(st, EPSIL_FSM_IDLE);
+    /* an arm command: one cycle low, then the rising edge takes the FSM out of 0 */
+    assert_int_equal(arm_cycle(&r, 1, 1, 1, &st), 0);
+    assert_int_equal(st, EPSIL_FSM_IDLE);
+    assert_int_equal(arm_cycle(&r, 1, 1, 1, &st), 1);
+    assert_true(st >= EPSIL_FSM_CHECK_FRESH);
+    for (int j = 0; j < 4 * n; j++)
+        arm_cycle(&r, 1, 1, 1, &st);
+    assert_int_equal(st, EPSIL_FSM_ACTIVE);
+    /* the target stops: stale beyond the limit, back to 0 with the fault latched ... */
+    for (int j = 0; j <= lim; j++)
+        assert_int_equal(arm_cycle(&r, 1, 1, 0, &st), 1);
+    assert_int_equal(st, EPSIL_FSM_IDLE);
+    /* ... and with the same arm (no new command) it stays there though the target is back */
+    for (int j = 0; j < 4 * n + 2; j++) {
+        assert_int_equal(arm_cycle(&r, 1, 1, 1, &st), 1);
+        assert_int_equal(st, EPSIL_FSM_IDLE);
+    }
+    /* a new arm command: the low cycle releases the latch, the edge walks it again to 10 */
+    assert_int_equal(arm_cycle(&r, 1, 2, 1, &st), 0);
+    assert_int_equal(st, EPSIL_FSM_IDLE);
+    assert_int_equal(arm_cycle(&r, 1, 2, 1, &st), 1);
+    assert_true(st >= EPSIL_FSM_CHECK_FRESH);
+    for (int j = 0; j < 4 * n; j++)
+        arm_cycle(&r, 1, 2, 1, &st);
+    assert_int_equal(st, EPSIL_FSM_ACTIVE);
+    /* a disarm: arm low, 0 (a ramp, not a latched fault); the next arm walks again */
+    assert_int_equal(arm_cycle(&r, 0, 2, 1, &st), 0);
+    assert_int_equal(st, EPSIL_FSM_IDLE);
+    assert_int_equal(arm_cycle(&r, 1, 3, 1, &st), 0);
+    assert_int_equal(arm_cycle(&r, 1, 3, 1, &st), 1);
+    assert_true(st >= EPSIL_FSM_CHECK_FRESH);
+    epsil_actctl_free(r.c);
+}
+
+static void arm_edge_waits_for_inputs(void **state)
+{
+    (void)state;
+    arm_rig r, raw;
+    int st, st_raw;
+    arm_rig_new(&r, 0);
+    arm_rig_new(&raw, 0);
+    /* armed before any target arrived: the edge waits (arm kept low, the FSM idle and not
+     * latched) ... */
+    assert_int_equal(arm_cycle(&r, 1, 1, 0, &st), 0);
+    for (int j = 0; j < 3; j++) {
+        assert_int_equal(arm_cycle(&r, 1, 1, 0, &st), 0);
+        assert_int_equal(st, EPSIL_FSM_IDLE);
+    }
+    /* ... for the first cycle with its target: the rising edge then */
+    assert_int_equal(arm_cycle(&r, 1, 1, 1, &st), 1);
+    assert_true(st >= EPSIL_FSM_CHECK_FRESH);
+    /* the same arm given raw on the stale cycle: the edge fails the freshness check (fsm.h) and
+     * the fault latches: the arm is lost, the FSM stays in 0 once the target is there */
+    raw.arm.lockstep = 1; /* (the arm as it is) */
+    arm_cycle(&raw, 1, 1, 0, &st_raw);
+    for (int j = 0; j < 10; j++) {
+        arm_cycle(&raw, 1, 1, 1, &st_raw);
+        assert_int_equal(st_raw, EPSIL_FSM_IDLE);
+    }
+    epsil_actctl_free(r.c);
+    epsil_actctl_free(raw.c);
+}
+
+static void arm_lockstep_from_cycle_0(void **state)
+{
+    (void)state;
+    arm_rig r;
+    int st;
+    arm_rig_new(&r, 1);
+    /* the arm as it is: high on the first cycle, no low one */
+    assert_int_equal(arm_cycle(&r, 1, 1, 1, &st), 1);
+    assert_true(st >= EPSIL_FSM_CHECK_FRESH);
+    assert_int_equal(arm_cycle(&r, 1, 1, 1, &st), 1);
+    epsil_actctl_free(r.c);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -571,6 +696,9 @@ int main(void)
         cmocka_unit_test(bad_targets_rejected),
         cmocka_unit_test(current_limit_holds),
         cmocka_unit_test(synthetic_faults),
+        cmocka_unit_test(arm_edge_on_fresh_cycle),
+        cmocka_unit_test(arm_edge_waits_for_inputs),
+        cmocka_unit_test(arm_lockstep_from_cycle_0),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

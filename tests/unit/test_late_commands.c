@@ -1,16 +1,19 @@
-/* What rig-sim does with an ActuatorCommand that comes after its tick (services/rig-sim/main.c).
- * The whole chain in lockstep through the services' step functions, weave 60 km/h: after the
- * controllers are armed, every command of cycle k reaches rig-sim only after tick k (one cycle
- * late, as when the chain runs a little over the period for a while).
- *  - Applying the newest command at the next tick (what a drive does with its latest set-point,
- *    rig-sim's policy) adds one period to the force loop's delay: the loop keeps tracking, its
- *    error within a few times the on-time run's.
- *  - Holding the last command applied on time (the policy before 2026-12-13: only command k
- *    at tick k): with every command late the loop is open (the force stays while the target
- *    weaves); with 90 % late (seeded) the sporadic updates drive it unstable, the run-away with
- *    ±10 A and a saturated load cell seen in a three-host delay test. Either way it is lost.
- * The same holds for one to two cycles (LATE_MAX_CYCLES); this tests the one-cycle case.
- * Expectations are relative to the on-time run of the same chain and seed. */
+/* What rig-sim does with an ActuatorCommand that comes after its tick: its intake's rule
+ * (rig-sim.h, epsil_rigsim_intake_pick), the one services/rig-sim/main.c runs, is given what
+ * rig-sim has at each tick. The whole chain in lockstep through the services' step functions,
+ * weave 60 km/h: after the controllers are armed, every command of cycle k reaches rig-sim only
+ * after tick k (one cycle late, as when the chain runs a little over the period for a while):
+ * at tick k command k is not there, the newest there is k-1.
+ *  - The rule on the clock (a command that came after its tick is applied at the next one, what
+ *    a drive does with its latest set-point) adds one period to the force loop's delay: the loop
+ *    keeps tracking, its error within a few times the on-time run's.
+ *  - Holding the last command applied on time (the rule under --lockstep, and rig-sim's before
+ *    2026-12-13: only command k at tick k): with every command late the loop is open (the force
+ *    stays while the target weaves); with 90 % late (seeded) the sporadic updates drive it
+ *    unstable, the run-away with ±10 A and a saturated load cell seen in a three-host delay
+ *    test. Either way it is lost.
+ * The same holds for one to two cycles (EPSIL_RIGSIM_LATE_MAX_CYCLES); this tests the one-cycle
+ * case. Expectations are relative to the on-time run of the same chain and seed. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -66,6 +69,8 @@ static void run(int policy, double p_late, double duration_s, outcome *o)
     double se = 0.0;
     long n = 0;
     int armed = 0, have_prev = 0;
+    epsil_rigsim_intake intake; /* HOLD: the lockstep rule, only command k at tick k */
+    epsil_rigsim_intake_init(&intake, policy == HOLD);
     const long run_cycles = (long)llround(duration_s / p.sim.dt_s);
     long ran = 0;
     for (long k = 0; ran < run_cycles; k++) {
@@ -96,18 +101,20 @@ static void run(int policy, double p_late, double duration_s, outcome *o)
                     o->max_abs_force_N = fabs(f);
             }
         }
-        const epsil_ActuatorCommand *c0 = &cmd[0], *c1 = &cmd[1];
+        /* what rig-sim has at tick k: command k, or (late) only the ones before it */
         int late = armed && policy != ON_TIME && epsil_rng_unit(&rng) < p_late;
-        if (late) {
-            /* command k arrives after tick k: the newest one there is k-1, if it was late too
-             * (else it was applied at its own tick and rig-sim holds it either way) */
-            c0 = policy == NEWEST_LATE && have_prev ? &prev[0] : NULL;
-            c1 = policy == NEWEST_LATE && have_prev ? &prev[1] : NULL;
+        epsil_rigsim_arrivals arr = { .drv_newest = &drv };
+        for (int s = 0; s < 2; s++) {
+            arr.cmd_k[s] = late ? NULL : &cmd[s];
+            arr.cmd_newest[s] = !late ? &cmd[s] : have_prev ? &prev[s] : NULL;
         }
-        assert_int_equal(epsil_rigsim_step(rig, c0, c1, &drv, &sens, fb, &err), 0);
+        epsil_rigsim_choice use;
+        epsil_rigsim_intake_pick(&intake, (uint64_t)k, &arr, &use);
+        assert_int_equal(use.late, late);
+        assert_int_equal(epsil_rigsim_step(rig, use.cmd[0], use.cmd[1], use.drv, &sens, fb, &err), 0);
         prev[0] = cmd[0];
         prev[1] = cmd[1];
-        have_prev = late;
+        have_prev = 1;
         if (!armed && epsil_actctl_state(ctl[0]) == 10 && epsil_actctl_state(ctl[1]) == 10)
             armed = 1;
     }

@@ -1,4 +1,7 @@
-/* rig-sim step: determinism, sensor noise, drive current limit, late commands, config errors. */
+/* rig-sim step: determinism, sensor noise, drive current limit, late commands (held by the
+ * plant; which one the intake applies: a command after its tick at the next tick, the newest of
+ * two, none older than EPSIL_RIGSIM_LATE_MAX_CYCLES, only the cycle's own under --lockstep),
+ * config errors. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -249,6 +252,120 @@ static void test_sample_before_step(void **st)
     epsil_rigsim_free(r);
 }
 
+/* Side 0's command of cycle q: a current that names it (side 1 is always on time). */
+static epsil_ActuatorCommand cmd_of(int side, uint64_t q)
+{
+    epsil_ActuatorCommand c = {.side = (uint8_t)side, .seq = q, .current_cmd_A = 0.1 * (double)(q + 1)};
+    return c;
+}
+
+/* A script of what rig-sim has at tick k for side 0 (-1: nothing), and what a drive applying
+ * its newest set-point must do with it, worked out by hand from the rule in rig-sim.h. */
+typedef struct tick {
+    int exact;     /* ActuatorCommand[k] there at tick k (1) or not (0) */
+    int newest;    /* seq of the newest command received, -1: none */
+    int applied;   /* seq applied at this tick, -1: hold */
+    int late;
+} tick;
+
+static void test_intake_late_commands(void **st)
+{
+    (void)st;
+    static const tick script[] = {
+        /* k 0 */ { 0, -1, -1, 0 },  /* nothing yet: the start-up holds, not late */
+        /* k 1 */ { 1, 1, 1, 0 },    /* on time */
+        /* k 2 */ { 0, 1, -1, 1 },   /* command 2 comes after tick 2: hold (1 was applied) */
+        /* k 3 */ { 0, 2, 2, 1 },    /* ... and is applied at the next tick */
+        /* k 4 */ { 1, 4, 4, 0 },    /* on time again (3, late too, is skipped: 4 is newer) */
+        /* k 5 */ { 0, 4, -1, 1 },   /* 5 and 6 both late ... */
+        /* k 6 */ { 0, 4, -1, 1 },
+        /* k 7 */ { 0, 6, 6, 1 },    /* ... both there by tick 7: the newer, 6; 5 never */
+        /* k 8 */ { 0, 6, -1, 1 },   /* each at most once */
+        /* k 9 */ { 0, 6, -1, 1 },
+        /* k 10 */ { 0, 8, 8, 1 },   /* two cycles old: still applied */
+        /* k 11 */ { 0, 8, -1, 1 },
+        /* k 12 */ { 0, 8, -1, 1 },
+        /* k 13 */ { 0, 10, -1, 1 }, /* three cycles old: stale, held */
+        /* k 14 */ { 0, 15, -1, 1 }, /* a command for a later cycle is not this tick's */
+        /* k 15 */ { 1, 15, 15, 0 },
+    };
+    const int n = (int)(sizeof script / sizeof script[0]);
+    epsil_params p;
+    epsil_params_defaults(&p);
+    epsil_rigsim *a = NULL, *b = NULL;
+    epsil_error err = {0};
+    assert_int_equal(epsil_rigsim_new(&p, &a, &err), 0);
+    assert_int_equal(epsil_rigsim_new(&p, &b, &err), 0);
+    epsil_rigsim_intake in;
+    epsil_rigsim_intake_init(&in, 0);
+    assert_int_equal((int)in.max_behind, EPSIL_RIGSIM_LATE_MAX_CYCLES);
+    epsil_DriverCommand d = {.sw_angle_rad = 0.05, .vehicle_speed_mps = 10.0};
+    epsil_ActuatorCommand held = cmd_of(0, 0);
+    held.current_cmd_A = 0.0;    /* the drive's set-point before any command */
+    for (int k = 0; k < n; k++) {
+        const tick *t = &script[k];
+        epsil_ActuatorCommand x0 = cmd_of(0, (uint64_t)k), l0 = cmd_of(0, (uint64_t)(t->newest < 0 ? 0 : t->newest));
+        epsil_ActuatorCommand x1 = cmd_of(1, (uint64_t)k);
+        epsil_rigsim_arrivals arr = {
+            .cmd_k = { t->exact ? &x0 : NULL, &x1 },
+            .cmd_newest = { t->newest >= 0 ? &l0 : NULL, &x1 },
+            .drv_next = NULL, .drv_newest = &d,
+        };
+        epsil_rigsim_choice c;
+        epsil_rigsim_intake_pick(&in, (uint64_t)k, &arr, &c);
+        if (t->applied < 0) {
+            assert_null(c.cmd[0]);
+        } else {
+            assert_non_null(c.cmd[0]);
+            assert_int_equal((int)c.cmd[0]->seq, t->applied);
+            held = cmd_of(0, (uint64_t)t->applied);
+        }
+        assert_ptr_equal(c.cmd[1], &x1);
+        assert_int_equal(c.late, t->late);
+        assert_ptr_equal(c.drv, &d);
+        /* the plant given the choice (NULL: hold) = the plant given the command by hand */
+        epsil_RigSensors sa, sb;
+        epsil_ActuatorFeedback fa[2], fbk[2];
+        assert_int_equal(epsil_rigsim_step(a, c.cmd[0], c.cmd[1], c.drv, &sa, fa, &err), 0);
+        assert_int_equal(epsil_rigsim_step(b, &held, &x1, &d, &sb, fbk, &err), 0);
+        assert_memory_equal(&sa, &sb, sizeof sa);
+        assert_memory_equal(fa, fbk, sizeof fa);
+    }
+    epsil_rigsim_free(a);
+    epsil_rigsim_free(b);
+}
+
+static void test_intake_lockstep(void **st)
+{
+    (void)st;
+    epsil_rigsim_intake in;
+    epsil_rigsim_intake_init(&in, 1);
+    epsil_ActuatorCommand c0 = cmd_of(0, 0), c1 = cmd_of(1, 0), late = cmd_of(0, 0);
+    epsil_DriverCommand next = {.seq = 1, .sw_angle_rad = 0.2}, newest = {.seq = 0, .sw_angle_rad = 0.1};
+    epsil_rigsim_arrivals arr = { .cmd_k = { &c0, &c1 }, .cmd_newest = { &c0, &c1 }, .drv_next = &next,
+                                  .drv_newest = &newest };
+    epsil_rigsim_choice c;
+    epsil_rigsim_intake_pick(&in, 0, &arr, &c);
+    assert_ptr_equal(c.cmd[0], &c0);
+    assert_ptr_equal(c.cmd[1], &c1);
+    assert_int_equal(c.late, 0);
+    assert_ptr_equal(c.drv, &next);      /* DriverCommand[k+1] when it is there */
+    /* tick 1 without command 1: the unapplied-but-older rule is off, only the cycle's own */
+    c1 = cmd_of(1, 1);
+    arr.cmd_k[0] = NULL;
+    arr.cmd_newest[0] = &late;
+    arr.drv_next = NULL;
+    epsil_rigsim_intake_pick(&in, 1, &arr, &c);
+    assert_null(c.cmd[0]);
+    assert_int_equal(c.late, 1);
+    assert_ptr_equal(c.drv, &newest);    /* else the newest */
+    /* on the clock the newest driver command, whatever is there for k+1 */
+    epsil_rigsim_intake_init(&in, 0);
+    arr.drv_next = &next;
+    epsil_rigsim_intake_pick(&in, 1, &arr, &c);
+    assert_ptr_equal(c.drv, &newest);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -256,6 +373,8 @@ int main(void)
         cmocka_unit_test(test_loadcell_noise),
         cmocka_unit_test(test_current_limit),
         cmocka_unit_test(test_late_command_holds),
+        cmocka_unit_test(test_intake_late_commands),
+        cmocka_unit_test(test_intake_lockstep),
         cmocka_unit_test(test_hall_trip),
         cmocka_unit_test(test_bad_integrator),
         cmocka_unit_test(test_sample_before_step),
