@@ -108,7 +108,7 @@ typedef struct epsil_svc {
     uint64_t pending_seq;         /* ... of this cycle ... */
     int64_t pending_deadline_ns;  /* ... until then */
     int64_t next_deadline_ns;     /* the companion deadline the next cycle will have (guess) */
-    epsil_run_control_fn on_run_control; /* see below; NULL: none */
+    epsil_run_control_fn on_run_control; /* (epsil_run_control_fn) NULL: none */
     void *on_run_control_arg;
 } epsil_svc;
 
@@ -163,8 +163,8 @@ int epsil_svc_wait_armed(epsil_svc *s, int64_t timeout_ns);
 void epsil_svc_controller_states(epsil_svc *s, epsil_input *acmd, uint64_t k, int state[2]);
 
 /* A clock master's cycle (rig-sim): cycle k applies the inputs of cycle k and publishes the
- * outputs of k + 1; start publishes those of cycle 0 (k = 0). With the service's cycle counters
- * as in epsil_cycle_fn. Returns 0, or a negative errno that stops the service. */
+ * outputs of k + 1; start publishes those of cycle 0 (k = 0). The executor counts the cycle and
+ * its overrun. Returns 0, or a negative errno that stops the service. */
 typedef int (*epsil_tick_fn)(epsil_svc *s, void *ctx, uint64_t k);
 
 typedef struct epsil_clock_spec {

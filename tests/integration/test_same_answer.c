@@ -1,5 +1,5 @@
 /* Same answer two ways (issue item 9): the services with --lockstep over real DDS, recorded by
- * epsil-recorder and exported with `epsil export`, against `epsil sim` (tools/lockstep.c) with the
+ * epsil-recorder and exported with `epsil export`, against `epsil sim` (common/sim/lockstep.c) with the
  * same parameters, seed and manoeuvre (weave60, 5 s). Compared cycle by cycle over the 5 s after
  * the pre-roll: force_target_left/right_N (ActuatorCommand.force_target_N), the current commands
  * (ActuatorCommand.current_cmd_A, read from the recording), the measured currents and the other
