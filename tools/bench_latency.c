@@ -1,4 +1,4 @@
-/* epsil bench latency / epsil bench deadline: the service stack on this host (tools/stack.h)
+/* epsil bench latency / epsil bench deadline: the service stack on this host (supervise/stack.h)
  * measured against a baseline taken in the same run.
  *
  * latency: the stack runs for --duration; the monitors' histograms (ServiceStatus) give each
@@ -37,8 +37,8 @@
 #include "dds/profile.h"
 #include "dds/status.h"
 #include "tools/bench.h"
-#include "tools/netns.h"
-#include "tools/stack.h"
+#include "supervise/netns.h"
+#include "supervise/stack.h"
 
 #define DDSPERF "/usr/bin/ddsperf"
 

@@ -31,8 +31,8 @@
 #include "analysis/analyze.h"
 #include "io/progress.h"
 #include "tools/epsil.h"
-#include "tools/stack.h"
-#include "tools/netns.h"
+#include "supervise/stack.h"
+#include "supervise/netns.h"
 #include "tools/recording.h"
 #include "vehicle-gateway/vehicle-gateway.h"
 
@@ -89,7 +89,7 @@ typedef struct up_opts {
     fault_spec fault;
     double fault_at_s, fault_for_s;
     int floor;             /* --floor: a bare 1 kHz loop next to the run, misses as a ratio to it;
-                            * 2 (--floor-chain): and the bare chain (tools/bare_chain.c) */
+                            * 2 (--floor-chain): and the bare chain (common/supervise/bare_chain.c) */
     int compose;           /* --compose: each host's control services in one epsil-compose process */
 } up_opts;
 
@@ -828,7 +828,7 @@ static void floor_report(FILE *f, cJSON *fj, const epsil_status_set *set, pid_t 
                 service_label(st, lab, sizeof lab);
                 snprintf(worst_in, sizeof worst_in, "%s@%s", in->topic, lab);
             }
-            /* the bare chain at the input's depth (tools/bare_chain.c) */
+            /* the bare chain at the input's depth (common/supervise/bare_chain.c) */
             char lab[48];
             service_label(st, lab, sizeof lab);
             double xc = crc == 0 && tot > 0

@@ -1,6 +1,6 @@
 /* epsil-netdelay: netem's delay, jitter and loss for a kernel without the netem qdisc. iptables
  * rules send packets to NFQUEUE queue N; this program holds each one in a delay queue
- * (tools/delayq.h: delay + uniform jitter, Bernoulli loss) and gives the kernel its verdict
+ * (supervise/delayq.h: delay + uniform jitter, Bernoulli loss) and gives the kernel its verdict
  * (NF_ACCEPT, NF_DROP for a lost one) when it is due. One thread: ppoll() on the netlink socket
  * with a timeout to the next release (CLOCK_MONOTONIC). SIGTERM/SIGINT: everything still held is
  * accepted at once, the queue unbound, a last line printed (packets, dropped, applied delay).
@@ -36,7 +36,7 @@
 #include <libnetfilter_queue/libnetfilter_queue.h>
 
 #include "core/clock.h"
-#include "tools/delayq.h"
+#include "supervise/delayq.h"
 
 #define RX_BUF 65536
 #define TX_BUF 8192

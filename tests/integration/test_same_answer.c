@@ -28,7 +28,7 @@
 #include "dds/profile.h"
 #include "io/runfile.h"
 #include "tools/recording.h"
-#include "tools/stack.h"
+#include "supervise/stack.h"
 #include "epsil_control.h"
 #include "epsil_rig.h"
 

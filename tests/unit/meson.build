@@ -5,12 +5,19 @@ lib_tests = ['core_params', 'core_histogram', 'core_rng', 'steering', 'lugre', '
   'feedforward', 'shaper', 'rack_fusion', 'rig_sim', 'actctl', 'gateway', 'runfile', 'stats',
   'plot', 'analyze', 'monitor', 'recorder', 'fuzz']
 # tests of the epsil tool's internals link the whole tool library
-tool_tests = ['lockstep', 'late_commands', 'shaper_bench', 'diagnose', 'diagnose_actuator', 'diagnose_thesis', 'ident', 'metrics', 'recording', 'netns', 'delayq', 'bare_chain', 'svc_cmd']
+tool_tests = ['lockstep', 'late_commands', 'shaper_bench', 'diagnose', 'diagnose_actuator', 'diagnose_thesis', 'ident', 'metrics', 'recording']
+# tests of the process supervisor (common/supervise) link it alone
+supervise_tests = ['netns', 'delayq', 'bare_chain', 'svc_cmd']
 lib_test_deps = tool_step_deps + [analysis_dep, sim_dep, io_dep, edds_dep, control_dep, model_dep, core_dep, idl_dep,
   sundials_dep, cmocka_dep]
 test_env = ['EPSIL_SOURCE_ROOT=' + meson.project_source_root(), 'CMOCKA_MESSAGE_OUTPUT=STDOUT']
-foreach n : lib_tests + tool_tests
-  t = executable('test_' + n, 'test_' + n + '.c', include_directories : top_inc,
-    dependencies : n in tool_tests ? [tools_dep, cmocka_dep] : lib_test_deps)
+foreach n : lib_tests + tool_tests + supervise_tests
+  deps = lib_test_deps
+  if n in tool_tests
+    deps = [tools_dep, cmocka_dep]
+  elif n in supervise_tests
+    deps = [supervise_dep, cmocka_dep]
+  endif
+  t = executable('test_' + n, 'test_' + n + '.c', include_directories : top_inc, dependencies : deps)
   test(n, t, suite : 'unit', timeout : 300, env : test_env)
 endforeach

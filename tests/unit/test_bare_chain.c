@@ -1,4 +1,4 @@
-/* The bare chain (tools/bare_chain.c), the floor of a pipeline of processes: every token stage 0
+/* The bare chain (common/supervise/bare_chain.c), the floor of a pipeline of processes: every token stage 0
  * sends reaches every stage (pipes lose nothing), a token's age only grows down the chain (so
  * every quantile of it does), and a stall of stage 0 is counted at every depth as the periods it
  * lasted, by the same rule as the bare loop's missed periods. Only lower bounds on misses: this
@@ -18,8 +18,8 @@
 #include <cmocka.h>
 
 #include "core/histogram.h"
-#include "tools/netns.h"
-#include "tools/stack.h"
+#include "supervise/netns.h"
+#include "supervise/stack.h"
 
 static void nap_ms(long ms)
 {

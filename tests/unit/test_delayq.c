@@ -1,4 +1,4 @@
-/* The delay queue of epsil-netdelay (tools/delayq.c) against netem's model: delay + a uniform
+/* The delay queue of epsil-netdelay (common/supervise/delayq.c) against netem's model: delay + a uniform
  * jitter in [-J, +J] (mean delay, variance J^2/3, bounds), Bernoulli loss (binomial spread),
  * releases in time order, FIFO order without jitter, a clear error when full. Fixed seeds. */
 #include <math.h>
@@ -11,7 +11,7 @@
 
 #include <cmocka.h>
 
-#include "tools/delayq.h"
+#include "supervise/delayq.h"
 
 #define N_PKT 100000
 #define MS 1000000LL

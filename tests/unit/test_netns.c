@@ -1,4 +1,4 @@
-/* The hosts file parser of tools/netns.c: the shipped three-host layout, and bad files rejected
+/* The hosts file parser of common/supervise/netns.c: the shipped three-host layout, and bad files rejected
  * with file:line of the offending key, section or service. No namespaces are created. */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -10,7 +10,7 @@
 
 #include <cmocka.h>
 
-#include "tools/netns.h"
+#include "supervise/netns.h"
 
 static const char *write_tmp(const char *text)
 {

@@ -1,4 +1,4 @@
-/* A service's command line as both launchers build it (tools/stack.h epsil_svc_cmd_argv): the
+/* A service's command line as both launchers build it (supervise/stack.h epsil_svc_cmd_argv): the
  * options given, in pairs, none of those not given, the hosted services last, after a prefix
  * (ip netns exec ...), NULL-terminated; a vector too small is -E2BIG. */
 #include <errno.h>
@@ -10,7 +10,7 @@
 
 #include <cmocka.h>
 
-#include "tools/stack.h"
+#include "supervise/stack.h"
 
 static void expect_argv(char **av, const char *const *want)
 {

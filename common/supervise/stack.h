@@ -8,8 +8,8 @@
  *   epsil_stack_arm(st, "weave60", 5.0);
  *   while (...) { epsil_stack_poll(st, &err); ... epsil_stack_statuses(st) ... }
  *   epsil_stack_stop(st, &err); epsil_stack_free(st); */
-#ifndef EPSIL_TOOLS_STACK_H
-#define EPSIL_TOOLS_STACK_H
+#ifndef EPSIL_SUPERVISE_STACK_H
+#define EPSIL_SUPERVISE_STACK_H
 
 #include <stdint.h>
 #include <stdio.h>
@@ -108,7 +108,7 @@ int epsil_bare_loop_finish(pid_t pid, int rfd, epsil_bare_result *r);
 /* misses / (cycles + misses) of the loop's missed periods, floored at one (a ratio against 0). */
 double epsil_bare_floor_rate(const epsil_bare_result *r);
 
-/* The bare chain (tools/bare_chain.c): the floor of a pipeline. Stage 0 is a bare 1 kHz loop that
+/* The bare chain (common/supervise/bare_chain.c): the floor of a pipeline. Stage 0 is a bare 1 kHz loop that
  * hands a token (seq, its wake-up time) to stage 1 through a pipe, and each stage to the next, as
  * rig-sim hands cycle k down the services; every stage counts its arrivals with the services'
  * input monitor (dds/monitor.h). Each stage is a process in the services' class and on their CPU
@@ -149,7 +149,7 @@ struct cJSON *epsil_bare_chain_report(FILE *out, const epsil_bare_chain_result *
  * of the bare chain an input compares with. */
 int epsil_topic_hops(const char *topic);
 
-/* The bare chain of a hosts layout (tools/netns.h, namespaces up): rig-sim → rack-fusion →
+/* The bare chain of a hosts layout (supervise/netns.h, namespaces up): rig-sim → rack-fusion →
  * vehicle-gateway → shaper → actuator-controller-left → rig-sim on the hosts that run them.
  * compose 0: a stage per service (6); compose 1: a stage per process, so consecutive services
  * of one host are one stage (three-hosts.ini: rig → vehicle → rig, 3). Returns the stages. */

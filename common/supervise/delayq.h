@@ -6,8 +6,8 @@
  * jitter packets are reordered, as netem reorders them). The RNG (xoshiro256**, seeded by
  * splitmix64) lives in the queue: the same seed and arrivals give the same releases.
  * Pure: no clocks, the caller passes every time (ns on one clock, e.g. CLOCK_MONOTONIC). */
-#ifndef EPSIL_TOOLS_DELAYQ_H
-#define EPSIL_TOOLS_DELAYQ_H
+#ifndef EPSIL_SUPERVISE_DELAYQ_H
+#define EPSIL_SUPERVISE_DELAYQ_H
 
 #include <stddef.h>
 #include <stdint.h>

@@ -34,8 +34,8 @@
 
 #include "core/clock.h"
 #include "dds/monitor.h"
-#include "tools/netns.h"
-#include "tools/stack.h"
+#include "supervise/netns.h"
+#include "supervise/stack.h"
 
 typedef struct token {
     uint64_t seq;

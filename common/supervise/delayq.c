@@ -1,4 +1,4 @@
-#include "tools/delayq.h"
+#include "supervise/delayq.h"
 
 #include <math.h>
 #include <stdlib.h>

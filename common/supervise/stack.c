@@ -1,4 +1,4 @@
-#include "tools/stack.h"
+#include "supervise/stack.h"
 
 #include <errno.h>
 #include <fcntl.h>

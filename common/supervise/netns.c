@@ -1,4 +1,4 @@
-#include "tools/netns.h"
+#include "supervise/netns.h"
 
 #include <arpa/inet.h>
 #include <dirent.h>
@@ -17,7 +17,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include "tools/stack.h"
+#include "supervise/stack.h"
 
 #define IP_BIN "/usr/sbin/ip"
 #define TC_BIN "/usr/sbin/tc"

@@ -9,8 +9,8 @@
  *   subnet = 10.203.0.0/24         address = 10.203.0.1
  *   multicast = false              services = rig-sim, rack-fusion, ...
  */
-#ifndef EPSIL_TOOLS_NETNS_H
-#define EPSIL_TOOLS_NETNS_H
+#ifndef EPSIL_SUPERVISE_NETNS_H
+#define EPSIL_SUPERVISE_NETNS_H
 
 #include <stddef.h>
 
