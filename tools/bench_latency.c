@@ -38,6 +38,7 @@
 #include "dds/status.h"
 #include "tools/bench.h"
 #include "supervise/netns.h"
+#include "supervise/spawn.h"
 #include "supervise/stack.h"
 
 #define DDSPERF "/usr/bin/ddsperf"
@@ -239,7 +240,7 @@ static void ddsperf_parse(const char *log, ddsperf_result *r)
 }
 
 typedef struct ddsperf_run {
-    pid_t ping, pong;
+    epsil_proc p[2]; /* ping, pong */
     char log_ping[4200], log_pong[4200];
 } ddsperf_run;
 
@@ -296,29 +297,21 @@ static int ddsperf_start(ddsperf_run *d, epsil_profile p, int domain, double dur
     ping[m++] = "ping";
     ping[m++] = "1000Hz";
     ping[m] = NULL;
-    d->pong = epsil_stack_spawn(pong, d->log_pong, "CYCLONEDDS_URI", uri, 1);
+    epsil_spawn_opts so = { .log = d->log_pong, .append = 1, .env_name = "CYCLONEDDS_URI", .env_value = uri };
+    d->p[1].pid = epsil_spawn(pong, &so);
     epsil_nap(200000000LL);
-    d->ping = epsil_stack_spawn(ping, d->log_ping, "CYCLONEDDS_URI", uri, 1);
-    return d->pong > 0 && d->ping > 0 ? 0 : epsil_fail(err, -errno, "fork ddsperf: %s", strerror(errno));
+    so.log = d->log_ping;
+    d->p[0].pid = epsil_spawn(ping, &so);
+    return d->p[1].pid > 0 && d->p[0].pid > 0 ? 0 : epsil_fail(err, -errno, "fork ddsperf: %s", strerror(errno));
 }
 
+/* both end by themselves after their duration; those that run over get SIGTERM */
 static void ddsperf_finish(ddsperf_run *d, double timeout_s)
 {
-    int64_t until = epsil_now_ns() + (int64_t)(timeout_s * 1e9);
-    pid_t pids[2] = { d->ping, d->pong };
-    for (int i = 0; i < 2; i++) {
-        if (pids[i] <= 0)
-            continue;
-        int st;
-        while (waitpid(pids[i], &st, WNOHANG) != pids[i]) {
-            if (epsil_now_ns() > until) {
-                kill(pids[i], SIGTERM);
-                waitpid(pids[i], &st, 0);
-                break;
-            }
-            epsil_nap(50000000LL);
-        }
-    }
+    for (int i = 0; i < 2; i++)
+        if (d->p[i].pid < 0)
+            d->p[i].pid = 0;
+    epsil_proc_end(d->p, 2, (int64_t)(timeout_s * 1e9), (int64_t)(timeout_s * 1e9) + 5000000000LL, NULL, NULL, NULL);
 }
 
 /* ---- the stack for a while ---------------------------------------------------------------- */

@@ -1,6 +1,6 @@
-/* epsil faults: a fault campaign. Each fault is one `epsil up --fault SPEC` run (in a child
- * process, by default on the three-host layout in network namespaces); the outcome is read back
- * from that run's JSON (the controllers' time to state != 10 and to zero current from the
+/* epsil faults: a fault campaign. Each fault is one run of the supervisor's `epsil up` with that
+ * fault (supervise/up.h: by default on the three-host layout in network namespaces), one after
+ * the other in this process; the outcome is read from that run's summary (the controllers' time to state != 10 and to zero current from the
  * recording, the misses the monitor counted during the fault, the recorder's gaps, the time to
  * recover after the restart / SIGCONT / netem removal and the re-arm) and printed as a markdown
  * table (docs/faults.md's format).
@@ -13,11 +13,11 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
-#include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
 
+#include "supervise/spawn.h"
+#include "supervise/up.h"
 #include "tools/epsil.h"
 
 #define MAX_FAULTS 32
@@ -45,18 +45,6 @@ static const char *opt(int argc, char **argv, const char *name, const char *def)
         if (strcmp(argv[i], name) == 0)
             return argv[i + 1];
     return def;
-}
-
-static cJSON *load_json(const char *path)
-{
-    FILE *f = fopen(path, "r");
-    if (!f)
-        return NULL;
-    static char text[1 << 20];
-    size_t n = fread(text, 1, sizeof text - 1, f);
-    fclose(f);
-    text[n] = 0;
-    return cJSON_Parse(text);
 }
 
 static double num(const cJSON *o, const char *key)
@@ -88,13 +76,16 @@ static void row(FILE *f, const char *spec, double for_s, int rc, const cJSON *ro
     const cJSON *e;
     cJSON_ArrayForEach(e, md) total += num(e, "misses");
     size_t len = (size_t)snprintf(mon, sizeof mon, "%.0f misses", total);
+    const cJSON *picked[3] = { NULL, NULL, NULL };
     for (int pick = 0; pick < 3; pick++) {
         const cJSON *best = NULL;
         double bm = 0;
         cJSON_ArrayForEach(e, md)
         {
             double m = num(e, "misses");
-            const cJSON *used = cJSON_GetObjectItemCaseSensitive(e, "_used");
+            int used = 0;
+            for (int q = 0; q < pick; q++)
+                used |= picked[q] == e;
             if (!used && m > bm) {
                 bm = m;
                 best = e;
@@ -102,7 +93,7 @@ static void row(FILE *f, const char *spec, double for_s, int rc, const cJSON *ro
         }
         if (!best)
             break;
-        cJSON_AddTrueToObject((cJSON *)best, "_used");
+        picked[pick] = best;
         double cyc = num(best, "cycles");
         len += (size_t)snprintf(mon + len, sizeof mon - len, "%s %s@%s %.0f (%.2f %%)", pick ? "," : ";",
                                 cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(best, "input")),
@@ -143,6 +134,52 @@ static void row(FILE *f, const char *spec, double for_s, int rc, const cJSON *ro
     fflush(f);
 }
 
+/* One fault's run: the supervisor's epsil up with it, its summary in *root (NULL when the run had
+ * none). Returns the run's exit status. */
+static int run_fault(const char *text, double for_s, int k, const char *hosts, double duration, double fault_at,
+                     const char *config, int rt, const char *rundir, const char *json, cJSON **root)
+{
+    *root = NULL;
+    epsil_up_opts o;
+    epsil_up_opts_init(&o);
+    epsil_error err = { 0 };
+    if (epsil_fault_parse(text, &o.fault, &err) < 0) {
+        fprintf(stderr, "epsil up: %s\n", err.msg);
+        return 2;
+    }
+    if (hosts && strcmp(hosts, "none") != 0)
+        o.hosts = hosts;
+    else
+        o.profile = "net";
+    o.duration_s = duration;
+    o.fault_at_s = fault_at;
+    o.fault_for_s = for_s;
+    o.run_dir = rundir;
+    o.json = json;
+    o.config = config;
+    o.rt_priority = rt;
+    o.domain = 20 + (int)((getpid() + k) % 200); /* a domain of its own per run */
+    epsil_up *run = NULL;
+    int rc = epsil_up_run(&o, &run);
+    if (run) {
+        rc = epsil_up_report(run, root);
+        epsil_up_free(run);
+    }
+    return rc;
+}
+
+/* a number option of this command: 0, or 2 (said) when it is not one in [lo, hi] */
+static int num_opt(const char *name, const char *text, double lo, double hi, double *v)
+{
+    char *end = NULL;
+    *v = strtod(text, &end);
+    if (end == text || *end || !(*v >= lo && *v <= hi)) {
+        fprintf(stderr, "epsil faults: %s %s: expected a number %g..%g\n", name, text, lo, hi);
+        return 2;
+    }
+    return 0;
+}
+
 int epsil_cmd_faults(int argc, char **argv)
 {
     for (int i = 1; i < argc; i++)
@@ -167,11 +204,13 @@ int epsil_cmd_faults(int argc, char **argv)
         for (int i = 0; default_faults[i]; i++)
             faults[nf++] = default_faults[i];
     const char *hosts = opt(argc, argv, "--hosts", EPSIL_SOURCE_ROOT "/deploy/hosts/three-hosts.ini");
-    const char *duration = opt(argc, argv, "--duration", "20");
-    const char *fault_at = opt(argc, argv, "--fault-at", "5");
     const char *config = opt(argc, argv, "--config", NULL);
-    const char *rt = opt(argc, argv, "--rt-priority", NULL);
     const char *table = opt(argc, argv, "--table", NULL);
+    double duration, fault_at, rt;
+    if (num_opt("--duration", opt(argc, argv, "--duration", "20"), 1e-9, 1e9, &duration) ||
+        num_opt("--fault-at", opt(argc, argv, "--fault-at", "5"), 0, 1e9, &fault_at) ||
+        num_opt("--rt-priority", opt(argc, argv, "--rt-priority", "0"), 0, 99, &rt))
+        return 2;
     char outdir[PATH_MAX];
     const char *od = opt(argc, argv, "--out-dir", NULL);
     if (od)
@@ -184,16 +223,9 @@ int epsil_cmd_faults(int argc, char **argv)
         strftime(stamp, sizeof stamp, "%Y%m%d-%H%M%S", &tm);
         snprintf(outdir, sizeof outdir, "runs/faults-%s", stamp);
     }
-    char mk[PATH_MAX + 8];
-    snprintf(mk, sizeof mk, "%s", outdir);
-    for (char *p = mk + 1; *p; p++)
-        if (*p == '/') {
-            *p = 0;
-            mkdir(mk, 0777);
-            *p = '/';
-        }
-    if (mkdir(mk, 0777) != 0 && errno != EEXIST) {
-        fprintf(stderr, "epsil faults: cannot create %s: %s\n", outdir, strerror(errno));
+    int mk = epsil_mkdir_p(outdir);
+    if (mk < 0) {
+        fprintf(stderr, "epsil faults: cannot create %s: %s\n", outdir, strerror(-mk));
         return 1;
     }
     FILE *tf = table ? fopen(table, "w") : NULL;
@@ -205,10 +237,11 @@ int epsil_cmd_faults(int argc, char **argv)
         "| fault | host/service | what the monitor showed during the fault | left state 10 after | zero "
         "current after | recovery after the fault ended | recording |\n"
         "|---|---|---|---|---|---|---|\n";
-    char lines[MAX_FAULTS][64];
+    cJSON *roots[MAX_FAULTS] = { 0 };
     int rcs[MAX_FAULTS];
     double fors[MAX_FAULTS];
-    for (int k = 0; k < nf; k++) {
+    int done = 0;
+    for (int k = 0; k < nf; k++, done++) {
         char spec[160];
         snprintf(spec, sizeof spec, "%s", faults[k]);
         double for_s = 2.0;
@@ -218,70 +251,35 @@ int epsil_cmd_faults(int argc, char **argv)
             for_s = atof(at + 1);
         }
         fors[k] = for_s;
-        char rundir[PATH_MAX + 32], json[PATH_MAX + 64], fors_txt[32];
+        char rundir[PATH_MAX + 32], json[PATH_MAX + 64];
         snprintf(rundir, sizeof rundir, "%s/%02d", outdir, k);
         snprintf(json, sizeof json, "%s/%02d.json", outdir, k);
-        snprintf(lines[k], sizeof lines[k], "%s", json);
-        snprintf(fors_txt, sizeof fors_txt, "%g", for_s);
-        char *av[40];
-        int n = 0;
-        av[n++] = "up";
-        if (hosts && strcmp(hosts, "none") != 0) {
-            av[n++] = "--hosts";
-            av[n++] = (char *)hosts;
-        } else {
-            av[n++] = "--profile";
-            av[n++] = "net";
-        }
-        av[n++] = "--duration";
-        av[n++] = (char *)duration;
-        av[n++] = "--fault";
-        av[n++] = spec;
-        av[n++] = "--fault-at";
-        av[n++] = (char *)fault_at;
-        av[n++] = "--fault-for";
-        av[n++] = fors_txt;
-        av[n++] = "--run-dir";
-        av[n++] = rundir;
-        av[n++] = "--json";
-        av[n++] = json;
-        if (config) {
-            av[n++] = "--config";
-            av[n++] = (char *)config;
-        }
-        if (rt) {
-            av[n++] = "--rt-priority";
-            av[n++] = (char *)rt;
-        }
-        av[n] = NULL;
         printf("epsil faults: [%d/%d] %s for %g s (run dir %s)\n", k + 1, nf, spec, for_s, rundir);
         fflush(stdout);
         fflush(stderr);
-        pid_t pid = fork();
-        if (pid == 0)
-            _exit(epsil_cmd_up(n, av));
-        int st = 0;
-        while (pid > 0 && waitpid(pid, &st, 0) < 0 && errno == EINTR)
-            ;
-        rcs[k] = pid > 0 && WIFEXITED(st) ? WEXITSTATUS(st) : 1;
+        rcs[k] = run_fault(spec, for_s, k, hosts, duration, fault_at, config, (int)rt, rundir, json, &roots[k]);
+        if (rcs[k] == 130) { /* Ctrl-C: the campaign ends with this run */
+            done++;
+            break;
+        }
     }
     FILE *outs[2] = { stdout, tf };
     for (int w = 0; w < 2; w++) {
         if (!outs[w])
             continue;
         fprintf(outs[w], "\n%s", head);
-        for (int k = 0; k < nf; k++) {
-            cJSON *root = load_json(lines[k]);
+        for (int k = 0; k < done; k++) {
             char spec[160];
             snprintf(spec, sizeof spec, "%s", faults[k]);
-            row(outs[w], spec, fors[k], rcs[k], root);
-            cJSON_Delete(root);
+            row(outs[w], spec, fors[k], rcs[k], roots[k]);
         }
     }
     if (tf)
         fclose(tf);
     int failed = 0;
-    for (int k = 0; k < nf; k++)
+    for (int k = 0; k < done; k++) {
         failed |= rcs[k] != 0;
-    return failed ? 1 : 0;
+        cJSON_Delete(roots[k]);
+    }
+    return done < nf ? 130 : failed ? 1 : 0;
 }

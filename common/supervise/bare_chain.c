@@ -35,7 +35,7 @@
 #include "core/clock.h"
 #include "dds/monitor.h"
 #include "supervise/netns.h"
-#include "supervise/stack.h"
+#include "supervise/floor.h"
 
 typedef struct token {
     uint64_t seq;

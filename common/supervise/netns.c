@@ -17,7 +17,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include "supervise/stack.h"
+#include "supervise/spawn.h"
 
 #define IP_BIN "/usr/sbin/ip"
 #define TC_BIN "/usr/sbin/tc"
@@ -393,18 +393,33 @@ void epsil_netns_destroy(epsil_hosts *h)
     h->up = 0;
 }
 
-int epsil_netns_cleanup_all(int verbose)
+/* the names of the namespaces that start with prefix, at most max (names NULL: only counted) */
+static int list_ns(const char *prefix, char (*names)[64], int max)
 {
     DIR *d = opendir(NETNS_DIR);
     if (!d)
         return 0;
-    char names[64][64];
     int n = 0;
     struct dirent *e;
-    while ((e = readdir(d)) && n < 64)
-        if (strncmp(e->d_name, EPSIL_NETNS_PREFIX, strlen(EPSIL_NETNS_PREFIX)) == 0)
-            snprintf(names[n++], sizeof names[0], "%s", e->d_name);
+    while ((e = readdir(d)) && n < max)
+        if (strncmp(e->d_name, prefix, strlen(prefix)) == 0) {
+            if (names)
+                snprintf(names[n], sizeof names[0], "%s", e->d_name);
+            n++;
+        }
     closedir(d);
+    return n;
+}
+
+int epsil_netns_count(const char *prefix)
+{
+    return list_ns(prefix, NULL, INT_MAX);
+}
+
+int epsil_netns_cleanup_all(int verbose)
+{
+    char names[64][64];
+    int n = list_ns(EPSIL_NETNS_PREFIX, names, 64);
     for (int i = 0; i < n; i++) {
         if (verbose)
             printf("removing network namespace %s\n", names[i]);

@@ -68,6 +68,8 @@ int epsil_netns_create(epsil_hosts *h, const char *tag, epsil_error *err);
 void epsil_netns_destroy(epsil_hosts *h);
 /* Remove every namespace whose name starts with EPSIL_NETNS_PREFIX. Returns how many. */
 int epsil_netns_cleanup_all(int verbose);
+/* How many namespaces there are whose name starts with prefix. */
+int epsil_netns_count(const char *prefix);
 
 /* Move the calling thread into namespace ns (before creating DDS threads). *saved gets an fd of
  * the previous namespace for epsil_netns_leave. */

@@ -4,7 +4,7 @@
 # shm tests start iox-roudi themselves when none is running.
 stack_test = executable('stack_test', 'stack_test.c',
   include_directories : top_inc,
-  dependencies : [edds_dep, core_dep, cjson_dep, m_dep])
+  dependencies : [supervise_dep, edds_dep, core_dep, cjson_dep, m_dep])
 
 _svc_needed = ['rig-sim', 'rack-fusion', 'vehicle-gateway', 'shaper', 'actuator-controller', 'recorder']
 _svc_deps = []
@@ -107,7 +107,7 @@ endforeach
 # safe state, misses reported, gap recorded, recovery by re-arm. Needs root and iproute2 (skip).
 netns_test = executable('netns_test', 'netns_test.c',
   include_directories : top_inc,
-  dependencies : [core_dep, cjson_dep, m_dep])
+  dependencies : [supervise_dep, core_dep, cjson_dep, m_dep])
 _hosts_ini = meson.project_source_root() / 'deploy' / 'hosts' / 'three-hosts.ini'
 test('netns-three-hosts-30s', netns_test,
   args : ['layout', '--epsil', epsil_exe.full_path(), '--hosts', _hosts_ini, '--domain', '81', '--duration', '30'],

@@ -18,11 +18,9 @@
  * stalls the 1 kHz chain for tens of ms by itself; the fault under test is the injected one).
  * Exit status 0 pass, 1 fail, 77 skip (not root, no iproute2, binaries missing). */
 #include <cjson/cJSON.h>
-#include <dirent.h>
 #include <math.h>
 #include <sched.h>
 #include <signal.h>
-#include <sys/prctl.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -32,6 +30,8 @@
 #include <unistd.h>
 
 #include "core/params.h"
+#include "supervise/netns.h"
+#include "supervise/spawn.h"
 
 static int failures;
 
@@ -74,21 +74,11 @@ static int can_netns(void)
         return 0;
     char name[64];
     snprintf(name, sizeof name, "epsil-probe-%d", (int)getpid());
-    pid_t p = fork();
-    if (p == 0) {
-        execl("/usr/sbin/ip", "ip", "netns", "add", name, (char *)NULL);
-        _exit(127);
-    }
-    int st;
-    waitpid(p, &st, 0);
-    if (!(WIFEXITED(st) && WEXITSTATUS(st) == 0))
+    char *const add[] = { "/usr/sbin/ip", "netns", "add", name, NULL };
+    char *const del[] = { "/usr/sbin/ip", "netns", "del", name, NULL };
+    if (epsil_netns_exec(add, 0, NULL) < 0)
         return 0;
-    p = fork();
-    if (p == 0) {
-        execl("/usr/sbin/ip", "ip", "netns", "del", name, (char *)NULL);
-        _exit(127);
-    }
-    waitpid(p, &st, 0);
+    epsil_netns_exec(del, 0, NULL);
     return 1;
 }
 
@@ -117,16 +107,9 @@ static int have_netem(void)
     };
     int ok = 1;
     for (int i = 0; i < 3; i++) {
-        pid_t p = fork();
-        if (p == 0) {
-            freopen("/dev/null", "w", stderr);
-            execv(steps[i][0], steps[i]);
-            _exit(127);
-        }
-        int st;
-        waitpid(p, &st, 0);
+        int rc = epsil_netns_exec(steps[i], 0, NULL);
         if (i == 1)
-            ok = WIFEXITED(st) && WEXITSTATUS(st) == 0;
+            ok = rc == 0;
     }
     return ok;
 }
@@ -150,16 +133,8 @@ static const char *ns_tag = "";
 static int leftovers(pid_t up_pid)
 {
     char pfx[32];
-    snprintf(pfx, sizeof pfx, "epsil-%s%d-", ns_tag, (int)up_pid);
-    DIR *d = opendir("/run/netns");
-    if (!d)
-        return 0;
-    int n = 0;
-    struct dirent *e;
-    while ((e = readdir(d)))
-        n += strncmp(e->d_name, pfx, strlen(pfx)) == 0;
-    closedir(d);
-    return n;
+    snprintf(pfx, sizeof pfx, EPSIL_NETNS_PREFIX "%s%d-", ns_tag, (int)up_pid);
+    return epsil_netns_count(pfx);
 }
 
 /* bridge-nf-call-iptables in the run's bridge namespace, as run_up last read it (-1: not read) */
@@ -172,14 +147,9 @@ static cJSON *run_up(char *const av[], pid_t *pid_out)
         printf(" %s", av[i]);
     printf("\n");
     fflush(stdout);
-    pid_t pid = fork();
-    if (pid == 0) {
-        /* a killed test (meson's timeout) takes its epsil up with it: SIGTERM, so that it still
-         * removes its namespaces */
-        prctl(PR_SET_PDEATHSIG, SIGTERM);
-        execv(av[0], av);
-        _exit(127);
-    }
+    /* a killed test (meson's timeout) takes its epsil up with it: SIGTERM (the supervisor's spawn),
+     * so that it still removes its namespaces */
+    pid_t pid = epsil_spawn(av, &(epsil_spawn_opts){ .death_signal = SIGTERM });
     int st = 0;
     /* while it runs: the bridge's namespace filters nothing, so bridge netfilter is off there
      * (where this kernel has br_netfilter at all) */

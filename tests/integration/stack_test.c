@@ -22,7 +22,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/prctl.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -34,6 +33,8 @@
 #include "dds/service.h"
 #include "dds/status.h"
 #include "epsil_rig.h"
+#include "supervise/spawn.h"
+#include "supervise/stack.h"
 
 static int failures;
 
@@ -89,23 +90,11 @@ static void dump_roudi(void)
     dump_threads("iox-roudi", "$(pgrep -x iox-roudi)");
 }
 
+/* the supervisor's spawn (supervise/spawn.h), the log continued; SIGKILL when this driver dies:
+ * the test runner gave up, no graceful path left */
 static pid_t spawn(char *const av[], const char *log)
 {
-    pid_t pid = fork();
-    if (pid != 0)
-        return pid;
-    sigset_t none;
-    sigemptyset(&none);
-    sigprocmask(SIG_SETMASK, &none, NULL);
-    setpgid(0, 0);
-    prctl(PR_SET_PDEATHSIG, SIGKILL); /* the test runner gave up: no graceful path left */
-    int fd = open(log, O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
-    if (fd >= 0) {
-        dup2(fd, 1);
-        dup2(fd, 2);
-    }
-    execv(av[0], av);
-    _exit(127);
+    return epsil_spawn(av, &(epsil_spawn_opts){ .log = log, .append = 1, .death_signal = SIGKILL });
 }
 
 /* SCHED_FIFO for the services when this process may use it (EPSIL_IT_NO_RT=1: never). A shared
@@ -231,11 +220,7 @@ static int scenario_up(int argc, char **argv)
            profile, domain, duration, json, rundir, compose ? " --compose" : "", floor_loop ? " --floor" : "",
            cpu ? " --cpu " : "", cpu ? cpu : "", rt ? " --rt-priority " : "", rt ? rt : "");
     fflush(stdout);
-    pid_t pid = fork();
-    if (pid == 0) {
-        execv(av[0], av);
-        _exit(127);
-    }
+    pid_t pid = epsil_spawn(av, NULL); /* (SIGTERM when this driver dies: epsil up cleans up) */
     int st = 0;
     pin_seen ps = { 0 };
     if (cpu || compose) /* look at the services' processes (and affinity) while they run */
@@ -347,7 +332,7 @@ static const char *const svc_dir[NSVC] = { "rig-sim", "rack-fusion", "vehicle-ga
 
 typedef struct stack {
     char exe[NSVC][512];
-    pid_t pid[NSVC];
+    epsil_proc proc[NSVC];
     char log[NSVC][300];
     const char *profile, *domain, *rt;
     char config[300];
@@ -363,31 +348,21 @@ typedef struct stack {
     uint64_t kill_cycle[2];     /* rig-sim's cycle at the kill, from the stamps (0: not yet) */
 } stack;
 
+/* service i's command line, as the supervisor builds it (supervise/spawn.h) */
 static pid_t start_one(stack *s, int i)
 {
+    epsil_svc_cmd c = {
+        .exe = s->exe[i], .profile = s->profile, .domain = s->domain, .config = s->config,
+        /* the recorder is no real-time task: it runs at normal priority */
+        .rt_priority = i != RECORDER ? s->rt : NULL,
+        .side = i == CTL_L ? "left" : i == CTL_R ? "right" : NULL,
+        .out = i == RECORDER ? s->rec_out : NULL,
+    };
     char *av[16];
-    int n = 0;
-    av[n++] = s->exe[i];
-    av[n++] = "--profile";
-    av[n++] = (char *)s->profile;
-    av[n++] = "--domain";
-    av[n++] = (char *)s->domain;
-    av[n++] = "--config";
-    av[n++] = s->config;
-    if (s->rt && i != RECORDER) { /* the recorder is no real-time task: it runs at normal priority */
-        av[n++] = "--rt-priority";
-        av[n++] = (char *)s->rt;
-    }
-    if (i == CTL_L || i == CTL_R) {
-        av[n++] = "--side";
-        av[n++] = i == CTL_L ? "left" : "right";
-    }
-    if (i == RECORDER) {
-        av[n++] = "--out";
-        av[n++] = s->rec_out;
-    }
-    av[n] = NULL;
-    return s->pid[i] = spawn(av, s->log[i]);
+    s->proc[i] = (epsil_proc){ 0 };
+    if (epsil_svc_cmd_argv(&c, av, 0, 16) < 0)
+        return -1;
+    return s->proc[i].pid = spawn(av, s->log[i]);
 }
 
 static void pump(stack *s, int64_t ms)
@@ -434,10 +409,10 @@ static void run_control(stack *s, int command)
     epsil_write(s->w_rc, &rc, sizeof rc);
 }
 
-static int alive(pid_t pid)
+static int alive(stack *s, int i)
 {
-    int st;
-    return pid > 0 && waitpid(pid, &st, WNOHANG) == 0;
+    epsil_proc_reap(&s->proc[i], 1);
+    return s->proc[i].pid > 0 && !s->proc[i].exited;
 }
 
 /* Arm and wait until both controllers report 10 in a status received after the arm; re-arm
@@ -461,18 +436,13 @@ static int arm_until_active(stack *s, double timeout_s)
     return 0;
 }
 
+/* this test's own RouDi (the supervisor's start of it), its log in tmp */
 static pid_t start_roudi(const char *tmp)
 {
-    char deploy[512], toml[600], log[400];
-    snprintf(log, sizeof log, "%s/iox-roudi.log", tmp);
-    epsil_deploy_dir(deploy, sizeof deploy, NULL);
-    snprintf(toml, sizeof toml, "%s/roudi.toml", deploy);
-    char *av[] = { "/usr/bin/iox-roudi", "-c", toml, NULL };
-    pid_t pid = spawn(av, log);
-    for (int i = 0; i < 250 && !epsil_roudi_running(); i++)
-        epsil_nap(20000000LL);
-    check(epsil_roudi_running(), "iox-roudi started");
-    return pid;
+    epsil_error e = { 0 };
+    pid_t pid = epsil_roudi_start(tmp, 1, &e);
+    check(pid > 0, "iox-roudi started%s%s", pid > 0 ? "" : ": ", pid > 0 ? "" : pid == 0 ? "another one runs" : e.msg);
+    return pid > 0 ? pid : 0;
 }
 
 /* Wait up to timeout_s for a status from every service received after t_ns; name the missing. */
@@ -490,8 +460,8 @@ static int all_ready(stack *s, int64_t t_ns, double timeout_s)
         if (!status(s, i) || status_rx(s, i) <= t_ns) {
             printf("not ready: %s%s\n", svc_dir[i], i == CTL_L ? " left" : i == CTL_R ? " right" : "");
             char pid[24];
-            snprintf(pid, sizeof pid, "%d", (int)s->pid[i]);
-            if (s->pid[i] > 0)
+            snprintf(pid, sizeof pid, "%d", (int)s->proc[i].pid);
+            if (alive(s, i))
                 dump_threads(svc_dir[i], pid);
         }
     if (!ready && strcmp(s->profile, "shm") == 0)
@@ -529,29 +499,12 @@ static int roudi_refuses(const char *log, long from)
 }
 
 /* End every service, also one that hangs on a RouDi that does not answer: SIGTERM, then
- * SIGKILL what still runs after 5 s. */
+ * SIGKILL what still runs after 5 s (the supervisor's end of a set of processes). */
 static void end_services(stack *s)
 {
+    epsil_proc_end(s->proc, NSVC, 0, 5000000000LL, NULL, NULL, NULL);
     for (int i = 0; i < NSVC; i++)
-        if (s->pid[i] > 0)
-            kill(s->pid[i], SIGTERM);
-    for (int t = 0; t <= 100; t++) {
-        int left = 0;
-        for (int i = 0; i < NSVC; i++) {
-            int st;
-            if (s->pid[i] > 0 && waitpid(s->pid[i], &st, WNOHANG) == s->pid[i])
-                s->pid[i] = 0;
-            if (s->pid[i] > 0 && t == 100) {
-                kill(s->pid[i], SIGKILL);
-                waitpid(s->pid[i], &st, 0);
-                s->pid[i] = 0;
-            }
-            left += s->pid[i] > 0;
-        }
-        if (!left)
-            break;
-        epsil_nap(50000000LL);
-    }
+        s->proc[i].pid = 0;
 }
 
 static int scenario_kill(int argc, char **argv)
@@ -646,10 +599,9 @@ static int scenario_kill(int argc, char **argv)
             gaps_before = rec0->inputs[k].seq_gaps;
     s->t_kill_ns = epsil_now_ns();
     s->watch = 1;
-    kill(s->pid[GATEWAY], SIGKILL);
-    int st;
-    waitpid(s->pid[GATEWAY], &st, 0);
-    s->pid[GATEWAY] = 0;
+    kill(s->proc[GATEWAY].pid, SIGKILL);
+    epsil_proc_end(&s->proc[GATEWAY], 1, 5000000000LL, 5000000000LL, NULL, NULL, NULL); /* reaped */
+    s->proc[GATEWAY].pid = 0;
     int64_t t_kill = epsil_now_ns();
     printf("vehicle-gateway killed\n");
     int left10 = 0;
@@ -688,7 +640,7 @@ static int scenario_kill(int argc, char **argv)
     pump(s, 2500); /* statuses come at 1 Hz: a window of 2.5 s sees at least two */
     for (int i = 0; i < NSVC; i++)
         if (i != GATEWAY)
-            check(alive(s->pid[i]), "%s still running", s->exe[i]);
+            check(alive(s, i), "%s still running", s->exe[i]);
     const epsil_ActuatorCommand *c1 = epsil_input_latest(&s->cmd, 0);
     uint64_t rig_now = status(s, RIG) ? status(s, RIG)->cycles : 0, cmd_now = c1 ? c1->seq : 0;
     check(rig_now > rig_cycles + 750 || cmd_now > cmd_seq + 750,
@@ -757,39 +709,28 @@ static int scenario_kill(int argc, char **argv)
               "recorder counted the gateway's silence as a TieRodTarget gap (%llu samples for %.0f rig cycles, %.1f s down)",
               (unsigned long long)(gaps_after - gaps_before), down_cycles, down_s);
     for (int i = 0; i < NSVC; i++)
-        check(alive(s->pid[i]), "%s running at the end", s->exe[i]);
+        check(alive(s, i), "%s running at the end", s->exe[i]);
 
 stop:
     run_control(s, EPSIL_RC_STOP);
+    /* 5 s to end by themselves, then SIGTERM (and SIGKILL 5 s later): a clean stop is one before it */
+    epsil_proc_end(s->proc, NSVC, 5000000000LL, 10000000000LL, NULL, NULL, NULL);
     for (int i = 0; i < NSVC; i++) {
-        if (s->pid[i] <= 0)
-            continue;
-        int done = 0;
-        for (int t = 0; t < 100 && !done; t++) {
-            done = waitpid(s->pid[i], &st, WNOHANG) == s->pid[i];
-            if (!done)
-                epsil_nap(50000000LL);
-        }
-        if (!done) {
-            kill(s->pid[i], SIGTERM);
-            waitpid(s->pid[i], &st, 0);
-        }
-        check(done && WIFEXITED(st) && WEXITSTATUS(st) == 0, "%s stopped cleanly by RunControl stop", s->exe[i]);
+        const epsil_proc *p = &s->proc[i];
+        if (p->pid > 0)
+            check(!p->termed && WIFEXITED(p->status) && WEXITSTATUS(p->status) == 0,
+                  "%s stopped cleanly by RunControl stop", s->exe[i]);
     }
 out:
     if (s->pp > 0)
         dds_delete(s->pp);
-    if (roudi > 0) {
-        kill(roudi, SIGTERM);
-        waitpid(roudi, NULL, 0);
-    }
+    if (roudi > 0)
+        epsil_child_stop(roudi, SIGTERM, 10000000000LL, NULL);
     if (failures) {
         printf("service logs (tails):\n");
         for (int i = 0; i < NSVC; i++) {
-            char cmd[700];
-            snprintf(cmd, sizeof cmd, "tail -n 5 %s", s->log[i]);
-            if (system(cmd) < 0)
-                break;
+            printf("  %s:\n", s->log[i]);
+            epsil_log_tail(stdout, s->log[i], 5);
         }
     }
     return failures ? 1 : 0;
