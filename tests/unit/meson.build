@@ -4,10 +4,11 @@ lib_tests = ['core_params', 'core_histogram', 'core_rng', 'steering', 'lugre', '
   'kingpin', 'track', 'manoeuvre', 'driver', 'rig', 'actuator', 'bench', 'pid', 'fsm',
   'feedforward', 'shaper', 'rack_fusion', 'rig_sim', 'actctl', 'gateway', 'runfile', 'stats',
   'plot', 'analyze', 'monitor', 'recorder', 'fuzz']
-# tests of the epsil tool's internals link the whole tool library
-tool_tests = ['lockstep', 'late_commands', 'shaper_bench', 'diagnose', 'diagnose_actuator', 'diagnose_thesis', 'ident', 'metrics', 'recording']
+# tests of the epsil tool's internals link the whole tool library (up_report: the supervisor's
+# report reads recordings with the tool library's reader)
+tool_tests = ['lockstep', 'late_commands', 'shaper_bench', 'diagnose', 'diagnose_actuator', 'diagnose_thesis', 'ident', 'metrics', 'recording', 'up_report']
 # tests of the process supervisor (common/supervise) link it alone
-supervise_tests = ['netns', 'delayq', 'bare_chain', 'svc_cmd']
+supervise_tests = ['netns', 'delayq', 'bare_chain', 'svc_cmd', 'faults', 'spawn']
 lib_test_deps = tool_step_deps + [analysis_dep, sim_dep, io_dep, edds_dep, control_dep, model_dep, core_dep, idl_dep,
   sundials_dep, cmocka_dep]
 test_env = ['EPSIL_SOURCE_ROOT=' + meson.project_source_root(), 'CMOCKA_MESSAGE_OUTPUT=STDOUT']

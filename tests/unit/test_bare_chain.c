@@ -19,7 +19,7 @@
 
 #include "core/histogram.h"
 #include "supervise/netns.h"
-#include "supervise/stack.h"
+#include "supervise/floor.h"
 
 static void nap_ms(long ms)
 {

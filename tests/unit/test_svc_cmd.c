@@ -1,6 +1,6 @@
-/* A service's command line as both launchers build it (supervise/stack.h epsil_svc_cmd_argv): the
- * options given, in pairs, none of those not given, the hosted services last, after a prefix
- * (ip netns exec ...), NULL-terminated; a vector too small is -E2BIG. */
+/* A service's command line as the supervisor and the tests build it (supervise/spawn.h
+ * epsil_svc_cmd_argv): the options given, in pairs, none of those not given, the hosted services
+ * last, after a prefix (ip netns exec ...), NULL-terminated; a vector too small is -E2BIG. */
 #include <errno.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -10,7 +10,7 @@
 
 #include <cmocka.h>
 
-#include "supervise/stack.h"
+#include "supervise/spawn.h"
 
 static void expect_argv(char **av, const char *const *want)
 {
