@@ -168,13 +168,13 @@ static int run_fault(const char *text, double for_s, int k, const char *hosts, d
     return rc;
 }
 
-/* a number option of this command: 0, or 2 (said) when it is not one in [lo, hi] */
-static int num_opt(const char *name, const char *text, double lo, double hi, double *v)
+/* a number option of this command: 0, or 2 (said: expected WHAT) when it is not one in [lo, hi] */
+static int num_opt(const char *name, const char *text, double lo, double hi, const char *what, double *v)
 {
     char *end = NULL;
     *v = strtod(text, &end);
     if (end == text || *end || !(*v >= lo && *v <= hi)) {
-        fprintf(stderr, "epsil faults: %s %s: expected a number %g..%g\n", name, text, lo, hi);
+        fprintf(stderr, "epsil faults: %s %s: expected %s\n", name, text, what);
         return 2;
     }
     return 0;
@@ -207,9 +207,9 @@ int epsil_cmd_faults(int argc, char **argv)
     const char *config = opt(argc, argv, "--config", NULL);
     const char *table = opt(argc, argv, "--table", NULL);
     double duration, fault_at, rt;
-    if (num_opt("--duration", opt(argc, argv, "--duration", "20"), 1e-9, 1e9, &duration) ||
-        num_opt("--fault-at", opt(argc, argv, "--fault-at", "5"), 0, 1e9, &fault_at) ||
-        num_opt("--rt-priority", opt(argc, argv, "--rt-priority", "0"), 0, 99, &rt))
+    if (num_opt("--duration", opt(argc, argv, "--duration", "20"), 1e-9, 1e9, "seconds > 0", &duration) ||
+        num_opt("--fault-at", opt(argc, argv, "--fault-at", "5"), 0, 1e9, "seconds >= 0", &fault_at) ||
+        num_opt("--rt-priority", opt(argc, argv, "--rt-priority", "0"), 0, 99, "a priority 0..99", &rt))
         return 2;
     char outdir[PATH_MAX];
     const char *od = opt(argc, argv, "--out-dir", NULL);
