@@ -13,7 +13,7 @@
 
 #define EPSIL_MON_MAX_INPUTS 6
 /* A miss is a cycle whose sample came more than one period late, the unit of the bare loop's
- * floor ("wakes more than 1 ms late", tools/stack.h): an input silent for period + tolerance
+ * floor ("wakes more than 1 ms late", supervise/floor.h): an input silent for period + tolerance
  * counts one miss per period it stays silent, and a sample lost (seq gap) counts one unless the
  * silence already counted it. 0.5 ms (until 2026-12-13) counted a sample 0.6 ms late as a miss
  * where the floor counts a wake 0.6 ms late as none: the two rates were not comparable. */
