@@ -152,10 +152,11 @@ static cJSON *run_up(char *const av[], pid_t *pid_out)
     pid_t pid = epsil_spawn(av, &(epsil_spawn_opts){ .death_signal = SIGTERM });
     int st = 0;
     /* while it runs: the bridge's namespace filters nothing, so bridge netfilter is off there
-     * (where this kernel has br_netfilter at all) */
+     * (where this kernel has br_netfilter at all). Read until the end: the namespace exists a
+     * moment before its set-up turns the switch off, so the last reading is the run's */
     bridge_nf = -1;
     while (waitpid(pid, &st, WNOHANG) == 0) {
-        if (bridge_nf < 0 && access("/proc/sys/net/bridge/bridge-nf-call-iptables", F_OK) == 0) {
+        if (access("/proc/sys/net/bridge/bridge-nf-call-iptables", F_OK) == 0) {
             char cmd[160];
             snprintf(cmd, sizeof cmd,
                      "/usr/sbin/ip netns exec epsil-%s%d-br cat /proc/sys/net/bridge/bridge-nf-call-iptables 2>/dev/null",
@@ -167,7 +168,8 @@ static cJSON *run_up(char *const av[], pid_t *pid_out)
                     v = -1;
                 pclose(pf);
             }
-            bridge_nf = v;
+            if (v >= 0)
+                bridge_nf = v;
         }
         nanosleep(&(struct timespec){ 0, 200000000L }, NULL);
     }
