@@ -73,9 +73,28 @@ dds_entity_t epsil_topic_create(dds_entity_t pp, epsil_topic_id id, epsil_error 
     const epsil_topic_info *t = epsil_topic_get(id);
     if (!t)
         return epsil_fail(err, -EINVAL, "unknown topic id %d", (int)id);
-    dds_entity_t tp = dds_create_topic(pp, t->desc, t->name, NULL, NULL);
+    if (!epsil_dds_ros2_names()) {
+        dds_entity_t tp = dds_create_topic(pp, t->desc, t->name, NULL, NULL);
+        if (tp < 0)
+            return epsil_fail(err, -EIO, "dds_create_topic %s: %s", t->name, dds_strretcode(tp));
+        return tp;
+    }
+    /* ROS 2 naming (dds/profile.h): the generated descriptor with another type name; Cyclone
+     * copies what it keeps of it (name, ops, keys, type information) into the topic's type */
+    char name[96], type[160];
+    if (epsil_ros2_topic_name(t->name, name, sizeof name) < 0 ||
+        epsil_ros2_type_name(t->desc->m_typename, type, sizeof type) < 0)
+        return epsil_fail(err, -ENAMETOOLONG, "ROS 2 names of %s (%s) too long", t->name, t->desc->m_typename);
+    const dds_topic_descriptor_t *g = t->desc;
+    const dds_topic_descriptor_t d = {
+        .m_size = g->m_size, .m_align = g->m_align, .m_flagset = g->m_flagset, .m_nkeys = g->m_nkeys,
+        .m_typename = type, .m_keys = g->m_keys, .m_nops = g->m_nops, .m_ops = g->m_ops, .m_meta = g->m_meta,
+        .type_information = g->type_information, .type_mapping = g->type_mapping,
+        .restrict_data_representation = g->restrict_data_representation,
+    };
+    dds_entity_t tp = dds_create_topic(pp, &d, name, NULL, NULL);
     if (tp < 0)
-        return epsil_fail(err, -EIO, "dds_create_topic %s: %s", t->name, dds_strretcode(tp));
+        return epsil_fail(err, -EIO, "dds_create_topic %s (type %s): %s", name, type, dds_strretcode(tp));
     return tp;
 }
 

@@ -143,6 +143,44 @@ int epsil_profile_apply(epsil_profile p, epsil_error *err)
     return apply_with(p, NULL, err);
 }
 
+int epsil_dds_ros2_names(void)
+{
+    const char *v = getenv(EPSIL_DDS_ROS2_NAMES_ENV);
+    return v && strcmp(v, "1") == 0;
+}
+
+int epsil_dds_naming_apply(int ros2_names, epsil_error *err)
+{
+    if (ros2_names && setenv(EPSIL_DDS_ROS2_NAMES_ENV, "1", 1) != 0)
+        return epsil_fail(err, -errno, "setenv %s: %s", EPSIL_DDS_ROS2_NAMES_ENV, strerror(errno));
+    return 0;
+}
+
+static int put_name(char *out, size_t outlen, int n)
+{
+    if (n < 0 || (size_t)n >= outlen) {
+        if (outlen)
+            out[0] = 0;
+        return -ENAMETOOLONG;
+    }
+    return 0;
+}
+
+int epsil_ros2_topic_name(const char *name, char *out, size_t outlen)
+{
+    return put_name(out, outlen, snprintf(out, outlen, "rt/%s", name));
+}
+
+int epsil_ros2_type_name(const char *type_name, char *out, size_t outlen)
+{
+    /* "a::b::T": module path "a::b", last component "T"; no module: the type alone */
+    const char *last = type_name;
+    for (const char *c = type_name; (c = strstr(c, "::")) != NULL; c += 2)
+        last = c + 2;
+    int mod = (int)(last - type_name); /* includes the trailing "::" */
+    return put_name(out, outlen, snprintf(out, outlen, "%.*smsg::dds_::%s_", mod, type_name, last));
+}
+
 int epsil_roudi_running(void)
 {
     int fd = socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);

@@ -41,6 +41,23 @@ int epsil_profile_uri(epsil_profile p, char *out, size_t outlen, epsil_error *er
  * EPSIL_DDS_BATCH_XML. */
 int epsil_profile_apply(epsil_profile p, epsil_error *err);
 
+/* ROS 2 naming: every epsil topic under "rt/<Topic>" with the type name
+ * "epsil::msg::dds_::<Type>_" (the names rmw_cyclonedds gives a ROS 2 message epsil/msg/<Type>),
+ * so ROS 2 tools see the bench (docs/interop.md). Off by default: the plain names ("RackState",
+ * "epsil::RackState"). On when $EPSIL_DDS_ROS2_NAMES is "1"; the service shell sets it from
+ * [dds] ros2_names (epsil_dds_naming_apply) before its participant, and children inherit it. Both
+ * ends of a topic must agree: a plain-name endpoint does not match a ROS 2-named one. */
+#define EPSIL_DDS_ROS2_NAMES_ENV "EPSIL_DDS_ROS2_NAMES"
+int epsil_dds_ros2_names(void);
+/* ros2_names 1: set $EPSIL_DDS_ROS2_NAMES=1 for this process and its children; 0: leave the
+ * environment as it is (the variable alone may turn the naming on). Returns 0 or negative errno. */
+int epsil_dds_naming_apply(int ros2_names, epsil_error *err);
+/* The ROS 2 names of a plain topic name ("RackState" -> "rt/RackState") and of an IDL type name
+ * ("epsil::RackState" -> "epsil::msg::dds_::RackState_": the module, "msg::dds_::", the last
+ * component and '_'). Return 0, or -ENAMETOOLONG when out is too small (out then ""). */
+int epsil_ros2_topic_name(const char *name, char *out, size_t outlen);
+int epsil_ros2_type_name(const char *type_name, char *out, size_t outlen);
+
 /* 1 if an iceoryx RouDi answers on this host (its socket accepts a connection), else 0. */
 int epsil_roudi_running(void);
 

@@ -172,6 +172,8 @@ int epsil_svc_init(epsil_svc *s, const char *name, int instance, const epsil_svc
     epsil_params_defaults(&s->params);
     if (a->config && (rc = epsil_params_load(&s->params, a->config, err)) < 0)
         return rc;
+    if ((rc = epsil_dds_naming_apply(s->params.dds.ros2_names, err)) < 0) /* before any topic */
+        return rc;
     s->period_ns = (int64_t)(s->params.sim.dt_s * 1e9 + 0.5);
     /* the companion deadlines are fractions of a period: the default 50 us slack would blur them */
     prctl(PR_SET_TIMERSLACK, 1UL, 0, 0, 0);
