@@ -4,7 +4,7 @@ set -euo pipefail
 pkgs=(meson ninja-build pkg-config gcc cmake
       cyclonedds-dev cyclonedds-tools iceoryx libsundials-dev libhdf5-dev hdf5-tools
       libinih-dev libcjson-dev libcmocka-dev libcairo2-dev libsystemd-dev
-      libnetfilter-queue-dev libmnl-dev
+      libnetfilter-queue-dev libmnl-dev g++ fastddsgen libfastrtps-dev libfastcdr-dev
       openssl iproute2 procps iptables)
 missing=()
 for p in "${pkgs[@]}"; do

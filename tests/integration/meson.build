@@ -147,3 +147,7 @@ foreach f : [['netem-loss', 'netem:vehicle:loss=1', '10', '82', '25', 'faults-ne
     depends : [epsil_exe, service_exes['compose']] + _svc_deps + _netdelay,
     suite : [f[5], 'faults'], timeout : 240, is_parallel : false)
 endforeach
+
+# outside DDS clients (docs/interop.md): a Fast DDS 2.9 subscriber built from idl/ joins a running
+# net stack, plain and with the ROS 2 names; in its own folder (its generated C++ headers)
+subdir('interop')
