@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
-# An outside DDS client joins an already running bench (docs/interop.md):
-#   test_fastdds.sh EPSIL FASTDDS_SUB INTEROP_CHECK PROFILE.xml DOMAIN [--ros2]
+# Outside DDS clients join an already running bench (docs/interop.md):
+#   test_fastdds.sh EPSIL FASTDDS_SUB FASTDDS_XML CYCLONE_SUB CYCLONE_XML INTEROP_CHECK DOMAIN [--ros2]
 # starts `epsil up --profile net` (with --ros2 under the ROS 2 names, $EPSIL_DDS_ROS2_NAMES=1),
-# waits until it runs armed, then starts the Fast DDS subscriber (epsil-fastdds-sub, the XML
-# profile's discovery), and after the run compares what the subscriber received with the
-# recording (interop_check). Exit 0 pass, 1 fail, 77 skip (fastddsgen not installed).
+# waits until it runs armed, then starts two clients side by side: the Fast DDS subscriber
+# (epsil-fastdds-sub, the discovery of FASTDDS_XML) and a Cyclone C one (epsil-cyclone-sub,
+# CYCLONEDDS_URI=CYCLONE_XML, the net profile's file). After the run it compares what each
+# received with the recording (interop_check). Exit 0 pass, 1 fail, 77 skip (fastddsgen not
+# installed).
 set -u
-epsil=$1 sub=$2 check=$3 xml=$4 domain=$5 mode=${6:-}
+epsil=$1 sub=$2 xml=$3 cyc=$4 cyc_xml=$5 check=$6 domain=$7 mode=${8:-}
 if ! command -v fastddsgen >/dev/null 2>&1; then
     echo "skip: fastddsgen is not installed (scripts/deps.sh installs it with libfastrtps-dev)"
     exit 77
@@ -45,12 +47,22 @@ for _ in $(seq 150); do
     sleep 0.2
 done
 grep -q '^up ' "$tmp/up.out" || fail "the stack is not running armed after 30 s"
-echo "stack running (domain $domain${mode:+, ROS 2 names}); the Fast DDS subscriber joins it"
-"$sub" --xml "$xml" --domain "$domain" --seconds 5 --out "$tmp/samples.txt" "${sub_args[@]}" \
+echo "stack running (domain $domain${mode:+, ROS 2 names}); the Fast DDS and Cyclone subscribers join it"
+CYCLONEDDS_URI="file://$cyc_xml" "$cyc" --domain "$domain" --seconds 5 --out "$tmp/cyclone.txt" "${sub_args[@]}" \
+    > "$tmp/cyclone.out" 2>&1 &
+cyc_pid=$!
+"$sub" --xml "$xml" --domain "$domain" --seconds 5 --out "$tmp/fastdds.txt" "${sub_args[@]}" \
     || fail "epsil-fastdds-sub failed"
+wait "$cyc_pid" || { cat "$tmp/cyclone.out"; fail "epsil-cyclone-sub failed"; }
+cat "$tmp/cyclone.out"
 wait "$up_pid"
 rc=$?
 up_pid=
 [ "$rc" -eq 0 ] || fail "epsil up exited $rc"
 [ -f "$tmp/run/recording.h5" ] || fail "no recording in $tmp/run"
-"$check" --recording "$tmp/run/recording.h5" --samples "$tmp/samples.txt" --min 100 "${sub_args[@]}"
+status=0
+for c in fastdds cyclone; do
+    echo "-- $c subscriber against the recording"
+    "$check" --recording "$tmp/run/recording.h5" --samples "$tmp/$c.txt" --min 100 "${sub_args[@]}" || status=1
+done
+exit $status
