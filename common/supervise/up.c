@@ -170,6 +170,11 @@ static int setup(epsil_up *u)
         fprintf(stderr, WHO ": %s\n", err.msg);
         return 1;
     }
+    /* [dds] ros2_names: this process's topics (RunControl, ServiceStatus) as the services' */
+    if (epsil_dds_naming_apply(p.dds.ros2_names, &err) < 0) {
+        fprintf(stderr, WHO ": %s\n", err.msg);
+        return 1;
+    }
     if (o->domain < 0)
         o->domain = 20 + (int)(getpid() % 200);
     u->duration = o->duration_s > 0 ? o->duration_s : manoeuvre_duration(o->config, o->manoeuvre);
