@@ -44,8 +44,12 @@ int epsil_recording_load(const char *path, epsil_recording **out, epsil_error *e
         epsil_rec_gap_row *g = NULL;
         size_t ng = 0;
         if (epsil_rec_file_gaps(f, &g, &ng, NULL) == 0)
-            for (size_t i = 0; i < ng; i++)
+            for (size_t i = 0; i < ng; i++) {
                 r->seq_gaps_total += g[i].gaps;
+                r->duplicates_total += g[i].duplicates;
+                r->late_total += g[i].late;
+                r->restarts_total += g[i].restarts;
+            }
         free(g);
     }
     epsil_rec_file_close(f);
@@ -55,6 +59,30 @@ int epsil_recording_load(const char *path, epsil_recording **out, epsil_error *e
     }
     *out = r;
     return 0;
+}
+
+int epsil_recording_loss(const char *path, epsil_rec_loss *out, epsil_error *err)
+{
+    memset(out, 0, sizeof *out);
+    epsil_rec_file *f = NULL;
+    int rc = epsil_rec_file_open(path, &f, err);
+    if (rc < 0)
+        return rc;
+    epsil_rec_gap_row *g = NULL;
+    size_t ng = 0;
+    rc = epsil_rec_file_gaps(f, &g, &ng, err);
+    for (size_t i = 0; rc == 0 && i < ng; i++) {
+        out->samples += g[i].received;
+        out->gaps += g[i].gaps;
+        out->gap_events += g[i].gap_events;
+        out->duplicates += g[i].duplicates;
+        out->late += g[i].late;
+        out->restarts += g[i].restarts;
+    }
+    out->instances = ng;
+    free(g);
+    epsil_rec_file_close(f);
+    return rc;
 }
 
 void epsil_recording_free(epsil_recording *r)
@@ -323,6 +351,8 @@ int epsil_recording_join(epsil_recording *r, epsil_run_table **out, epsil_error 
     epsil_run_table_set_metaf(tab, NULL, "seq0", "%llu", (unsigned long long)k0);
     epsil_run_table_set_metaf(tab, NULL, "period_s", "%.17g", r->period_s);
     epsil_run_table_set_metaf(tab, NULL, "seq_gaps_total", "%llu", (unsigned long long)r->seq_gaps_total);
+    epsil_run_table_set_metaf(tab, NULL, "duplicates_total", "%llu", (unsigned long long)r->duplicates_total);
+    epsil_run_table_set_metaf(tab, NULL, "late_total", "%llu", (unsigned long long)r->late_total);
     if (r->build_rev)
         epsil_run_table_set_meta(tab, "build_rev", r->build_rev, NULL);
     char man[128];

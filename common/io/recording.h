@@ -21,11 +21,23 @@ typedef struct epsil_recording {
     char *config_ini;                    /* root attribute config (NULL if absent) */
     char *build_rev;                     /* root attribute build_rev (NULL if absent) */
     uint64_t seq_gaps_total;             /* sum of /gaps gaps */
+    uint64_t duplicates_total;           /* sum of /gaps duplicates (a seq received twice) */
+    uint64_t late_total;                 /* sum of /gaps late (out of order, not lost) */
+    uint64_t restarts_total;             /* sum of /gaps restarts (a publisher counting anew) */
     /* private: dense seq -> row index per (topic, side), built on first lookup */
     struct epsil_rec_index *index[EPSIL_REC_NTOPICS][2];
 } epsil_recording;
 
 int epsil_recording_load(const char *path, epsil_recording **out, epsil_error *err);
+
+/* The loss totals of a recording (its /gaps table summed over every topic instance), read
+ * without loading the rows: for a run's summary (epsil up). samples = rows received, gaps = lost
+ * by seq, duplicates, late and restarts counted apart (none of them is a loss). */
+typedef struct epsil_rec_loss {
+    uint64_t samples, gaps, gap_events, duplicates, late, restarts;
+    size_t instances;                    /* rows of /gaps */
+} epsil_rec_loss;
+int epsil_recording_loss(const char *path, epsil_rec_loss *out, epsil_error *err);
 void epsil_recording_free(epsil_recording *r);
 
 /* Row i of topic t. */

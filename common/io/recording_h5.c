@@ -311,10 +311,13 @@ int epsil_rec_h5_append(epsil_rec_h5 *h, epsil_rec_topic t, const void *rows, si
 
 int epsil_rec_h5_write_gaps(epsil_rec_h5 *h, const epsil_rec_gap_row *rows, size_t n, epsil_error *err)
 {
-    uint64_t samples = 0, gaps = 0;
+    uint64_t samples = 0, gaps = 0, dups = 0, late = 0, restarts = 0;
     for (size_t i = 0; i < n; i++) {
         samples += rows[i].received;
         gaps += rows[i].gaps;
+        dups += rows[i].duplicates;
+        late += rows[i].late;
+        restarts += rows[i].restarts;
     }
     int rc = 0;
     hsize_t size[1] = { n };
@@ -323,7 +326,10 @@ int epsil_rec_h5_write_gaps(epsil_rec_h5 *h, const epsil_rec_gap_row *rows, size
     if (rc == 0 && n > 0 && H5Dwrite(h->gaps_ds, h->gaps_mem, H5S_ALL, H5S_ALL, H5P_DEFAULT, rows) < 0)
         rc = -EIO;
     if (rc == 0 && (attr_num(h->file, "samples_total", H5T_NATIVE_UINT64, &samples) < 0 ||
-                    attr_num(h->file, "seq_gaps_total", H5T_NATIVE_UINT64, &gaps) < 0))
+                    attr_num(h->file, "seq_gaps_total", H5T_NATIVE_UINT64, &gaps) < 0 ||
+                    attr_num(h->file, "duplicates_total", H5T_NATIVE_UINT64, &dups) < 0 ||
+                    attr_num(h->file, "late_total", H5T_NATIVE_UINT64, &late) < 0 ||
+                    attr_num(h->file, "restarts_total", H5T_NATIVE_UINT64, &restarts) < 0))
         rc = -EIO;
     return rc < 0 ? epsil_fail(err, rc, "%s: cannot write /gaps", h->path) : 0;
 }

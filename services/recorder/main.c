@@ -102,13 +102,36 @@ static char *params_ini(const epsil_params *p)
 typedef struct recorder_io {
     dds_entity_t topic[EPSIL_REC_NTOPICS];
     dds_entity_t reader[EPSIL_REC_NTOPICS];
-    dds_entity_t reader_r[EPSIL_REC_NTOPICS]; /* a side-routed topic's right-side reader (else 0) */
     unsigned char *take_buf[EPSIL_REC_NTOPICS];
     epsil_histogram lat[EPSIL_REC_NTOPICS];   /* from t_source_ns */
     epsil_histogram hop[EPSIL_REC_NTOPICS];   /* from the writer's DDS source timestamp */
 } recorder_io;
 
-/* The reader(s) of topic t on the shell's participant. */
+/* A side-routed topic (ActuatorFeedback: each side in a partition of its own, dds/endpoint.h):
+ * ONE reader on a subscriber in both side partitions. One reader per side recorded every sample
+ * twice on shm: Cyclone 0.10's iceoryx path ignores the partition QoS (eclipse-cyclonedds #1589,
+ * fixed after 0.10 by keeping multi-partition readers off iceoryx and naming the partition in the
+ * iceoryx service), so each side's reader also got the other side's samples. One reader in both
+ * partitions gets each sample once on either path: through iceoryx (one subscription of the
+ * topic) and over the network (it matches both sides' writers once each). */
+static int open_both_sides(recorder_io *io, const epsil_svc *s, int t, const epsil_topic_info *di, epsil_error *err)
+{
+    dds_qos_t *pq = dds_create_qos();
+    const char *parts[2] = { EPSIL_SIDE_PARTITION_L, EPSIL_SIDE_PARTITION_R };
+    dds_qset_partition(pq, 2, parts);
+    dds_entity_t sub = dds_create_subscriber(s->pp, pq, NULL);
+    dds_delete_qos(pq);
+    if (sub < 0)
+        return epsil_fail(err, -EIO, "dds_create_subscriber(%s, both sides): %s", di->name, dds_strretcode(sub));
+    dds_qos_t *q = epsil_qos_new(s->profile, EPSIL_QOS_RECORDER_READER);
+    io->reader[t] = dds_create_reader(sub, io->topic[t], q, NULL);
+    dds_delete_qos(q);
+    if (io->reader[t] < 0)
+        return epsil_fail(err, -EIO, "dds_create_reader(%s): %s", di->name, dds_strretcode(io->reader[t]));
+    return 0;
+}
+
+/* The reader of topic t on the shell's participant. */
 static int open_reader(recorder_io *io, const epsil_svc *s, int t, const epsil_topic_info *di, epsil_error *err)
 {
     if (t == EPSIL_REC_RUN_CONTROL) {
@@ -122,14 +145,8 @@ static int open_reader(recorder_io *io, const epsil_svc *s, int t, const epsil_t
             return epsil_fail(err, -EIO, "dds_create_reader(%s): %s", di->name, dds_strretcode(io->reader[t]));
         return 0;
     }
-    if (di->side_routed) {
-        /* one reader per side's partition (dds/endpoint.h), same QoS */
-        io->reader[t] = epsil_side_reader_create(s->pp, s->profile, di->id, 0, 1, err);
-        if (io->reader[t] < 0)
-            return (int)io->reader[t];
-        io->reader_r[t] = epsil_side_reader_create(s->pp, s->profile, di->id, 1, 1, err);
-        return io->reader_r[t] < 0 ? (int)io->reader_r[t] : 0;
-    }
+    if (di->side_routed)
+        return open_both_sides(io, s, t, di, err);
     /* reliable, KEEP_ALL, volatile (dds/qos.h, EPSIL_QOS_RECORDER_READER) */
     io->reader[t] = epsil_recorder_reader_create(s->pp, s->profile, di->id, err);
     return io->reader[t] < 0 ? (int)io->reader[t] : 0;
@@ -219,15 +236,11 @@ static int take_reader(run_state *rs, epsil_rec_topic t, dds_entity_t rd, int64_
     return total;
 }
 
-/* Everything available on every topic (both of a side-routed topic's readers). */
+/* Everything available on every topic. */
 static int take_all(run_state *rs, int64_t now_ns, epsil_error *err)
 {
     for (int t = 0; t < EPSIL_REC_NTOPICS; t++) {
         int n = take_reader(rs, (epsil_rec_topic)t, rs->io->reader[t], now_ns, err);
-        if (n >= 0 && rs->io->reader_r[t] > 0) {
-            int m = take_reader(rs, (epsil_rec_topic)t, rs->io->reader_r[t], now_ns, err);
-            n = m < 0 ? m : n + m;
-        }
         if (n < 0)
             return n;
         rs->samples += (uint64_t)n;

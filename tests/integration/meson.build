@@ -147,3 +147,16 @@ foreach f : [['netem-loss', 'netem:vehicle:loss=1', '10', '82', '25', 'faults-ne
     depends : [epsil_exe, service_exes['compose']] + _svc_deps + _netdelay,
     suite : [f[5], 'faults'], timeout : 240, is_parallel : false)
 endforeach
+
+# one row per sample (issue: the shm recording held every ActuatorFeedback twice): `epsil up`
+# 5 s per profile, then every topic's rows counted against its distinct (instance, seq) keys and
+# the file's loss table (received = rows, 0 duplicates)
+test_recording_rows = executable('test_recording_rows', 'test_recording_rows.c',
+  include_directories : top_inc,
+  dependencies : [io_dep, core_dep])
+foreach p : [['shm', '77'], ['net', '78']]
+  test('recording-rows-' + p[0], test_recording_rows,
+    args : ['--epsil', epsil_exe.full_path(), '--profile', p[0], '--domain', p[1], '--duration', '5'],
+    depends : [epsil_exe] + _svc_deps,
+    suite : 'integration', timeout : 120, is_parallel : false)
+endforeach
