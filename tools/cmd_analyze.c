@@ -15,7 +15,7 @@ static void usage(FILE *f)
             "usage: epsil analyze RUN [--plots DIR] [--json FILE] [--cutoff HZ] [--force-cutoff HZ]\n"
             "                        [--range R] [--bins N]\n"
             "\n"
-            "Force-tracking error of a run (CSV or HDF5) with columns t_s, rack_pos_m,\n"
+            "Force-tracking error of a run (CSV, HDF5 or a recorder file) with columns t_s, rack_pos_m,\n"
             "force_target_{left,right}_N and tierod_force_{left,right}_N (load cells):\n"
             "relative error (target - load cell) / max|target| (thesis eq. 19) per actuator,\n"
             "mean, sigma, skewness (Table 5), PDF (eq. 20) with its normal fit (eq. 21), and\n"
@@ -31,6 +31,7 @@ static void usage(FILE *f)
             "  --range R      histogram over [-R, R] of the relative error (default: data p0.5..p99.5)\n"
             "  --bins N       histogram bins (default: Freedman-Diaconis)\n"
             "\n"
+            "A few lost samples or repeated time stamps (up to 1 %% of the rows) are masked and counted.\n"
             "Exit status: 0 ok, 1 bad input or failed write (nothing half-written), 2 usage.\n");
 }
 
@@ -123,6 +124,12 @@ int epsil_cmd_analyze(int argc, char **argv)
         free(s);
     } else {
         epsil_analyze_print(&res, run, stdout);
+        const char *miss = epsil_run_table_meta(t, "masked_missing_rows");
+        if (miss)
+            printf("masked: %s missing samples filled by interpolation, %s repeated or backwards time stamps "
+                   "dropped (share %s of the rows; refused above %.0f %%)\n", miss,
+                   epsil_run_table_meta(t, "masked_repeated_rows"), epsil_run_table_meta(t, "masked_share"),
+                   100.0 * EPSIL_RUN_MASK_MAX_SHARE);
         if (plots)
             printf("plots: %s/{forces,error_time,error_pdf,error_normal_left,error_normal_right,"
                    "error_vs_pos,error_vs_vel,error_vs_acc}.png\n", plots);

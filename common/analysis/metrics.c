@@ -66,6 +66,38 @@ static void fit(const double *x, const double *y, const double *w, double wmax, 
 
 static double mean2(double a, double b) { return 0.5 * (a + b); }
 
+/* The metrics measure a weave (or ramp) through centre on both branches: each of the fits behind
+ * the headline figures (torque feel around 0 g, stiffness around 0 deg, sensitivity within
+ * +-0.2 g) needs min_points samples on the rising and on the falling branch. A run without that
+ * (a run cut short, a step, a one-way ramp) gives slopes of nothing (NaN, or an enclosed angle
+ * below zero): refused, naming the fit and its counts, instead of printed. */
+static int contains_manoeuvre(const epsil_metrics *m, const epsil_metrics_options *o, double dur_s,
+                              epsil_error *err)
+{
+    const struct {
+        const char *what;
+        const epsil_metrics_line *l;
+    } fits[] = { { "torque feel around 0 g", m->feel }, { "stiffness around 0 deg", m->stiff },
+                 { "sensitivity within +-0.2 g", m->sens } };
+    for (size_t i = 0; i < sizeof fits / sizeof fits[0]; i++) {
+        const epsil_metrics_line *l = fits[i].l;
+        if (isfinite(l[0].slope) && isfinite(l[1].slope))
+            continue;
+        return epsil_fail(err, -EINVAL,
+                          "metrics: the run (%.3g s) does not contain the manoeuvre the metrics measure, a weave "
+                          "through centre on both branches: the %s fit has %zu samples on the rising and %zu on "
+                          "the falling branch (%zu needed on each)",
+                          dur_s, fits[i].what, l[0].n, l[1].n, o->min_points);
+    }
+    if (!(m->sens_angle_02g_deg > 0.0) || !isfinite(m->on_centre_gradient_Nm_per_g) ||
+        !isfinite(m->torque_stiffness_Nm_per_deg))
+        return epsil_fail(err, -EINVAL,
+                          "metrics: the run (%.3g s) does not contain the manoeuvre the metrics measure: the "
+                          "steering angle does not rise with lateral acceleration (angle enclosed by +-0.2 g "
+                          "%.4g deg), not a weave through centre", dur_s, m->sens_angle_02g_deg);
+    return 0;
+}
+
 int epsil_metrics_compute(const double *t, const double *swa, const double *swt, const double *ay,
                           const double *spd, size_t n, const epsil_metrics_options *o, epsil_metrics *m,
                           epsil_error *err)
@@ -150,7 +182,7 @@ int epsil_metrics_compute(const double *t, const double *swa, const double *swt,
     /* angle at ay = 0 per branch: ay = s deg + c -> deg = -c / s */
     double d0 = -m->sens[0].intercept / m->sens[0].slope, d1 = -m->sens[1].intercept / m->sens[1].slope;
     m->angle_hysteresis_0g_deg = fabs(d0 - d1);
-    return 0;
+    return contains_manoeuvre(m, o, t[n - 1] - t[0], err);
 }
 
 const char *const epsil_metrics_columns[] = {"t_s", "sw_angle_rad", "sw_torque_Nm", "lat_acc_mps2", NULL};

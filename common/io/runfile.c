@@ -1,5 +1,6 @@
 /* Run table in memory, units from names, checks shared by the readers, atomic commit. */
 #include "io/runfile.h"
+#include "io/recording.h"
 #include "io/runfile_priv.h"
 #include "signal/stats.h"
 #include "core/params.h"
@@ -362,40 +363,7 @@ int epsil_run_check(const epsil_run_table *t, epsil_error *err)
             }
         }
     }
-    int tc = epsil_run_table_find(t, "t_s");
-    if (tc < 0)
-        return 0;
-    const double *ts = t->cols[tc];
-    for (size_t r = 1; r < t->nrows; r++) {
-        double d = ts[r] - ts[r - 1];
-        if (!(d > 0.0)) {
-            epsil_run_loc(t, r, tc, loc, sizeof loc);
-            return epsil_fail(err, -EINVAL, "%stime t_s not increasing: %.9g after %.9g", loc,
-                              ts[r], ts[r - 1]);
-        }
-    }
-    /* the reference step is the median step: one odd step cannot shift it */
-    double *steps = malloc((t->nrows - 1) * sizeof(double));
-    if (!steps)
-        return epsil_fail(err, -ENOMEM, "%s: out of memory", src);
-    for (size_t r = 1; r < t->nrows; r++)
-        steps[r - 1] = ts[r] - ts[r - 1];
-    double dt = epsil_percentile(steps, t->nrows - 1, 50.0);
-    free(steps);
-    if (!(dt > 0.0))
-        return epsil_fail(err, -ENOMEM, "%s: out of memory", src);
-    for (size_t r = 1; r < t->nrows; r++) {
-        double d = ts[r] - ts[r - 1];
-        /* 1 % of a step, plus what printing t_s with 15 digits can cost */
-        double tol = 0.01 * dt + 4e-15 * fabs(ts[r]);
-        if (fabs(d - dt) > tol) {
-            epsil_run_loc(t, r, tc, loc, sizeof loc);
-            return epsil_fail(err, -EINVAL,
-                              "%stime t_s not uniform: step %.9g s from %.9g to %.9g, median step %.9g s",
-                              loc, d, ts[r - 1], ts[r], dt);
-        }
-    }
-    return 0;
+    return epsil_run_check_time(t, err);
 }
 
 int epsil_run_validate(const epsil_run_table *t, const char *const *required, epsil_error *err)
@@ -403,10 +371,15 @@ int epsil_run_validate(const epsil_run_table *t, const char *const *required, ep
     const char *src = t->source ? t->source : "run";
     if (!required)
         required = epsil_run_required_columns;
-    for (size_t i = 0; required[i]; i++)
-        if (epsil_run_table_find(t, required[i]) < 0)
-            return epsil_fail(err, -EINVAL, "%s: missing required column '%s'", src, required[i]);
-    return epsil_run_check(t, err);
+    if (t->ncols == 0)
+        return epsil_fail(err, -EINVAL, "%s: no columns", src);
+    int rc = epsil_run_check_columns(t, required, err);
+    if (rc < 0)
+        return rc;
+    if (t->nrows < 2)
+        return epsil_fail(err, -EINVAL, "%s: too short: %zu data row%s, at least 2 needed", src, t->nrows,
+                          t->nrows == 1 ? "" : "s");
+    return epsil_run_check_time(t, err);
 }
 
 double epsil_run_table_dt(const epsil_run_table *t)
@@ -454,6 +427,24 @@ int epsil_run_write(const epsil_run_table *t, const char *path, epsil_error *err
     return epsil_run_write_csv(t, path, err);
 }
 
+/* A recorder file (io/recording.h): its topics joined on seq into the run table (what `epsil
+ * export` writes), then the readers' checks. */
+static int read_recording(const char *path, epsil_run_table **out, epsil_error *err)
+{
+    epsil_run_table *t = NULL;
+    int rc = epsil_recording_to_table(path, &t, err);
+    if (rc == 0 && !t->source && !(t->source = strdup(path)))
+        rc = epsil_fail(err, -ENOMEM, "%s: out of memory", path);
+    if (rc == 0)
+        rc = epsil_run_check_read(t, err);
+    if (rc < 0) {
+        epsil_run_table_free(t);
+        return rc;
+    }
+    *out = t;
+    return 0;
+}
+
 int epsil_run_read(const char *path, epsil_run_table **out, epsil_error *err)
 {
     *out = NULL;
@@ -470,7 +461,8 @@ int epsil_run_read(const char *path, epsil_run_table **out, epsil_error *err)
     fclose(f);
     static const unsigned char h5sig[8] = { 0x89, 'H', 'D', 'F', '\r', '\n', 0x1a, '\n' };
     if (n >= 8 && memcmp(head, h5sig, 8) == 0)
-        return epsil_run_read_hdf5(path, out, err);
+        return epsil_recording_is_recorder_file(path) ? read_recording(path, out, err)
+                                                      : epsil_run_read_hdf5(path, out, err);
     if (n == 0)
         return epsil_fail(err, -EINVAL, "%s: empty file (no header line)", path);
     for (size_t i = 0; i < n; i++)

@@ -75,9 +75,29 @@ const char *epsil_unit_of(const char *column, char *buf, size_t buflen);
 /* What every run file must satisfy: at least 2 rows; every value finite; if a t_s column is
  * present: strictly increasing and uniform (each step within 1 % of the median step). */
 int epsil_run_check(const epsil_run_table *t, epsil_error *err);
-/* epsil_run_check plus the presence of every column in `required` (NULL-terminated; NULL means
- * epsil_run_required_columns). */
+/* What a command needs of a run: every column in `required` (NULL-terminated; NULL means
+ * epsil_run_required_columns) present and finite, at least 2 rows, t_s (if present) strictly
+ * increasing and uniform. Columns not in `required` are not looked at: a NaN in a column the
+ * command does not use does not refuse the run. */
 int epsil_run_validate(const epsil_run_table *t, const char *const *required, epsil_error *err);
+/* Every column in cols present and finite (file:line:column of the first bad value). */
+int epsil_run_check_columns(const epsil_run_table *t, const char *const *cols, epsil_error *err);
+/* t_s (if present) finite, strictly increasing and uniform. */
+int epsil_run_check_time(const epsil_run_table *t, epsil_error *err);
+
+/* What the readers (epsil_run_read) check: a column, at least 2 rows, and a time axis t_s that
+ * is uniform once masked by epsil_run_mask_time. The values of the other columns are checked by
+ * the command that uses them (epsil_run_validate with its columns). */
+int epsil_run_check_read(epsil_run_table *t, epsil_error *err);
+/* Masking of a measured run's time faults: a sample lost (a step of m whole periods, m - 1 rows
+ * missing) is filled by linear interpolation between its neighbours, a repeated or backwards
+ * time stamp (a step <= 0) drops that row; the period is the median positive step. Applied
+ * only if the run fails epsil_run_check_time as it stands, every fault is one of the two, and
+ * (missing + repeated) / rows <= max_share; else refused with epsil_run_check_time's message
+ * and the counts. The counts go into the metadata: masked_missing_rows, masked_repeated_rows,
+ * masked_share. A run without faults is left bit for bit. */
+#define EPSIL_RUN_MASK_MAX_SHARE 0.01   /* 1 % of the rows */
+int epsil_run_mask_time(epsil_run_table *t, double max_share, epsil_error *err);
 
 /* Sample step of the t_s column (mean), 0 if absent/too short. */
 double epsil_run_table_dt(const epsil_run_table *t);

@@ -246,11 +246,7 @@ int epsil_run_read_csv(const char *path, epsil_run_table **out, epsil_error *err
                                 lineno, c + 1, t->names[c], v);
                 goto out;
             }
-            if (!isfinite(row[c])) {
-                rc = epsil_fail(err, -EINVAL, "%s:%zu:%zu: column '%s' is %s", path, lineno, c + 1,
-                                t->names[c], isnan(row[c]) ? "NaN" : "infinite");
-                goto out;
-            }
+            /* NaN / inf are kept: the command that uses the column refuses them (epsil_run_validate) */
         }
         if ((rc = epsil_run_table_append_row(t, row, err)) < 0)
             goto out;
@@ -268,7 +264,7 @@ int epsil_run_read_csv(const char *path, epsil_run_table **out, epsil_error *err
         rc = epsil_fail(err, -EINVAL, "%s: no data rows after the header", path);
         goto out;
     }
-    rc = epsil_run_check(t, err);
+    rc = epsil_run_check_read(t, err);
 out:
     free(line);
     free(fields);

@@ -293,7 +293,8 @@ int epsil_run_read_hdf5(const char *path, epsil_run_table **out, epsil_error *er
         goto out;
     }
     if (H5Lexists(file, "/run", H5P_DEFAULT) <= 0 || (g = H5Gopen2(file, "/run", H5P_DEFAULT)) < 0) {
-        rc = epsil_fail(err, -EINVAL, "%s: no group /run (not an epsil run file)", path);
+        rc = epsil_fail(err, -EINVAL, "%s: no group /run and no root attribute format = epsil-recording/N (neither "
+                        "an epsil run file nor a recording of epsil-recorder)", path);
         goto out;
     }
     t = epsil_run_table_new();
@@ -327,7 +328,7 @@ int epsil_run_read_hdf5(const char *path, epsil_run_table **out, epsil_error *er
         rc = epsil_fail(err, -EINVAL, "%s: /run has no datasets", path);
         goto out;
     }
-    rc = epsil_run_check(t, err);
+    rc = epsil_run_check_read(t, err);
 out:
     if (g >= 0)
         H5Gclose(g);

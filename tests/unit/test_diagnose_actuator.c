@@ -296,7 +296,8 @@ static void bad_input(void **s)
         expect_error(t, nd);
         epsil_run_table_free(t);
     }
-    /* a CSV with a NaN: refused with file, line and column (the reader's check), exit 1 */
+    /* a CSV with a NaN in a column diagnose uses: read (the reader checks the time axis only),
+     * refused by diagnose's check with file, line and column, exit 1 */
     char dir[] = "/tmp/epsil_dact_XXXXXX";
     assert_non_null(mkdtemp(dir));
     char csv[256], model[256], json[256];
@@ -312,7 +313,9 @@ static void bad_input(void **s)
     assert_int_equal(epsil_run_write_csv(t, csv, &err), 0);
     epsil_run_table_free(t);
     epsil_run_table *rd = NULL;
-    assert_true(epsil_run_read(csv, &rd, &err) < 0);
+    assert_int_equal(epsil_run_read(csv, &rd, &err), 0);
+    assert_true(epsil_run_check(rd, &err) < 0);
+    epsil_run_table_free(rd);
     print_message("  csv: %s\n", err.msg);
     assert_non_null(strstr(err.msg, "tierod_force_right_N"));
     assert_non_null(strstr(err.msg, "run.csv:"));

@@ -139,6 +139,28 @@ static void test_bad_input(void **state)
     drop(&w);
 }
 
+/* a 0.5 s piece of the weave through centre (t = 2.25 .. 2.75 s, the angle falling through 0 at
+ * 2.5 s): only one branch, no rising one to fit: refused naming the manoeuvre and the counts,
+ * not printed as an enclosed angle and a NaN stiffness */
+static void test_short_run_refused(void **state)
+{
+    (void)state;
+    weave w;
+    make(&w, 0.0, 1.0, 10.0, 0.0, 0.0, 0.0);
+    epsil_metrics_options o;
+    epsil_metrics_defaults(&o);
+    epsil_metrics m;
+    epsil_error err = {0};
+    const size_t i0 = 2250, n = 500;
+    assert_true(epsil_metrics_compute(w.t + i0, w.a + i0, w.T + i0, w.ay + i0, w.v + i0, n, &o, &m, &err) < 0);
+    assert_non_null(strstr(err.msg, "does not contain the manoeuvre"));
+    assert_non_null(strstr(err.msg, "has 0 samples on the rising"));
+    /* the whole weave (4 periods) still passes */
+    err = (epsil_error){0};
+    assert_int_equal(epsil_metrics_compute(w.t, w.a, w.T, w.ay, w.v, w.n, &o, &m, &err), 0);
+    drop(&w);
+}
+
 /* the command on a CSV run: table, JSON, a missing column is a clear failure */
 static void test_command(void **state)
 {
@@ -230,6 +252,7 @@ int main(void)
         cmocka_unit_test(test_linear_weave),
         cmocka_unit_test(test_hysteresis_and_noise),
         cmocka_unit_test(test_bad_input),
+        cmocka_unit_test(test_short_run_refused),
         cmocka_unit_test(test_command),
         cmocka_unit_test(test_table_skip),
     };

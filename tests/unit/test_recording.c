@@ -165,10 +165,34 @@ static void test_fallbacks_and_errors(void **state)
     assert_int_equal(epsil_cmd_export(2, argv2), 2);
 }
 
+/* epsil_run_read takes a recorder file directly (analyze, diagnose, metrics, replay): the same
+ * table as the export, every cycle, the required columns; the lost right-side sample is held and
+ * counted (missing_cycles) */
+static void test_run_read_recording(void **state)
+{
+    (void)state;
+    char h5[64];
+    temp_path(h5, sizeof h5, "rd");
+    write_synthetic(h5, 1, 1);
+    epsil_run_table *t = NULL;
+    epsil_error err = { 0 };
+    if (epsil_run_read(h5, &t, &err) < 0)
+        fail_msg("%s", err.msg);
+    assert_int_equal(t->nrows, K1 - K0 + 1);
+    assert_int_equal(epsil_run_validate(t, NULL, &err), 0);
+    const double *f = epsil_run_table_column(t, "tierod_force_left_N");
+    assert_non_null(f);
+    assert_true(fabs(f[5] - val(K0 + 5, 1000.0)) < 1e-9);
+    assert_string_equal(epsil_run_table_meta(t, "duplicates_total"), "0");
+    epsil_run_table_free(t);
+    unlink(h5);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_export_columns),
+        cmocka_unit_test(test_run_read_recording),
         cmocka_unit_test(test_fallbacks_and_errors),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

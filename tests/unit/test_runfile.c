@@ -262,9 +262,13 @@ static void test_hdf5_bad_inputs(void **state)
     p = path_in("nan.h5");
     assert_int_equal(epsil_run_write(r, p, &err), 0);
     err = (epsil_error){ 0 };
-    assert_true(epsil_run_read(p, &t, &err) < 0);
+    /* read (the reader checks only the time axis), refused by the command that needs the column */
+    assert_int_equal(epsil_run_read(p, &t, &err), 0);
+    assert_true(epsil_run_validate(t, NULL, &err) < 0);
     assert_non_null(strstr(err.msg, "rack_pos_m"));
     assert_non_null(strstr(err.msg, "row 58"));
+    epsil_run_table_free(t);
+    t = NULL;
     /* unit attributes: another spelling of the same unit is fine, another unit is an error */
     r->cols[3][57] = 0.0;
     p = path_in("units.h5");
@@ -467,6 +471,109 @@ static void test_progress_rate_limit(void **state)
     free(buf);
 }
 
+/* A run of n rows at dt = 1 ms whose columns are linear in t (interpolation is then exact):
+ * col a_m = 2 t + 1, b_N = -3 t. */
+static epsil_run_table *linear_run(size_t n)
+{
+    epsil_error err = { 0 };
+    epsil_run_table *t = epsil_run_table_new();
+    assert_int_equal(epsil_run_table_add_column(t, "t_s", &err), 0);
+    assert_int_equal(epsil_run_table_add_column(t, "a_m", &err), 1);
+    assert_int_equal(epsil_run_table_add_column(t, "b_N", &err), 2);
+    for (size_t r = 0; r < n; r++) {
+        double ts = 0.001 * (double)r;
+        double row[3] = { ts, 2.0 * ts + 1.0, -3.0 * ts };
+        assert_int_equal(epsil_run_table_append_row(t, row, &err), 0);
+    }
+    return t;
+}
+
+/* Delete row r (a dropped sample). */
+static void drop_row(epsil_run_table *t, size_t r)
+{
+    for (size_t c = 0; c < t->ncols; c++)
+        memmove(t->cols[c] + r, t->cols[c] + r + 1, (t->nrows - r - 1) * sizeof(double));
+    t->nrows--;
+}
+
+static void test_mask_time_faults(void **state)
+{
+    (void)state;
+    epsil_error err = { 0 };
+    /* 1000 rows, 3 dropped samples (rows 100, 500, 501) and one repeated time stamp: 5 faults,
+     * 0.5 % -> masked: back to 1000 uniform rows, the filled rows on the lines (exact), counted */
+    epsil_run_table *t = linear_run(1000);
+    drop_row(t, 501);
+    drop_row(t, 500);
+    drop_row(t, 100);
+    double rep[3] = { t->cols[0][700], 123.0, 456.0 };   /* a second sample with row 700's stamp */
+    assert_int_equal(epsil_run_table_append_row(t, rep, &err), 0);
+    for (size_t c = 0; c < 3; c++) {   /* move it to sit right after row 700 */
+        double v = t->cols[c][t->nrows - 1];
+        memmove(t->cols[c] + 702, t->cols[c] + 701, (t->nrows - 702) * sizeof(double));
+        t->cols[c][701] = v;
+    }
+    assert_true(epsil_run_check_time(t, &err) < 0);   /* as it stands: refused */
+    assert_int_equal(epsil_run_mask_time(t, EPSIL_RUN_MASK_MAX_SHARE, &err), 0);
+    assert_int_equal(t->nrows, 1000);
+    assert_int_equal(epsil_run_check_time(t, &err), 0);
+    for (size_t r = 0; r < 1000; r++) {
+        double ts = 0.001 * (double)r;
+        assert_true(fabs(t->cols[0][r] - ts) < 1e-12);
+        assert_true(fabs(t->cols[1][r] - (2.0 * ts + 1.0)) < 1e-12);
+        assert_true(fabs(t->cols[2][r] + 3.0 * ts) < 1e-12);
+    }
+    assert_string_equal(epsil_run_table_meta(t, "masked_missing_rows"), "3");
+    assert_string_equal(epsil_run_table_meta(t, "masked_repeated_rows"), "1");
+    epsil_run_table_free(t);
+
+    /* 20 dropped of 1000: 2 % > 1 %: refused, with the counts */
+    t = linear_run(1000);
+    for (size_t k = 0; k < 20; k++)
+        drop_row(t, 10 + 40 * k);
+    err = (epsil_error){ 0 };
+    assert_true(epsil_run_mask_time(t, EPSIL_RUN_MASK_MAX_SHARE, &err) < 0);
+    assert_non_null(strstr(err.msg, "not uniform"));
+    assert_non_null(strstr(err.msg, "20 missing samples"));
+    assert_non_null(strstr(err.msg, "more than the 1.00 %"));
+    epsil_run_table_free(t);
+
+    /* a clean run is left alone (no metadata added) */
+    t = linear_run(100);
+    assert_int_equal(epsil_run_mask_time(t, EPSIL_RUN_MASK_MAX_SHARE, &err), 0);
+    assert_null(epsil_run_table_meta(t, "masked_missing_rows"));
+    epsil_run_table_free(t);
+}
+
+static void test_read_masks_and_ignores_unused(void **state)
+{
+    (void)state;
+    /* CSV: 300 rows, row 150 missing, a NaN in current_left_A (no command below uses it) */
+    const char *p = path_in("gap.csv");
+    FILE *f = fopen(p, "w");
+    fputs("t_s,sw_angle_rad,sw_torque_Nm,rack_pos_m,tierod_force_left_N,tierod_force_right_N,"
+          "vehicle_speed_mps,current_left_A\n", f);
+    for (int r = 0; r < 300; r++) {
+        if (r == 150)
+            continue;
+        fprintf(f, "%.15g,%g,0,0,0,0,20,%s\n", 0.001 * r, 0.5 * r, r == 30 ? "nan" : "1");
+    }
+    fclose(f);
+    epsil_run_table *t = NULL;
+    epsil_error err = { 0 };
+    if (epsil_run_read(p, &t, &err) < 0)
+        fail_msg("%s", err.msg);
+    assert_int_equal(t->nrows, 300);
+    assert_true(fabs(epsil_run_table_column(t, "sw_angle_rad")[150] - 75.0) < 1e-9);   /* (74.5 + 75.5) / 2 */
+    assert_string_equal(epsil_run_table_meta(t, "masked_missing_rows"), "1");
+    assert_int_equal(epsil_run_validate(t, NULL, &err), 0);   /* the required columns: clean */
+    static const char *const uses_current[] = { "t_s", "current_left_A", NULL };
+    assert_true(epsil_run_validate(t, uses_current, &err) < 0);
+    assert_non_null(strstr(err.msg, "'current_left_A' is NaN"));
+    assert_non_null(strstr(err.msg, ":32:8:"));   /* file line 32 (header + row 30), column 8 */
+    epsil_run_table_free(t);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -474,6 +581,8 @@ int main(void)
         cmocka_unit_test(test_hdf5_round_trip_and_units),
         cmocka_unit_test(test_bad_inputs),
         cmocka_unit_test(test_hdf5_bad_inputs),
+        cmocka_unit_test(test_mask_time_faults),
+        cmocka_unit_test(test_read_masks_and_ignores_unused),
         cmocka_unit_test(test_csv_tolerant_syntax),
         cmocka_unit_test(test_params_metadata),
         cmocka_unit_test(test_atomic_failure_leaves_nothing),
