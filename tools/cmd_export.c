@@ -9,23 +9,30 @@
 
 static void usage(FILE *f)
 {
-    fprintf(f, "usage: epsil export RUN.h5 --csv OUT.csv   (or --out OUT.csv|OUT.h5)\n"
+    fprintf(f, "usage: epsil export RUN.h5 --csv OUT.csv [--comments]   (or --out OUT.csv|OUT.h5)\n"
                "  joins the recorded topics on seq (cycle k, t_s = k * period_s) into the run format:\n"
                "  t_s sw_angle_rad sw_torque_Nm rack_pos_m tierod_force_left_N tierod_force_right_N\n"
                "  vehicle_speed_mps + the optional columns the recording has (perpendicular loads, force\n"
                "  targets, currents, actuator positions, lat_acc_mps2). Cycles missing in a topic hold\n"
-               "  its previous value; their count per column is in the '# missing_cycles.COL' metadata.\n");
+               "  its previous value; their count per column is in the metadata (missing_cycles.COL).\n"
+               "  --csv writes a plain CSV (header line first: pandas.read_csv reads it as it is) and the\n"
+               "  metadata in the sidecar OUT.json; --comments keeps them in the CSV as '# key=value'\n"
+               "  lines instead (the form --out OUT.csv writes). epsil reads both forms.\n"
+               "  (analyze, diagnose, metrics and replay also take RUN.h5 directly.)\n");
 }
 
 int epsil_cmd_export(int argc, char **argv)
 {
     const char *in = NULL, *csv = NULL, *out = NULL;
+    int comments = 0;
     for (int i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
             usage(stdout);
             return 0;
         } else if (strcmp(argv[i], "--csv") == 0 && i + 1 < argc) {
             csv = argv[++i];
+        } else if (strcmp(argv[i], "--comments") == 0) {
+            comments = 1;
         } else if (strcmp(argv[i], "--out") == 0 && i + 1 < argc) {
             out = argv[++i];
         } else if (argv[i][0] != '-' && !in) {
@@ -46,15 +53,19 @@ int epsil_cmd_export(int argc, char **argv)
         fprintf(stderr, "epsil export: %s\n", err.msg);
         return 1;
     }
-    int rc = csv ? epsil_run_write_csv(t, csv, &err) : epsil_run_write(t, out, &err);
+    int rc = !csv ? epsil_run_write(t, out, &err)
+             : comments ? epsil_run_write_csv(t, csv, &err) : epsil_run_write_csv_plain(t, csv, &err);
     if (rc < 0) {
         fprintf(stderr, "epsil export: %s\n", err.msg);
         epsil_run_table_free(t);
         return 1;
     }
     const char *gaps = epsil_run_table_meta(t, "seq_gaps_total");
-    fprintf(stderr, "epsil export: %s: %zu rows x %zu columns (seq gaps in the recording: %s)\n",
-            csv ? csv : out, t->nrows, t->ncols, gaps ? gaps : "?");
+    char side[4096] = "";
+    if (csv && !comments)
+        epsil_run_sidecar_path(csv, side, sizeof side, NULL);
+    fprintf(stderr, "epsil export: %s: %zu rows x %zu columns (seq gaps in the recording: %s)%s%s\n",
+            csv ? csv : out, t->nrows, t->ncols, gaps ? gaps : "?", side[0] ? ", metadata in " : "", side);
     epsil_run_table_free(t);
     return 0;
 }

@@ -109,6 +109,14 @@ int epsil_run_read_csv(const char *path, epsil_run_table **out, epsil_error *err
 int epsil_run_write_hdf5(const epsil_run_table *t, const char *path, epsil_error *err);
 int epsil_run_read_hdf5(const char *path, epsil_run_table **out, epsil_error *err);
 int epsil_run_write(const epsil_run_table *t, const char *path, epsil_error *err);
+/* Plain CSV: the header line first and no '#' lines (pandas.read_csv reads it as it is), the
+ * metadata in a sidecar JSON (epsil_run_sidecar_path: OUT.csv -> OUT.json, else OUT + .json):
+ * {"format": "epsil-run-meta/1", "csv", "rows", "columns": [{"name", "unit"}], "meta": {k: v}}.
+ * Both files atomic, both or neither. epsil_run_read_csv takes either form: with no '#' line
+ * for a key, the sidecar's value is used (a JSON of another format is ignored). */
+#define EPSIL_RUN_SIDECAR_FORMAT "epsil-run-meta/1"
+int epsil_run_write_csv_plain(const epsil_run_table *t, const char *path, epsil_error *err);
+int epsil_run_sidecar_path(const char *csv, char *out, size_t len, epsil_error *err);
 int epsil_run_read(const char *path, epsil_run_table **out, epsil_error *err);
 
 /* Streaming CSV writer for long simulations (memory stays bounded): the header table gives the

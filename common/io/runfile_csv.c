@@ -264,7 +264,8 @@ int epsil_run_read_csv(const char *path, epsil_run_table **out, epsil_error *err
         rc = epsil_fail(err, -EINVAL, "%s: no data rows after the header", path);
         goto out;
     }
-    rc = epsil_run_check_read(t, err);
+    if ((rc = epsil_run_read_sidecar(t, path, err)) == 0)
+        rc = epsil_run_check_read(t, err);
 out:
     free(line);
     free(fields);

@@ -9,4 +9,7 @@
 /* Location prefix of a cell for error messages ("file:line:col: " or "file: row R: "). */
 void epsil_run_loc(const epsil_run_table *t, size_t row, int col, char *buf, size_t len);
 
+/* The sidecar JSON of a plain CSV, if there is one of ours: its metadata into t (runfile_plain.c). */
+int epsil_run_read_sidecar(epsil_run_table *t, const char *csv, epsil_error *err);
+
 #endif

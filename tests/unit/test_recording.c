@@ -120,7 +120,41 @@ static void test_export_columns(void **state)
     assert_string_equal(epsil_run_table_meta(t, "missing_cycles.tierod_force_right_N"), "1");
     assert_string_equal(epsil_run_table_meta(t, "missing_cycles.tierod_force_left_N"), "0");
     assert_string_equal(epsil_run_table_meta(t, "seq_gaps_total"), "1");
-    assert_string_equal(epsil_run_table_meta(t, "seq0"), "10");
+    assert_string_equal(epsil_run_table_meta(t, "seq0"), "10");   /* from the sidecar */
+    epsil_run_table_free(t);
+    /* plain: the first line is the header (no '#'), no '#' line anywhere; the sidecar is ours */
+    FILE *f = fopen(csv, "r");
+    char line[4096];
+    assert_non_null(fgets(line, sizeof line, f));
+    assert_true(strncmp(line, "t_s,sw_angle_rad,", 17) == 0);
+    int hashes = 0;
+    while (fgets(line, sizeof line, f))
+        hashes += line[0] == '#';
+    fclose(f);
+    assert_int_equal(hashes, 0);
+    char side[96];
+    assert_int_equal(epsil_run_sidecar_path(csv, side, sizeof side, NULL), 0);
+    assert_non_null(strstr(side, ".json"));
+    f = fopen(side, "r");
+    assert_non_null(f);
+    char js[65536];
+    size_t nj = fread(js, 1, sizeof js - 1, f);
+    js[nj] = 0;
+    fclose(f);
+    assert_non_null(strstr(js, "\"epsil-run-meta/1\""));
+    assert_non_null(strstr(js, "\"missing_cycles.tierod_force_right_N\""));
+    assert_non_null(strstr(js, "\"tierod_force_left_N\""));
+    /* --comments: the old form, '# key=value' lines first, read without a sidecar */
+    unlink(side);
+    char *argv2[] = { "export", h5, "--csv", csv, "--comments", NULL };
+    assert_int_equal(epsil_cmd_export(5, argv2), 0);
+    f = fopen(csv, "r");
+    assert_non_null(fgets(line, sizeof line, f));
+    fclose(f);
+    assert_int_equal(line[0], '#');
+    assert_int_equal(access(side, F_OK) != 0, 1);
+    assert_int_equal(epsil_run_read_csv(csv, &t, &err), 0);
+    assert_string_equal(epsil_run_table_meta(t, "missing_cycles.tierod_force_right_N"), "1");
     epsil_run_table_free(t);
     unlink(csv);
     unlink(h5);
