@@ -1,11 +1,13 @@
 /* The recording format's HDF5 writer and reader (io/recording_h5.h). */
 #include "io/recording_h5.h"
+#include "io/recording_priv.h"
 
 #include <errno.h>
 #include <hdf5.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 /* ---- topics ------------------------------------------------------------------------------- */
 
@@ -94,7 +96,7 @@ static hid_t gaps_mem_type(void)
 
 /* ---- attributes --------------------------------------------------------------------------- */
 
-static int attr_string(hid_t obj, const char *name, const char *value)
+int epsil_rec_attr_string(hid_t obj, const char *name, const char *value)
 {
     if (!value)
         value = "";
@@ -113,7 +115,7 @@ static int attr_string(hid_t obj, const char *name, const char *value)
     return rc;
 }
 
-static int attr_num(hid_t obj, const char *name, hid_t type, const void *value)
+int epsil_rec_attr_num(hid_t obj, const char *name, hid_t type, const void *value)
 {
     hid_t a;
     if (H5Aexists(obj, name) > 0) {
@@ -142,7 +144,7 @@ static int unit_attrs(hid_t ds, const char *prefix, const epsil_rec_field *f, si
                 return -EIO;
             continue;
         }
-        if (attr_string(ds, name, f[i].unit) < 0)
+        if (epsil_rec_attr_string(ds, name, f[i].unit) < 0)
             return -EIO;
     }
     return 0;
@@ -155,9 +157,70 @@ struct epsil_rec_h5 {
     hid_t ds[EPSIL_REC_NTOPICS];
     hid_t mem[EPSIL_REC_NTOPICS];
     uint64_t rows[EPSIL_REC_NTOPICS];
+    hid_t rx_ds[EPSIL_REC_NTOPICS];       /* /t_receive_ns/<Topic> */
+    uint64_t rx_rows[EPSIL_REC_NTOPICS];
+    hid_t flat_ds, flat_mem;              /* /ServiceStatus_inputs */
+    uint64_t flat_rows;
+    hid_t ev_ds, ev_mem;                  /* /events */
+    uint64_t ev_rows;
     hid_t gaps_ds, gaps_mem;
     char path[1024];
 };
+
+int epsil_rec_append_rows(hid_t ds, hid_t mem, uint64_t *rows, const void *data, size_t n)
+{
+    if (n == 0)
+        return 0;
+    hsize_t start[1] = { *rows }, count[1] = { n }, size[1] = { *rows + n };
+    if (H5Dset_extent(ds, size) < 0)
+        return -EIO;
+    hid_t fs = H5Dget_space(ds);
+    hid_t ms = H5Screate_simple(1, count, NULL);
+    herr_t e = H5Sselect_hyperslab(fs, H5S_SELECT_SET, start, NULL, count, NULL);
+    if (e >= 0)
+        e = H5Dwrite(ds, mem, ms, fs, H5P_DEFAULT, data);
+    H5Sclose(ms);
+    H5Sclose(fs);
+    if (e < 0)
+        return -EIO;
+    *rows += n;
+    return 0;
+}
+
+/* The datasets beside the topics: receive times, the flat status, the events, /params. */
+static int create_extras(epsil_rec_h5 *h, const epsil_rec_h5_meta *meta, size_t chunk)
+{
+    hid_t g = H5Gcreate2(h->file, "t_receive_ns", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+    if (g < 0)
+        return -EIO;
+    int rc = epsil_rec_attr_string(g, "about", "per topic, row i: CLOCK_MONOTONIC ns when the recorder took row i "
+                                   "of /<Topic> (the clock of t_source_ns; UTC: root attributes anchor_*)");
+    for (int t = 0; t < EPSIL_REC_NTOPICS && rc == 0; t++) {
+        size_t rows = t == EPSIL_REC_SERVICE_STATUS || t == EPSIL_REC_RUN_CONTROL ? 64 : chunk;
+        h->rx_ds[t] = epsil_rec_extendible(g, epsil_rec_topic_get((epsil_rec_topic)t)->name, H5T_NATIVE_INT64, rows,
+                                           meta->deflate);
+        rc = h->rx_ds[t] < 0 ? -EIO : 0;
+    }
+    H5Gclose(g);
+    if (rc < 0)
+        return rc;
+    h->flat_mem = epsil_rec_status_input_type();
+    hid_t ft = H5Tcopy(h->flat_mem);
+    H5Tpack(ft);
+    h->flat_ds = epsil_rec_extendible(h->file, "ServiceStatus_inputs", ft, 256, meta->deflate);
+    H5Tclose(ft);
+    h->ev_mem = epsil_rec_event_type();
+    ft = H5Tcopy(h->ev_mem);
+    H5Tpack(ft);
+    h->ev_ds = epsil_rec_extendible(h->file, "events", ft, 64, 0);
+    H5Tclose(ft);
+    if (h->flat_ds < 0 || h->ev_ds < 0)
+        return -EIO;
+    return epsil_rec_write_params(h->file, meta->config_ini) < 0 ||
+                   epsil_rec_attr_string(h->file, "command_line", meta->command_line) < 0
+               ? -EIO
+               : 0;
+}
 
 static void suppress_hdf5_errors(void)
 {
@@ -165,7 +228,7 @@ static void suppress_hdf5_errors(void)
     H5Eset_auto2(H5E_DEFAULT, NULL, NULL);
 }
 
-static hid_t create_extendible(hid_t file, const char *name, hid_t ftype, size_t chunk_rows,
+hid_t epsil_rec_extendible(hid_t file, const char *name, hid_t ftype, size_t chunk_rows,
                                int deflate)
 {
     hsize_t dims[1] = { 0 }, maxdims[1] = { H5S_UNLIMITED }, chunk[1] = { chunk_rows };
@@ -197,8 +260,8 @@ int epsil_rec_h5_create(const char *path, const epsil_rec_h5_meta *meta, epsil_r
     if (!h)
         return epsil_fail(err, -ENOMEM, "%s: out of memory", path);
     for (int t = 0; t < EPSIL_REC_NTOPICS; t++)
-        h->ds[t] = h->mem[t] = -1;
-    h->gaps_ds = h->gaps_mem = -1;
+        h->ds[t] = h->mem[t] = h->rx_ds[t] = -1;
+    h->gaps_ds = h->gaps_mem = h->flat_ds = h->flat_mem = h->ev_ds = h->ev_mem = -1;
     snprintf(h->path, sizeof h->path, "%s", path);
     /* memory: the file is only appended to, a chunk at a time per dataset, so the metadata cache
      * needs a few B-tree nodes, not its default 2 MB start and 32 MB ceiling; and HDF5's free
@@ -239,7 +302,7 @@ int epsil_rec_h5_create(const char *path, const epsil_rec_h5_meta *meta, epsil_r
         }
         /* status samples are large and 1 Hz: smaller chunks */
         size_t rows = t == EPSIL_REC_SERVICE_STATUS || t == EPSIL_REC_RUN_CONTROL ? 64 : chunk;
-        h->ds[t] = create_extendible(h->file, ti->name, ftype, rows, meta->deflate);
+        h->ds[t] = epsil_rec_extendible(h->file, ti->name, ftype, rows, meta->deflate);
         H5Tclose(ftype);
         if (h->ds[t] < 0) {
             rc = epsil_fail(err, -EIO, "%s: cannot create dataset /%s", path, ti->name);
@@ -248,8 +311,8 @@ int epsil_rec_h5_create(const char *path, const epsil_rec_h5_meta *meta, epsil_r
         const char *key = ti->key == EPSIL_REC_KEY_SIDE      ? "side"
                           : ti->key == EPSIL_REC_KEY_SERVICE ? "service,instance"
                                                              : "";
-        if (attr_string(h->ds[t], "key", key) < 0 ||
-            attr_string(h->ds[t], "seq", "cycle k of the sample (t = k * period_s)") < 0 ||
+        if (epsil_rec_attr_string(h->ds[t], "key", key) < 0 ||
+            epsil_rec_attr_string(h->ds[t], "seq", "cycle k of the sample (t = k * period_s)") < 0 ||
             unit_attrs(h->ds[t], "", ti->fields, ti->n_fields) < 0)
             rc = epsil_fail(err, -EIO, "%s: cannot write the attributes of /%s", path, ti->name);
     }
@@ -257,24 +320,26 @@ int epsil_rec_h5_create(const char *path, const epsil_rec_h5_meta *meta, epsil_r
         h->gaps_mem = gaps_mem_type();
         hid_t ftype = H5Tcopy(h->gaps_mem);
         H5Tpack(ftype);
-        h->gaps_ds = create_extendible(h->file, "gaps", ftype, 64, 0);
+        h->gaps_ds = epsil_rec_extendible(h->file, "gaps", ftype, 64, 0);
         H5Tclose(ftype);
         if (h->gaps_ds < 0)
             rc = epsil_fail(err, -EIO, "%s: cannot create dataset /gaps", path);
     }
+    if (rc == 0 && create_extras(h, meta, chunk) < 0)
+        rc = epsil_fail(err, -EIO, "%s: cannot create /t_receive_ns, /ServiceStatus_inputs, /events or /params", path);
     if (rc == 0) {
         hid_t root = h->file;
         const uint64_t zero = 0;
-        if (attr_string(root, "format", EPSIL_REC_FORMAT) < 0 ||
-            attr_string(root, "config", meta->config_ini) < 0 ||
-            attr_string(root, "build_rev", meta->build_rev) < 0 ||
-            attr_string(root, "created_utc", meta->created_utc) < 0 ||
-            attr_string(root, "source", meta->source) < 0 ||
-            attr_string(root, "profile", meta->profile) < 0 ||
-            attr_num(root, "domain", H5T_NATIVE_INT, &meta->domain) < 0 ||
-            attr_num(root, "period_s", H5T_NATIVE_DOUBLE, &meta->period_s) < 0 ||
-            attr_num(root, "samples_total", H5T_NATIVE_UINT64, &zero) < 0 ||
-            attr_num(root, "seq_gaps_total", H5T_NATIVE_UINT64, &zero) < 0)
+        if (epsil_rec_attr_string(root, "format", EPSIL_REC_FORMAT) < 0 ||
+            epsil_rec_attr_string(root, "config", meta->config_ini) < 0 ||
+            epsil_rec_attr_string(root, "build_rev", meta->build_rev) < 0 ||
+            epsil_rec_attr_string(root, "created_utc", meta->created_utc) < 0 ||
+            epsil_rec_attr_string(root, "source", meta->source) < 0 ||
+            epsil_rec_attr_string(root, "profile", meta->profile) < 0 ||
+            epsil_rec_attr_num(root, "domain", H5T_NATIVE_INT, &meta->domain) < 0 ||
+            epsil_rec_attr_num(root, "period_s", H5T_NATIVE_DOUBLE, &meta->period_s) < 0 ||
+            epsil_rec_attr_num(root, "samples_total", H5T_NATIVE_UINT64, &zero) < 0 ||
+            epsil_rec_attr_num(root, "seq_gaps_total", H5T_NATIVE_UINT64, &zero) < 0)
             rc = epsil_fail(err, -EIO, "%s: cannot write the root attributes", path);
     }
     if (rc == 0 && H5Fflush(h->file, H5F_SCOPE_GLOBAL) < 0)
@@ -290,22 +355,59 @@ int epsil_rec_h5_create(const char *path, const epsil_rec_h5_meta *meta, epsil_r
 int epsil_rec_h5_append(epsil_rec_h5 *h, epsil_rec_topic t, const void *rows, size_t n,
                         epsil_error *err)
 {
+    if ((int)t < 0 || t >= EPSIL_REC_NTOPICS)
+        return epsil_fail(err, -EINVAL, "recording: topic %d out of range", (int)t);
     if (n == 0)
         return 0;
-    hsize_t start[1] = { h->rows[t] }, count[1] = { n }, size[1] = { h->rows[t] + n };
-    if (H5Dset_extent(h->ds[t], size) < 0)
-        return epsil_fail(err, -EIO, "%s: cannot extend /%s", h->path, epsil_rec_topic_get(t)->name);
-    hid_t fs = H5Dget_space(h->ds[t]);
-    hid_t ms = H5Screate_simple(1, count, NULL);
-    herr_t e = H5Sselect_hyperslab(fs, H5S_SELECT_SET, start, NULL, count, NULL);
-    if (e >= 0)
-        e = H5Dwrite(h->ds[t], h->mem[t], ms, fs, H5P_DEFAULT, rows);
-    H5Sclose(ms);
-    H5Sclose(fs);
-    if (e < 0)
+    if (epsil_rec_append_rows(h->ds[t], h->mem[t], &h->rows[t], rows, n) < 0)
         return epsil_fail(err, -EIO, "%s: write of %zu rows to /%s failed", h->path, n,
                           epsil_rec_topic_get(t)->name);
-    h->rows[t] += n;
+    if (t != EPSIL_REC_SERVICE_STATUS || h->flat_ds < 0)
+        return 0;
+    epsil_rec_status_input_row *flat = malloc(n * epsil_STATUS_MAX_INPUTS * sizeof *flat);
+    if (!flat)
+        return epsil_fail(err, -ENOMEM, "%s: out of memory", h->path);
+    size_t k = epsil_rec_status_flatten(rows, n, flat);
+    int rc = epsil_rec_append_rows(h->flat_ds, h->flat_mem, &h->flat_rows, flat, k);
+    free(flat);
+    return rc < 0 ? epsil_fail(err, rc, "%s: write of /ServiceStatus_inputs failed", h->path) : 0;
+}
+
+int epsil_rec_h5_append_rx(epsil_rec_h5 *h, epsil_rec_topic t, const int64_t *rx, size_t n, epsil_error *err)
+{
+    if ((int)t < 0 || t >= EPSIL_REC_NTOPICS)
+        return epsil_fail(err, -EINVAL, "recording: topic %d out of range", (int)t);
+    if (epsil_rec_append_rows(h->rx_ds[t], H5T_NATIVE_INT64, &h->rx_rows[t], rx, n) < 0)
+        return epsil_fail(err, -EIO, "%s: write of /t_receive_ns/%s failed", h->path, epsil_rec_topic_get(t)->name);
+    return 0;
+}
+
+int epsil_rec_h5_append_events(epsil_rec_h5 *h, const epsil_rec_event *ev, size_t n, epsil_error *err)
+{
+    if (epsil_rec_append_rows(h->ev_ds, h->ev_mem, &h->ev_rows, ev, n) < 0)
+        return epsil_fail(err, -EIO, "%s: write of /events failed", h->path);
+    return 0;
+}
+
+int epsil_rec_h5_anchor(epsil_rec_h5 *h, int64_t realtime_ns, int64_t monotonic_ns, epsil_error *err)
+{
+    time_t sec = (time_t)(realtime_ns / 1000000000LL);
+    struct tm tm;
+    char iso[64], buf[80];
+    gmtime_r(&sec, &tm);
+    strftime(iso, sizeof iso, "%Y-%m-%dT%H:%M:%S", &tm);
+    snprintf(buf, sizeof buf, "%s.%09lldZ", iso, (long long)(realtime_ns % 1000000000LL));
+    if (epsil_rec_attr_num(h->file, "anchor_realtime_ns", H5T_NATIVE_INT64, &realtime_ns) < 0 ||
+        epsil_rec_attr_num(h->file, "anchor_monotonic_ns", H5T_NATIVE_INT64, &monotonic_ns) < 0 ||
+        epsil_rec_attr_string(h->file, "anchor_utc", buf) < 0)
+        return epsil_fail(err, -EIO, "%s: cannot write the UTC anchor", h->path);
+    return 0;
+}
+
+int epsil_rec_h5_set_attr(epsil_rec_h5 *h, const char *name, const char *value, epsil_error *err)
+{
+    if (epsil_rec_attr_string(h->file, name, value) < 0)
+        return epsil_fail(err, -EIO, "%s: cannot write the attribute %s", h->path, name);
     return 0;
 }
 
@@ -325,11 +427,11 @@ int epsil_rec_h5_write_gaps(epsil_rec_h5 *h, const epsil_rec_gap_row *rows, size
         rc = -EIO;
     if (rc == 0 && n > 0 && H5Dwrite(h->gaps_ds, h->gaps_mem, H5S_ALL, H5S_ALL, H5P_DEFAULT, rows) < 0)
         rc = -EIO;
-    if (rc == 0 && (attr_num(h->file, "samples_total", H5T_NATIVE_UINT64, &samples) < 0 ||
-                    attr_num(h->file, "seq_gaps_total", H5T_NATIVE_UINT64, &gaps) < 0 ||
-                    attr_num(h->file, "duplicates_total", H5T_NATIVE_UINT64, &dups) < 0 ||
-                    attr_num(h->file, "late_total", H5T_NATIVE_UINT64, &late) < 0 ||
-                    attr_num(h->file, "restarts_total", H5T_NATIVE_UINT64, &restarts) < 0))
+    if (rc == 0 && (epsil_rec_attr_num(h->file, "samples_total", H5T_NATIVE_UINT64, &samples) < 0 ||
+                    epsil_rec_attr_num(h->file, "seq_gaps_total", H5T_NATIVE_UINT64, &gaps) < 0 ||
+                    epsil_rec_attr_num(h->file, "duplicates_total", H5T_NATIVE_UINT64, &dups) < 0 ||
+                    epsil_rec_attr_num(h->file, "late_total", H5T_NATIVE_UINT64, &late) < 0 ||
+                    epsil_rec_attr_num(h->file, "restarts_total", H5T_NATIVE_UINT64, &restarts) < 0))
         rc = -EIO;
     return rc < 0 ? epsil_fail(err, rc, "%s: cannot write /gaps", h->path) : 0;
 }
@@ -337,8 +439,13 @@ int epsil_rec_h5_write_gaps(epsil_rec_h5 *h, const epsil_rec_gap_row *rows, size
 int epsil_rec_h5_checkpoint(epsil_rec_h5 *h, const epsil_rec_pending *p, epsil_error *err)
 {
     int rc = 0;
-    for (int t = 0; t < EPSIL_REC_NTOPICS && rc == 0; t++)
+    for (int t = 0; t < EPSIL_REC_NTOPICS && rc == 0; t++) {
         rc = epsil_rec_h5_append(h, (epsil_rec_topic)t, p->rows[t], p->n[t], err);
+        if (rc == 0 && p->rx[t])
+            rc = epsil_rec_h5_append_rx(h, (epsil_rec_topic)t, p->rx[t], p->n[t], err);
+    }
+    if (rc == 0 && p->n_events)
+        rc = epsil_rec_h5_append_events(h, p->events, p->n_events, err);
     if (rc == 0)
         rc = epsil_rec_h5_write_gaps(h, p->gaps, p->n_gaps, err);
     if (rc == 0 && H5Fflush(h->file, H5F_SCOPE_GLOBAL) < 0)
@@ -360,6 +467,15 @@ int epsil_rec_h5_close(epsil_rec_h5 *h, epsil_error *err)
             H5Dclose(h->ds[t]);
         if (h->mem[t] >= 0)
             H5Tclose(h->mem[t]);
+        if (h->rx_ds[t] >= 0)
+            H5Dclose(h->rx_ds[t]);
+    }
+    const hid_t extra_ds[] = { h->flat_ds, h->ev_ds }, extra_ty[] = { h->flat_mem, h->ev_mem };
+    for (int i = 0; i < 2; i++) {
+        if (extra_ds[i] >= 0)
+            H5Dclose(extra_ds[i]);
+        if (extra_ty[i] >= 0)
+            H5Tclose(extra_ty[i]);
     }
     if (h->gaps_ds >= 0)
         H5Dclose(h->gaps_ds);

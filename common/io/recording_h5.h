@@ -6,10 +6,18 @@
  *              attribute "units.<member>" per member (epsil_fields.h, from the name suffix;
  *              nested members as "units.inputs.<member>"), attribute "key" (side,
  *              service+instance or none).
+ *   /t_receive_ns/<Topic>  int64 per row of /<Topic>: when the recorder took it (CLOCK_MONOTONIC,
+ *              the clock of t_source_ns; anchored to UTC by the root attributes anchor_*).
+ *   /ServiceStatus_inputs  ServiceStatus flat (pandas loads it): one row per (sample, input),
+ *              service, instance, seq, t_source_ns, cycles, state, input, then InputStatus members.
+ *   /events    arm / disarm / stop / command, state changes and trips (epsil_rec_event).
+ *   /params/SECTION  one typed attribute per parameter (double or string) and unit.KEY beside it.
  *   /gaps      loss by seq per topic instance (topic, instance, received, gaps, gap_events,
  *              duplicates, late, restarts, first_seq, last_seq), rewritten at every flush.
  *   /          attributes format, config (the full parameter set as INI text), build_rev,
- *              created_utc, source, profile, domain, period_s, samples_total, seq_gaps_total.
+ *              created_utc, source, profile, domain, period_s, samples_total, seq_gaps_total,
+ *              duplicates_total, late_total, restarts_total, command_line, manoeuvre (from the
+ *              last RunControl arm), anchor_realtime_ns, anchor_monotonic_ns, anchor_utc.
  * Plain HDF5 (the 1.10 file format): h5dump and h5py read it; after each flush the file is
  * complete up to that point. The recorder (services/recorder) writes it, the tools read it
  * (io/recording.h). */
@@ -82,6 +90,25 @@ typedef struct epsil_rec_gap_row {
     uint64_t received, gaps, gap_events, duplicates, late, restarts, first_seq, last_seq;
 } epsil_rec_gap_row;
 
+/* One row of /events: what happened in the run, derived by the recorder from what it records
+ * (services/recorder/recorder.h): kind "arm", "disarm", "stop", "command" (a RunControl row:
+ * cycle = its seq, the manoeuvre), "state" (a service's state changed between two of its
+ * ServiceStatus: from_state -> to_state, cycle = the service's cycle count), "trip" (a state
+ * change from active (> 0) to 0 without a disarm or stop before it: service, instance = side of
+ * an actuator controller, input = the input whose misses, gaps or rejections grew since its
+ * previous status, "" if none did). */
+typedef struct epsil_rec_event {
+    int64_t t_source_ns;         /* the sample's t_source_ns (CLOCK_MONOTONIC of its writer) */
+    int64_t t_receive_ns;        /* the recorder's CLOCK_MONOTONIC when it took the sample */
+    uint64_t cycle;
+    int32_t from_state, to_state;
+    uint8_t instance;
+    char kind[16];
+    char service[32];
+    char manoeuvre[64];
+    char input[32];
+} epsil_rec_event;
+
 typedef struct epsil_rec_h5_meta {
     const char *config_ini;     /* epsil_params_write text (required) */
     const char *build_rev;      /* EPSIL_BUILD_REV of the writer */
@@ -93,6 +120,7 @@ typedef struct epsil_rec_h5_meta {
     size_t chunk_rows;          /* 0: 1024 */
     int deflate;                /* 0 none, 1..9 gzip level (with shuffle) */
     int pack;                   /* 1: file types without padding (smaller, ~5x slower writes) */
+    const char *command_line;   /* root attribute command_line ("" if NULL) */
 } epsil_rec_h5_meta;
 
 typedef struct epsil_rec_h5 epsil_rec_h5;
@@ -109,10 +137,24 @@ int epsil_rec_h5_write_gaps(epsil_rec_h5 *h, const epsil_rec_gap_row *rows, size
  * and the whole loss table. */
 typedef struct epsil_rec_pending {
     const void *rows[EPSIL_REC_NTOPICS];
+    const int64_t *rx[EPSIL_REC_NTOPICS];   /* receive time per row, or NULL (not written) */
     size_t n[EPSIL_REC_NTOPICS];
     const epsil_rec_gap_row *gaps;
     size_t n_gaps;
+    const epsil_rec_event *events;          /* new since the last checkpoint */
+    size_t n_events;
 } epsil_rec_pending;
+/* Append n receive times (CLOCK_MONOTONIC ns, the clock of t_source_ns) to /t_receive_ns/<Topic>:
+ * row i there is the time the recorder took row i of /<Topic>. */
+int epsil_rec_h5_append_rx(epsil_rec_h5 *h, epsil_rec_topic t, const int64_t *rx, size_t n, epsil_error *err);
+/* Append rows to /events. */
+int epsil_rec_h5_append_events(epsil_rec_h5 *h, const epsil_rec_event *ev, size_t n, epsil_error *err);
+/* The UTC anchor: CLOCK_REALTIME and CLOCK_MONOTONIC read together (at the first sample), root
+ * attributes anchor_realtime_ns, anchor_monotonic_ns and anchor_utc (ISO 8601): the UTC time of
+ * a t_source_ns t is anchor_realtime_ns + (t - anchor_monotonic_ns). */
+int epsil_rec_h5_anchor(epsil_rec_h5 *h, int64_t realtime_ns, int64_t monotonic_ns, epsil_error *err);
+/* A root string attribute (e.g. "manoeuvre" once it is known), replaced if present. */
+int epsil_rec_h5_set_attr(epsil_rec_h5 *h, const char *name, const char *value, epsil_error *err);
 /* Append the pending rows, rewrite /gaps, H5Fflush: the file on disk is complete up to here. */
 int epsil_rec_h5_checkpoint(epsil_rec_h5 *h, const epsil_rec_pending *p, epsil_error *err);
 uint64_t epsil_rec_h5_rows(const epsil_rec_h5 *h, epsil_rec_topic t);

@@ -189,6 +189,7 @@ typedef struct run_state {
     epsil_period per;       /* the 2 ms poll: its cycles are the status's */
     uint64_t overruns;      /* polls that took longer than the poll period */
     uint64_t samples;
+    int anchored;           /* the UTC anchor is written */
 } run_state;
 
 /* Take everything available from reader rd of topic t without blocking. Returns samples taken or < 0. */
@@ -206,6 +207,18 @@ static int take_reader(run_state *rs, epsil_rec_topic t, dds_entity_t rd, int64_
         dds_return_t n = dds_take(rd, ptrs, info, TAKE_MAX, TAKE_MAX);
         if (n < 0)
             return epsil_fail(err, -EIO, "dds_take(%s): %s", ti->name, dds_strretcode(n));
+        const int64_t rx_ns = n > 0 ? epsil_now_ns() : 0; /* this take's receive time, per row */
+        if (n > 0 && !rs->anchored) {
+            /* the UTC anchor: both clocks read together at the first sample */
+            struct timespec rt, mono;
+            clock_gettime(CLOCK_REALTIME, &rt);
+            clock_gettime(CLOCK_MONOTONIC, &mono);
+            int arc = epsil_rec_h5_anchor(rs->h5, (int64_t)rt.tv_sec * 1000000000LL + rt.tv_nsec,
+                                          (int64_t)mono.tv_sec * 1000000000LL + mono.tv_nsec, err);
+            if (arc < 0)
+                return arc;
+            rs->anchored = 1;
+        }
         for (int i = 0; i < n; i++) {
             if (!info[i].valid_data)
                 continue;
@@ -217,16 +230,13 @@ static int take_reader(run_state *rs, epsil_rec_topic t, dds_entity_t rd, int64_
                 epsil_hist_add(&io->hop[t], now_rt > info[i].source_timestamp ? now_rt - info[i].source_timestamp : 0);
             if (t == EPSIL_REC_RUN_CONTROL && ((const epsil_RunControl *)ptrs[i])->command == EPSIL_RC_STOP)
                 rs->stop_requested = 1;
-            int full = epsil_recorder_add(rs->rec, t, ptrs[i]);
+            int full = epsil_recorder_add_rx(rs->rec, t, ptrs[i], rx_ns);
             if (full < 0)
                 return epsil_fail(err, full, "recorder: out of memory buffering %s", ti->name);
             if (full) {
-                size_t nrows;
-                const void *rows = epsil_recorder_rows(rs->rec, t, &nrows);
-                int rc = epsil_rec_h5_append(rs->h5, t, rows, nrows, err);
+                int rc = epsil_recorder_flush_topic(rs->rec, rs->h5, t, err);
                 if (rc < 0)
                     return rc;
-                epsil_recorder_clear(rs->rec, t);
             }
             total++;
         }
@@ -283,7 +293,7 @@ static void publish_status(epsil_svc *s, void *arg)
 }
 
 static int open_file(run_state *rs, const epsil_svc *s, const epsil_svc_args *a, const rec_opts *o,
-                     const char *ini, epsil_error *err)
+                     const char *ini, const char *cmdline, epsil_error *err)
 {
     char created[64];
     time_t now = time(NULL);
@@ -293,7 +303,8 @@ static int open_file(run_state *rs, const epsil_svc *s, const epsil_svc_args *a,
     epsil_rec_h5_meta meta = { .config_ini = ini ? ini : "", .build_rev = EPSIL_BUILD_REV,
                                .created_utc = created, .source = "epsil-recorder",
                                .profile = a->profile, .domain = s->domain, .period_s = s->params.sim.dt_s,
-                               .chunk_rows = o->block_rows, .deflate = o->deflate, .pack = o->pack };
+                               .chunk_rows = o->block_rows, .deflate = o->deflate, .pack = o->pack,
+                               .command_line = cmdline };
     return epsil_rec_h5_create(a->out, &meta, &rs->h5, err);
 }
 
@@ -393,8 +404,11 @@ int EPSIL_SVC_MAIN(int argc, char **argv) /* dds/service.h */
     }
     if (rc == 0)
         rc = epsil_recorder_new(o.block_rows, &rs.rec, &err);
+    char cmdline[2048] = "";
+    for (int i = 0, len = 0; i < argc && len < (int)sizeof cmdline; i++)
+        len += snprintf(cmdline + len, sizeof cmdline - (size_t)len, "%s%s", i ? " " : "", argv[i]);
     if (rc == 0)
-        rc = open_file(&rs, &s, &args, &o, ini, &err);
+        rc = open_file(&rs, &s, &args, &o, ini, cmdline, &err);
     if (rc == 0) {
         s.status_fn = publish_status;
         s.status_arg = &rs;

@@ -48,12 +48,15 @@ enum epsil_seq_class epsil_seq_counter_add(epsil_seq_counter *c, uint64_t seq)
 
 typedef struct rec_buffer {
     unsigned char *rows;
+    int64_t *rx;        /* receive time per row */
     size_t n, cap;
 } rec_buffer;
 
 typedef struct rec_slot {
     uint64_t key;       /* side, or hash of service + instance */
     epsil_rec_instance inst;
+    int have_status;    /* ServiceStatus: prev holds the instance's previous sample */
+    epsil_ServiceStatus prev;
 } rec_slot;
 
 struct epsil_recorder {
@@ -63,6 +66,10 @@ struct epsil_recorder {
     size_t n_slots[EPSIL_REC_NTOPICS];
     epsil_rec_gap_row *gaps;   /* the loss table of the last epsil_recorder_pending */
     size_t gaps_cap;
+    epsil_rec_event *events;   /* every event so far */
+    size_t n_events, cap_events, events_written;
+    int stop_seen;             /* a disarm or stop since the last arm: a drop to 0 is no trip */
+    char manoeuvre[64];
 };
 
 static const epsil_rec_topic_info *topic(int t)
@@ -82,7 +89,8 @@ int epsil_recorder_new(size_t block_rows, epsil_recorder **ret, epsil_error *err
     for (int t = 0; t < EPSIL_REC_NTOPICS; t++) {
         r->buf[t].cap = block_rows;
         r->buf[t].rows = malloc(block_rows * topic(t)->size);
-        if (!r->buf[t].rows) {
+        r->buf[t].rx = malloc(block_rows * sizeof(int64_t));
+        if (!r->buf[t].rows || !r->buf[t].rx) {
             epsil_recorder_free(r);
             return epsil_fail(err, -ENOMEM, "recorder: out of memory for %zu rows", block_rows);
         }
@@ -95,9 +103,12 @@ void epsil_recorder_free(epsil_recorder *r)
 {
     if (!r)
         return;
-    for (int t = 0; t < EPSIL_REC_NTOPICS; t++)
+    for (int t = 0; t < EPSIL_REC_NTOPICS; t++) {
         free(r->buf[t].rows);
+        free(r->buf[t].rx);
+    }
     free(r->gaps);
+    free(r->events);
     free(r);
 }
 
@@ -141,7 +152,85 @@ static rec_slot *slot_for(epsil_recorder *r, epsil_rec_topic t, const void *samp
     return s;
 }
 
-int epsil_recorder_add(epsil_recorder *r, epsil_rec_topic t, const void *sample)
+static epsil_rec_event *new_event(epsil_recorder *r, const char *kind, int64_t t_src, int64_t rx, uint64_t cycle)
+{
+    if (r->n_events == r->cap_events) {
+        size_t cap = r->cap_events ? 2 * r->cap_events : 64;
+        epsil_rec_event *e = realloc(r->events, cap * sizeof *e);
+        if (!e)
+            return NULL;
+        r->events = e;
+        r->cap_events = cap;
+    }
+    epsil_rec_event *e = &r->events[r->n_events++];
+    memset(e, 0, sizeof *e);
+    snprintf(e->kind, sizeof e->kind, "%s", kind);
+    e->t_source_ns = t_src;
+    e->t_receive_ns = rx;
+    e->cycle = cycle;
+    return e;
+}
+
+static int run_control_event(epsil_recorder *r, const epsil_RunControl *rc, int64_t rx)
+{
+    static const char *const kinds[] = { "command", "arm", "disarm", "stop" };
+    const char *kind = rc->command < 4 ? kinds[rc->command] : "command";
+    epsil_rec_event *e = new_event(r, kind, rc->t_source_ns, rx, rc->seq);
+    if (!e)
+        return -ENOMEM;
+    snprintf(e->service, sizeof e->service, "RunControl");
+    e->to_state = rc->command;
+    snprintf(e->manoeuvre, sizeof e->manoeuvre, "%.63s", rc->manoeuvre);
+    if (rc->command == 1) {
+        snprintf(r->manoeuvre, sizeof r->manoeuvre, "%.63s", rc->manoeuvre);
+        r->stop_seen = 0;
+    } else if (rc->command == 2 || rc->command == 3) {
+        r->stop_seen = 1;
+    }
+    return 0;
+}
+
+/* The input of a tripping service whose misses, gaps or rejections grew most since its previous
+ * status ("" if none grew). */
+static void trip_input(const epsil_ServiceStatus *prev, const epsil_ServiceStatus *st, char *out, size_t len)
+{
+    uint64_t best = 0;
+    out[0] = 0;
+    for (uint32_t i = 0; i < st->n_inputs && i < epsil_STATUS_MAX_INPUTS; i++) {
+        const epsil_InputStatus *a = &st->inputs[i];
+        uint64_t now = a->deadline_misses + a->seq_gaps + a->rejected, was = 0;
+        for (uint32_t j = 0; j < prev->n_inputs && j < epsil_STATUS_MAX_INPUTS; j++)
+            if (strcmp(prev->inputs[j].topic, a->topic) == 0)
+                was = prev->inputs[j].deadline_misses + prev->inputs[j].seq_gaps + prev->inputs[j].rejected;
+        if (now > was && now - was > best) {
+            best = now - was;
+            snprintf(out, len, "%.31s", a->topic);
+        }
+    }
+}
+
+static int status_event(epsil_recorder *r, rec_slot *sl, const epsil_ServiceStatus *st, int64_t rx)
+{
+    int rc = 0;
+    if (sl->have_status && sl->prev.state != st->state) {
+        int trip = sl->prev.state > 0 && st->state == 0 && !r->stop_seen;
+        epsil_rec_event *e = new_event(r, trip ? "trip" : "state", st->t_source_ns, rx, st->cycles);
+        if (!e)
+            return -ENOMEM;
+        snprintf(e->service, sizeof e->service, "%.31s", st->service);
+        e->instance = st->instance;
+        e->from_state = sl->prev.state;
+        e->to_state = st->state;
+        snprintf(e->manoeuvre, sizeof e->manoeuvre, "%s", r->manoeuvre);
+        if (trip)
+            trip_input(&sl->prev, st, e->input, sizeof e->input);
+    }
+    sl->prev = *st;
+    sl->have_status = 1;
+    return rc;
+}
+
+int epsil_recorder_add_rx(epsil_recorder *r, epsil_rec_topic t, const void *sample, int64_t rx_ns)
 {
     if ((int)t < 0 || t >= EPSIL_REC_NTOPICS)
         return -EINVAL;
@@ -153,12 +242,56 @@ int epsil_recorder_add(epsil_recorder *r, epsil_rec_topic t, const void *sample)
         if (!p)
             return -ENOMEM;
         b->rows = p;
+        int64_t *q = realloc(b->rx, cap * sizeof *q);
+        if (!q)
+            return -ENOMEM;
+        b->rx = q;
         b->cap = cap;
     }
     memcpy(b->rows + b->n * sz, sample, sz);
+    b->rx[b->n] = rx_ns;
     b->n++;
-    epsil_seq_counter_add(&slot_for(r, t, sample)->inst.c, epsil_rec_seq(topic(t), sample));
+    rec_slot *sl = slot_for(r, t, sample);
+    epsil_seq_counter_add(&sl->inst.c, epsil_rec_seq(topic(t), sample));
+    int rc = 0;
+    if (t == EPSIL_REC_RUN_CONTROL)
+        rc = run_control_event(r, sample, rx_ns);
+    else if (t == EPSIL_REC_SERVICE_STATUS)
+        rc = status_event(r, sl, sample, rx_ns);
+    if (rc < 0)
+        return rc;
     return b->n >= r->block_rows ? 1 : 0;
+}
+
+int epsil_recorder_add(epsil_recorder *r, epsil_rec_topic t, const void *sample)
+{
+    return epsil_recorder_add_rx(r, t, sample, 0);
+}
+
+const int64_t *epsil_recorder_rx(const epsil_recorder *r, epsil_rec_topic t)
+{
+    return r->buf[t].rx;
+}
+
+int epsil_recorder_flush_topic(epsil_recorder *r, epsil_rec_h5 *h, epsil_rec_topic t, epsil_error *err)
+{
+    rec_buffer *b = &r->buf[t];
+    int rc = epsil_rec_h5_append(h, t, b->rows, b->n, err);
+    if (rc == 0)
+        rc = epsil_rec_h5_append_rx(h, t, b->rx, b->n, err);
+    b->n = 0;
+    return rc;
+}
+
+const epsil_rec_event *epsil_recorder_events(const epsil_recorder *r, size_t *n)
+{
+    *n = r->n_events;
+    return r->events;
+}
+
+const char *epsil_recorder_manoeuvre(const epsil_recorder *r)
+{
+    return r->manoeuvre;
 }
 
 const void *epsil_recorder_rows(const epsil_recorder *r, epsil_rec_topic t, size_t *n)
@@ -208,12 +341,16 @@ int epsil_recorder_pending(epsil_recorder *r, epsil_rec_pending *p)
     size_t k = 0;
     for (int t = 0; t < EPSIL_REC_NTOPICS; t++) {
         p->rows[t] = r->buf[t].rows;
+        p->rx[t] = r->buf[t].rx;
         p->n[t] = r->buf[t].n;
         for (size_t i = 0; i < r->n_slots[t]; i++)
             gap_row(&r->gaps[k++], &r->slots[t][i].inst);
     }
     p->gaps = r->gaps;
     p->n_gaps = n;
+    p->events = r->events + r->events_written;
+    p->n_events = r->n_events - r->events_written;
+    r->events_written = r->n_events;   /* the checkpoint writes them */
     return 0;
 }
 

@@ -67,6 +67,17 @@ void epsil_recorder_free(epsil_recorder *r);
  * holds block_rows or more (the caller should append it), 0 otherwise, -ENOMEM. The buffer
  * grows beyond block_rows, so nothing is dropped when the writer lags. */
 int epsil_recorder_add(epsil_recorder *r, epsil_rec_topic t, const void *sample);
+/* The same with the time the recorder took the sample (CLOCK_MONOTONIC ns, kept per row for
+ * /t_receive_ns), which also derives the run's events (io/recording_h5.h epsil_rec_event) from
+ * RunControl rows and ServiceStatus state changes. */
+int epsil_recorder_add_rx(epsil_recorder *r, epsil_rec_topic t, const void *sample, int64_t rx_ns);
+/* Receive times of the buffered rows of a topic (as epsil_recorder_rows). */
+const int64_t *epsil_recorder_rx(const epsil_recorder *r, epsil_rec_topic t);
+/* Append a topic's buffered rows (and their receive times) to the file and empty its buffer. */
+int epsil_recorder_flush_topic(epsil_recorder *r, epsil_rec_h5 *h, epsil_rec_topic t, epsil_error *err);
+/* Events derived so far (all of them, in order), and the manoeuvre of the last arm ("" if none). */
+const epsil_rec_event *epsil_recorder_events(const epsil_recorder *r, size_t *n);
+const char *epsil_recorder_manoeuvre(const epsil_recorder *r);
 
 /* Buffered rows of a topic (contiguous C structs) and their count. */
 const void *epsil_recorder_rows(const epsil_recorder *r, epsil_rec_topic t, size_t *n);
@@ -90,6 +101,8 @@ static inline int epsil_recorder_checkpoint(epsil_recorder *r, epsil_rec_h5 *h, 
         return epsil_fail(err, rc, "recorder: out of memory for the loss table");
     rc = epsil_rec_h5_checkpoint(h, &p, err);
     epsil_recorder_clear_all(r);
+    if (rc == 0 && epsil_recorder_manoeuvre(r)[0])
+        rc = epsil_rec_h5_set_attr(h, "manoeuvre", epsil_recorder_manoeuvre(r), err);
     return rc;
 }
 

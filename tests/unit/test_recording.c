@@ -12,6 +12,8 @@
 #include <string.h>
 #include <unistd.h>
 
+#include <hdf5.h>
+
 #include "io/recording.h"
 #include "io/recording_h5.h"
 #include "io/runfile.h"
@@ -222,11 +224,162 @@ static void test_run_read_recording(void **state)
     unlink(h5);
 }
 
+/* ---- the recording's meaning: typed parameters, receive times, UTC anchor, events, flat status */
+
+static hsize_t ds_rows(hid_t f, const char *name)
+{
+    hid_t d = H5Dopen2(f, name, H5P_DEFAULT);
+    assert_true(d >= 0);
+    hid_t sp = H5Dget_space(d);
+    hsize_t n = 0;
+    H5Sget_simple_extent_dims(sp, &n, NULL);
+    H5Sclose(sp);
+    H5Dclose(d);
+    return n;
+}
+
+static double attr_double(hid_t obj, const char *name)
+{
+    double v = NAN;
+    hid_t a = H5Aopen(obj, name, H5P_DEFAULT);
+    assert_true(a >= 0);
+    assert_true(H5Aread(a, H5T_NATIVE_DOUBLE, &v) >= 0);
+    H5Aclose(a);
+    return v;
+}
+
+static void attr_str(hid_t obj, const char *name, char *out, size_t len)
+{
+    hid_t a = H5Aopen(obj, name, H5P_DEFAULT);
+    assert_true(a >= 0);
+    hid_t ty = H5Tcopy(H5T_C_S1);
+    H5Tset_size(ty, len);
+    assert_true(H5Aread(a, ty, out) >= 0);
+    out[len - 1] = 0;
+    H5Tclose(ty);
+    H5Aclose(a);
+}
+
+/* column `member` (a string of 32) of a compound dataset */
+static void read_strings(hid_t f, const char *ds, const char *member, char (*out)[32], size_t n)
+{
+    hid_t d = H5Dopen2(f, ds, H5P_DEFAULT);
+    hid_t s = H5Tcopy(H5T_C_S1);
+    H5Tset_size(s, 32);
+    hid_t m = H5Tcreate(H5T_COMPOUND, 32);
+    H5Tinsert(m, member, 0, s);
+    char (*buf)[32] = calloc(n, 32);
+    assert_true(H5Dread(d, m, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf) >= 0);
+    memcpy(out, buf, n * 32);
+    free(buf);
+    H5Tclose(m);
+    H5Tclose(s);
+    H5Dclose(d);
+}
+
+static void status(epsil_recorder *r, const char *svc, uint8_t inst, uint64_t seq, uint8_t state, uint64_t rej)
+{
+    epsil_ServiceStatus st;
+    memset(&st, 0, sizeof st);
+    snprintf(st.service, sizeof st.service, "%s", svc);
+    st.instance = inst;
+    st.seq = seq;
+    st.t_source_ns = (int64_t)seq * 1000000000LL;
+    st.cycles = seq * 1000;
+    st.state = state;
+    st.n_inputs = 2;
+    snprintf(st.inputs[0].topic, sizeof st.inputs[0].topic, "TieRodCommand");
+    snprintf(st.inputs[1].topic, sizeof st.inputs[1].topic, "ActuatorFeedback");
+    st.inputs[1].rejected = rej;
+    assert_true(epsil_recorder_add_rx(r, EPSIL_REC_SERVICE_STATUS, &st, st.t_source_ns + 5) >= 0);
+}
+
+static void test_recording_meaning(void **state)
+{
+    (void)state;
+    char h5[64];
+    temp_path(h5, sizeof h5, "mean");
+    epsil_rec_h5_meta meta = { .config_ini = "[sim]\ndt_s = 0.001\nmanoeuvre = weave60 ; a comment\n[assist]\n"
+                                             "Tmax_Nm = 60\n",
+                               .build_rev = "test", .source = "test", .period_s = 0.001,
+                               .command_line = "epsil-recorder --out x.h5" };
+    epsil_rec_h5 *h = NULL;
+    epsil_recorder *r = NULL;
+    epsil_error err = { 0 };
+    assert_int_equal(epsil_rec_h5_create(h5, &meta, &h, &err), 0);
+    assert_int_equal(epsil_recorder_new(8, &r, &err), 0);
+    assert_int_equal(epsil_rec_h5_anchor(h, 1700000000123456789LL, 5000000000LL, &err), 0);
+    epsil_RunControl arm = { .seq = 1, .t_source_ns = 1, .command = 1, .duration_s = 10.0 };
+    snprintf(arm.manoeuvre, sizeof arm.manoeuvre, "weave60");
+    assert_true(epsil_recorder_add_rx(r, EPSIL_REC_RUN_CONTROL, &arm, 2) >= 0);
+    for (uint64_t k = 1; k <= 20; k++) {   /* 20 rows over blocks of 8: flushed on the way */
+        epsil_RigSensors s = { .seq = k };
+        if (epsil_recorder_add_rx(r, EPSIL_REC_RIG_SENSORS, &s, 1000 + (int64_t)k) == 1)
+            assert_int_equal(epsil_recorder_flush_topic(r, h, EPSIL_REC_RIG_SENSORS, &err), 0);
+    }
+    /* right controller: 0 -> 10 (state), 10 -> 0 with ActuatorFeedback rejections growing (trip) */
+    status(r, "actuator-controller", 1, 1, 0, 0);
+    status(r, "actuator-controller", 1, 2, 10, 0);
+    status(r, "actuator-controller", 1, 3, 0, 7);
+    assert_int_equal(epsil_recorder_checkpoint(r, h, &err), 0);
+    assert_int_equal(epsil_rec_h5_close(h, &err), 0);
+    epsil_recorder_free(r);
+
+    hid_t f = H5Fopen(h5, H5F_ACC_RDONLY, H5P_DEFAULT);
+    assert_true(f >= 0);
+    /* typed parameters, with unit and section */
+    hid_t g = H5Gopen2(f, "/params/sim", H5P_DEFAULT);
+    assert_true(g >= 0);
+    assert_true(attr_double(g, "dt_s") == 0.001);
+    char buf[64];
+    attr_str(g, "unit.dt_s", buf, sizeof buf);
+    assert_string_equal(buf, "s");
+    attr_str(g, "manoeuvre", buf, sizeof buf);
+    assert_string_equal(buf, "weave60");
+    H5Gclose(g);
+    g = H5Gopen2(f, "/params/assist", H5P_DEFAULT);
+    assert_true(attr_double(g, "Tmax_Nm") == 60.0);
+    H5Gclose(g);
+    /* root: manoeuvre, command line, the UTC anchor */
+    attr_str(f, "manoeuvre", buf, sizeof buf);
+    assert_string_equal(buf, "weave60");
+    attr_str(f, "command_line", buf, sizeof buf);
+    assert_string_equal(buf, "epsil-recorder --out x.h5");
+    attr_str(f, "anchor_utc", buf, sizeof buf);
+    assert_string_equal(buf, "2023-11-14T22:13:20.123456789Z");   /* date -u -d @1700000000 */
+    /* a receive time per row, in row order */
+    assert_int_equal(ds_rows(f, "/RigSensors"), 20);
+    assert_int_equal(ds_rows(f, "/t_receive_ns/RigSensors"), 20);
+    int64_t rx[20];
+    hid_t d = H5Dopen2(f, "/t_receive_ns/RigSensors", H5P_DEFAULT);
+    assert_true(H5Dread(d, H5T_NATIVE_INT64, H5S_ALL, H5S_ALL, H5P_DEFAULT, rx) >= 0);
+    H5Dclose(d);
+    for (int k = 0; k < 20; k++)
+        assert_int_equal(rx[k], 1001 + k);
+    /* ServiceStatus flat: one row per (sample, input) */
+    assert_int_equal(ds_rows(f, "/ServiceStatus_inputs"), 3 * 2);
+    char topics[6][32];
+    read_strings(f, "/ServiceStatus_inputs", "input_topic", topics, 6);
+    assert_string_equal(topics[1], "ActuatorFeedback");
+    /* events: arm, the state change, the trip naming the input */
+    assert_int_equal(ds_rows(f, "/events"), 3);
+    char kinds[3][32], inputs[3][32];
+    read_strings(f, "/events", "kind", kinds, 3);
+    read_strings(f, "/events", "input", inputs, 3);
+    assert_string_equal(kinds[0], "arm");
+    assert_string_equal(kinds[1], "state");
+    assert_string_equal(kinds[2], "trip");
+    assert_string_equal(inputs[2], "ActuatorFeedback");
+    H5Fclose(f);
+    unlink(h5);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_export_columns),
         cmocka_unit_test(test_run_read_recording),
+        cmocka_unit_test(test_recording_meaning),
         cmocka_unit_test(test_fallbacks_and_errors),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
