@@ -94,7 +94,7 @@ typedef struct epsil_rec_gap_row {
  * (services/recorder/recorder.h): kind "arm", "disarm", "stop", "command" (a RunControl row:
  * cycle = its seq, the manoeuvre), "state" (a service's state changed between two of its
  * ServiceStatus: from_state -> to_state, cycle = the service's cycle count), "trip" (a state
- * change from active (> 0) to 0 without a disarm or stop before it: service, instance = side of
+ * change from > 0 to 0 after an arm and before a disarm or stop: service, instance = side of
  * an actuator controller, input = the input whose misses, gaps or rejections grew since its
  * previous status, "" if none did). */
 typedef struct epsil_rec_event {

@@ -68,7 +68,7 @@ struct epsil_recorder {
     size_t gaps_cap;
     epsil_rec_event *events;   /* every event so far */
     size_t n_events, cap_events, events_written;
-    int stop_seen;             /* a disarm or stop since the last arm: a drop to 0 is no trip */
+    int armed;                 /* an arm seen and no disarm or stop since: a drop to 0 is a trip */
     char manoeuvre[64];
 };
 
@@ -183,9 +183,9 @@ static int run_control_event(epsil_recorder *r, const epsil_RunControl *rc, int6
     snprintf(e->manoeuvre, sizeof e->manoeuvre, "%.63s", rc->manoeuvre);
     if (rc->command == 1) {
         snprintf(r->manoeuvre, sizeof r->manoeuvre, "%.63s", rc->manoeuvre);
-        r->stop_seen = 0;
+        r->armed = 1;
     } else if (rc->command == 2 || rc->command == 3) {
-        r->stop_seen = 1;
+        r->armed = 0;
     }
     return 0;
 }
@@ -213,7 +213,7 @@ static int status_event(epsil_recorder *r, rec_slot *sl, const epsil_ServiceStat
 {
     int rc = 0;
     if (sl->have_status && sl->prev.state != st->state) {
-        int trip = sl->prev.state > 0 && st->state == 0 && !r->stop_seen;
+        int trip = r->armed && sl->prev.state > 0 && st->state == 0;
         epsil_rec_event *e = new_event(r, trip ? "trip" : "state", st->t_source_ns, rx, st->cycles);
         if (!e)
             return -ENOMEM;
