@@ -5,7 +5,7 @@ pkgs=(meson ninja-build pkg-config gcc cmake
       cyclonedds-dev cyclonedds-tools iceoryx libsundials-dev libhdf5-dev hdf5-tools
       libinih-dev libcjson-dev libcmocka-dev libcairo2-dev libsystemd-dev
       libnetfilter-queue-dev libmnl-dev
-      openssl iproute2 procps iptables)
+      openssl iproute2 procps iptables nodejs npm)
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -578,6 +578,34 @@ int epsil_rec_file_read(epsil_rec_file *f, epsil_rec_topic t, void **rows, size_
     return rc;
 }
 
+int epsil_rec_file_read_rx(epsil_rec_file *f, epsil_rec_topic t, int64_t **rx, size_t *n, epsil_error *err)
+{
+    const epsil_rec_topic_info *ti = epsil_rec_topic_get(t);
+    *rx = NULL;
+    *n = 0;
+    if (!ti)
+        return epsil_fail(err, -EINVAL, "recording: unknown topic %d", (int)t);
+    char name[96];
+    snprintf(name, sizeof name, "t_receive_ns/%s", ti->name);
+    if (H5Lexists(f->file, "t_receive_ns", H5P_DEFAULT) <= 0)
+        return 0;
+    void *r = NULL;
+    int rc = read_rows(f, name, H5T_NATIVE_INT64, sizeof(int64_t), &r, n, err);
+    *rx = r;
+    return rc;
+}
+
+int epsil_rec_file_attr_i64(epsil_rec_file *f, const char *name, int64_t *out, epsil_error *err)
+{
+    if (H5Aexists(f->file, name) <= 0)
+        return epsil_fail(err, -ENOENT, "%s: no attribute '%s'", f->path, name);
+    hid_t a = H5Aopen(f->file, name, H5P_DEFAULT);
+    int rc = H5Aread(a, H5T_NATIVE_INT64, out) < 0 ? epsil_fail(err, -EIO, "%s: cannot read attribute '%s'", f->path, name)
+                                                   : 0;
+    H5Aclose(a);
+    return rc;
+}
+
 int epsil_rec_file_gaps(epsil_rec_file *f, epsil_rec_gap_row **rows, size_t *n, epsil_error *err)
 {
     hid_t mem = gaps_mem_type();

@@ -178,5 +178,9 @@ int epsil_rec_file_attr_double(epsil_rec_file *f, const char *name, double *out,
 int epsil_rec_file_dataset_attr(epsil_rec_file *f, epsil_rec_topic t, const char *name, char **out,
                                 epsil_error *err);
 int epsil_rec_file_gaps(epsil_rec_file *f, epsil_rec_gap_row **rows, size_t *n, epsil_error *err);
+/* The receive times of a topic's rows (/t_receive_ns/<Topic>, malloc'd; NULL and 0 in a file
+ * without them). */
+int epsil_rec_file_read_rx(epsil_rec_file *f, epsil_rec_topic t, int64_t **rx, size_t *n, epsil_error *err);
+int epsil_rec_file_attr_i64(epsil_rec_file *f, const char *name, int64_t *out, epsil_error *err);
 
 #endif
