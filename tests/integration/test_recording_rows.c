@@ -121,6 +121,15 @@ static void check_topics(const char *path)
         char what[96];
         snprintf(what, sizeof what, "%s: one row per sample", ti->name);
         check(n == d && received == n && dups == 0, what, msg);
+        int64_t *rx = NULL;
+        size_t n_rx = 0;
+        int rx_ok = epsil_rec_file_read_rx(f, (epsil_rec_topic)t, &rx, &n_rx, &err) == 0 && n_rx == n;
+        for (size_t i = 0; rx_ok && i < n_rx; i++)
+            rx_ok = rx[i] > 0;
+        free(rx);
+        snprintf(what, sizeof what, "%s: a receive time per row (/t_receive_ns)", ti->name);
+        snprintf(msg, sizeof msg, "%zu receive times for %zu rows", n_rx, n);
+        check(rx_ok, what, msg);
         if (t == EPSIL_REC_ACTUATOR_FEEDBACK || t == EPSIL_REC_RIG_SENSORS) {
             snprintf(what, sizeof what, "%s recorded (both sides where keyed)", ti->name);
             check(n > 1000, what, msg);
@@ -128,7 +137,27 @@ static void check_topics(const char *path)
         free(rows);
     }
     free(g);
+    char *man = NULL, *utc = NULL;
+    int64_t anchor = 0;
+    check(epsil_rec_file_attr_string(f, "manoeuvre", &man, &err) == 0 && man[0], "root attribute manoeuvre", man);
+    check(epsil_rec_file_attr_i64(f, "anchor_realtime_ns", &anchor, &err) == 0 && anchor > 1600000000000000000LL &&
+              epsil_rec_file_attr_string(f, "anchor_utc", &utc, &err) == 0,
+          "UTC anchor", utc);
+    free(man);
+    free(utc);
     epsil_rec_file_close(f);
+}
+
+/* The recording taken as it is by the analysis commands (no export step). */
+static void check_analyze(const char *epsil, const char *path)
+{
+    char cmd[1200];
+    snprintf(cmd, sizeof cmd, "'%s' analyze '%s' > /dev/null", epsil, path);
+    int rc = system(cmd);
+    check(rc == 0, "epsil analyze RUN.h5 (the recording directly)", NULL);
+    snprintf(cmd, sizeof cmd, "h5dump -d /events '%s' 2>/dev/null | grep -q '\"arm\"'", path);
+    if (access("/usr/bin/h5dump", X_OK) == 0)
+        check(system(cmd) == 0, "/events holds the arm", NULL);
 }
 
 int main(int argc, char **argv)
@@ -159,6 +188,7 @@ int main(int argc, char **argv)
     snprintf(msg, sizeof msg, "exit status %d", rc);
     check(rc == 0, "epsil up", msg);
     check_topics(path);
+    check_analyze(epsil, path);
     epsil_rec_loss loss;
     epsil_error err = { 0 };
     if (epsil_recording_loss(path, &loss, &err) == 0) {
