@@ -6,6 +6,10 @@ pkgs=(meson ninja-build pkg-config gcc cmake
       libinih-dev libcjson-dev libcmocka-dev libcairo2-dev libsystemd-dev
       libnetfilter-queue-dev libmnl-dev g++ fastddsgen libfastrtps-dev libfastcdr-dev
       openssl iproute2 procps iptables)
+# node and npm (the MCAP check runs the official reader): Debian's packages, unless a node that
+# brings its own npm is installed already (Debian's npm conflicts with such a nodejs)
+command -v node >/dev/null 2>&1 || pkgs+=(nodejs)
+command -v npm >/dev/null 2>&1 || pkgs+=(npm)
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -102,13 +102,36 @@ static char *params_ini(const epsil_params *p)
 typedef struct recorder_io {
     dds_entity_t topic[EPSIL_REC_NTOPICS];
     dds_entity_t reader[EPSIL_REC_NTOPICS];
-    dds_entity_t reader_r[EPSIL_REC_NTOPICS]; /* a side-routed topic's right-side reader (else 0) */
     unsigned char *take_buf[EPSIL_REC_NTOPICS];
     epsil_histogram lat[EPSIL_REC_NTOPICS];   /* from t_source_ns */
     epsil_histogram hop[EPSIL_REC_NTOPICS];   /* from the writer's DDS source timestamp */
 } recorder_io;
 
-/* The reader(s) of topic t on the shell's participant. */
+/* A side-routed topic (ActuatorFeedback: each side in a partition of its own, dds/endpoint.h):
+ * ONE reader on a subscriber in both side partitions. One reader per side recorded every sample
+ * twice on shm: Cyclone 0.10's iceoryx path ignores the partition QoS (eclipse-cyclonedds #1589,
+ * fixed after 0.10 by keeping multi-partition readers off iceoryx and naming the partition in the
+ * iceoryx service), so each side's reader also got the other side's samples. One reader in both
+ * partitions gets each sample once on either path: through iceoryx (one subscription of the
+ * topic) and over the network (it matches both sides' writers once each). */
+static int open_both_sides(recorder_io *io, const epsil_svc *s, int t, const epsil_topic_info *di, epsil_error *err)
+{
+    dds_qos_t *pq = dds_create_qos();
+    const char *parts[2] = { EPSIL_SIDE_PARTITION_L, EPSIL_SIDE_PARTITION_R };
+    dds_qset_partition(pq, 2, parts);
+    dds_entity_t sub = dds_create_subscriber(s->pp, pq, NULL);
+    dds_delete_qos(pq);
+    if (sub < 0)
+        return epsil_fail(err, -EIO, "dds_create_subscriber(%s, both sides): %s", di->name, dds_strretcode(sub));
+    dds_qos_t *q = epsil_qos_new(s->profile, EPSIL_QOS_RECORDER_READER);
+    io->reader[t] = dds_create_reader(sub, io->topic[t], q, NULL);
+    dds_delete_qos(q);
+    if (io->reader[t] < 0)
+        return epsil_fail(err, -EIO, "dds_create_reader(%s): %s", di->name, dds_strretcode(io->reader[t]));
+    return 0;
+}
+
+/* The reader of topic t on the shell's participant. */
 static int open_reader(recorder_io *io, const epsil_svc *s, int t, const epsil_topic_info *di, epsil_error *err)
 {
     if (t == EPSIL_REC_RUN_CONTROL) {
@@ -122,14 +145,8 @@ static int open_reader(recorder_io *io, const epsil_svc *s, int t, const epsil_t
             return epsil_fail(err, -EIO, "dds_create_reader(%s): %s", di->name, dds_strretcode(io->reader[t]));
         return 0;
     }
-    if (di->side_routed) {
-        /* one reader per side's partition (dds/endpoint.h), same QoS */
-        io->reader[t] = epsil_side_reader_create(s->pp, s->profile, di->id, 0, 1, err);
-        if (io->reader[t] < 0)
-            return (int)io->reader[t];
-        io->reader_r[t] = epsil_side_reader_create(s->pp, s->profile, di->id, 1, 1, err);
-        return io->reader_r[t] < 0 ? (int)io->reader_r[t] : 0;
-    }
+    if (di->side_routed)
+        return open_both_sides(io, s, t, di, err);
     /* reliable, KEEP_ALL, volatile (dds/qos.h, EPSIL_QOS_RECORDER_READER) */
     io->reader[t] = epsil_recorder_reader_create(s->pp, s->profile, di->id, err);
     return io->reader[t] < 0 ? (int)io->reader[t] : 0;
@@ -172,6 +189,7 @@ typedef struct run_state {
     epsil_period per;       /* the 2 ms poll: its cycles are the status's */
     uint64_t overruns;      /* polls that took longer than the poll period */
     uint64_t samples;
+    int anchored;           /* the UTC anchor is written */
 } run_state;
 
 /* Take everything available from reader rd of topic t without blocking. Returns samples taken or < 0. */
@@ -189,6 +207,18 @@ static int take_reader(run_state *rs, epsil_rec_topic t, dds_entity_t rd, int64_
         dds_return_t n = dds_take(rd, ptrs, info, TAKE_MAX, TAKE_MAX);
         if (n < 0)
             return epsil_fail(err, -EIO, "dds_take(%s): %s", ti->name, dds_strretcode(n));
+        const int64_t rx_ns = n > 0 ? epsil_now_ns() : 0; /* this take's receive time, per row */
+        if (n > 0 && !rs->anchored) {
+            /* the UTC anchor: both clocks read together at the first sample */
+            struct timespec rt, mono;
+            clock_gettime(CLOCK_REALTIME, &rt);
+            clock_gettime(CLOCK_MONOTONIC, &mono);
+            int arc = epsil_rec_h5_anchor(rs->h5, (int64_t)rt.tv_sec * 1000000000LL + rt.tv_nsec,
+                                          (int64_t)mono.tv_sec * 1000000000LL + mono.tv_nsec, err);
+            if (arc < 0)
+                return arc;
+            rs->anchored = 1;
+        }
         for (int i = 0; i < n; i++) {
             if (!info[i].valid_data)
                 continue;
@@ -200,16 +230,13 @@ static int take_reader(run_state *rs, epsil_rec_topic t, dds_entity_t rd, int64_
                 epsil_hist_add(&io->hop[t], now_rt > info[i].source_timestamp ? now_rt - info[i].source_timestamp : 0);
             if (t == EPSIL_REC_RUN_CONTROL && ((const epsil_RunControl *)ptrs[i])->command == EPSIL_RC_STOP)
                 rs->stop_requested = 1;
-            int full = epsil_recorder_add(rs->rec, t, ptrs[i]);
+            int full = epsil_recorder_add_rx(rs->rec, t, ptrs[i], rx_ns);
             if (full < 0)
                 return epsil_fail(err, full, "recorder: out of memory buffering %s", ti->name);
             if (full) {
-                size_t nrows;
-                const void *rows = epsil_recorder_rows(rs->rec, t, &nrows);
-                int rc = epsil_rec_h5_append(rs->h5, t, rows, nrows, err);
+                int rc = epsil_recorder_flush_topic(rs->rec, rs->h5, t, err);
                 if (rc < 0)
                     return rc;
-                epsil_recorder_clear(rs->rec, t);
             }
             total++;
         }
@@ -219,15 +246,11 @@ static int take_reader(run_state *rs, epsil_rec_topic t, dds_entity_t rd, int64_
     return total;
 }
 
-/* Everything available on every topic (both of a side-routed topic's readers). */
+/* Everything available on every topic. */
 static int take_all(run_state *rs, int64_t now_ns, epsil_error *err)
 {
     for (int t = 0; t < EPSIL_REC_NTOPICS; t++) {
         int n = take_reader(rs, (epsil_rec_topic)t, rs->io->reader[t], now_ns, err);
-        if (n >= 0 && rs->io->reader_r[t] > 0) {
-            int m = take_reader(rs, (epsil_rec_topic)t, rs->io->reader_r[t], now_ns, err);
-            n = m < 0 ? m : n + m;
-        }
         if (n < 0)
             return n;
         rs->samples += (uint64_t)n;
@@ -270,7 +293,7 @@ static void publish_status(epsil_svc *s, void *arg)
 }
 
 static int open_file(run_state *rs, const epsil_svc *s, const epsil_svc_args *a, const rec_opts *o,
-                     const char *ini, epsil_error *err)
+                     const char *ini, const char *cmdline, epsil_error *err)
 {
     char created[64];
     time_t now = time(NULL);
@@ -280,7 +303,8 @@ static int open_file(run_state *rs, const epsil_svc *s, const epsil_svc_args *a,
     epsil_rec_h5_meta meta = { .config_ini = ini ? ini : "", .build_rev = EPSIL_BUILD_REV,
                                .created_utc = created, .source = "epsil-recorder",
                                .profile = a->profile, .domain = s->domain, .period_s = s->params.sim.dt_s,
-                               .chunk_rows = o->block_rows, .deflate = o->deflate, .pack = o->pack };
+                               .chunk_rows = o->block_rows, .deflate = o->deflate, .pack = o->pack,
+                               .command_line = cmdline };
     return epsil_rec_h5_create(a->out, &meta, &rs->h5, err);
 }
 
@@ -380,8 +404,11 @@ int EPSIL_SVC_MAIN(int argc, char **argv) /* dds/service.h */
     }
     if (rc == 0)
         rc = epsil_recorder_new(o.block_rows, &rs.rec, &err);
+    char cmdline[2048] = "";
+    for (int i = 0, len = 0; i < argc && len < (int)sizeof cmdline; i++)
+        len += snprintf(cmdline + len, sizeof cmdline - (size_t)len, "%s%s", i ? " " : "", argv[i]);
     if (rc == 0)
-        rc = open_file(&rs, &s, &args, &o, ini, &err);
+        rc = open_file(&rs, &s, &args, &o, ini, cmdline, &err);
     if (rc == 0) {
         s.status_fn = publish_status;
         s.status_arg = &rs;
