@@ -27,6 +27,7 @@
 #include <cjson/cJSON.h>
 
 #include "model/steering.h"
+#include "signal/stats.h"
 
 const char *const epsil_diag_channel_names[EPSIL_DIAG_NCH] = { "sw_torque_Nm", "rack_pos_m" };
 const char *const epsil_diag_var_names[EPSIL_DIAG_NVAR] = {
@@ -179,63 +180,6 @@ int epsil_diag_run_check(const epsil_diag_run *run, double min_duration_s, epsil
 
 /* ---------- signal helpers ---------- */
 
-/* Zero-phase 4th-order Butterworth low-pass (two biquads, forward and backward: |H|^2 =
- * 1 / (1 + (f/fc)^8)) with odd-reflection padding at both ends. x and y may alias. */
-static void biquad_pass(double *w, size_t m, double K, double Q, int backward)
-{
-    double norm = 1.0 / (1.0 + K / Q + K * K);
-    double b0 = K * K * norm, b1 = 2.0 * b0, b2 = b0;
-    double a1 = 2.0 * (K * K - 1.0) * norm, a2 = (1.0 - K / Q + K * K) * norm;
-    double init = backward ? w[m - 1] : w[0];
-    double x1 = init, x2 = init, y1 = init, y2 = init;
-    for (size_t k = 0; k < m; k++) {
-        size_t i = backward ? m - 1 - k : k;
-        double u = w[i];
-        double v = b0 * u + b1 * x1 + b2 * x2 - a1 * y1 - a2 * y2;
-        x2 = x1; x1 = u; y2 = y1; y1 = v;
-        w[i] = v;
-    }
-}
-
-int epsil_diag_lowpass(const double *x, double *y, size_t n, double fc_hz, double dt)
-{
-    double K = tan(M_PI * fc_hz * dt);
-    size_t pad = (size_t)(2.0 / (fc_hz * dt));
-    if (pad > n - 1)
-        pad = n - 1;
-    size_t m = n + 2 * pad;
-    double *w = malloc(m * sizeof *w);
-    if (!w) {
-        if (y != x)
-            memcpy(y, x, n * sizeof *y);
-        return -ENOMEM;
-    }
-    for (size_t i = 0; i < pad; i++) {
-        w[i] = 2.0 * x[0] - x[pad - i];
-        w[n + pad + i] = 2.0 * x[n - 1] - x[n - 2 - i];
-    }
-    memcpy(w + pad, x, n * sizeof *w);
-    for (int dir = 0; dir < 2; dir++) {
-        biquad_pass(w, m, K, 0.54119610, dir);
-        biquad_pass(w, m, K, 1.30656296, dir);
-    }
-    memcpy(y, w + pad, n * sizeof *y);
-    free(w);
-    return 0;
-}
-
-void epsil_diag_deriv(const double *x, double *d, size_t n, double dt)
-{
-    for (size_t i = 1; i + 1 < n; i++)
-        d[i] = (x[i + 1] - x[i - 1]) / (2.0 * dt);
-    if (n >= 3) { /* second order at the ends too */
-        d[0] = (-3.0 * x[0] + 4.0 * x[1] - x[2]) / (2.0 * dt);
-        d[n - 1] = (3.0 * x[n - 1] - 4.0 * x[n - 2] + x[n - 3]) / (2.0 * dt);
-    } else {
-        d[0] = d[n - 1] = (x[n - 1] - x[0]) / dt;
-    }
-}
-
 double epsil_diag_corr(const double *a, const double *b, size_t i0, size_t i1)
 {
     double ma = 0, mb = 0;
@@ -258,36 +202,6 @@ double epsil_diag_corr(const double *a, const double *b, size_t i0, size_t i1)
     return saa > 0 && sbb > 0 ? sab / sqrt(saa * sbb) : 0.0;
 }
 
-static void fft(double *re, double *im, size_t n)
-{
-    for (size_t i = 1, j = 0; i < n; i++) {
-        size_t bit = n >> 1;
-        for (; j & bit; bit >>= 1)
-            j ^= bit;
-        j ^= bit;
-        if (i < j) {
-            double t = re[i]; re[i] = re[j]; re[j] = t;
-            t = im[i]; im[i] = im[j]; im[j] = t;
-        }
-    }
-    for (size_t len = 2; len <= n; len <<= 1) {
-        double ang = -2.0 * M_PI / (double)len;
-        double wr = cos(ang), wi = sin(ang);
-        for (size_t i = 0; i < n; i += len) {
-            double cr = 1.0, ci = 0.0;
-            for (size_t k = 0; k < len / 2; k++) {
-                size_t a = i + k, b = i + k + len / 2;
-                double tr = re[b] * cr - im[b] * ci, ti = re[b] * ci + im[b] * cr;
-                re[b] = re[a] - tr; im[b] = im[a] - ti;
-                re[a] += tr; im[a] += ti;
-                double nr = cr * wr - ci * wi;
-                ci = cr * wi + ci * wr;
-                cr = nr;
-            }
-        }
-    }
-}
-
 void epsil_diag_spectrum(const double *x, size_t n, double dt_s, size_t nf, double *freq_hz,
                          double *mag)
 {
@@ -308,7 +222,7 @@ void epsil_diag_spectrum(const double *x, size_t n, double dt_s, size_t nf, doub
     m /= (double)n;
     for (size_t i = 0; i < n; i++) /* Hann window */
         re[i] = (x[i] - m) * (0.5 - 0.5 * cos(2.0 * M_PI * (double)i / (double)(n - 1)));
-    fft(re, im, N);
+    epsil_fft(re, im, N, 0);
     for (size_t k = 0; k < nf; k++) {
         size_t b = nf > 1 ? k * (N / 2) / (nf - 1) : 0;
         if (b > N / 2)
@@ -1256,7 +1170,7 @@ static void structure(const prep *pp, const epsil_params *p, const simout *o, co
     }
     for (size_t i = 0; i < n; i++)
         dir[i] = o->v[i] > 1e-4 ? 1.0 : (o->v[i] < -1e-4 ? -1.0 : 0.0);
-    epsil_diag_deriv(o->y[0], trate, n, pp->dt);
+    epsil_derivative(o->y[0], trate, n, pp->dt);
     var[EPSIL_DIAG_VAR_POS] = (double *)x_m;
     var[EPSIL_DIAG_VAR_SPEED] = o->v;
     var[EPSIL_DIAG_VAR_ACC] = o->a;
@@ -1332,9 +1246,9 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_diag_run *r
     /* th1 through a zero-phase low-pass, its rate and acceleration by central differences */
     double fc = fmin(opt->angle_cutoff_hz > 0.0 ? opt->angle_cutoff_hz : 10.0, 0.2 / pp->dt);
     pp->angle_cutoff_hz = fc;
-    epsil_diag_lowpass(run->sw_angle_rad, pp->th1, n, fc, pp->dt);
-    epsil_diag_deriv(pp->th1, pp->w1, n, pp->dt);
-    epsil_diag_deriv(pp->w1, pp->a1, n, pp->dt);
+    epsil_lowpass4_zero_phase(run->sw_angle_rad, pp->th1, n, fc, pp->dt);
+    epsil_derivative(pp->th1, pp->w1, n, pp->dt);
+    epsil_derivative(pp->w1, pp->a1, n, pp->dt);
     for (size_t i = 0; i < n; i++) {
         pp->F[i] = run->tierod_force_left_N[i] + run->tierod_force_right_N[i];
         pp->Fp[i] = run->tierod_perp_left_N ? run->tierod_perp_left_N[i] + run->tierod_perp_right_N[i] : 0.0;
@@ -1348,9 +1262,9 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_diag_run *r
      * load cells' record and the model must feel them as the rack did. */
     double fcF = fmin(opt->force_cutoff_hz > 0.0 ? opt->force_cutoff_hz : 60.0, 0.2 / pp->dt);
     pp->force_cutoff_hz = fcF;
-    epsil_diag_lowpass(pp->F, pp->F, n, fcF, pp->dt);
-    epsil_diag_lowpass(pp->Fp, pp->Fp, n, fcF, pp->dt);
-    epsil_diag_lowpass(pp->spd, pp->spd, n, fc, pp->dt);
+    epsil_lowpass4_zero_phase(pp->F, pp->F, n, fcF, pp->dt);
+    epsil_lowpass4_zero_phase(pp->Fp, pp->Fp, n, fcF, pp->dt);
+    epsil_lowpass4_zero_phase(pp->spd, pp->spd, n, fc, pp->dt);
     pp->y[0] = run->sw_torque_Nm;
     pp->y[1] = run->rack_pos_m;
     const epsil_sensors_params *se = &model->sensors;

@@ -139,12 +139,8 @@ char *epsil_diag_result_json(const epsil_diag_result *res);
 /* Human summary. */
 void epsil_diag_result_print(const epsil_diag_result *res, FILE *f);
 
-/* Signal helpers shared by both levels. Zero-phase 4th-order Butterworth low-pass (two biquads
- * forward and backward, odd-reflection padding; x and y may alias): 0, or -ENOMEM with y = x.
- * Second-order central derivative (one-sided second order at the ends). Pearson correlation of
- * a and b on [i0, i1) (0 when either is constant). */
-int epsil_diag_lowpass(const double *x, double *y, size_t n, double fc_hz, double dt);
-void epsil_diag_deriv(const double *x, double *d, size_t n, double dt);
+/* Pearson correlation of a and b on [i0, i1) (0 when either is constant), shared by both
+ * levels. */
 double epsil_diag_corr(const double *a, const double *b, size_t i0, size_t i1);
 
 /* Spectrum helper used for the report: magnitude of the DFT of x (n samples, step dt) at

@@ -35,6 +35,7 @@
 #include "model/actuator.h"
 #include "model/bench.h"
 #include "model/rig.h"
+#include "signal/stats.h"
 #include "tools/diagnose.h"
 #include "sim/lockstep.h"
 
@@ -220,7 +221,7 @@ int epsil_dact_run_check(const epsil_dact_run *run, const epsil_params *model,
 
 /* ---------- signal helpers ---------- */
 
-/* the zero-phase low-pass, derivative and correlation are diagnose.c's (diagnose.h) */
+/* the zero-phase low-pass and the derivative are signal/stats.h's, the correlation diagnose.h's */
 
 /* Gaussian elimination with partial pivoting, n <= 6; returns -1 if singular */
 static int solve(int n, double A[6][6], double *b, double *x)
@@ -306,18 +307,18 @@ static int filter_gains(double fc, double fw, double dt, double *G0, double *G2)
         return -ENOMEM;
     double *y = x + L, *d = y + L;
     x[L / 2] = 1.0;
-    int rc = epsil_diag_lowpass(x, y, L, fc, dt);
+    int rc = epsil_lowpass4_zero_phase(x, y, L, fc, dt);
     double g0 = 0, g2 = 0;
     for (size_t i = 0; i < L; i++)
         g0 += y[i] * y[i];
     memset(x, 0, L * sizeof *x);
     x[L / 2] = 1.0;
     if (rc == 0)
-        rc = epsil_diag_lowpass(x, y, L, fw, dt);
-    epsil_diag_deriv(y, d, L, dt);
-    epsil_diag_deriv(d, x, L, dt);
+        rc = epsil_lowpass4_zero_phase(x, y, L, fw, dt);
+    epsil_derivative(y, d, L, dt);
+    epsil_derivative(d, x, L, dt);
     if (rc == 0)
-        rc = epsil_diag_lowpass(x, y, L, fc, dt);
+        rc = epsil_lowpass4_zero_phase(x, y, L, fc, dt);
     for (size_t i = 2; i + 2 < L; i++)
         g2 += y[i] * y[i];
     *G0 = g0;
@@ -395,8 +396,8 @@ static int fric_cols(prep *pp, double c)
                     Phi = 0.0;
             }
         }
-        if (epsil_diag_lowpass(F0, F0, n, pp->fc, dt) < 0 || epsil_diag_lowpass(D0, D0, n, pp->fc, dt) < 0 ||
-            epsil_diag_lowpass(Z0, Z0, n, pp->fc, dt) < 0) {
+        if (epsil_lowpass4_zero_phase(F0, F0, n, pp->fc, dt) < 0 || epsil_lowpass4_zero_phase(D0, D0, n, pp->fc, dt) < 0 ||
+            epsil_lowpass4_zero_phase(Z0, Z0, n, pp->fc, dt) < 0) {
             free(F0);
             return -ENOMEM;
         }
@@ -457,10 +458,10 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_dact_run *r
         /* wide band: the model's terms at the run's own bandwidth; each term then passes the
          * band filter once, like the measured force */
         double *sw = pp->sw[c], *vw = pp->vw[c], *aw = pp->a[c], *eta = pp->eta[c];
-        if (epsil_diag_lowpass(run->act_pos_m[c], sw, n, fw, dt) < 0)
+        if (epsil_lowpass4_zero_phase(run->act_pos_m[c], sw, n, fw, dt) < 0)
             return epsil_fail(err, -ENOMEM, "out of memory");
-        epsil_diag_deriv(sw, vw, n, dt);
-        epsil_diag_deriv(vw, aw, n, dt);
+        epsil_derivative(sw, vw, n, dt);
+        epsil_derivative(vw, aw, n, dt);
         const double slim = 1.1 * smax;
         for (size_t i = 0; i < n; i++) {
             double s = sw[i];
@@ -472,14 +473,14 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_dact_run *r
             smax_all = fmax(smax_all, s);
             eta2 += k.eta * k.eta;
         }
-        epsil_diag_deriv(tmp, tmp2, n, dt);
-        epsil_diag_deriv(tmp2, tmp, n, dt); /* p'' */
+        epsil_derivative(tmp, tmp2, n, dt);
+        epsil_derivative(tmp2, tmp, n, dt); /* p'' */
         /* the tie-rod end lags the rocker by the chain deflection F_chain / k_chain (F_chain ~
          * the load-cell force): q'' = p'' - F''/k_chain */
-        if (epsil_diag_lowpass(run->tierod_force_N[c], tmp2, n, fw, dt) < 0 || !(pp->work))
+        if (epsil_lowpass4_zero_phase(run->tierod_force_N[c], tmp2, n, fw, dt) < 0 || !(pp->work))
             return epsil_fail(err, -ENOMEM, "out of memory");
-        epsil_diag_deriv(tmp2, pp->work, n, dt);
-        epsil_diag_deriv(pp->work, tmp2, n, dt);
+        epsil_derivative(tmp2, pp->work, n, dt);
+        epsil_derivative(pp->work, tmp2, n, dt);
         for (size_t i = 0; i < n; i++)
             tmp[i] -= tmp2[i] / kch;
         for (size_t i = 0; i < n; i++) {
@@ -493,15 +494,15 @@ static int prep_run(prep *pp, const epsil_params *model, const epsil_dact_run *r
             pp->Am[c][i] = -eta[i] * aw[i];
             pp->rest[c][i] = -eta[i] * Fst - m_side * tmp[i]; /* the friction: fric_cols */
         }
-        if (epsil_diag_lowpass(pp->Ak[c], pp->Ak[c], n, fc, dt) < 0 || epsil_diag_lowpass(pp->Am[c], pp->Am[c], n, fc, dt) < 0 ||
-            epsil_diag_lowpass(pp->rest[c], pp->rest[c], n, fc, dt) < 0 ||
-            epsil_diag_lowpass(run->tierod_force_N[c], pp->F[c], n, fc, dt) < 0 ||
-            epsil_diag_lowpass(run->current_A[c], pp->cur[c], n, fc, dt) < 0 ||
-            epsil_diag_lowpass(run->act_pos_m[c], pp->s[c], n, fc, dt) < 0)
+        if (epsil_lowpass4_zero_phase(pp->Ak[c], pp->Ak[c], n, fc, dt) < 0 || epsil_lowpass4_zero_phase(pp->Am[c], pp->Am[c], n, fc, dt) < 0 ||
+            epsil_lowpass4_zero_phase(pp->rest[c], pp->rest[c], n, fc, dt) < 0 ||
+            epsil_lowpass4_zero_phase(run->tierod_force_N[c], pp->F[c], n, fc, dt) < 0 ||
+            epsil_lowpass4_zero_phase(run->current_A[c], pp->cur[c], n, fc, dt) < 0 ||
+            epsil_lowpass4_zero_phase(run->act_pos_m[c], pp->s[c], n, fc, dt) < 0)
             return epsil_fail(err, -ENOMEM, "out of memory");
         /* the variables of the structure analysis, in band */
-        epsil_diag_deriv(pp->s[c], pp->v[c], n, dt);
-        epsil_diag_deriv(pp->v[c], aw, n, dt);
+        epsil_derivative(pp->s[c], pp->v[c], n, dt);
+        epsil_derivative(pp->v[c], aw, n, dt);
     }
     if (fric_cols(pp, 1.0) < 0)
         return epsil_fail(err, -ENOMEM, "out of memory");
@@ -545,7 +546,7 @@ static void ripple_cols(prep *pp, double P)
     for (int c = 0; c < 2; c++) {
         for (size_t i = 0; i < pp->n; i++)
             pp->rip[c][i] = pp->eta[c][i] * sin(2.0 * M_PI * pp->sw[c][i] / P);
-        if (epsil_diag_lowpass(pp->rip[c], pp->rip[c], pp->n, pp->fc, pp->dt) < 0)
+        if (epsil_lowpass4_zero_phase(pp->rip[c], pp->rip[c], pp->n, pp->fc, pp->dt) < 0)
             for (size_t i = 0; i < pp->n; i++) /* no memory: unfiltered */
                 pp->rip[c][i] = pp->eta[c][i] * sin(2.0 * M_PI * pp->sw[c][i] / P);
     }

@@ -1,5 +1,6 @@
 /* Statistics and signal tools: moments, percentiles, histogram PDF (eq. 20), normal pdf
- * (eq. 21), KDE, regressions, zero-phase Butterworth, derivative, FFT, Welch PSD, xcorr. */
+ * (eq. 21), KDE, regressions, zero-phase Butterworth (2nd and 4th order), derivative, FFT, Welch
+ * PSD, xcorr. */
 #include "signal/stats.h"
 
 #include <errno.h>
@@ -272,6 +273,16 @@ static void biquad_run(const biquad *q, double *x, size_t n)
     }
 }
 
+/* e[0, pad + n + pad): in with pad samples of odd reflection about e0 before and e1 after */
+static void pad_odd(const double *in, size_t n, size_t pad, double e0, double e1, double *e)
+{
+    for (size_t i = 0; i < pad; i++) {
+        e[i] = 2.0 * e0 - in[pad - i];
+        e[pad + n + i] = 2.0 * e1 - in[n - 2 - i];
+    }
+    memcpy(e + pad, in, n * sizeof(double));
+}
+
 int epsil_lowpass_zero_phase(const double *in, double *out, size_t n, double fc_Hz, double fs_Hz)
 {
     if (n == 0 || !(fc_Hz > 0.0) || !(fs_Hz > 2.0 * fc_Hz))
@@ -312,11 +323,7 @@ int epsil_lowpass_zero_phase(const double *in, double *out, size_t n, double fc_
         double den = (double)w * sxx - sx * sx;
         edge[s] = den > 0.0 ? (sy * sxx - sx * sxy) / den : sy / (double)w;
     }
-    for (size_t i = 0; i < pad; i++) {
-        e[i] = 2.0 * edge[0] - in[pad - i];
-        e[pad + n + i] = 2.0 * edge[1] - in[n - 2 - i];
-    }
-    memcpy(e + pad, in, n * sizeof(double));
+    pad_odd(in, n, pad, edge[0], edge[1], e);
     biquad q;
     butter2(fc_Hz, fs_Hz, &q);
     biquad_run(&q, e, m);
@@ -329,6 +336,47 @@ int epsil_lowpass_zero_phase(const double *in, double *out, size_t n, double fc_
     for (size_t i = 0; i < n; i++)
         out[i] = e[m - 1 - pad - i];
     free(e);
+    return 0;
+}
+
+/* One 2nd-order Butterworth section of the 4th-order cascade (pole quality Q), direct form I,
+ * started at rest on the first sample it meets; backward: run from the last sample to the first. */
+static void butter_section(double *w, size_t m, double K, double Q, int backward)
+{
+    double norm = 1.0 / (1.0 + K / Q + K * K);
+    double b0 = K * K * norm, b1 = 2.0 * b0, b2 = b0;
+    double a1 = 2.0 * (K * K - 1.0) * norm, a2 = (1.0 - K / Q + K * K) * norm;
+    double init = backward ? w[m - 1] : w[0];
+    double x1 = init, x2 = init, y1 = init, y2 = init;
+    for (size_t k = 0; k < m; k++) {
+        size_t i = backward ? m - 1 - k : k;
+        double u = w[i];
+        double v = b0 * u + b1 * x1 + b2 * x2 - a1 * y1 - a2 * y2;
+        x2 = x1; x1 = u; y2 = y1; y1 = v;
+        w[i] = v;
+    }
+}
+
+int epsil_lowpass4_zero_phase(const double *in, double *out, size_t n, double fc_Hz, double dt_s)
+{
+    double K = tan(M_PI * fc_Hz * dt_s);
+    size_t pad = (size_t)(2.0 / (fc_Hz * dt_s));
+    if (pad > n - 1)
+        pad = n - 1;
+    size_t m = n + 2 * pad;
+    double *w = malloc(m * sizeof *w);
+    if (!w) {
+        if (out != in)
+            memcpy(out, in, n * sizeof *out);
+        return -ENOMEM;
+    }
+    pad_odd(in, n, pad, in[0], in[n - 1], w);
+    for (int dir = 0; dir < 2; dir++) {
+        butter_section(w, m, K, 0.54119610, dir);
+        butter_section(w, m, K, 1.30656296, dir);
+    }
+    memcpy(out, w + pad, n * sizeof *out);
+    free(w);
     return 0;
 }
 

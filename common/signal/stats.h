@@ -53,6 +53,13 @@ int epsil_slope_origin(const double *x, const double *y, size_t n, epsil_linfit 
  * in and out may alias. -EINVAL unless 0 < fc < fs/2 and n >= 1. */
 int epsil_lowpass_zero_phase(const double *in, double *out, size_t n, double fc_Hz, double fs_Hz);
 
+/* Zero-phase 4th-order Butterworth low-pass: two 2nd-order sections (bilinear, pre-warped) run
+ * forwards, then backwards (overall |H|^2 = 1 / (1 + (f/fc)^8), no phase lag), each pass
+ * started at rest on its first sample; edges: 2 / (fc dt) samples of odd reflection about the
+ * edge samples. The diagnose engine's filter (inputs, load-cell band). in and out may alias.
+ * n >= 1, 0 < fc < 1 / (2 dt); 0, or -ENOMEM with out = in. */
+int epsil_lowpass4_zero_phase(const double *in, double *out, size_t n, double fc_Hz, double dt_s);
+
 /* Derivative, central difference inside, second-order one-sided at both ends. n >= 3
  * (n == 2: plain difference). in and out must not alias. */
 int epsil_derivative(const double *in, double *out, size_t n, double dt_s);
