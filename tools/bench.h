@@ -8,6 +8,8 @@
 int epsil_bench_sim(int argc, char **argv, FILE *out);
 int epsil_bench_integrators(FILE *out);
 int epsil_bench_diagnose(int ncases, FILE *out);
+/* the actuator level: accuracy over ncases (>= 60) generated cases, and the thesis case */
+int epsil_bench_diagnose_actuator(int ncases, FILE *out);
 int epsil_bench_latency(int argc, char **argv, FILE *out);
 int epsil_bench_deadline(int argc, char **argv, FILE *out);
 int epsil_bench_floor(int argc, char **argv, FILE *out);

@@ -1,5 +1,6 @@
 /* epsil bench diagnose: accuracy of `epsil diagnose` over seeded generated cases (one hidden
- * catalogue effect each, or none), and its time on 60 s runs. */
+ * catalogue effect each, or none), and its time on 60 s runs; the actuator level likewise, and
+ * on lockstep runs of the whole chain (the thesis case). */
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
@@ -7,8 +8,10 @@
 
 #include "core/params.h"
 #include "tools/bench.h"
-#include "tools/diagnose.h"
-#include "tools/generator.h"
+#include "analysis/diagnose.h"
+#include "analysis/diagnose_actuator.h"
+#include "analysis/generator.h"
+#include "sim/lockstep.h"
 
 /* CPU time of this thread: the machine may be shared, the figure is the cost on one core */
 static double now_s(void)
@@ -176,5 +179,134 @@ int epsil_bench_diagnose(int ncases, FILE *out)
     fprintf(out, "time per 60 s run (1 kHz): CPU mean %.2f s, max %.2f s over %d runs (one core; "
                  "wall mean %.2f s on this machine's load)\n", nt ? tsum / nt : 0.0, tmax, nt,
             nt ? wsum / nt : 0.0);
+    return n_err ? 1 : 0;
+}
+
+/* epsil bench diagnose, actuator part: accuracy over ncases (>= 60) generated cases. */
+int epsil_bench_diagnose_actuator(int ncases, FILE *out)
+{
+    if (ncases < 60)
+        ncases = 60;
+    epsil_params base;
+    epsil_params_defaults(&base);
+    epsil_dact_options opt;
+    epsil_dact_options_default(&opt);
+    const double dur = 20.0;
+    int per[EPSIL_AFX_COUNT] = { 0 }, ok[EPSIL_AFX_COUNT] = { 0 }, p10[EPSIL_AFX_COUNT] = { 0 };
+    int p20[EPSIL_AFX_COUNT] = { 0 }, ncut[EPSIL_AFX_COUNT] = { 0 }, per2 = 0;
+    double cut[EPSIL_AFX_COUNT] = { 0 };
+    int n_clean = 0, n_false = 0, n_err = 0;
+    double t_gen = 0, t_diag = 0;
+    fprintf(out, "bench diagnose --level actuator: %d generated cases of %.0f s (bench plant, 1 kHz, "
+                 "sensors of appendix D), one hidden effect or none (every 4th case)\n", ncases, dur);
+    for (int i = 0; i < ncases; i++) {
+        epsil_dact_gen_config cfg;
+        epsil_dact_gen_config_default(&cfg);
+        cfg.seed = 5000u + (unsigned long)i;
+        cfg.duration_s = dur;
+        int slot = i % (EPSIL_AFX_COUNT + 1);
+        cfg.effect[0] = slot == EPSIL_AFX_COUNT ? EPSIL_DACT_GEN_NONE : slot;
+        epsil_dact_gen_run g;
+        epsil_error err = { 0 };
+        double c0 = now_s();
+        if (epsil_dact_gen_make(&base, &cfg, &g, &err) < 0) {
+            fprintf(out, "  case %d: generator: %s\n", i, err.msg);
+            n_err++;
+            continue;
+        }
+        double c1 = now_s();
+        epsil_dact_result r;
+        int rc = epsil_diagnose_actuator(&base, &g.run, &opt, &r, &err);
+        t_gen += c1 - c0;
+        t_diag += now_s() - c1;
+        if (rc < 0) {
+            fprintf(out, "  case %d: diagnose: %s\n", i, err.msg);
+            n_err++;
+            epsil_dact_gen_free(&g);
+            continue;
+        }
+        if (g.neffects == 0) {
+            n_clean++;
+            n_false += r.nfindings > 0;
+        } else {
+            int e = g.effects[0].effect;
+            per[e]++;
+            if (r.nfindings > 0 && r.findings[0].effect == e) {
+                ok[e]++;
+                double pe = epsil_dact_param_error(&g.effects[0], &base, &r.findings[0], 0);
+                p10[e] += pe <= 0.10;
+                p20[e] += pe <= 0.20;
+                if (e == EPSIL_AFX_ACTUATOR_RIPPLE)
+                    per2 += epsil_dact_param_error(&g.effects[0], &base, &r.findings[0], 1) <= 0.02;
+            }
+            if (r.nfindings > 0) {
+                const epsil_dact_finding *f0 = &r.findings[0], *fl = &r.findings[r.nfindings - 1];
+                double b = 0, a = 0;
+                for (int c = 0; c < 2; c++) {
+                    double w = 1.0 / (r.noise[c] * r.noise[c]);
+                    b += w * f0->rmse_heldout_before[c] * f0->rmse_heldout_before[c];
+                    a += w * fl->rmse_heldout_after[c] * fl->rmse_heldout_after[c];
+                }
+                cut[e] += 100.0 * (1.0 - sqrt(a / b));
+                ncut[e]++;
+            }
+        }
+        epsil_dact_result_free(&r);
+        epsil_dact_gen_free(&g);
+    }
+    fprintf(out, "  %-17s %6s %9s %10s %10s %14s\n", "effect", "cases", "top ok", "param10%",
+            "param20%", "held-out cut");
+    int tot = 0, tok = 0, t10 = 0;
+    for (int e = 0; e < EPSIL_AFX_COUNT; e++) {
+        fprintf(out, "  %-17s %6d %8.0f%% %9.0f%% %9.0f%% %13.1f%%\n", epsil_dact_effect_name(e), per[e],
+                per[e] ? 100.0 * ok[e] / per[e] : 0.0, ok[e] ? 100.0 * p10[e] / ok[e] : 0.0,
+                ok[e] ? 100.0 * p20[e] / ok[e] : 0.0, ncut[e] ? cut[e] / ncut[e] : 0.0);
+        tot += per[e];
+        tok += ok[e];
+        t10 += p10[e];
+    }
+    fprintf(out, "correct top effect: %d/%d = %.1f %%; parameter within 10 %% (of correct): %.1f %% "
+                 "(mass, force constant, friction scale: of the deviation from the model; ripple: "
+                 "amplitude)\n",
+            tok, tot, tot ? 100.0 * tok / tot : 0.0, tok ? 100.0 * t10 / tok : 0.0);
+    fprintf(out, "ripple period within 2 %%: %d/%d\n", per2, ok[EPSIL_AFX_ACTUATOR_RIPPLE]);
+    fprintf(out, "false findings on clean runs: %d/%d = %.1f %%\n", n_false, n_clean,
+            n_clean ? 100.0 * n_false / n_clean : 0.0);
+    fprintf(out, "errors: %d; CPU per case: generator %.2f s, diagnose %.2f s\n", n_err,
+            ncases ? t_gen / ncases : 0.0, ncases ? t_diag / ncases : 0.0);
+    /* the thesis case: the whole chain in lockstep (epsil sim), sine sweep, real actuators
+     * heavier or lighter than the model; the default truth otherwise (k_act 3 % low), friction
+     * as the model, then with the default truth friction (+15 %: actuator_friction) */
+    static const struct { double mass_scale, fric_scale; } th[] = { { 1.4, 1.0 }, { 0.8, 1.0 }, { 1.4, -1.0 } };
+    for (size_t k = 0; k < sizeof th / sizeof th[0]; k++) {
+        epsil_params p;
+        epsil_params_defaults(&p);
+        p.truth.act_mass_scale = th[k].mass_scale;
+        if (th[k].fric_scale > 0)
+            p.truth.act_friction_scale = th[k].fric_scale;
+        epsil_run_table *t = epsil_run_table_new();
+        epsil_lockstep_result lr;
+        epsil_error err = { 0 };
+        epsil_dact_run run;
+        epsil_dact_result r;
+        if (!t || epsil_lockstep_run(&p, "sine_sweep", 0.0, t, &lr, NULL, NULL, &err) < 0 ||
+            epsil_dact_run_from_table(t, &run, &err) < 0 ||
+            epsil_diagnose_actuator(&p, &run, &opt, &r, &err) < 0) {
+            fprintf(out, "thesis case %zu: %s\n", k, err.msg);
+            n_err++;
+            epsil_run_table_free(t);
+            continue;
+        }
+        fprintf(out, "thesis case (lockstep sine_sweep, act_mass_scale %.2f, act_friction_scale %.2f): "
+                     "truth delta_mass %.3g kg, k_act %.5g N/A ->", p.truth.act_mass_scale,
+                p.truth.act_friction_scale, (p.truth.act_mass_scale - 1.0) * p.actuator.mass_kg,
+                p.truth.k_act_scale * p.actuator.k_act_N_per_A);
+        for (int i = 0; i < r.nfindings; i++)
+            fprintf(out, " %s %.5g (%.0f %%)", epsil_dact_effect_name(r.findings[i].effect), r.findings[i].params[0],
+                    r.findings[i].gain_pct);
+        fprintf(out, "%s; unexplained: %s\n", r.nfindings ? "" : " none", r.after.hint);
+        epsil_dact_result_free(&r);
+        epsil_run_table_free(t);
+    }
     return n_err ? 1 : 0;
 }

@@ -3,7 +3,6 @@
 #include <string.h>
 
 #include "tools/bench.h"
-#include "tools/diagnose_actuator.h"
 #include "tools/epsil.h"
 
 static void usage(FILE *f)

@@ -2,9 +2,9 @@
 tool_srcs = files(
   'epsil.c', 'cmd_sim.c', 'cmd_analyze.c', 'cmd_bench.c', 'cmd_up.c', 'cmd_monitor.c',
   'cmd_replay.c', 'cmd_export.c', 'cmd_diagnose.c', 'cmd_ident.c', 'cmd_metrics.c', 'cmd_params.c',
-  'cmd_faults.c', 'stack.c', 'bare_chain.c', 'diagnose.c', 'ident.c', 'metrics.c',
+  'cmd_faults.c', 'stack.c', 'bare_chain.c', 'ident.c', 'metrics.c',
   'recording.c', 'netns.c', 'simargs.c', 'bench_chain.c', 'bench_sim.c', 'bench_latency.c',
-  'bench_diagnose.c', 'generator.c', 'diagnose_actuator.c', 'delayq.c')
+  'bench_diagnose.c', 'delayq.c')
 tool_step_deps = []
 foreach svc, d : step_libs
   tool_step_deps += d

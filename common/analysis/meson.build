@@ -2,7 +2,7 @@
 # run generator. Pure computation on run tables; the commands in tools/ call it.
 analysis_srcs = ['analyze.c']
 # diagnose: one engine, the steering and actuator levels as tables
-analysis_srcs += []
+analysis_srcs += ['diagnose_steering.c', 'diagnose_actuator.c', 'generator.c', 'generator_actuator.c']
 # identification estimators and procedures, on-centre metrics
 analysis_srcs += []
 analysis_lib = static_library('epsil_analysis', analysis_srcs, include_directories : top_inc,

@@ -20,8 +20,8 @@
 #include <cmocka.h>
 
 #include "core/params.h"
-#include "tools/diagnose.h"
-#include "tools/generator.h"
+#include "analysis/diagnose.h"
+#include "analysis/generator.h"
 
 static int make_n(int e0, int e1, unsigned long seed, int manoeuvre, double dur, int noise,
                   epsil_gen_run *g);

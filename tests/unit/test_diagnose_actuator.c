@@ -24,7 +24,7 @@
 
 #include "core/params.h"
 #include "io/runfile.h"
-#include "tools/diagnose_actuator.h"
+#include "analysis/diagnose_actuator.h"
 #include "tools/epsil.h"
 #include "sim/lockstep.h"
 

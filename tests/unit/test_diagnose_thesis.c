@@ -29,7 +29,7 @@
 
 #include "core/params.h"
 #include "io/runfile.h"
-#include "tools/diagnose.h"
+#include "analysis/diagnose.h"
 #include "sim/lockstep.h"
 
 /* the real bench: the model file, its EPS as nominal, with one steering parameter changed */

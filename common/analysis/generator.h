@@ -2,14 +2,14 @@
  * effects of the catalogue, with a seeded manoeuvre, a simple vehicle law for the tie-rod
  * forces (F = K x + c v) and the sensors of thesis appendix D ([sensors]: noise, resolution).
  * Pure: no file I/O except epsil_gen_write_csv. */
-#ifndef EPSIL_TOOLS_GENERATOR_H
-#define EPSIL_TOOLS_GENERATOR_H
+#ifndef EPSIL_ANALYSIS_GENERATOR_H
+#define EPSIL_ANALYSIS_GENERATOR_H
 
 #include <stddef.h>
 
 #include "core/error.h"
 #include "core/params.h"
-#include "tools/diagnose.h"
+#include "analysis/diagnose.h"
 
 enum { EPSIL_GEN_WEAVE = 0, EPSIL_GEN_MULTISINE = 1, EPSIL_GEN_RAMPS = 2, EPSIL_GEN_NMAN = 3 };
 extern const char *const epsil_gen_manoeuvre_names[EPSIL_GEN_NMAN];

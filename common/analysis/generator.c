@@ -1,5 +1,5 @@
 /* Test-case generator for diagnose. See generator.h. */
-#include "tools/generator.h"
+#include "analysis/generator.h"
 
 #include <math.h>
 #include <stdint.h>

@@ -3,8 +3,8 @@
  * analyse the residual's structure, rank the catalogue's effects, fit the plausible ones on the
  * first part of the run, keep those whose gain on the held-out rest is significant (greedy, up
  * to three), and say what stays unexplained. Pure library: run in, findings out, no file I/O. */
-#ifndef EPSIL_TOOLS_DIAGNOSE_H
-#define EPSIL_TOOLS_DIAGNOSE_H
+#ifndef EPSIL_ANALYSIS_DIAGNOSE_H
+#define EPSIL_ANALYSIS_DIAGNOSE_H
 
 #include <stddef.h>
 #include <stdio.h>

@@ -17,7 +17,7 @@
  *     a third); each refitted earlier parameter counts as an extra parameter.
  * Cost: J = sum over channels of mean(r^2) / sigma^2, sigma the channel's noise floor from
  * [sensors]; a pure-noise residual gives J ~ 2. */
-#include "tools/diagnose.h"
+#include "analysis/diagnose.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -111,6 +111,44 @@ static void where(const epsil_diag_run *r, size_t i, char *buf, size_t len)
         snprintf(buf, len, "line %zu", r->row_line[i]);
     else
         snprintf(buf, len, "sample %zu", i);
+}
+
+/* a required column that is absent: name it, and a same-stem column with another unit if any */
+static int missing_column(const epsil_run_table *t, const char *name, epsil_error *err)
+{
+    const char *us = strrchr(name, '_');
+    size_t stem = us ? (size_t)(us - name) : strlen(name);
+    for (size_t c = 0; c < t->ncols; c++)
+        if (strncmp(t->names[c], name, stem) == 0 && t->names[c][stem] == '_')
+            return epsil_fail(err, -EINVAL,
+                              "%s: column '%s' has the wrong unit or name: expected '%s' (SI)",
+                              t->source ? t->source : "run", t->names[c], name);
+    return epsil_fail(err, -EINVAL, "%s: missing column '%s'", t->source ? t->source : "run", name);
+}
+
+int epsil_diag_run_from_table(const epsil_run_table *t, epsil_diag_run *r, epsil_error *err)
+{
+    static const char *const req[] = { "t_s", "sw_angle_rad", "sw_torque_Nm", "rack_pos_m",
+        "tierod_force_left_N", "tierod_force_right_N", "vehicle_speed_mps" };
+    for (size_t k = 0; k < sizeof req / sizeof req[0]; k++)
+        if (epsil_run_table_find(t, req[k]) < 0)
+            return missing_column(t, req[k], err);
+    int rc = epsil_run_check(t, err);
+    if (rc < 0)
+        return rc;
+    memset(r, 0, sizeof *r);
+    r->n = t->nrows;
+    r->t_s = epsil_run_table_column(t, "t_s");
+    r->sw_angle_rad = epsil_run_table_column(t, "sw_angle_rad");
+    r->sw_torque_Nm = epsil_run_table_column(t, "sw_torque_Nm");
+    r->rack_pos_m = epsil_run_table_column(t, "rack_pos_m");
+    r->tierod_force_left_N = epsil_run_table_column(t, "tierod_force_left_N");
+    r->tierod_force_right_N = epsil_run_table_column(t, "tierod_force_right_N");
+    r->vehicle_speed_mps = epsil_run_table_column(t, "vehicle_speed_mps");
+    r->tierod_perp_left_N = epsil_run_table_column(t, "tierod_perp_left_N");
+    r->tierod_perp_right_N = epsil_run_table_column(t, "tierod_perp_right_N");
+    r->row_line = t->row_line;
+    return 0;
 }
 
 int epsil_diag_run_check(const epsil_diag_run *run, double min_duration_s, epsil_error *err)

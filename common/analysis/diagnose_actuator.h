@@ -31,8 +31,8 @@
  * a linear least squares on the friction force's derivative in c, the others staying linear.
  * actuator_friction is an extension of DESIGN.md's three actuator effects (thesis ch. 4: the
  * eq. 15 friction is the dominant feed-forward term). */
-#ifndef EPSIL_TOOLS_DIAGNOSE_ACTUATOR_H
-#define EPSIL_TOOLS_DIAGNOSE_ACTUATOR_H
+#ifndef EPSIL_ANALYSIS_DIAGNOSE_ACTUATOR_H
+#define EPSIL_ANALYSIS_DIAGNOSE_ACTUATOR_H
 
 #include <stddef.h>
 #include <stdio.h>
@@ -193,8 +193,5 @@ void epsil_dact_gen_free(epsil_dact_gen_run *g);
  * amplitude/period relative to the value. */
 double epsil_dact_param_error(const epsil_dact_gen_effect *truth, const epsil_params *base,
                               const epsil_dact_finding *f, int j);
-
-/* epsil bench diagnose, actuator part: accuracy over ncases (>= 60) generated cases. */
-int epsil_bench_diagnose_actuator(int ncases, FILE *out);
 
 #endif
