@@ -1,8 +1,14 @@
-/* epsil diagnose, steering level (DESIGN.md "Measured runs, simulation error and diagnose"):
- * simulate the steering model driven by a run's inputs (th1, tie-rod forces, speed -> T_sw, x),
- * analyse the residual's structure, rank the catalogue's effects, fit the plausible ones on the
- * first part of the run, keep those whose gain on the held-out rest is significant (greedy, up
- * to three), and say what stays unexplained. Pure library: run in, findings out, no file I/O. */
+/* epsil diagnose (DESIGN.md "Measured runs, simulation error and diagnose"): what a model gets
+ * wrong on a measured run, the cause from a catalogue of effects, and the gain. One engine, two
+ * levels:
+ *  - steering: the steering model driven by the run's inputs (th1, tie-rod forces, speed) predicts
+ *    T_sw and x (diagnose_steering.c);
+ *  - actuator: the actuator model driven by the recorded drive currents and rod positions
+ *    predicts what each load cell measures (diagnose_actuator.c).
+ * At each level the residual's structure ranks the catalogue, the plausible effects are fitted
+ * on the first part of the run and kept, greedily and up to three, when they cut the
+ * noise-weighted error on the held-out rest significantly; what stays unexplained is described.
+ * Pure library: run in, findings out; the writers at the end put a result into files. */
 #ifndef EPSIL_ANALYSIS_DIAGNOSE_H
 #define EPSIL_ANALYSIS_DIAGNOSE_H
 
@@ -12,6 +18,99 @@
 #include "core/error.h"
 #include "core/params.h"
 #include "io/runfile.h"
+
+/* ---- what both levels give ---------------------------------------------------------------- */
+
+enum { EPSIL_DIAG_STEERING = 0, EPSIL_DIAG_ACTUATOR = 1 }; /* levels */
+
+#define EPSIL_DIAG_NCH 2          /* channels compared, at either level */
+#define EPSIL_DIAG_NVAR 6         /* variables the residual is correlated with */
+#define EPSIL_DIAG_NPLOT 4        /* of them, plotted against the residual */
+#define EPSIL_DIAG_MAX_EFFECTS 15 /* the larger catalogue */
+#define EPSIL_DIAG_MAX_FINDINGS 3
+#define EPSIL_DIAG_MAX_PARAMS 3
+
+typedef struct epsil_diag_finding {
+    int effect;                          /* index in the level's catalogue */
+    int nparams;
+    const char *param_names[EPSIL_DIAG_MAX_PARAMS];
+    double params[EPSIL_DIAG_MAX_PARAMS];
+    char channel[32];                    /* an effect on one channel (delay): which, else "" */
+    double rmse_heldout_before[EPSIL_DIAG_NCH];
+    double rmse_heldout_after[EPSIL_DIAG_NCH];
+    double gain_pct;                     /* cut of the noise-weighted held-out rmse */
+} epsil_diag_finding;
+
+/* One ranking entry: the share of the fit-part cost the effect is predicted to explain. */
+typedef struct epsil_diag_rank {
+    int effect;
+    double explained;
+} epsil_diag_rank;
+
+typedef struct epsil_diag_structure {
+    double rmse[EPSIL_DIAG_NCH];
+    double noise[EPSIL_DIAG_NCH];          /* noise floor of each channel ([sensors]) */
+    double corr[EPSIL_DIAG_NCH][EPSIL_DIAG_NVAR];
+    int top_var[EPSIL_DIAG_NCH];
+    double dominant_freq_hz[EPSIL_DIAG_NCH];
+    double lag_s[EPSIL_DIAG_NCH];          /* lag of the measured channel behind the model */
+    double periodic_period_m;              /* actuator: best rod-position period of the residual */
+    double periodic_amplitude_N;
+    char hint[160];                        /* actuator: what the structure suggests, in words */
+} epsil_diag_structure;
+
+typedef struct epsil_diag_result {
+    int level;                             /* EPSIL_DIAG_STEERING or EPSIL_DIAG_ACTUATOR */
+    double baseline_rmse[EPSIL_DIAG_NCH];  /* whole run (actuator: in band), model as given */
+    double baseline_rmse_raw[EPSIL_DIAG_NCH]; /* actuator: unfiltered load cell vs the model */
+    double noise[EPSIL_DIAG_NCH];
+    int nfindings;
+    epsil_diag_finding findings[EPSIL_DIAG_MAX_FINDINGS];
+    epsil_diag_rank rank[EPSIL_DIAG_MAX_EFFECTS]; /* first round's ranking, best first */
+    int nrank;
+    epsil_diag_structure before, after;    /* residual structure, whole run */
+    epsil_params extended;                 /* model + findings: complete parameter set */
+    size_t n_fit;                          /* samples of the fit part */
+    int nsims;                             /* steering: simulations run (cost) */
+    double angle_cutoff_hz, force_cutoff_hz; /* steering: input low-passes used */
+    double band_hz;                        /* actuator: residual band */
+    double controller_mass_eq_kg, model_mass_kg, found_mass_kg; /* actuator: inertia
+                                            * compensation check (found: NaN without a mass) */
+    /* keep_series (owned, n each): time, residual before/after per channel, and per channel
+     * the variables the level plots the residual against (NULL where it plots none) */
+    size_t n;
+    double *t_s, *res_before[EPSIL_DIAG_NCH], *res_after[EPSIL_DIAG_NCH];
+    double *plot_var[EPSIL_DIAG_NCH][EPSIL_DIAG_NPLOT];
+} epsil_diag_result;
+
+void epsil_diag_result_free(epsil_diag_result *res);
+/* JSON per DESIGN.md ({"level": ..., "baseline", "findings", "unexplained", "ranking"}; cJSON
+ * text, the caller frees it with free()). */
+char *epsil_diag_result_json(const epsil_diag_result *res);
+/* Human summary. */
+void epsil_diag_result_print(const epsil_diag_result *res, FILE *f);
+/* Share of the noise-weighted held-out rmse all findings cut (0 without findings). */
+double epsil_diag_result_cut_pct(const epsil_diag_result *res);
+
+/* The result's files: the JSON, the extended model (complete parameter file), PNG plots
+ * (residual before/after per channel, residual vs the level's variables, spectrum) in dir, a
+ * markdown report linking them (plots: their directory or NULL). 0 or negative errno. */
+int epsil_diag_write_json(const epsil_diag_result *res, const char *path, epsil_error *err);
+int epsil_diag_write_extended(const epsil_diag_result *res, const char *path, epsil_error *err);
+int epsil_diag_write_plots(const epsil_diag_result *res, const char *dir, epsil_error *err);
+int epsil_diag_write_report(const epsil_diag_result *res, const char *run, const char *model,
+                            const char *plots, const char *path, epsil_error *err);
+/* The extended model's default path next to the JSON: NAME.json -> NAME.params.ini. */
+void epsil_diag_default_params_path(const char *json_path, char *buf, size_t len);
+
+/* Pearson correlation of a and b on [i0, i1) (0 when either is constant). */
+double epsil_diag_corr(const double *a, const double *b, size_t i0, size_t i1);
+/* Magnitude of the DFT of x (n samples, step dt, mean removed, Hann window: the amplitude of a
+ * sine) at nf frequencies from 0 to the Nyquist limit into freq_hz/mag. */
+void epsil_diag_spectrum(const double *x, size_t n, double dt_s, size_t nf, double *freq_hz,
+                         double *mag);
+
+/* ---- steering level ------------------------------------------------------------------------ */
 
 /* Effect catalogue, steering level (the order is the catalogue's). */
 typedef enum epsil_diag_effect {
@@ -33,12 +132,16 @@ typedef enum epsil_diag_effect {
     EPSIL_FX_COUNT
 } epsil_diag_effect;
 
-const char *epsil_diag_effect_name(int effect);
+const char *epsil_diag_effect_name(int effect);    /* "none" if unknown */
 int epsil_diag_effect_from_name(const char *name); /* -1 if unknown */
 
 /* Output channels compared at the steering level. */
-enum { EPSIL_DIAG_CH_TORQUE = 0, EPSIL_DIAG_CH_RACK = 1, EPSIL_DIAG_NCH = 2 };
+enum { EPSIL_DIAG_CH_TORQUE = 0, EPSIL_DIAG_CH_RACK = 1 };
 extern const char *const epsil_diag_channel_names[EPSIL_DIAG_NCH]; /* sw_torque_Nm, rack_pos_m */
+
+enum { EPSIL_DIAG_VAR_POS, EPSIL_DIAG_VAR_SPEED, EPSIL_DIAG_VAR_ACC, EPSIL_DIAG_VAR_FORCE,
+       EPSIL_DIAG_VAR_DIRECTION, EPSIL_DIAG_VAR_TORQUE_RATE };
+extern const char *const epsil_diag_var_names[EPSIL_DIAG_NVAR];
 
 /* A run as column arrays (n samples, uniform step). Perp columns may be NULL (F_perp = 0). */
 typedef struct epsil_diag_run {
@@ -58,24 +161,10 @@ int epsil_diag_run_from_table(const epsil_run_table *t, epsil_diag_run *r, epsil
  * (within 1 %), at least min_duration_s long. Returns 0 or negative errno. */
 int epsil_diag_run_check(const epsil_diag_run *run, double min_duration_s, epsil_error *err);
 
-#define EPSIL_DIAG_MAX_FINDINGS 3
-#define EPSIL_DIAG_MAX_PARAMS 3
-
-typedef struct epsil_diag_finding {
-    int effect;                          /* epsil_diag_effect */
-    int nparams;
-    const char *param_names[EPSIL_DIAG_MAX_PARAMS];
-    double params[EPSIL_DIAG_MAX_PARAMS];
-    char channel[32];                    /* delay only: the lagging channel */
-    double rmse_heldout_before[EPSIL_DIAG_NCH];
-    double rmse_heldout_after[EPSIL_DIAG_NCH];
-    double gain_pct;                     /* cut of the noise-weighted held-out RMSE */
-} epsil_diag_finding;
-
 typedef struct epsil_diag_options {
     double fit_fraction;     /* first part used for fitting (0.6) */
     double min_gain_pct;     /* held-out cut needed to accept a finding (10) */
-    double min_excess;       /* weighted held-out RMSE before must exceed the noise floor by this factor (1.15) */
+    double min_excess;       /* weighted held-out RMSE before must exceed the noise floor by this (1.15) */
     int max_findings;        /* <= EPSIL_DIAG_MAX_FINDINGS (3) */
     int max_candidates;      /* candidates fitted per round (6) */
     int nsub;                /* friction sub-steps of the final simulations (10 per 1 ms) */
@@ -89,63 +178,73 @@ typedef struct epsil_diag_options {
 
 void epsil_diag_options_default(epsil_diag_options *o);
 
-/* One ranking entry: the effect's Gauss-Newton predicted share of the fit-part residual. */
-typedef struct epsil_diag_rank {
-    int effect;
-    double explained;        /* predicted drop of the weighted cost, fraction of the cost */
-} epsil_diag_rank;
-
-/* Correlation of the residual with the run's variables. */
-enum { EPSIL_DIAG_VAR_POS, EPSIL_DIAG_VAR_SPEED, EPSIL_DIAG_VAR_ACC, EPSIL_DIAG_VAR_FORCE,
-       EPSIL_DIAG_VAR_DIRECTION, EPSIL_DIAG_VAR_TORQUE_RATE, EPSIL_DIAG_NVAR };
-extern const char *const epsil_diag_var_names[EPSIL_DIAG_NVAR];
-
-typedef struct epsil_diag_structure {
-    double rmse[EPSIL_DIAG_NCH];
-    double noise[EPSIL_DIAG_NCH];          /* noise floor of each channel ([sensors]) */
-    double corr[EPSIL_DIAG_NCH][EPSIL_DIAG_NVAR];
-    double dominant_freq_hz[EPSIL_DIAG_NCH];
-    double lag_s[EPSIL_DIAG_NCH];          /* lag of measured behind simulated (cross-correlation) */
-    int top_var[EPSIL_DIAG_NCH];
-} epsil_diag_structure;
-
-typedef struct epsil_diag_result {
-    double baseline_rmse[EPSIL_DIAG_NCH];  /* whole run, model as given */
-    double noise[EPSIL_DIAG_NCH];
-    int nfindings;
-    epsil_diag_finding findings[EPSIL_DIAG_MAX_FINDINGS];
-    epsil_diag_structure before, after;    /* residual structure, whole run */
-    epsil_diag_rank rank[EPSIL_FX_COUNT];  /* first round's ranking, best first */
-    int nrank;
-    epsil_params extended;                 /* model + findings: complete parameter set */
-    int nsims;                             /* simulations run (cost) */
-    size_t n_fit;                          /* samples of the fit part */
-    double angle_cutoff_hz, force_cutoff_hz; /* input low-passes used */
-    /* keep_series: residual before/after per channel and the variables (n each, owned) */
-    size_t n;
-    double *res_before[EPSIL_DIAG_NCH], *res_after[EPSIL_DIAG_NCH];
-    double *t_s, *x_m, *v_mps, *a_mps2, *F_rack_N;
-} epsil_diag_result;
-
 /* Diagnose `run` against `model` at the steering level. Fills res (free with
  * epsil_diag_result_free). Returns 0, or negative errno with err naming the column/key. */
 int epsil_diagnose_steering(const epsil_params *model, const epsil_diag_run *run,
                             const epsil_diag_options *opt, epsil_diag_result *res,
                             epsil_error *err);
-void epsil_diag_result_free(epsil_diag_result *res);
 
-/* JSON per DESIGN.md (cJSON text, caller frees with free()). */
-char *epsil_diag_result_json(const epsil_diag_result *res);
-/* Human summary. */
-void epsil_diag_result_print(const epsil_diag_result *res, FILE *f);
+/* ---- actuator level ------------------------------------------------------------------------ */
 
-/* Pearson correlation of a and b on [i0, i1) (0 when either is constant), shared by both
- * levels. */
-double epsil_diag_corr(const double *a, const double *b, size_t i0, size_t i1);
+/* Effect catalogue, actuator level (actuator_friction: an extension of DESIGN.md's three
+ * actuator effects, thesis ch. 4: the eq. 15 friction is the dominant feed-forward term). */
+enum { EPSIL_AFX_ACTUATOR_MASS = 0, EPSIL_AFX_FORCE_CONSTANT, EPSIL_AFX_ACTUATOR_RIPPLE,
+       EPSIL_AFX_ACTUATOR_FRICTION, EPSIL_AFX_COUNT };
+const char *epsil_dact_effect_name(int effect);     /* "none" if unknown */
+int epsil_dact_effect_from_name(const char *name);  /* -1 if unknown */
 
-/* Spectrum helper used for the report: magnitude of the DFT of x (n samples, step dt) at
- * nf frequencies from 0 to the Nyquist limit, mean removed. freq/mag hold nf values. */
-void epsil_diag_spectrum(const double *x, size_t n, double dt_s, size_t nf, double *freq_hz,
-                         double *mag);
+/* Channels: the two load cells. */
+enum { EPSIL_DACT_LEFT = 0, EPSIL_DACT_RIGHT = 1, EPSIL_DACT_NCH = EPSIL_DIAG_NCH };
+extern const char *const epsil_dact_channel_names[EPSIL_DIAG_NCH]; /* tierod_force_{left,right}_N */
+
+enum { EPSIL_DACT_VAR_POS, EPSIL_DACT_VAR_SPEED, EPSIL_DACT_VAR_ACC, EPSIL_DACT_VAR_CURRENT,
+       EPSIL_DACT_VAR_DIRECTION, EPSIL_DACT_VAR_PERIODIC }; /* periodic: |corr| with the best
+                                                             * sin/cos of the rod position */
+extern const char *const epsil_dact_var_names[EPSIL_DIAG_NVAR];
+
+/* Columns the actuator level needs (NULL-terminated). */
+extern const char *const epsil_dact_required_columns[];
+
+typedef struct epsil_dact_run {
+    size_t n;
+    const double *t_s;
+    const double *current_A[EPSIL_DIAG_NCH];      /* current_left_A, current_right_A */
+    const double *act_pos_m[EPSIL_DIAG_NCH];      /* act_pos_left_m, act_pos_right_m */
+    const double *tierod_force_N[EPSIL_DIAG_NCH]; /* tierod_force_left_N, tierod_force_right_N */
+    const size_t *row_line; /* file line of each sample for messages (NULL: row numbers) */
+    const char *source;     /* file name for messages (NULL: "run") */
+} epsil_dact_run;
+
+/* Views of a run table's actuator columns. A missing column is named (with a same-stem column
+ * of another unit when there is one); a non-finite value names its column and line. */
+int epsil_dact_run_from_table(const epsil_run_table *t, epsil_dact_run *run, epsil_error *err);
+/* Finite values, strictly increasing uniform time (1 %), duration, plausible units for the
+ * model (|i| within 1.5 x i_max + margin, |s| within 1.5 x stroke). */
+int epsil_dact_run_check(const epsil_dact_run *run, const epsil_params *model,
+                         double min_duration_s, epsil_error *err);
+
+#define EPSIL_DACT_MAX_FINDINGS EPSIL_DIAG_MAX_FINDINGS
+#define EPSIL_DACT_MAX_PARAMS 2
+
+typedef struct epsil_dact_options {
+    double fit_fraction;   /* 0.6 */
+    double min_gain_pct;   /* 10 */
+    double min_excess;     /* held-out weighted rmse must exceed the noise floor by this (1.15) */
+    int max_findings;      /* <= 3 */
+    double band_hz;        /* residual band and derivative filter (40 Hz) */
+    double min_duration_s; /* 5 */
+    double period_min_m, period_max_m; /* ripple period search (1 mm .. 50 mm) */
+    int keep_series;
+    int verbose;
+} epsil_dact_options;
+void epsil_dact_options_default(epsil_dact_options *o);
+
+/* Diagnose `run` against `model` ([actuator], [effects] actuator_ripple_*, [rig], [sensors];
+ * [truth] is not read: the model is what the run is compared against). Fills res (free with
+ * epsil_diag_result_free); the findings' parameters are the final joint fit of all of them.
+ * Returns 0 or negative errno, err naming the column/line/key. */
+int epsil_diagnose_actuator(const epsil_params *model, const epsil_dact_run *run,
+                            const epsil_dact_options *opt, epsil_diag_result *res,
+                            epsil_error *err);
 
 #endif

@@ -6,6 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "analysis/generator_draw.h"
 #include "io/runfile.h"
 #include "model/steering.h"
 
@@ -13,41 +14,15 @@ const char *const epsil_gen_manoeuvre_names[EPSIL_GEN_NMAN] = { "weave", "multis
 
 void epsil_gen_config_default(epsil_gen_config *c)
 {
-    memset(c, 0, sizeof *c);
-    c->seed = 1;
-    c->duration_s = 30.0;
-    c->dt_s = 0.001;
-    c->nsub = 10;
-    c->effect[0] = EPSIL_GEN_RANDOM;
-    c->effect[1] = EPSIL_GEN_NONE;
-    c->manoeuvre = EPSIL_GEN_RANDOM;
-    c->perp = 1;
-    c->noise = 1;
+    *c = (epsil_gen_config){ .seed = 1, .duration_s = 30.0, .dt_s = 0.001, .nsub = 10,
+                             .effect = { EPSIL_GEN_RANDOM, EPSIL_GEN_NONE },
+                             .manoeuvre = EPSIL_GEN_RANDOM, .perp = 1, .noise = 1 };
 }
 
-/* splitmix64 */
-static uint64_t next_u64(unsigned long *s)
-{
-    uint64_t z = (uint64_t)(*s += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
-}
-
-static double unif(unsigned long *s, double a, double b)
-{
-    return a + (b - a) * ((double)(next_u64(s) >> 11) * 0x1.0p-53);
-}
-
-static double gauss(unsigned long *s)
-{
-    double u1 = unif(s, 1e-300, 1.0), u2 = unif(s, 0.0, 1.0);
-    return sqrt(-2.0 * log(u1)) * cos(2.0 * M_PI * u2);
-}
-
-static double sign_draw(unsigned long *s) { return unif(s, 0, 1) < 0.5 ? -1.0 : 1.0; }
-
-static double quant(double v, double res) { return res > 0 ? res * round(v / res) : v; }
+/* draws at k 2^-53 (generator_draw.h) */
+static double unif(uint64_t *s, double a, double b) { return epsil_gen_uniform(s, 0.0, a, b); }
+static double gauss(uint64_t *s) { return epsil_gen_gauss(s, 0.0, 1e-300); }
+static double sign_draw(uint64_t *s) { return unif(s, 0, 1) < 0.5 ? -1.0 : 1.0; }
 
 /* two effects that set the same model keys cannot both be hidden in one run */
 static int same_keys(int a, int b)
@@ -64,7 +39,7 @@ static int same_keys(int a, int b)
     return (fa && fb) || (ia && ib);
 }
 
-void epsil_gen_draw_effect(int e, unsigned long *rng, const epsil_params *b, epsil_params *p,
+void epsil_gen_draw_effect(int e, uint64_t *rng, const epsil_params *b, epsil_params *p,
                            epsil_gen_effect *fx)
 {
     memset(fx, 0, sizeof *fx);
@@ -205,7 +180,7 @@ void epsil_gen_free(epsil_gen_run *g)
 }
 
 /* steering-wheel angle profile (exact), fade-in over the first second */
-static void profile(epsil_gen_run *g, unsigned long *rng, double *th, size_t n, double dt)
+static void profile(epsil_gen_run *g, uint64_t *rng, double *th, size_t n, double dt)
 {
     double Tw = 1.0;
     if (g->manoeuvre == EPSIL_GEN_WEAVE) {
@@ -256,6 +231,112 @@ static void profile(epsil_gen_run *g, unsigned long *rng, double *th, size_t n, 
     }
 }
 
+/* The truth model driven by the wheel angle th and the vehicle law into the run's columns. */
+static int simulate_truth(epsil_gen_run *g, const epsil_gen_config *cfg, const double *th,
+                          double dt, epsil_error *err)
+{
+    const size_t n = g->n;
+    double *t = g->col[0], *ang = g->col[1], *trq = g->col[2], *rack = g->col[3];
+    double *Fl = g->col[4], *Fr = g->col[5], *spd = g->col[6], *Pl = g->col[7], *Pr = g->col[8];
+    epsil_steering_model m;
+    epsil_steering_model_from_params(&m, &g->truth);
+    epsil_steering_state s;
+    epsil_steering_state_init(&s);
+    epsil_steering_input in = { 0 };
+    epsil_steering_output out;
+    in.speed_mps = g->speed_mps;
+    /* perpendicular loads: mostly the tie-rod angle times the axial load, a small preload */
+    double Fperp_k = 0.5, Fperp_0 = 50.0;
+    for (size_t i = 0; i < n; i++) {
+        t[i] = (double)i * dt;
+        /* vehicle law on the rack position the steering wheel asks for (open loop: the run's
+         * forces are then exactly what diagnose feeds its model, no hidden force feedback) */
+        double rp = g->truth.steering.rp_m_per_rad;
+        double w_ref = i + 1 < n && i > 0 ? (th[i + 1] - th[i - 1]) / (2.0 * dt) : 0.0;
+        double F = g->K_N_per_m * rp * th[i] + g->c_Ns_per_m * rp * w_ref;
+        double Fp = cfg->perp ? 2.0 * Fperp_0 + Fperp_k * fabs(F) : 0.0;
+        in.th1_rad = th[i];
+        in.w1_rad_per_s = i == 0 ? (th[1] - th[0]) / dt
+                          : i + 1 < n ? (th[i + 1] - th[i - 1]) / (2.0 * dt) : (th[i] - th[i - 1]) / dt;
+        in.a1_rad_per_s2 = i > 0 && i + 1 < n ? (th[i + 1] - 2.0 * th[i] + th[i - 1]) / (dt * dt) : 0.0;
+        in.F_rack_N = F;
+        in.F_perp_N = Fp;
+        if (i == 0) {
+            s.th1_rad = th[0];
+            s.w1_rad_per_s = in.w1_rad_per_s;
+            epsil_steering_deriv(&m, EPSIL_DRIVE_ANGLE, &s, &in, NULL, &out);
+        }
+        /* the sample at t_i: state and output at t_i; forces as applied over [t_i, t_i+1) */
+        ang[i] = th[i];
+        trq[i] = out.T_sw_Nm;
+        rack[i] = out.x_m;
+        Fl[i] = 0.5 * F;
+        Fr[i] = 0.5 * F;
+        Pl[i] = 0.5 * Fp;
+        Pr[i] = 0.5 * Fp;
+        spd[i] = g->speed_mps;
+        if (i + 1 < n)
+            epsil_steering_step(&m, EPSIL_DRIVE_ANGLE, &s, &in, dt, cfg->nsub > 0 ? cfg->nsub : 10, &out);
+        if (!isfinite(out.T_sw_Nm) || !isfinite(out.x_m))
+            return epsil_fail(err, -ERANGE, "generator: truth simulation diverges at t = %.4g s", t[i]);
+    }
+    return 0;
+}
+
+/* What the sensors record: a channel lagging the others (the delay effect), noise and
+ * resolution; the run's views. */
+static void record(epsil_gen_run *g, const epsil_gen_config *cfg, const epsil_sensors_params *se,
+                   uint64_t *rng, double dt)
+{
+    const size_t n = g->n;
+    double *ang = g->col[1], *trq = g->col[2], *rack = g->col[3];
+    double *Fl = g->col[4], *Fr = g->col[5], *spd = g->col[6], *Pl = g->col[7], *Pr = g->col[8];
+    /* a recorded channel lagging the others */
+    if (g->truth.effects.delay_s > 0.0) {
+        double *y = strcmp(g->truth.effects.delay_channel, "sw_torque_Nm") == 0 ? trq
+                    : strcmp(g->truth.effects.delay_channel, "rack_pos_m") == 0 ? rack : NULL;
+        if (y) {
+            double d = g->truth.effects.delay_s / dt;
+            for (size_t i = n; i-- > 0;) {
+                double u = (double)i - d;
+                if (u <= 0) {
+                    y[i] = y[0];
+                    continue;
+                }
+                size_t k = (size_t)u;
+                double f = u - (double)k;
+                y[i] = y[k] * (1.0 - f) + y[k + 1 < n ? k + 1 : k] * f;
+            }
+        }
+    }
+    if (cfg->noise) {
+        for (size_t i = 0; i < n; i++) {
+            ang[i] = epsil_gen_quantize(ang[i] + se->sw_angle_noise_rad * gauss(rng), se->sw_angle_res_rad);
+            trq[i] += se->sw_torque_noise_Nm * gauss(rng);
+            rack[i] = epsil_gen_quantize(rack[i] + se->laser_noise_m * gauss(rng), se->laser_res_m);
+            Fl[i] += se->loadcell_noise_N * gauss(rng);
+            Fr[i] += se->loadcell_noise_N * gauss(rng);
+            Pl[i] = fmax(0.0, Pl[i] + se->loadcell_noise_N * gauss(rng));
+            Pr[i] = fmax(0.0, Pr[i] + se->loadcell_noise_N * gauss(rng));
+            spd[i] += 0.02 * gauss(rng);
+        }
+    }
+    epsil_diag_run *r = &g->run;
+    memset(r, 0, sizeof *r);
+    r->n = n;
+    r->t_s = g->col[0];
+    r->sw_angle_rad = ang;
+    r->sw_torque_Nm = trq;
+    r->rack_pos_m = rack;
+    r->tierod_force_left_N = Fl;
+    r->tierod_force_right_N = Fr;
+    r->vehicle_speed_mps = spd;
+    if (cfg->perp) {
+        r->tierod_perp_left_N = Pl;
+        r->tierod_perp_right_N = Pr;
+    }
+}
+
 int epsil_gen_make(const epsil_params *base, const epsil_gen_config *cfg_in, epsil_gen_run *g,
                    epsil_error *err)
 {
@@ -265,7 +346,7 @@ int epsil_gen_make(const epsil_params *base, const epsil_gen_config *cfg_in, eps
     else
         epsil_gen_config_default(&cfg);
     memset(g, 0, sizeof *g);
-    unsigned long rng = cfg.seed * 0x2545F4914F6CDD1Dul + 12345u;
+    uint64_t rng = cfg.seed * 0x2545F4914F6CDD1Dul + 12345u;
     double dt = cfg.dt_s > 0 ? cfg.dt_s : 0.001;
     size_t n = (size_t)(cfg.duration_s / dt) + 1;
     if (n < 10)
@@ -312,8 +393,6 @@ int epsil_gen_make(const epsil_params *base, const epsil_gen_config *cfg_in, eps
         g->manoeuvre = list[(int)(man_u * nl)];
     }
 
-    double *t = g->col[0], *ang = g->col[1], *trq = g->col[2], *rack = g->col[3];
-    double *Fl = g->col[4], *Fr = g->col[5], *spd = g->col[6], *Pl = g->col[7], *Pr = g->col[8];
     double *th = malloc(n * sizeof *th);
     if (!th) {
         epsil_gen_free(g);
@@ -321,97 +400,13 @@ int epsil_gen_make(const epsil_params *base, const epsil_gen_config *cfg_in, eps
     }
     profile(g, &rng, th, n, dt);
 
-    epsil_steering_model m;
-    epsil_steering_model_from_params(&m, &g->truth);
-    epsil_steering_state s;
-    epsil_steering_state_init(&s);
-    epsil_steering_input in = { 0 };
-    epsil_steering_output out;
-    in.speed_mps = g->speed_mps;
-    /* perpendicular loads: mostly the tie-rod angle times the axial load, a small preload */
-    double Fperp_k = 0.5, Fperp_0 = 50.0;
-    for (size_t i = 0; i < n; i++) {
-        t[i] = (double)i * dt;
-        /* vehicle law on the rack position the steering wheel asks for (open loop: the run's
-         * forces are then exactly what diagnose feeds its model, no hidden force feedback) */
-        double rp = g->truth.steering.rp_m_per_rad;
-        double w_ref = i + 1 < n && i > 0 ? (th[i + 1] - th[i - 1]) / (2.0 * dt) : 0.0;
-        double F = g->K_N_per_m * rp * th[i] + g->c_Ns_per_m * rp * w_ref;
-        double Fp = cfg.perp ? 2.0 * Fperp_0 + Fperp_k * fabs(F) : 0.0;
-        in.th1_rad = th[i];
-        in.w1_rad_per_s = i == 0 ? (th[1] - th[0]) / dt
-                          : i + 1 < n ? (th[i + 1] - th[i - 1]) / (2.0 * dt) : (th[i] - th[i - 1]) / dt;
-        in.a1_rad_per_s2 = i > 0 && i + 1 < n ? (th[i + 1] - 2.0 * th[i] + th[i - 1]) / (dt * dt) : 0.0;
-        in.F_rack_N = F;
-        in.F_perp_N = Fp;
-        if (i == 0) {
-            s.th1_rad = th[0];
-            s.w1_rad_per_s = in.w1_rad_per_s;
-            epsil_steering_deriv(&m, EPSIL_DRIVE_ANGLE, &s, &in, NULL, &out);
-        }
-        /* the sample at t_i: state and output at t_i; forces as applied over [t_i, t_i+1) */
-        ang[i] = th[i];
-        trq[i] = out.T_sw_Nm;
-        rack[i] = out.x_m;
-        Fl[i] = 0.5 * F;
-        Fr[i] = 0.5 * F;
-        Pl[i] = 0.5 * Fp;
-        Pr[i] = 0.5 * Fp;
-        spd[i] = g->speed_mps;
-        if (i + 1 < n)
-            epsil_steering_step(&m, EPSIL_DRIVE_ANGLE, &s, &in, dt, cfg.nsub > 0 ? cfg.nsub : 10, &out);
-        if (!isfinite(out.T_sw_Nm) || !isfinite(out.x_m)) {
-            free(th);
-            epsil_gen_free(g);
-            return epsil_fail(err, -ERANGE, "generator: truth simulation diverges at t = %.4g s", t[i]);
-        }
-    }
+    int rc = simulate_truth(g, &cfg, th, dt, err);
     free(th);
-    /* a recorded channel lagging the others */
-    if (g->truth.effects.delay_s > 0.0) {
-        double *y = strcmp(g->truth.effects.delay_channel, "sw_torque_Nm") == 0 ? trq
-                    : strcmp(g->truth.effects.delay_channel, "rack_pos_m") == 0 ? rack : NULL;
-        if (y) {
-            double d = g->truth.effects.delay_s / dt;
-            for (size_t i = n; i-- > 0;) {
-                double u = (double)i - d;
-                if (u <= 0) {
-                    y[i] = y[0];
-                    continue;
-                }
-                size_t k = (size_t)u;
-                double f = u - (double)k;
-                y[i] = y[k] * (1.0 - f) + y[k + 1 < n ? k + 1 : k] * f;
-            }
-        }
+    if (rc < 0) {
+        epsil_gen_free(g);
+        return rc;
     }
-    if (cfg.noise) {
-        const epsil_sensors_params *se = &base->sensors;
-        for (size_t i = 0; i < n; i++) {
-            ang[i] = quant(ang[i] + se->sw_angle_noise_rad * gauss(&rng), se->sw_angle_res_rad);
-            trq[i] += se->sw_torque_noise_Nm * gauss(&rng);
-            rack[i] = quant(rack[i] + se->laser_noise_m * gauss(&rng), se->laser_res_m);
-            Fl[i] += se->loadcell_noise_N * gauss(&rng);
-            Fr[i] += se->loadcell_noise_N * gauss(&rng);
-            Pl[i] = fmax(0.0, Pl[i] + se->loadcell_noise_N * gauss(&rng));
-            Pr[i] = fmax(0.0, Pr[i] + se->loadcell_noise_N * gauss(&rng));
-            spd[i] += 0.02 * gauss(&rng);
-        }
-    }
-    epsil_diag_run *r = &g->run;
-    memset(r, 0, sizeof *r);
-    r->n = n;
-    r->t_s = t;
-    r->sw_angle_rad = ang;
-    r->sw_torque_Nm = trq;
-    r->rack_pos_m = rack;
-    r->tierod_force_left_N = Fl;
-    r->tierod_force_right_N = Fr;
-    r->vehicle_speed_mps = spd;
-    if (cfg.perp) {
-        r->tierod_perp_left_N = Pl;
-        r->tierod_perp_right_N = Pr;
-    }
+    record(g, &cfg, &base->sensors, &rng, dt);
     return 0;
 }
 

@@ -1,11 +1,15 @@
-/* Test-case generator for diagnose: measured runs from a truth model = base model + hidden
- * effects of the catalogue, with a seeded manoeuvre, a simple vehicle law for the tie-rod
- * forces (F = K x + c v) and the sensors of thesis appendix D ([sensors]: noise, resolution).
- * Pure: no file I/O except epsil_gen_write_csv. */
+/* Test-case generators for diagnose, one per level: measured runs from a truth model = base
+ * model + hidden effects of the level's catalogue (seeded magnitudes), with a seeded manoeuvre
+ * and the sensors of thesis appendix D ([sensors]: noise, resolution). Pure: no file I/O except
+ * epsil_gen_write_csv.
+ *
+ * Steering level (generator.c): the steering model, a simple vehicle law for the tie-rod forces
+ * (F = K x + c v). */
 #ifndef EPSIL_ANALYSIS_GENERATOR_H
 #define EPSIL_ANALYSIS_GENERATOR_H
 
 #include <stddef.h>
+#include <stdint.h>
 
 #include "core/error.h"
 #include "core/params.h"
@@ -71,7 +75,7 @@ void epsil_gen_free(epsil_gen_run *g);
 int epsil_gen_suited_manoeuvres(int effect, int *list);
 
 /* Draw the hidden effect's truth values (seeded) and apply them to p. */
-void epsil_gen_draw_effect(int effect, unsigned long *rng, const epsil_params *base,
+void epsil_gen_draw_effect(int effect, uint64_t *rng, const epsil_params *base,
                            epsil_params *p, epsil_gen_effect *fx);
 
 /* Write the run as CSV in the run format (metadata: seed, manoeuvre, hidden effects). */
@@ -79,5 +83,49 @@ int epsil_gen_write_csv(const epsil_gen_run *g, const char *path, epsil_error *e
 
 /* Relative error of a diagnosed parameter vs the truth (primary parameter by default). */
 double epsil_gen_param_error(const epsil_gen_effect *truth, const epsil_diag_finding *f, int j);
+
+/* ---- actuator level (generator_actuator.c) ---------------------------------------------------
+ * The bench plant of model/bench.h (rockers, chain, load cells, the real EPS driven by the
+ * steering robot) runs with the truth actuator; the drives get open-loop currents from a
+ * vehicle-like law (preload + K x + c v per side, plus a seeded current dither) computed with
+ * the base force constant; the rack follows a seeded multisine or sweep. Sensors as rig-sim
+ * (appendix D): load cell noise, current noise, encoder resolution, laser/angle/torque noise. */
+enum { EPSIL_DACT_GEN_MULTISINE = 0, EPSIL_DACT_GEN_SWEEP = 1, EPSIL_DACT_GEN_NMAN = 2 };
+#define EPSIL_DACT_GEN_RANDOM (-1)
+#define EPSIL_DACT_GEN_NONE (-2)
+
+typedef struct epsil_dact_gen_config {
+    unsigned long seed;
+    double duration_s;     /* 20 */
+    int effect[2];         /* EPSIL_AFX_*, EPSIL_DACT_GEN_RANDOM or EPSIL_DACT_GEN_NONE */
+    int manoeuvre;         /* EPSIL_DACT_GEN_* or EPSIL_DACT_GEN_RANDOM */
+    int noise;             /* sensor noise and resolution (1) */
+    int nsub;              /* plant sub-steps per 1 ms sample (10) */
+} epsil_dact_gen_config;
+void epsil_dact_gen_config_default(epsil_dact_gen_config *c);
+
+typedef struct epsil_dact_gen_effect {
+    int effect;
+    int nparams;
+    double params[EPSIL_DACT_MAX_PARAMS]; /* reporting convention of the findings */
+} epsil_dact_gen_effect;
+
+typedef struct epsil_dact_gen_run {
+    epsil_run_table *table; /* the run (DESIGN.md columns), owned */
+    epsil_dact_run run;     /* views into table */
+    epsil_params truth;
+    int neffects;
+    epsil_dact_gen_effect effects[2];
+    int manoeuvre;
+} epsil_dact_gen_run;
+
+int epsil_dact_gen_make(const epsil_params *base, const epsil_dact_gen_config *cfg,
+                        epsil_dact_gen_run *out, epsil_error *err);
+void epsil_dact_gen_free(epsil_dact_gen_run *g);
+/* Relative error of finding parameter j vs the truth: mass, force constant and friction scale
+ * relative to the truth's deviation from the base (delta; scale: from 1), ripple
+ * amplitude/period relative to the value. */
+double epsil_dact_param_error(const epsil_dact_gen_effect *truth, const epsil_params *base,
+                              const epsil_diag_finding *f, int j);
 
 #endif

@@ -1,51 +1,33 @@
-/* Generator of actuator-level test runs for diagnose. See diagnose_actuator.h. */
+/* Generator of actuator-level test runs for diagnose. See generator.h. */
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "analysis/diagnose_actuator.h"
+#include "analysis/generator.h"
+#include "analysis/generator_draw.h"
 #include "model/bench.h"
 
-typedef struct rng {
-    uint64_t s;
-} rng;
-
-static uint64_t rng_next(rng *r)
-{
-    uint64_t z = (r->s += 0x9E3779B97F4A7C15ULL);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
-    return z ^ (z >> 31);
-}
-static double unif(rng *r) { return ((double)(rng_next(r) >> 11) + 0.5) * 0x1.0p-53; }
-static double unif_ab(rng *r, double a, double b) { return a + (b - a) * unif(r); }
-static double gauss(rng *r)
-{
-    double u1 = unif(r), u2 = unif(r);
-    return sqrt(-2.0 * log(u1)) * cos(2.0 * M_PI * u2);
-}
-static double quantize(double v, double res) { return res > 0.0 ? res * nearbyint(v / res) : v; }
+/* draws at the bin centres (generator_draw.h) */
+static double unif(uint64_t *r) { return epsil_gen_uniform(r, 0.5, 0.0, 1.0); }
+static double unif_ab(uint64_t *r, double a, double b) { return epsil_gen_uniform(r, 0.5, a, b); }
+static double gauss(uint64_t *r) { return epsil_gen_gauss(r, 0.5, 0.0); }
 static double clampd(double v, double lim) { return v > lim ? lim : (v < -lim ? -lim : v); }
 
 void epsil_dact_gen_config_default(epsil_dact_gen_config *c)
 {
-    memset(c, 0, sizeof *c);
-    c->seed = 1;
-    c->duration_s = 20.0;
-    c->effect[0] = EPSIL_DACT_GEN_RANDOM;
-    c->effect[1] = EPSIL_DACT_GEN_NONE;
-    c->manoeuvre = EPSIL_DACT_GEN_RANDOM;
-    c->noise = 1;
-    c->nsub = 10;
+    *c = (epsil_dact_gen_config){ .seed = 1, .duration_s = 20.0,
+                                  .effect = { EPSIL_DACT_GEN_RANDOM, EPSIL_DACT_GEN_NONE },
+                                  .manoeuvre = EPSIL_DACT_GEN_RANDOM, .noise = 1, .nsub = 10 };
 }
 
-static void draw_effect(int e, rng *r, const epsil_params *base, epsil_params *p,
+static void draw_effect(int e, uint64_t *r, const epsil_params *base, epsil_params *p,
                         epsil_dact_gen_effect *fx)
 {
     memset(fx, 0, sizeof *fx);
     fx->effect = e;
-    fx->nparams = e == EPSIL_AFX_ACTUATOR_RIPPLE ? 2 : 1;
+    fx->nparams = epsil_dxa_effects[e].np;
     switch (e) {
     case EPSIL_AFX_ACTUATOR_MASS: { /* mostly heavier than believed (the thesis case) */
         double frac = unif_ab(r, 0.05, 0.5), sg = unif(r) < 0.25 ? -1.0 : 1.0;
@@ -117,16 +99,16 @@ int epsil_dact_gen_make(const epsil_params *base, const epsil_dact_gen_config *c
                         epsil_dact_gen_run *g, epsil_error *err)
 {
     memset(g, 0, sizeof *g);
-    rng r = { cfg->seed * 0x2545F4914F6CDD1DULL + 0x1234567ULL };
+    uint64_t r = cfg->seed * 0x2545F4914F6CDD1DULL + 0x1234567ULL;
     for (int i = 0; i < 4; i++)
-        rng_next(&r);
+        epsil_splitmix64(&r);
     g->truth = *base;
     for (int k = 0; k < 2; k++) {
         int e = cfg->effect[k];
         if (e == EPSIL_DACT_GEN_NONE)
             continue;
         if (e == EPSIL_DACT_GEN_RANDOM || e < 0 || e >= EPSIL_AFX_COUNT)
-            e = (int)(rng_next(&r) % EPSIL_AFX_COUNT);
+            e = (int)(epsil_splitmix64(&r) % EPSIL_AFX_COUNT);
         if (g->neffects == 1 && g->effects[0].effect == e)
             e = (e + 1) % EPSIL_AFX_COUNT;
         draw_effect(e, &r, base, &g->truth, &g->effects[g->neffects++]);
@@ -134,7 +116,7 @@ int epsil_dact_gen_make(const epsil_params *base, const epsil_dact_gen_config *c
     gen_law L;
     memset(&L, 0, sizeof L);
     L.man = cfg->manoeuvre == EPSIL_DACT_GEN_RANDOM || cfg->manoeuvre < 0 || cfg->manoeuvre >= EPSIL_DACT_GEN_NMAN
-                ? (int)(rng_next(&r) % EPSIL_DACT_GEN_NMAN) : cfg->manoeuvre;
+                ? (int)(epsil_splitmix64(&r) % EPSIL_DACT_GEN_NMAN) : cfg->manoeuvre;
     g->manoeuvre = L.man;
     L.T = cfg->duration_s > 1.0 ? cfg->duration_s : 20.0;
     L.nc = 5;
@@ -202,11 +184,11 @@ int epsil_dact_gen_make(const epsil_params *base, const epsil_dact_gen_config *c
             double row[NC];
             int ns = cfg->noise;
             row[0] = (double)i * dt;
-            row[1] = ns ? quantize(out.sw_angle_rad + S->sw_angle_noise_rad * gauss(&r), S->sw_angle_res_rad)
+            row[1] = ns ? epsil_gen_quantize(out.sw_angle_rad + S->sw_angle_noise_rad * gauss(&r), S->sw_angle_res_rad)
                         : out.sw_angle_rad;
             row[2] = ns ? clampd(out.st.T_sw_Nm + S->sw_torque_noise_Nm * gauss(&r), S->sw_torque_range_Nm)
                         : out.st.T_sw_Nm;
-            row[3] = ns ? quantize(out.st.x_m + S->laser_noise_m * gauss(&r), S->laser_res_m) : out.st.x_m;
+            row[3] = ns ? epsil_gen_quantize(out.st.x_m + S->laser_noise_m * gauss(&r), S->laser_res_m) : out.st.x_m;
             for (int s = 0; s < 2; s++) {
                 const double *ys = y + EPSIL_BENCH_IDX(s, 0);
                 row[4 + s] = ns ? clampd(out.tierod_force_N[s] + S->loadcell_noise_N * gauss(&r),
@@ -215,7 +197,7 @@ int epsil_dact_gen_make(const epsil_params *base, const epsil_dact_gen_config *c
                 row[7 + s] = out.tierod_perp_N[s];
                 row[9 + s] = Ft[s];
                 row[11 + s] = ns ? ys[EPSIL_BENCH_I] + S->current_noise_A * gauss(&r) : ys[EPSIL_BENCH_I];
-                row[13 + s] = ns ? quantize(ys[EPSIL_BENCH_S], S->encoder_res_m) : ys[EPSIL_BENCH_S];
+                row[13 + s] = ns ? epsil_gen_quantize(ys[EPSIL_BENCH_S], S->encoder_res_m) : ys[EPSIL_BENCH_S];
             }
             row[6] = speed;
             for (int j = 0; j < NC; j++)
@@ -266,7 +248,7 @@ void epsil_dact_gen_free(epsil_dact_gen_run *g)
 }
 
 double epsil_dact_param_error(const epsil_dact_gen_effect *truth, const epsil_params *base,
-                              const epsil_dact_finding *f, int j)
+                              const epsil_diag_finding *f, int j)
 {
     if (truth->effect != f->effect || j >= truth->nparams || j >= f->nparams)
         return INFINITY;

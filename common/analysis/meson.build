@@ -2,7 +2,9 @@
 # run generator. Pure computation on run tables; the commands in tools/ call it.
 analysis_srcs = ['analyze.c']
 # diagnose: one engine, the steering and actuator levels as tables
-analysis_srcs += ['diagnose_steering.c', 'diagnose_actuator.c', 'generator.c', 'generator_actuator.c']
+analysis_srcs += ['diagnose.c', 'diagnose_fit.c', 'diagnose_steering.c', 'diagnose_steering_fit.c',
+  'diagnose_actuator.c', 'diagnose_actuator_fit.c', 'diagnose_report.c', 'generator.c',
+  'generator_actuator.c']
 # identification estimators and procedures, on-centre metrics
 analysis_srcs += []
 analysis_lib = static_library('epsil_analysis', analysis_srcs, include_directories : top_inc,

@@ -24,7 +24,8 @@
 
 #include "core/params.h"
 #include "io/runfile.h"
-#include "analysis/diagnose_actuator.h"
+#include "analysis/diagnose.h"
+#include "analysis/generator.h"
 #include "tools/epsil.h"
 #include "sim/lockstep.h"
 
@@ -47,7 +48,7 @@ static void make(int e0, int e1, unsigned long seed, int manoeuvre, int noise, e
     assert_int_equal(rc, 0);
 }
 
-static void diagnose(const epsil_params *model, const epsil_dact_run *run, epsil_dact_result *r)
+static void diagnose(const epsil_params *model, const epsil_dact_run *run, epsil_diag_result *r)
 {
     epsil_dact_options opt;
     epsil_dact_options_default(&opt);
@@ -58,7 +59,7 @@ static void diagnose(const epsil_params *model, const epsil_dact_run *run, epsil
     assert_int_equal(rc, 0);
 }
 
-static double weighted(const epsil_dact_result *r, const double *rmse)
+static double weighted(const epsil_diag_result *r, const double *rmse)
 {
     double s = 0;
     for (int c = 0; c < EPSIL_DACT_NCH; c++)
@@ -73,7 +74,7 @@ static void check_effect(int effect, unsigned long seed, int manoeuvre)
     epsil_params_defaults(&base);
     epsil_dact_gen_run g;
     make(effect, EPSIL_DACT_GEN_NONE, seed, manoeuvre, 1, &g);
-    epsil_dact_result r;
+    epsil_diag_result r;
     diagnose(&base, &g.run, &r);
     print_message("  %-16s truth %.5g %.5g -> %s %.5g %.5g (gain %.1f %%)\n", epsil_dact_effect_name(effect),
                   g.effects[0].params[0], g.effects[0].params[1],
@@ -110,12 +111,12 @@ static void check_effect(int effect, unsigned long seed, int manoeuvre)
                     E->sigma1_Ns_per_m == B->sigma1_Ns_per_m);
         assert_true(E->mass_kg == B->mass_kg && E->k_act_N_per_A == B->k_act_N_per_A);
         /* the extended model explains the run */
-        epsil_dact_result r2;
+        epsil_diag_result r2;
         diagnose(&r.extended, &g.run, &r2);
         assert_int_equal(r2.nfindings, 0);
-        epsil_dact_result_free(&r2);
+        epsil_diag_result_free(&r2);
     }
-    epsil_dact_result_free(&r);
+    epsil_diag_result_free(&r);
     epsil_dact_gen_free(&g);
 }
 
@@ -159,7 +160,7 @@ static void clean_run(void **s)
     for (unsigned long seed = 41; seed <= 43; seed++) {
         epsil_dact_gen_run g;
         make(EPSIL_DACT_GEN_NONE, EPSIL_DACT_GEN_NONE, seed, EPSIL_DACT_GEN_RANDOM, 1, &g);
-        epsil_dact_result r;
+        epsil_diag_result r;
         diagnose(&base, &g.run, &r);
         print_message("  clean seed %lu: rmse %.3f %.3f N, noise floor %.3f N, findings %d\n", seed,
                       r.baseline_rmse[0], r.baseline_rmse[1], r.noise[0], r.nfindings);
@@ -169,18 +170,18 @@ static void clean_run(void **s)
         double white = hypot(S->loadcell_noise_N, base.actuator.k_act_N_per_A * S->current_noise_A);
         double expect = white * sqrt(2.0 * 0.8979 * r.band_hz * base.sim.dt_s);
         assert_true(fabs(r.noise[0] - expect) < 0.1 * expect);
-        epsil_dact_result_free(&r);
+        epsil_diag_result_free(&r);
         epsil_dact_gen_free(&g);
     }
     /* without sensor noise the model reproduces the bench plant: residual far below the floor */
     epsil_dact_gen_run g;
     make(EPSIL_DACT_GEN_NONE, EPSIL_DACT_GEN_NONE, 44, EPSIL_DACT_GEN_MULTISINE, 0, &g);
-    epsil_dact_result r;
+    epsil_diag_result r;
     diagnose(&base, &g.run, &r);
     print_message("  noise-free clean: rmse %.3f %.3f N\n", r.baseline_rmse[0], r.baseline_rmse[1]);
     assert_int_equal(r.nfindings, 0);
     assert_true(r.baseline_rmse[0] < 0.2 * r.noise[0] && r.baseline_rmse[1] < 0.2 * r.noise[1]);
-    epsil_dact_result_free(&r);
+    epsil_diag_result_free(&r);
     epsil_dact_gen_free(&g);
 }
 
@@ -196,7 +197,7 @@ static void two_effects(void **s)
         epsil_dact_gen_run g;
         make(pairs[p][0], pairs[p][1], 51 + (unsigned long)p, EPSIL_DACT_GEN_MULTISINE, 1, &g);
         assert_int_equal(g.neffects, 2);
-        epsil_dact_result r;
+        epsil_diag_result r;
         diagnose(&base, &g.run, &r);
         assert_true(r.nfindings >= 2);
         for (int k = 0; k < 2; k++) {
@@ -211,7 +212,7 @@ static void two_effects(void **s)
                 assert_true(epsil_dact_param_error(&g.effects[k], &base, &r.findings[hit], j) <= 0.20);
             assert_true(r.findings[hit].gain_pct > 0.0);
         }
-        epsil_dact_result_free(&r);
+        epsil_diag_result_free(&r);
         epsil_dact_gen_free(&g);
     }
 }
@@ -245,7 +246,7 @@ static void expect_error(const epsil_run_table *t, const char *const *needles)
     epsil_error err = { 0 };
     epsil_dact_run run;
     int rc = epsil_dact_run_from_table(t, &run, &err);
-    epsil_dact_result r;
+    epsil_diag_result r;
     if (rc == 0)
         rc = epsil_diagnose_actuator(&base, &run, NULL, &r, &err);
     print_message("  refused: %s\n", err.msg);
@@ -436,7 +437,7 @@ static void thesis_lockstep(void **s)
     assert_int_equal(rc, 0);
     epsil_dact_run run;
     assert_int_equal(epsil_dact_run_from_table(t, &run, &err), 0);
-    epsil_dact_result r;
+    epsil_diag_result r;
     diagnose(&p, &run, &r);
     const double delta = (p.truth.act_mass_scale - 1.0) * p.actuator.mass_kg;
     const double k_true = p.truth.k_act_scale * p.actuator.k_act_N_per_A;
@@ -456,7 +457,7 @@ static void thesis_lockstep(void **s)
     assert_true(fabs(r.findings[ik].params[0] - k_true) <= 0.2 * fabs(k_true - p.actuator.k_act_N_per_A));
     assert_true(r.found_mass_kg > r.controller_mass_eq_kg); /* 42 kg vs mass_eq_kg 32 kg */
     assert_true(fabs(r.extended.actuator.mass_kg - p.actuator.mass_kg * p.truth.act_mass_scale) <= 0.2 * delta);
-    epsil_dact_result_free(&r);
+    epsil_diag_result_free(&r);
     epsil_run_table_free(t);
 }
 

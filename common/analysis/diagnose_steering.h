@@ -1,0 +1,108 @@
+/* The steering level's inside (not public), shared by its two halves: diagnose_steering.c (the
+ * catalogue, the run and its inputs, the simulation, the effects' parameters, the level's
+ * interface to the engine) and diagnose_steering_fit.c (ranking and fitting the candidates on
+ * the fit part). */
+#ifndef EPSIL_ANALYSIS_DIAGNOSE_STEERING_H
+#define EPSIL_ANALYSIS_DIAGNOSE_STEERING_H
+
+#include <math.h>
+
+#include "analysis/diagnose_level.h"
+
+extern const epsil_dx_effect epsil_dxs_effects[EPSIL_FX_COUNT];
+
+/* The prepared run: the model's inputs, the measured outputs, the noise floor. */
+typedef struct epsil_dxs_prep {
+    size_t n, n_fit;
+    double dt;
+    double *th1, *w1, *a1, *F, *Fp, *spd; /* model inputs */
+    const double *y[EPSIL_DIAG_NCH];      /* measured outputs */
+    double sigma[EPSIL_DIAG_NCH], wgt[EPSIL_DIAG_NCH];
+    int have_perp;
+    int nsub, decim;
+    int nsims;
+    double angle_cutoff_hz, force_cutoff_hz; /* low-passes applied to the angle, the forces */
+    const epsil_params *orig;             /* the model as given (deltas refer to it) */
+} epsil_dxs_prep;
+
+typedef struct epsil_dxs_sim {
+    double *y[EPSIL_DIAG_NCH];
+    double *v, *a; /* optional (full runs) */
+    size_t n;      /* samples simulated: 0 .. n-1 */
+    int stride;
+} epsil_dxs_sim;
+
+int epsil_dxs_sim_alloc(epsil_dxs_sim *s, size_t n, int with_va);
+void epsil_dxs_sim_free(epsil_dxs_sim *s);
+
+/* Simulate samples 0 .. n_end-1 with a step of `stride` samples (outputs at multiples of
+ * stride). Fails with -ERANGE when the simulation diverges. */
+int epsil_dxs_simulate(epsil_dxs_prep *pp, const epsil_params *p, size_t n_end, int stride,
+                       epsil_dxs_sim *o, epsil_error *err);
+
+/* the channel a delay lags (-1: none) */
+int epsil_dxs_delay_channel(const epsil_params *p);
+
+/* Prediction of channel c at sample i: the simulated output, lagged by the model's delay. */
+static inline double epsil_dxs_pred_at(const epsil_dxs_sim *o, int c, size_t i, int dch,
+                                       double dsamp)
+{
+    if (c != dch)
+        return o->y[c][i];
+    double u = (double)i - dsamp;
+    if (u <= 0.0)
+        return o->y[c][0];
+    size_t k = (size_t)u;
+    double f = u - (double)k;
+    if (k + 1 >= o->n)
+        return o->y[c][o->n - 1];
+    return o->y[c][k] * (1.0 - f) + o->y[c][k + 1] * f;
+}
+
+/* Noise-weighted cost over samples [i0, i1) with the given stride; rmse per channel optional. */
+double epsil_dxs_cost(const epsil_dxs_prep *pp, const epsil_params *p, const epsil_dxs_sim *o,
+                      size_t i0, size_t i1, int stride, double *rmse);
+
+/* An effect's parameters in the fit space u (log for scale-like parameters): the plausible
+ * bounds and sensitivity steps at p (some are relative to the model), the values, the model
+ * with them set (clipped to the bounds), the values as reported (actual; deltas where the
+ * name says so). */
+void epsil_dxs_vars(int e, const epsil_params *p, const epsil_params *orig, epsil_dx_param *v);
+void epsil_dxs_get(int e, const epsil_params *p, const epsil_params *orig, double *u);
+void epsil_dxs_set(int e, const epsil_params *p, const epsil_params *orig, const double *u,
+                   epsil_params *q);
+void epsil_dxs_report(int e, const epsil_params *p, const epsil_params *orig, double *val);
+
+/* The fit part: samples [0, nfit) simulated at a step of `stride` samples. */
+typedef struct epsil_dxs_fit {
+    epsil_dxs_prep *pp;
+    size_t nfit;
+    int stride;
+    epsil_dxs_sim base;            /* current model on the fit part */
+    epsil_dxs_sim work;            /* scratch */
+    double *r[EPSIL_DIAG_NCH];     /* current residual on the fit part */
+    double *S[4][EPSIL_DIAG_NCH];  /* sensitivities scratch */
+    double J0;
+    double x_range;                /* rack travel on the fit part */
+    epsil_error *err;
+} epsil_dxs_fit;
+
+int epsil_dxs_fit_alloc(epsil_dxs_fit *c, size_t n);
+void epsil_dxs_fit_free(epsil_dxs_fit *c);
+/* the current model: its fit-part simulation, cost J0 and residual */
+int epsil_dxs_set_base(epsil_dxs_fit *c, const epsil_params *p);
+
+/* Rank the effects not excluded at p (c's base at p; xsim the simulated rack position). */
+void epsil_dxs_rank(epsil_dxs_fit *c, const epsil_params *p, const int *excluded,
+                    const double *xsim, epsil_dx_cand *cands, int *ncand);
+/* Fit candidate k on the fit part from p into q (cost J); c's base is left at p. */
+void epsil_dxs_fit_candidate(epsil_dxs_fit *c, const epsil_dx_cand *k, const epsil_params *p,
+                             epsil_params *q, double *J);
+/* The one-parameter fit of effect e from p (bracket from the first-order step beta). */
+void epsil_dxs_fit_1d(epsil_dxs_fit *c, int e, const epsil_params *p, double beta,
+                      epsil_params *best, double *Jb);
+/* effects a later round may refit alone: one parameter, and not the delay (its channel is a
+ * discrete choice fitted with it) */
+int epsil_dxs_refittable(int e);
+
+#endif

@@ -1,0 +1,531 @@
+/* The steering level's fits on the fit part (see diagnose_steering.c for the method): the
+ * ranking of the catalogue by finite-difference sensitivities, the candidates' fits (golden
+ * section in one parameter, damped Gauss-Newton for stiction and ripple, the delay by shifting
+ * the simulated output), and the refits of earlier findings in later rounds. */
+#include <stdlib.h>
+#include <string.h>
+
+#include "analysis/diagnose_steering.h"
+
+int epsil_dxs_fit_alloc(epsil_dxs_fit *c, size_t n)
+{
+    if (epsil_dxs_sim_alloc(&c->base, n, 0) < 0 || epsil_dxs_sim_alloc(&c->work, n, 0) < 0)
+        return -ENOMEM;
+    for (int ch = 0; ch < EPSIL_DIAG_NCH; ch++) {
+        if (!(c->r[ch] = calloc(n, sizeof(double))))
+            return -ENOMEM;
+        for (int s = 0; s < 4; s++)
+            if (!(c->S[s][ch] = calloc(n, sizeof(double))))
+                return -ENOMEM;
+    }
+    return 0;
+}
+
+void epsil_dxs_fit_free(epsil_dxs_fit *c)
+{
+    epsil_dxs_sim_free(&c->base);
+    epsil_dxs_sim_free(&c->work);
+    for (int ch = 0; ch < EPSIL_DIAG_NCH; ch++) {
+        free(c->r[ch]);
+        for (int s = 0; s < 4; s++)
+            free(c->S[s][ch]);
+    }
+}
+
+/* J on the fit part for params q (simulated into c->work) */
+static void fit_cost(epsil_dxs_fit *c, const epsil_params *q, double *J)
+{
+    int rc = epsil_dxs_simulate(c->pp, q, c->nfit, c->stride, &c->work, c->err);
+    if (rc < 0) {
+        *J = INFINITY; /* a diverging trial is just a bad trial */
+        c->err->code = 0;
+        c->err->msg[0] = '\0';
+        return;
+    }
+    *J = epsil_dxs_cost(c->pp, q, &c->work, 0, c->nfit, c->stride, NULL);
+}
+
+/* sensitivity of the predicted outputs: (pred(q) - pred(p)) / du, into S[slot] */
+static int sensitivity(epsil_dxs_fit *c, const epsil_params *p, const epsil_params *q, double du,
+                       int slot)
+{
+    int rc = epsil_dxs_simulate(c->pp, q, c->nfit, c->stride, &c->work, c->err);
+    if (rc < 0) {
+        c->err->code = 0;
+        c->err->msg[0] = '\0';
+        for (int ch = 0; ch < EPSIL_DIAG_NCH; ch++)
+            memset(c->S[slot][ch], 0, c->nfit * sizeof(double));
+        return -1;
+    }
+    int dq = epsil_dxs_delay_channel(q), dp = epsil_dxs_delay_channel(p);
+    double sq = dq >= 0 ? q->effects.delay_s / c->pp->dt : 0;
+    double sp = dp >= 0 ? p->effects.delay_s / c->pp->dt : 0;
+    for (int ch = 0; ch < EPSIL_DIAG_NCH; ch++)
+        for (size_t i = 0; i < c->nfit; i += (size_t)c->stride)
+            c->S[slot][ch][i] = (epsil_dxs_pred_at(&c->work, ch, i, dq, sq) -
+                                 epsil_dxs_pred_at(&c->base, ch, i, dp, sp)) / du;
+    return 0;
+}
+
+static double dotw(const epsil_dxs_fit *c, double *const a[EPSIL_DIAG_NCH],
+                   double *const b[EPSIL_DIAG_NCH])
+{
+    double s = 0;
+    for (int ch = 0; ch < EPSIL_DIAG_NCH; ch++) {
+        double t = 0;
+        size_t cnt = 0;
+        for (size_t i = 0; i < c->nfit; i += (size_t)c->stride) {
+            t += a[ch][i] * b[ch][i];
+            cnt++;
+        }
+        s += c->pp->wgt[ch] * t / (double)cnt;
+    }
+    return s;
+}
+
+/* the residual of the base simulation (model p) on the fit part, every `step` samples */
+static void base_residual(epsil_dxs_fit *c, const epsil_params *p, size_t step)
+{
+    int dch = epsil_dxs_delay_channel(p);
+    double ds = dch >= 0 ? p->effects.delay_s / c->pp->dt : 0;
+    for (int ch = 0; ch < EPSIL_DIAG_NCH; ch++)
+        for (size_t i = 0; i < c->nfit; i += step)
+            c->r[ch][i] = c->pp->y[ch][i] - epsil_dxs_pred_at(&c->base, ch, i, dch, ds);
+}
+
+int epsil_dxs_set_base(epsil_dxs_fit *c, const epsil_params *p)
+{
+    int rc = epsil_dxs_simulate(c->pp, p, c->nfit, c->stride, &c->base, c->err);
+    if (rc < 0)
+        return rc;
+    c->J0 = epsil_dxs_cost(c->pp, p, &c->base, 0, c->nfit, c->stride, NULL);
+    base_residual(c, p, 1);
+    return 0;
+}
+
+/* ---------- one parameter: golden section ---------- */
+
+typedef struct line1 {
+    epsil_dxs_fit *c;
+    int e;
+    const epsil_params *p;
+    double u[EPSIL_DIAG_MAX_PARAMS]; /* the others held; u[0] searched */
+} line1;
+
+static double line1_cost(void *ctx, double x)
+{
+    line1 *l = ctx;
+    epsil_params q;
+    double J;
+    l->u[0] = x;
+    epsil_dxs_set(l->e, l->p, l->c->pp->orig, l->u, &q);
+    fit_cost(l->c, &q, &J);
+    return J;
+}
+
+/* 1-D fit of the first parameter: bracket from the Gauss-Newton step beta (in u), golden
+ * section, extension when the minimum sits on a bracket edge that is not a bound. */
+void epsil_dxs_fit_1d(epsil_dxs_fit *c, int e, const epsil_params *p, double beta,
+                      epsil_params *best, double *Jb)
+{
+    epsil_dx_param v[EPSIL_DIAG_MAX_PARAMS];
+    epsil_dxs_vars(e, p, c->pp->orig, v);
+    line1 l = { c, e, p, { 0 } };
+    epsil_dxs_get(e, p, c->pp->orig, l.u);
+    double u0 = l.u[0];
+    double ug = u0 + beta;
+    double span = fmax(fabs(beta), v[0].du);
+    double a = fmin(u0, ug) - 0.5 * span, b = fmax(u0, ug) + 0.5 * span;
+    int neval = 12;
+    if (e == EPSIL_FX_BACKLASH) {
+        /* a dead zone acts at second order from zero width: the step says little, search
+         * the plausible widths (up to 0.06 rad, 3.4 deg) */
+        a = fmax(0.0, u0 - 0.02);
+        b = u0 + 0.06;
+        neval = 16;
+    }
+    a = fmax(a, v[0].lo);
+    b = fmin(b, v[0].hi);
+    double J, ga = a, gb = b;
+    double ub = epsil_dx_golden(line1_cost, &l, &ga, &gb, neval, &J);
+    for (int ext = 0; ext < 2; ext++) {
+        double w = b - a;
+        if (ub - a < 0.03 * w && a > v[0].lo) {
+            b = a + 0.1 * w;
+            a = fmax(v[0].lo, a - 2.0 * w);
+        } else if (b - ub < 0.03 * w && b < v[0].hi) {
+            a = b - 0.1 * w;
+            b = fmin(v[0].hi, b + 2.0 * w);
+        } else {
+            break;
+        }
+        double J2;
+        ga = a;
+        gb = b;
+        double u2 = epsil_dx_golden(line1_cost, &l, &ga, &gb, 12, &J2);
+        if (J2 < J) {
+            J = J2;
+            ub = u2;
+        }
+    }
+    l.u[0] = ub;
+    epsil_dxs_set(e, p, c->pp->orig, l.u, best);
+    *Jb = J;
+}
+
+/* ---------- several parameters: damped Gauss-Newton in u ---------- */
+
+typedef struct gnfit {
+    epsil_dxs_fit *c;
+    int e;
+    epsil_params p, q;               /* the point, the trial */
+    double u[EPSIL_DIAG_MAX_PARAMS]; /* the point in u */
+} gnfit;
+
+static int gn_linearise(void *ctx, double A[][EPSIL_DX_MAXP], double *g)
+{
+    gnfit *f = ctx;
+    epsil_dxs_fit *c = f->c;
+    int np = epsil_dxs_effects[f->e].np;
+    epsil_dx_param v[EPSIL_DIAG_MAX_PARAMS];
+    epsil_dxs_vars(f->e, &f->p, c->pp->orig, v);
+    memset(f->u, 0, sizeof f->u);
+    epsil_dxs_get(f->e, &f->p, c->pp->orig, f->u);
+    for (int j = 0; j < np; j++) {
+        double uj[EPSIL_DIAG_MAX_PARAMS];
+        memcpy(uj, f->u, sizeof uj);
+        double du = v[j].du;
+        if (uj[j] + du > v[j].hi)
+            du = -du;
+        uj[j] += du;
+        epsil_dxs_set(f->e, &f->p, c->pp->orig, uj, &f->q);
+        sensitivity(c, &f->p, &f->q, du, j);
+    }
+    for (int i = 0; i < np; i++) {
+        g[i] = dotw(c, c->r, c->S[i]);
+        for (int j = 0; j < np; j++)
+            A[i][j] = dotw(c, c->S[i], c->S[j]);
+    }
+    return 0;
+}
+
+static int gn_trial(void *ctx, const double *d, double *J)
+{
+    gnfit *f = ctx;
+    double un[EPSIL_DIAG_MAX_PARAMS] = { 0 };
+    for (int j = 0; j < epsil_dxs_effects[f->e].np; j++)
+        un[j] = f->u[j] + d[j];
+    epsil_dxs_set(f->e, &f->p, f->c->pp->orig, un, &f->q);
+    fit_cost(f->c, &f->q, J);
+    return 0;
+}
+
+/* the trial's simulation is the new base */
+static void gn_accept(void *ctx, double J)
+{
+    gnfit *f = ctx;
+    epsil_dxs_fit *c = f->c;
+    f->p = f->q;
+    epsil_dxs_sim t = c->base;
+    c->base = c->work;
+    c->work = t;
+    c->J0 = J;
+    base_residual(c, &f->p, (size_t)c->stride);
+}
+
+static void fit_gn(epsil_dxs_fit *c, int e, const epsil_params *p0, int iters, epsil_params *best,
+                   double *Jb)
+{
+    gnfit f = { c, e, *p0, *p0, { 0 } };
+    if (epsil_dxs_set_base(c, p0) < 0) {
+        *best = *p0;
+        *Jb = INFINITY;
+        return;
+    }
+    double J = c->J0;
+    epsil_dx_gn gn = { epsil_dxs_effects[e].np, iters, 1e-3, &f, gn_linearise, gn_trial, gn_accept,
+                       NULL };
+    epsil_dx_gauss_newton(&gn, &J); /* a failed solve leaves the point reached */
+    *best = f.p;
+    *Jb = J;
+}
+
+/* ---------- ranking ---------- */
+
+/* ripple: the rack-force sensitivity g (slot 3) modulated by sin/cos(2 pi x / P) */
+typedef struct ripple_proj {
+    const epsil_dxs_fit *c;
+    const double *x_m;
+    int stride;
+} ripple_proj;
+
+static void ripple_project(void *ctx, double P, double N[5])
+{
+    const ripple_proj *rp = ctx;
+    const epsil_dxs_fit *c = rp->c;
+    memset(N, 0, 5 * sizeof *N);
+    for (int ch = 0; ch < EPSIL_DIAG_NCH; ch++) {
+        double t11 = 0, t12 = 0, t22 = 0, s1 = 0, s2 = 0;
+        size_t cnt = 0;
+        for (size_t i = 0; i < c->nfit; i += (size_t)rp->stride) {
+            double ph = 2.0 * M_PI * rp->x_m[i] / P;
+            double gs = c->S[3][ch][i] * sin(ph), gc = c->S[3][ch][i] * cos(ph);
+            t11 += gs * gs; t12 += gs * gc; t22 += gc * gc;
+            s1 += gs * c->r[ch][i]; s2 += gc * c->r[ch][i];
+            cnt++;
+        }
+        double w = c->pp->wgt[ch] / (double)cnt;
+        N[0] += w * t11; N[1] += w * t12; N[2] += w * t22; N[3] += w * s1; N[4] += w * s2;
+    }
+}
+
+/* the best ripple period over the travelled range and the share of the cost it explains */
+static double ripple_scan(epsil_dxs_fit *c, const double *x_m, double *best_expl)
+{
+    ripple_proj rp = { c, x_m, c->stride * 5 }; /* the scan needs no 1 kHz resolution */
+    double xmin = 1e9, xmax = -1e9;
+    for (size_t i = 0; i < c->nfit; i += (size_t)rp.stride) {
+        xmin = fmin(xmin, x_m[i]);
+        xmax = fmax(xmax, x_m[i]);
+    }
+    double range = xmax - xmin, bestP = 0.0, amp = 0.0;
+    if (range < 1e-3) {
+        *best_expl = 0.0;
+        return 0.0;
+    }
+    c->x_range = range;
+    /* at least one period over the travelled range, or a ripple is just an offset */
+    epsil_dx_scan s = { 5e-4, fmin(0.2, range), 400, range, 0.0, &rp, ripple_project };
+    *best_expl = epsil_dx_scan_period(&s, &bestP, &amp) / c->J0;
+    return bestP;
+}
+
+/* The Gauss-Newton share of effect e (its primary parameter) at p; nonlinear effects: the
+ * linear share misleads, so the Gauss-Newton step is tried (one more simulation, backtracked or
+ * expanded) and the actual drop ranks the effect. Returns 0, or -1 when the sensitivity fails. */
+static int rank_one(epsil_dxs_fit *c, int e, const epsil_params *p, epsil_dx_cand *k)
+{
+    epsil_dx_param v[EPSIL_DIAG_MAX_PARAMS];
+    epsil_params q;
+    epsil_dxs_vars(e, p, c->pp->orig, v);
+    double u[EPSIL_DIAG_MAX_PARAMS] = { 0 };
+    epsil_dxs_get(e, p, c->pp->orig, u);
+    double du = v[0].du;
+    if (u[0] + du > v[0].hi)
+        du = -du;
+    u[0] += du;
+    epsil_dxs_set(e, p, c->pp->orig, u, &q);
+    if (sensitivity(c, p, &q, du, 0) < 0)
+        return -1;
+    double rs = dotw(c, c->r, c->S[0]), ss = dotw(c, c->S[0], c->S[0]);
+    *k = (epsil_dx_cand){ e, ss > 0 ? rs * rs / ss / c->J0 : 0.0, ss > 0 ? rs / ss : 0.0, -1, 0 };
+    if (!(k->explained > 0.01))
+        return 0;
+    double step = fmax(-10.0 * fabs(du), fmin(10.0 * fabs(du), k->step));
+    if (v[0].logsp)
+        step = fmax(-2.0, fmin(2.0, k->step));
+    double ut[EPSIL_DIAG_MAX_PARAMS] = { 0 };
+    epsil_dxs_get(e, p, c->pp->orig, ut);
+    ut[0] += step;
+    epsil_dxs_set(e, p, c->pp->orig, ut, &q);
+    double Jt;
+    fit_cost(c, &q, &Jt);
+    for (int bt = 0; bt < 2 && !(Jt < c->J0); bt++) { /* overshoot: back-track */
+        step *= 0.25;
+        ut[0] -= 3.0 * step;
+        epsil_dxs_set(e, p, c->pp->orig, ut, &q);
+        fit_cost(c, &q, &Jt);
+    }
+    /* improving: expand along the step (doubling) while it keeps improving */
+    for (int ex = 0; ex < 3 && Jt < c->J0; ex++) {
+        double ut2[EPSIL_DIAG_MAX_PARAMS];
+        memcpy(ut2, ut, sizeof ut2);
+        ut2[0] = ut[0] + step;
+        epsil_dxs_set(e, p, c->pp->orig, ut2, &q);
+        double J2;
+        fit_cost(c, &q, &J2);
+        if (!(J2 < Jt))
+            break;
+        Jt = J2;
+        ut[0] = ut2[0];
+        step *= 2.0;
+    }
+    double actual = (c->J0 - Jt) / c->J0;
+    if (actual > k->explained)
+        k->explained = actual;
+    else if (actual < 0.5 * k->explained)
+        k->explained = 0.5 * (k->explained + fmax(actual, 0.0));
+    double u0v[EPSIL_DIAG_MAX_PARAMS] = { 0 };
+    epsil_dxs_get(e, p, c->pp->orig, u0v);
+    k->step = ut[0] - u0v[0];
+    return 0;
+}
+
+/* a dead zone acts at second order from zero width, its linear share is nil: rank it by trial
+ * widths across the plausible range (0.5 to 3.4 deg) */
+static epsil_dx_cand rank_backlash(epsil_dxs_fit *c, const epsil_params *p)
+{
+    static const double widths[] = { 0.01, 0.025, 0.06 };
+    epsil_dx_cand k = { EPSIL_FX_BACKLASH, 0.0, 0.0, -1, 0 };
+    for (size_t j = 0; j < sizeof widths / sizeof widths[0]; j++) {
+        double uw = widths[j], Jt;
+        epsil_params q;
+        epsil_dxs_set(EPSIL_FX_BACKLASH, p, c->pp->orig, &uw, &q);
+        fit_cost(c, &q, &Jt);
+        if ((c->J0 - Jt) / c->J0 > k.explained) {
+            k.explained = (c->J0 - Jt) / c->J0;
+            k.step = uw;
+        }
+    }
+    return k;
+}
+
+/* delay: the sensitivity of a lagged output is minus its time derivative */
+static void rank_delay(epsil_dxs_fit *c, epsil_dx_cand *cands, int *n)
+{
+    epsil_dx_cand best = { EPSIL_FX_DELAY, 0.0, 0.0, -1, 0 };
+    for (int ch = 0; ch < EPSIL_DIAG_NCH; ch++) {
+        double rs = 0, ss = 0;
+        size_t cnt = 0;
+        int st = c->stride;
+        for (size_t i = (size_t)st; i + (size_t)st < c->nfit; i += (size_t)st) {
+            double d = -(c->base.y[ch][i + st] - c->base.y[ch][i - st]) / (2.0 * st * c->pp->dt);
+            rs += d * c->r[ch][i];
+            ss += d * d;
+            cnt++;
+        }
+        if (ss <= 0 || !cnt)
+            continue;
+        double w = c->pp->wgt[ch] / (double)cnt;
+        double ex = w * rs * rs / ss / c->J0, beta = rs / ss;
+        if (ex > best.explained && beta > 0) {
+            best.explained = ex;
+            best.step = beta;
+            best.channel = ch;
+        }
+    }
+    if (best.channel >= 0)
+        cands[(*n)++] = best;
+}
+
+void epsil_dxs_rank(epsil_dxs_fit *c, const epsil_params *p, const int *excluded,
+                    const double *xsim, epsil_dx_cand *cands, int *ncand)
+{
+    int n = 0;
+    epsil_params q;
+    /* the response to a constant rack force (slot 3) serves direction_asymmetry and ripple */
+    double ua = p->effects.asymmetry_offset_N + 20.0;
+    epsil_dxs_set(EPSIL_FX_DIRECTION_ASYMMETRY, p, c->pp->orig, &ua, &q);
+    int have_g = sensitivity(c, p, &q, 20.0, 3) == 0;
+    for (int e = 0; e < EPSIL_FX_COUNT; e++) {
+        if (excluded[e] || e == EPSIL_FX_POSITION_RIPPLE || e == EPSIL_FX_DELAY)
+            continue;
+        if (e == EPSIL_FX_DIRECTION_ASYMMETRY) {
+            if (!have_g)
+                continue;
+            double rs = dotw(c, c->r, c->S[3]), ss = dotw(c, c->S[3], c->S[3]);
+            cands[n++] = (epsil_dx_cand){ e, ss > 0 ? rs * rs / ss / c->J0 : 0.0,
+                                          ss > 0 ? rs / ss : 0.0, -1, 0 };
+        } else if (e == EPSIL_FX_LOAD_FRICTION && !c->pp->have_perp) {
+            continue;
+        } else if (e == EPSIL_FX_BACKLASH && p->effects.backlash_width_rad < 1e-4) {
+            cands[n++] = rank_backlash(c, p);
+        } else if (rank_one(c, e, p, &cands[n]) == 0) {
+            n++;
+        }
+    }
+    /* ripple from the constant-force sensitivity (slot 3) */
+    if (!excluded[EPSIL_FX_POSITION_RIPPLE] && have_g) {
+        double ex;
+        double P = ripple_scan(c, xsim, &ex);
+        if (P > 0)
+            cands[n++] = (epsil_dx_cand){ EPSIL_FX_POSITION_RIPPLE, ex, 0.0, -1, P };
+    }
+    if (!excluded[EPSIL_FX_DELAY])
+        rank_delay(c, cands, &n);
+    *ncand = n;
+}
+
+/* ---------- the candidates' fits ---------- */
+
+typedef struct delay1 {
+    epsil_dxs_fit *c;
+    epsil_params *p;
+} delay1;
+
+static double delay_cost(void *ctx, double x)
+{
+    delay1 *d = ctx;
+    d->p->effects.delay_s = x;
+    return epsil_dxs_cost(d->c->pp, d->p, &d->c->base, 0, d->c->nfit, 1, NULL);
+}
+
+/* delay needs no simulation: the base outputs are shifted */
+static void fit_delay(epsil_dxs_fit *c, const epsil_dx_cand *k, const epsil_params *p,
+                      epsil_params *q, double *J)
+{
+    *q = *p;
+    snprintf(q->effects.delay_channel, sizeof q->effects.delay_channel, "%s",
+             epsil_diag_channel_names[k->channel]);
+    double a = 0.0, b = fmin(0.2, fmax(3.0 * k->step, 0.02));
+    delay1 d = { c, q };
+    double x = epsil_dx_golden(delay_cost, &d, &a, &b, 32, J);
+    q->effects.delay_s = x;
+}
+
+/* start: amplitude and phase from two simulations (sin and cos) at the scanned period */
+static void fit_ripple(epsil_dxs_fit *c, const epsil_dx_cand *k, const epsil_params *p,
+                       epsil_params *q, double *J)
+{
+    epsil_params ps = *p, pc;
+    double A0 = 20.0;
+    ps.effects.ripple_period_m = k->period_m;
+    ps.effects.ripple_amplitude_N = A0;
+    ps.effects.ripple_phase_rad = 0.0;
+    pc = ps;
+    pc.effects.ripple_phase_rad = M_PI / 2;
+    sensitivity(c, p, &ps, A0, 0);
+    sensitivity(c, p, &pc, A0, 1);
+    double A[EPSIL_DX_MAXP][EPSIL_DX_MAXP] = {
+        { dotw(c, c->S[0], c->S[0]), dotw(c, c->S[0], c->S[1]) },
+        { dotw(c, c->S[1], c->S[0]), dotw(c, c->S[1], c->S[1]) } };
+    double g[2] = { dotw(c, c->r, c->S[0]), dotw(c, c->r, c->S[1]) }, d[2] = { 0 };
+    epsil_params start = ps;
+    if (epsil_dx_solve(2, A, g, d) == 0) {
+        start.effects.ripple_amplitude_N = hypot(d[0], d[1]);
+        start.effects.ripple_phase_rad = atan2(d[1], d[0]);
+    }
+    fit_gn(c, EPSIL_FX_POSITION_RIPPLE, &start, 4, q, J);
+    if (q->effects.ripple_period_m > 1.2 * c->x_range)
+        *J = INFINITY; /* drifted into a constant offset: not a ripple */
+    epsil_dxs_set_base(c, p);
+}
+
+void epsil_dxs_fit_candidate(epsil_dxs_fit *c, const epsil_dx_cand *k, const epsil_params *p,
+                             epsil_params *q, double *J)
+{
+    int e = k->effect;
+    if (e == EPSIL_FX_DELAY) {
+        fit_delay(c, k, p, q, J);
+    } else if (e == EPSIL_FX_POSITION_RIPPLE) {
+        fit_ripple(c, k, p, q, J);
+    } else if (e == EPSIL_FX_STICTION) {
+        /* Fs by golden section first (vs kept), then both by Gauss-Newton */
+        epsil_params q1;
+        double J1;
+        epsil_dxs_fit_1d(c, e, p, k->step, &q1, &J1);
+        fit_gn(c, e, &q1, 3, q, J);
+        if (J1 < *J) {
+            *q = q1;
+            *J = J1;
+        }
+        epsil_dxs_set_base(c, p);
+    } else {
+        epsil_dxs_fit_1d(c, e, p, k->step, q, J);
+    }
+}
+
+int epsil_dxs_refittable(int e)
+{
+    return epsil_dxs_effects[e].np == 1 && e != EPSIL_FX_DELAY;
+}
