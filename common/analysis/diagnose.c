@@ -188,15 +188,16 @@ static double *copy_of(const double *x, size_t n)
     return y;
 }
 
-/* the residuals into keep; with the last ones, time and the variables they are plotted against */
-static int keep_series(engine *E, const epsil_dx_signals *s, double **keep)
+/* the residuals into keep; with the final ones (plots), time and the variables they are plotted
+ * against */
+static int keep_series(engine *E, const epsil_dx_signals *s, double **keep, int plots)
 {
     epsil_diag_result *res = E->res;
     res->n = s->n;
     for (int c = 0; c < EPSIL_DIAG_NCH; c++)
         if (!(keep[c] = copy_of(s->res[c], s->n)))
             return -ENOMEM;
-    if (keep != res->res_after)
+    if (!plots)
         return 0;
     if (!(res->t_s = copy_of(s->t_s, s->n)))
         return -ENOMEM;
@@ -241,7 +242,7 @@ static int structure(engine *E, const void *m, epsil_diag_structure *st, double 
     }
     if (L->cat->why)
         describe(E, st);
-    return keep ? keep_series(E, &s, keep) : 0;
+    return keep ? keep_series(E, &s, keep, keep == E->res->res_after) : 0;
 }
 
 /* ---------- the rounds ---------- */

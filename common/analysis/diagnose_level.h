@@ -1,10 +1,10 @@
-/* The inside of epsil diagnose (not public). A level (steering, actuator) is a table - its
- * effect catalogue with parameters and plausible ranges, its channels, the variables the
- * residual is correlated with, its selection policy and report - and a solver behind one
- * interface (epsil_dx_level's functions). The engine (diagnose.c) runs the rounds over any
- * level: residual structure, ranking, candidate fits, held-out scores, greedy acceptance; the
- * shared numerics (diagnose_fit.c: linear solve, Gauss-Newton, golden section, period scan,
- * weighted rmse) serve the levels' solvers; diagnose_report.c writes any level's result. */
+/* The inside of epsil diagnose (not public). A level (steering, actuator) is made of tables -
+ * its catalogue (effects with parameters and plausible ranges, channels, the variables the
+ * residual is correlated with), its structure-analysis and selection settings, its report
+ * (diagnose_report.c) - and a solver behind one interface (epsil_dx_solver). The engine
+ * (diagnose.c) runs the rounds over any level: residual structure, ranking, candidate fits,
+ * held-out scores, greedy acceptance; the shared numerics (diagnose_fit.c: linear solve,
+ * Gauss-Newton, golden section, period scan, weighted rmse) serve the levels' solvers. */
 #ifndef EPSIL_ANALYSIS_DIAGNOSE_LEVEL_H
 #define EPSIL_ANALYSIS_DIAGNOSE_LEVEL_H
 
