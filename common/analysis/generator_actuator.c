@@ -95,6 +95,79 @@ static double law_dither(const gen_law *L, int side, double t)
     return envelope(t) * u;
 }
 
+/* the manoeuvre (drawn unless given) and the seeded law: rack multisine or sweep, the vehicle's
+ * preload + K x + c v per side, each drive's current dither */
+static void draw_law(gen_law *L, uint64_t *r, const epsil_dact_gen_config *cfg)
+{
+    memset(L, 0, sizeof *L);
+    L->man = cfg->manoeuvre == EPSIL_DACT_GEN_RANDOM || cfg->manoeuvre < 0 || cfg->manoeuvre >= EPSIL_DACT_GEN_NMAN
+                 ? (int)(epsil_splitmix64(r) % EPSIL_DACT_GEN_NMAN) : cfg->manoeuvre;
+    L->T = cfg->duration_s > 1.0 ? cfg->duration_s : 20.0;
+    L->nc = 5;
+    for (int k = 0; k < L->nc; k++) {
+        L->f[k] = exp(unif_ab(r, log(0.3), log(4.0)));
+        double w = 2.0 * M_PI * L->f[k];
+        L->d[k] = fmin(0.01, unif_ab(r, 0.8, 2.5) / (w * w));
+        L->ph[k] = unif_ab(r, 0, 2.0 * M_PI);
+    }
+    L->f0 = unif_ab(r, 0.2, 0.5);
+    L->f1 = unif_ab(r, 3.0, 5.0);
+    L->a0 = unif_ab(r, 1.5, 3.0);
+    L->K = unif_ab(r, 3e4, 8e4);
+    L->c = unif_ab(r, 200.0, 800.0);
+    L->pre = unif_ab(r, 100.0, 300.0);
+    for (int s = 0; s < 2; s++)
+        for (int j = 0; j < 3; j++) {
+            L->dith_f[s][j] = unif_ab(r, 1.0, 12.0);
+            L->dith_a[s][j] = unif_ab(r, 40.0, 120.0);
+            L->dith_ph[s][j] = unif_ab(r, 0, 2.0 * M_PI);
+        }
+}
+
+enum { NC = 15 }; /* the run's columns */
+
+/* sample i as the sensors of appendix D read it (noise: 0 for none) */
+static void record_row(const epsil_sensors_params *S, int noise, const epsil_bench_output *out,
+                       const double *y, const double *Ft, double speed, size_t i, double dt,
+                       uint64_t *r, double *row)
+{
+    int ns = noise;
+    row[0] = (double)i * dt;
+    row[1] = ns ? epsil_gen_quantize(out->sw_angle_rad + S->sw_angle_noise_rad * gauss(r), S->sw_angle_res_rad)
+                : out->sw_angle_rad;
+    row[2] = ns ? clampd(out->st.T_sw_Nm + S->sw_torque_noise_Nm * gauss(r), S->sw_torque_range_Nm)
+                : out->st.T_sw_Nm;
+    row[3] = ns ? epsil_gen_quantize(out->st.x_m + S->laser_noise_m * gauss(r), S->laser_res_m) : out->st.x_m;
+    for (int s = 0; s < 2; s++) {
+        const double *ys = y + EPSIL_BENCH_IDX(s, 0);
+        row[4 + s] = ns ? clampd(out->tierod_force_N[s] + S->loadcell_noise_N * gauss(r),
+                                 1.5 * S->loadcell_range_N)
+                        : out->tierod_force_N[s];
+        row[7 + s] = out->tierod_perp_N[s];
+        row[9 + s] = Ft[s];
+        row[11 + s] = ns ? ys[EPSIL_BENCH_I] + S->current_noise_A * gauss(r) : ys[EPSIL_BENCH_I];
+        row[13 + s] = ns ? epsil_gen_quantize(ys[EPSIL_BENCH_S], S->encoder_res_m) : ys[EPSIL_BENCH_S];
+    }
+    row[6] = speed;
+}
+
+/* the run's metadata: what generated it, the seed, the manoeuvre, the hidden effects */
+static void set_meta(epsil_dact_gen_run *g, const epsil_dact_gen_config *cfg, epsil_error *err)
+{
+    epsil_run_table_set_meta(g->table, "source", "epsil diagnose actuator generator", err);
+    epsil_run_table_set_metaf(g->table, err, "seed", "%lu", cfg->seed);
+    epsil_run_table_set_meta(g->table, "manoeuvre", g->manoeuvre == EPSIL_DACT_GEN_MULTISINE ? "multisine" : "sweep", err);
+    for (int k = 0; k < g->neffects; k++) {
+        char key[32];
+        snprintf(key, sizeof key, "hidden_effect_%d", k);
+        const epsil_dact_gen_effect *e = &g->effects[k];
+        if (e->nparams == 2)
+            epsil_run_table_set_metaf(g->table, err, key, "%s %.9g %.9g", epsil_dact_effect_name(e->effect), e->params[0], e->params[1]);
+        else
+            epsil_run_table_set_metaf(g->table, err, key, "%s %.9g", epsil_dact_effect_name(e->effect), e->params[0]);
+    }
+}
+
 int epsil_dact_gen_make(const epsil_params *base, const epsil_dact_gen_config *cfg,
                         epsil_dact_gen_run *g, epsil_error *err)
 {
@@ -114,30 +187,8 @@ int epsil_dact_gen_make(const epsil_params *base, const epsil_dact_gen_config *c
         draw_effect(e, &r, base, &g->truth, &g->effects[g->neffects++]);
     }
     gen_law L;
-    memset(&L, 0, sizeof L);
-    L.man = cfg->manoeuvre == EPSIL_DACT_GEN_RANDOM || cfg->manoeuvre < 0 || cfg->manoeuvre >= EPSIL_DACT_GEN_NMAN
-                ? (int)(epsil_splitmix64(&r) % EPSIL_DACT_GEN_NMAN) : cfg->manoeuvre;
+    draw_law(&L, &r, cfg);
     g->manoeuvre = L.man;
-    L.T = cfg->duration_s > 1.0 ? cfg->duration_s : 20.0;
-    L.nc = 5;
-    for (int k = 0; k < L.nc; k++) {
-        L.f[k] = exp(unif_ab(&r, log(0.3), log(4.0)));
-        double w = 2.0 * M_PI * L.f[k];
-        L.d[k] = fmin(0.01, unif_ab(&r, 0.8, 2.5) / (w * w));
-        L.ph[k] = unif_ab(&r, 0, 2.0 * M_PI);
-    }
-    L.f0 = unif_ab(&r, 0.2, 0.5);
-    L.f1 = unif_ab(&r, 3.0, 5.0);
-    L.a0 = unif_ab(&r, 1.5, 3.0);
-    L.K = unif_ab(&r, 3e4, 8e4);
-    L.c = unif_ab(&r, 200.0, 800.0);
-    L.pre = unif_ab(&r, 100.0, 300.0);
-    for (int s = 0; s < 2; s++)
-        for (int j = 0; j < 3; j++) {
-            L.dith_f[s][j] = unif_ab(&r, 1.0, 12.0);
-            L.dith_a[s][j] = unif_ab(&r, 40.0, 120.0);
-            L.dith_ph[s][j] = unif_ab(&r, 0, 2.0 * M_PI);
-        }
     epsil_bench_model m;
     int rc = epsil_bench_model_from_params(&m, &g->truth, 0, err);
     if (rc < 0)
@@ -148,7 +199,6 @@ int epsil_dact_gen_make(const epsil_params *base, const epsil_dact_gen_config *c
         "force_target_left_N", "force_target_right_N", "current_left_A", "current_right_A",
         "act_pos_left_m", "act_pos_right_m"
     };
-    enum { NC = 15 };
     const double dt = base->sim.dt_s > 0 ? base->sim.dt_s : 1e-3;
     const size_t n = (size_t)llround(L.T / dt);
     g->table = epsil_run_table_new();
@@ -182,24 +232,7 @@ int epsil_dact_gen_make(const epsil_params *base, const epsil_dact_gen_config *c
         if (k >= npre) {
             size_t i = k - npre;
             double row[NC];
-            int ns = cfg->noise;
-            row[0] = (double)i * dt;
-            row[1] = ns ? epsil_gen_quantize(out.sw_angle_rad + S->sw_angle_noise_rad * gauss(&r), S->sw_angle_res_rad)
-                        : out.sw_angle_rad;
-            row[2] = ns ? clampd(out.st.T_sw_Nm + S->sw_torque_noise_Nm * gauss(&r), S->sw_torque_range_Nm)
-                        : out.st.T_sw_Nm;
-            row[3] = ns ? epsil_gen_quantize(out.st.x_m + S->laser_noise_m * gauss(&r), S->laser_res_m) : out.st.x_m;
-            for (int s = 0; s < 2; s++) {
-                const double *ys = y + EPSIL_BENCH_IDX(s, 0);
-                row[4 + s] = ns ? clampd(out.tierod_force_N[s] + S->loadcell_noise_N * gauss(&r),
-                                         1.5 * S->loadcell_range_N)
-                                : out.tierod_force_N[s];
-                row[7 + s] = out.tierod_perp_N[s];
-                row[9 + s] = Ft[s];
-                row[11 + s] = ns ? ys[EPSIL_BENCH_I] + S->current_noise_A * gauss(&r) : ys[EPSIL_BENCH_I];
-                row[13 + s] = ns ? epsil_gen_quantize(ys[EPSIL_BENCH_S], S->encoder_res_m) : ys[EPSIL_BENCH_S];
-            }
-            row[6] = speed;
+            record_row(S, cfg->noise, &out, y, Ft, speed, i, dt, &r, row);
             for (int j = 0; j < NC; j++)
                 g->table->cols[j][i] = row[j];
         }
@@ -220,18 +253,7 @@ int epsil_dact_gen_make(const epsil_params *base, const epsil_dact_gen_config *c
                 goto fail;
             }
     }
-    epsil_run_table_set_meta(g->table, "source", "epsil diagnose actuator generator", err);
-    epsil_run_table_set_metaf(g->table, err, "seed", "%lu", cfg->seed);
-    epsil_run_table_set_meta(g->table, "manoeuvre", L.man == EPSIL_DACT_GEN_MULTISINE ? "multisine" : "sweep", err);
-    for (int k = 0; k < g->neffects; k++) {
-        char key[32];
-        snprintf(key, sizeof key, "hidden_effect_%d", k);
-        const epsil_dact_gen_effect *e = &g->effects[k];
-        if (e->nparams == 2)
-            epsil_run_table_set_metaf(g->table, err, key, "%s %.9g %.9g", epsil_dact_effect_name(e->effect), e->params[0], e->params[1]);
-        else
-            epsil_run_table_set_metaf(g->table, err, key, "%s %.9g", epsil_dact_effect_name(e->effect), e->params[0]);
-    }
+    set_meta(g, cfg, err);
     if ((rc = epsil_dact_run_from_table(g->table, &g->run, err)) < 0)
         goto fail;
     return 0;
