@@ -2,8 +2,8 @@
 tool_srcs = files(
   'epsil.c', 'cmd_sim.c', 'cmd_analyze.c', 'cmd_bench.c', 'cmd_up.c', 'cmd_monitor.c',
   'cmd_replay.c', 'cmd_export.c', 'cmd_diagnose.c', 'cmd_ident.c', 'cmd_metrics.c', 'cmd_params.c',
-  'cmd_faults.c', 'diagnose.c', 'simargs.c', 'bench_chain.c', 'bench_sim.c', 'bench_latency.c',
-  'bench_diagnose.c', 'bench_recorder.c', 'generator.c', 'diagnose_actuator.c')
+  'cmd_faults.c', 'simargs.c', 'bench_chain.c', 'bench_sim.c', 'bench_latency.c',
+  'bench_diagnose.c', 'bench_recorder.c')
 tool_step_deps = []
 foreach svc, d : step_libs
   tool_step_deps += d

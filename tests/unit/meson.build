@@ -3,9 +3,10 @@
 lib_tests = ['core_params', 'core_histogram', 'core_rng', 'steering', 'lugre', 'assist', 'tyre', 'vehicle',
   'kingpin', 'track', 'manoeuvre', 'driver', 'rig', 'actuator', 'bench', 'pid', 'fsm',
   'feedforward', 'shaper', 'rack_fusion', 'rig_sim', 'actctl', 'gateway', 'runfile', 'stats',
-  'plot', 'analyze', 'monitor', 'recorder', 'fields', 'fuzz', 'dds_naming']
+  'plot', 'analyze', 'monitor', 'recorder', 'fields', 'fuzz', 'dds_naming', 'diagnose',
+  'diagnose_thesis', 'diagnose_fit']
 # tests of the epsil tool's internals link the whole tool library
-tool_tests = ['lockstep', 'late_commands', 'shaper_bench', 'diagnose', 'diagnose_actuator', 'diagnose_thesis', 'ident', 'metrics', 'recording', 'up_report']
+tool_tests = ['lockstep', 'late_commands', 'shaper_bench', 'diagnose_actuator', 'ident', 'metrics', 'recording', 'up_report']
 # tests of the process supervisor (common/supervise) link it alone
 supervise_tests = ['netns', 'delayq', 'bare_chain', 'svc_cmd', 'faults', 'spawn']
 lib_test_deps = tool_step_deps + [analysis_dep, sim_dep, io_dep, edds_dep, control_dep, model_dep, core_dep, idl_dep,
@@ -32,3 +33,8 @@ test_mcap = executable('test_mcap', 'test_mcap.c', include_directories : top_inc
 test('mcap', test_mcap,
   args : [files('mcap_check.cjs'), meson.project_build_root() / 'node_mcap'],
   suite : 'unit', timeout : 300, env : test_env)
+# the layout rules on the sources: file and function length, tools/ share, every source named
+# in its meson.build, no fs.exists() guards or weak symbols (tests/structure/check_layout.py)
+test('layout', find_program('python3'),
+  args : [meson.project_source_root() / 'tests' / 'structure' / 'check_layout.py', meson.project_source_root()],
+  suite : 'unit', timeout : 60)
