@@ -34,7 +34,7 @@ test('mcap', test_mcap,
   args : [files('mcap_check.cjs'), meson.project_build_root() / 'node_mcap'],
   suite : 'unit', timeout : 300, env : test_env)
 # the layout rules on the sources: file and function length, tools/ share, every source named
-# in its meson.build, no fs.exists() guards or weak symbols (tests/structure/check_layout.py)
+# in its meson.build, no existence guards or weak symbols (tests/structure/check_layout.py)
 test('layout', find_program('python3'),
   args : [meson.project_source_root() / 'tests' / 'structure' / 'check_layout.py', meson.project_source_root()],
   suite : 'unit', timeout : 60)
