@@ -9,7 +9,7 @@
 # test_up_report); the others (stack_test, netns_test, the supervisor's unit tests) use no part
 # of this library that reads a recording.
 supervise_srcs = files('spawn.c', 'stack.c', 'faults.c', 'up.c', 'report.c', 'report_fault.c', 'netns.c',
-  'delayq.c', 'floor.c', 'bare_chain.c')
+  'delayq.c', 'floor.c', 'bare_chain.c', 'verdict.c', 'runlock.c')
 supervise_deps = [step_libs['vehicle-gateway'], step_libs['recorder'], analysis_dep, io_dep, edds_dep, core_dep, cjson_dep, m_dep]
 supervise_lib = static_library('epsil_supervise', supervise_srcs, include_directories : top_inc,
   dependencies : supervise_deps)

@@ -7,7 +7,7 @@ lib_tests = ['core_params', 'core_histogram', 'core_rng', 'steering', 'lugre', '
 # tests of the epsil tool's internals link the whole tool library
 tool_tests = ['lockstep', 'late_commands', 'shaper_bench', 'diagnose', 'diagnose_actuator', 'diagnose_thesis', 'ident', 'metrics', 'recording', 'up_report']
 # tests of the process supervisor (common/supervise) link it alone
-supervise_tests = ['netns', 'delayq', 'bare_chain', 'svc_cmd', 'faults', 'spawn']
+supervise_tests = ['netns', 'delayq', 'bare_chain', 'svc_cmd', 'faults', 'spawn', 'verdict', 'runlock']
 lib_test_deps = tool_step_deps + [analysis_dep, sim_dep, io_dep, edds_dep, control_dep, model_dep, core_dep, idl_dep,
   sundials_dep, cmocka_dep]
 test_env = ['EPSIL_SOURCE_ROOT=' + meson.project_source_root(), 'CMOCKA_MESSAGE_OUTPUT=STDOUT']
