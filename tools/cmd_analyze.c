@@ -13,7 +13,7 @@ static void usage(FILE *f)
 {
     fprintf(f,
             "usage: epsil analyze RUN [--plots DIR] [--json FILE] [--cutoff HZ] [--force-cutoff HZ]\n"
-            "                        [--range R] [--bins N]\n"
+            "                        [--range R] [--bins N] [--from S]\n"
             "\n"
             "Force-tracking error of a run (CSV or HDF5) with columns t_s, rack_pos_m,\n"
             "force_target_{left,right}_N and tierod_force_{left,right}_N (load cells):\n"
@@ -30,6 +30,8 @@ static void usage(FILE *f)
             "                     as the thesis filtered its channels; 0 = raw)\n"
             "  --range R      histogram over [-R, R] of the relative error (default: data p0.5..p99.5)\n"
             "  --bins N       histogram bins (default: Freedman-Diaconis)\n"
+            "  --from S       only the rows with t_s >= S (a recording's t_s is its cycle x period):\n"
+            "                 the settled window after the arm's transient, as epsil up's summary gives it\n"
             "\n"
             "Exit status: 0 ok, 1 bad input or failed write (nothing half-written), 2 usage.\n");
 }
@@ -74,6 +76,9 @@ int epsil_cmd_analyze(int argc, char **argv)
             } else if (parse_double(a, argv[++i], &opt.force_cutoff_Hz) < 0) {
                 return 2;
             }
+        } else if (strcmp(a, "--from") == 0 && has_val) {
+            if (parse_double(a, argv[++i], &opt.from_s) < 0)
+                return 2;
         } else if (strcmp(a, "--range") == 0 && has_val) {
             if (parse_double(a, argv[++i], &opt.hist_range) < 0)
                 return 2;

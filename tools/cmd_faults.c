@@ -36,7 +36,10 @@ static void usage(FILE *f)
                "lasts, default 2 s; @0 on kill: never restarted) and prints the table of faults tried and\n"
                "survived. Default: the three-host layout and the standard set (netem loss and delay on the\n"
                "vehicle host, SIGKILL/SIGSTOP/restart of vehicle-gateway, SIGKILL of shaper, SIGSTOP of\n"
-               "rack-fusion, SIGSTOP of the recorder).\n");
+               "rack-fusion, SIGSTOP of the recorder).\n"
+               "Each run allows its trip (the fault causes it); the campaign ends with the first verdict that\n"
+               "is not pass, as its exit status (epsil up --help: 4 no-cycles, 5 misses, 6 refused, 1 error),\n"
+               "130 when interrupted, 0 when every run passed.\n");
 }
 
 static const char *opt(int argc, char **argv, const char *name, const char *def)
@@ -207,7 +210,8 @@ int epsil_cmd_faults(int argc, char **argv)
     const char *config = opt(argc, argv, "--config", NULL);
     const char *table = opt(argc, argv, "--table", NULL);
     double duration, fault_at, rt;
-    if (num_opt("--duration", opt(argc, argv, "--duration", "20"), 1e-9, 1e9, "seconds > 0", &duration) ||
+    if (num_opt("--duration", opt(argc, argv, "--duration", "20"), 1e-9, EPSIL_UP_MAX_DURATION_S,
+                "seconds in (0, 86400]", &duration) ||
         num_opt("--fault-at", opt(argc, argv, "--fault-at", "5"), 0, 1e9, "seconds >= 0", &fault_at) ||
         num_opt("--rt-priority", opt(argc, argv, "--rt-priority", "0"), 0, 99, "a priority 0..99", &rt))
         return 2;
@@ -276,10 +280,19 @@ int epsil_cmd_faults(int argc, char **argv)
     }
     if (tf)
         fclose(tf);
-    int failed = 0;
+    /* the campaign's verdict: the first run's that did not pass (each run allows its trip) */
+    int first = 0;
+    const char *why = "every fault's run passed";
     for (int k = 0; k < done; k++) {
-        failed |= rcs[k] != 0;
+        if (rcs[k] != 0 && !first) {
+            first = rcs[k];
+            cJSON *vj = roots[k] ? cJSON_GetObjectItem(roots[k], "verdict") : NULL;
+            why = cJSON_IsString(vj) ? vj->valuestring : "error";
+            printf("epsil faults: verdict %s (exit %d) from fault %d, %s\n", why, first, k + 1, faults[k]);
+        }
         cJSON_Delete(roots[k]);
     }
-    return done < nf ? 130 : failed ? 1 : 0;
+    if (!first)
+        printf("epsil faults: verdict pass (exit 0): %s\n", why);
+    return done < nf ? 130 : first;
 }

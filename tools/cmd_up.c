@@ -48,7 +48,18 @@ static void usage(FILE *f)
                "  --compose       run each host's control services in one process (epsil-compose), a thread\n"
                "                  and a participant each: a hop between two of them is a call in the\n"
                "                  writer's thread, not a wake-up (docs/timing.md); the recorder stays apart.\n"
-               "                  A --fault on a service hits its whole process\n");
+               "                  A --fault on a service hits its whole process\n"
+               "  --max-miss-ratio R  the worst input's miss rate over the bare loop's the verdict allows\n"
+               "                  (default 1.5 with --floor, else not judged; 0: not judged)\n"
+               "  --allow-trip    a controller's trip is a reason, not the verdict (implied by --fault)\n"
+               "  --settle-cycles N  eq. 19's settled window starts N cycles after the arm ramp (the FSM's\n"
+               "                  walk to 10 and the fade-in; default %d); the whole run's figure beside it\n"
+               "One run per host and domain: a second epsil up on the same domain (or any second shm run,\n"
+               "which would share RouDi) is refused naming the first (locks in $EPSIL_LOCK_DIR or /tmp).\n"
+               "The summary ends with one verdict (also \"verdict\" and \"reasons\" in the JSON); exit status:\n"
+               "  0 pass, 3 tripped (a controller left 10 on a failed check), 4 no-cycles (a service ran\n"
+               "  none), 5 misses-over-target, 6 refused (another run), 130 interrupted, 1 error, 2 usage\n",
+            EPSIL_UP_SETTLE_CYCLES);
 }
 
 /* 0, 1 (--help), 2 (bad options, said) */
@@ -66,12 +77,14 @@ static int parse(int argc, char **argv, epsil_up_opts *o, int *cleanup)
         { "fault", required_argument, 0, 'F' },    { "fault-at", required_argument, 0, 'A' },
         { "fault-for", required_argument, 0, 'B' }, { "floor", no_argument, 0, 'L' },
         { "floor-chain", no_argument, 0, 'Q' },    { "compose", no_argument, 0, 'K' },
-        { "cpu", required_argument, 0, 'U' },      { 0, 0, 0, 0 },
+        { "cpu", required_argument, 0, 'U' },      { "max-miss-ratio", required_argument, 0, 'M' },
+        { "allow-trip", no_argument, 0, 'T' },     { "settle-cycles", required_argument, 0, 'S' },
+        { 0, 0, 0, 0 },
     };
     optind = 1;
     int c;
     char *end;
-    while ((c = getopt_long(argc, argv, "p:m:t:j:d:c:r:nR:hH:CF:A:B:LU:", lo, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, "p:m:t:j:d:c:r:nR:hH:CF:A:B:LU:M:TS:", lo, NULL)) != -1) {
         switch (c) {
         case 'p': o->profile = optarg; break;
         case 'H': o->hosts = optarg; break;
@@ -101,11 +114,29 @@ static int parse(int argc, char **argv, epsil_up_opts *o, int *cleanup)
                 o->fault_for_s = v;
             break;
         }
+        case 'M':
+            o->max_miss_ratio = strtod(optarg, &end);
+            if (*end || end == optarg || !(o->max_miss_ratio >= 0)) {
+                fprintf(stderr, "epsil up: --max-miss-ratio %s: expected a ratio >= 0\n", optarg);
+                return 2;
+            }
+            break;
+        case 'T': o->allow_trip = 1; break;
+        case 'S': {
+            long v = strtol(optarg, &end, 10);
+            if (*end || end == optarg || v < 0 || v > 100000000) {
+                fprintf(stderr, "epsil up: --settle-cycles %s: expected cycles >= 0\n", optarg);
+                return 2;
+            }
+            o->settle_cycles = (int)v;
+            break;
+        }
         case 'm': o->manoeuvre = optarg; break;
         case 't':
             o->duration_s = strtod(optarg, &end);
-            if (*end || o->duration_s <= 0) {
-                fprintf(stderr, "epsil up: --duration %s: expected seconds > 0\n", optarg);
+            if (*end || end == optarg || !(o->duration_s > 0 && o->duration_s <= EPSIL_UP_MAX_DURATION_S)) {
+                fprintf(stderr, "epsil up: --duration %s: expected seconds in (0, %.0f]\n", optarg,
+                        EPSIL_UP_MAX_DURATION_S);
                 return 2;
             }
             break;

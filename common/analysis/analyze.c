@@ -24,6 +24,7 @@ void epsil_analyze_defaults(epsil_analyze_options *o)
     o->hist_range = 0.0;
     o->nbins = 0;
     o->force_cutoff_Hz = 30.0; /* thesis 5.1: channels filtered before eq. 19; 30 Hz is the bench's force bandwidth */
+    o->from_s = 0.0;
 }
 
 typedef struct {
@@ -45,6 +46,33 @@ static void work_free(work *w)
         free(w->ftarget[s]);
         free(w->fload[s]);
     }
+}
+
+/* The rows from t_s >= from_s on: the filtered arrays moved down, the table's columns viewed
+ * from there (the filters ran over the whole run, so the window has no edge of its own). */
+static int window_from(work *w, double from_s, const char *src, epsil_error *err)
+{
+    size_t i0 = 0;
+    while (i0 < w->n && w->t[i0] < from_s - 1e-9)
+        i0++;
+    if (w->n - i0 < 16)
+        return epsil_fail(err, -EINVAL, "%s: from %.6g s on: %zu rows, at least 16 needed (the run ends at %.6g s)",
+                          src, from_s, w->n - i0, w->n ? w->t[w->n - 1] : 0.0);
+    size_t keep = (w->n - i0) * sizeof(double);
+    double *owned[7] = { w->pos, w->vel, w->acc, w->ftarget[0], w->ftarget[1], w->fload[0], w->fload[1] };
+    for (int k = 0; k < 7; k++)
+        if (owned[k])
+            memmove(owned[k], owned[k] + i0, keep);
+    w->t += i0;
+    w->x_raw += i0;
+    for (int s = 0; s < 2; s++) {
+        if (!w->ftarget[s]) {
+            w->target[s] += i0;
+            w->load[s] += i0;
+        }
+    }
+    w->n -= i0;
+    return 0;
 }
 
 static int work_init(work *w, const epsil_run_table *t, const epsil_analyze_options *o,
@@ -108,6 +136,10 @@ static int work_init(work *w, const epsil_run_table *t, const epsil_analyze_opti
             w->target[s] = w->ftarget[s];
             w->load[s] = w->fload[s];
         }
+    }
+    if (o->from_s > 0.0 && (rc = window_from(w, o->from_s, src, err)) < 0) {
+        work_free(w);
+        return rc;
     }
     for (int s = 0; s < 2; s++) {
         double mx = 0.0;
@@ -218,6 +250,7 @@ int epsil_analyze_table_opts(const epsil_run_table *t, const epsil_analyze_optio
     res->duration_s = w.t[w.n - 1] - w.t[0] + w.dt;
     res->cutoff_Hz = w.fc;
     res->force_cutoff_Hz = o->force_cutoff_Hz > 0.0 ? o->force_cutoff_Hz : 0.0;
+    res->from_s = o->from_s > 0.0 ? o->from_s : 0.0;
     hist_range(&w, o, &res->hist_lo, &res->hist_hi, &res->nbins);
     work_free(&w);
     return 0;
@@ -449,6 +482,8 @@ cJSON *epsil_analyze_cjson(const epsil_analyze_result *res)
     cJSON_AddNumberToObject(root, "samples", (double)res->samples);
     cJSON_AddNumberToObject(root, "duration_s", res->duration_s);
     cJSON_AddNumberToObject(root, "dt_s", res->dt_s);
+    if (res->from_s > 0.0)
+        cJSON_AddNumberToObject(root, "from_s", res->from_s);
     cJSON_AddNumberToObject(root, "cutoff_Hz", res->cutoff_Hz);
     cJSON_AddNumberToObject(root, "force_cutoff_Hz", res->force_cutoff_Hz);
     cJSON *u = cJSON_AddObjectToObject(root, "units");
@@ -505,6 +540,8 @@ void epsil_analyze_print(const epsil_analyze_result *r, const char *source, FILE
     if (r->force_cutoff_Hz > 0.0)
         fprintf(f, "target and load-cell forces low-passed at %.3g Hz before eq. 19\n",
                 r->force_cutoff_Hz);
+    if (r->from_s > 0.0)
+        fprintf(f, "window: the rows from t_s = %.3f s on (--from; the filters ran over the whole run)\n", r->from_s);
     fprintf(f, "relative error (eq. 19), fraction of max|target|   %12s %12s\n", "left", "right");
 #define ROW(label, fmt, field) fprintf(f, "  %-48s " fmt " " fmt "\n", label, L->field, R->field)
     ROW("max |target| [N]", "%12.2f", max_target_N);

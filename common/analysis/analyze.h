@@ -30,6 +30,8 @@ typedef struct epsil_analyze_options {
     size_t nbins;       /* histogram bins; 0: Freedman-Diaconis */
     double force_cutoff_Hz; /* zero-phase low-pass of target and load cell before eq. 19;
                              * 0 (default): unfiltered */
+    double from_s;      /* only the rows with t_s >= from_s (after the filters, which run over
+                         * the whole run); 0 (default): every row */
 } epsil_analyze_options;
 
 void epsil_analyze_defaults(epsil_analyze_options *o);
@@ -53,6 +55,7 @@ typedef struct epsil_analyze_result {
     double duration_s, dt_s, cutoff_Hz, force_cutoff_Hz;
     double hist_lo, hist_hi;
     size_t nbins;
+    double from_s;                     /* the window's start (0: the whole run) */
 } epsil_analyze_result;
 
 /* Analyse a validated or unvalidated table (it is checked: columns, NaN, uniform time). */

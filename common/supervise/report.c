@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include "supervise/netns.h"
+#include "core/params.h"
 #include "io/recording.h"
 
 static int is_recorder(const epsil_ServiceStatus *st)
@@ -83,6 +84,54 @@ const epsil_analyze_result *epsil_up_force_tracking(const char *recording, epsil
     return r;
 }
 
+const epsil_analyze_result *epsil_up_force_settled(const char *recording, int settle_cycles, epsil_analyze_result *ar,
+                                                   epsil_up_window *w, char *note, size_t n)
+{
+    memset(w, 0, sizeof *w);
+    w->from_s = NAN;
+    snprintf(note, n, "no recording");
+    if (!recording)
+        return NULL;
+    epsil_recording *r = NULL;
+    epsil_run_table *tab = NULL;
+    epsil_error e = { 0 };
+    const epsil_analyze_result *res = NULL;
+    if (epsil_recording_load(recording, &r, &e) < 0) {
+        snprintf(note, n, "%s", e.msg);
+        return NULL;
+    }
+    int armed = 0;
+    for (size_t k = 0; k < r->n[EPSIL_REC_ACTUATOR_COMMAND]; k++) {
+        const epsil_ActuatorCommand *c = epsil_recording_row(r, EPSIL_REC_ACTUATOR_COMMAND, k);
+        if (c->fsm_state != 0 && (!armed || c->seq < w->arm_seq)) {
+            w->arm_seq = c->seq;
+            armed = 1;
+        }
+    }
+    epsil_params p;
+    epsil_params_defaults(&p);
+    epsil_recording_params(r, &p, NULL);
+    double per = r->period_s > 0 ? r->period_s : 1e-3;
+    w->walk_cycles = 4 * p.controller.fsm_step_cycles;
+    w->fade_cycles = (int)ceil(p.controller.ramp_time_s / per - 1e-9);
+    w->settle_cycles = settle_cycles;
+    epsil_analyze_options o;
+    epsil_analyze_defaults(&o);
+    if (!armed) {
+        snprintf(note, n, "no controller left state 0 in the recording");
+    } else {
+        w->from_s = (double)(w->arm_seq + (uint64_t)w->walk_cycles + (uint64_t)w->fade_cycles + (uint64_t)settle_cycles) * per;
+        o.from_s = w->from_s;
+        if (epsil_recording_join(r, &tab, &e) == 0 && epsil_analyze_table_opts(tab, &o, ar, &e) == 0)
+            res = ar;
+        else
+            snprintf(note, n, "%s", e.msg);
+    }
+    epsil_run_table_free(tab);
+    epsil_recording_free(r);
+    return res;
+}
+
 /* the control inputs' misses per topic, over every service that reads it, in first-seen order */
 static void print_topic_misses(FILE *f, const epsil_status_set *set)
 {
@@ -142,10 +191,18 @@ void epsil_up_print_summary(FILE *f, const epsil_up_summary *s)
     print_topic_misses(f, set);
     fprintf(f, "  latency: from the sample's t_source_ns (rig-sim's stamp of cycle k) to its arrival at the input;\n"
                "  hop: from its writer's DDS source timestamp (this hop alone)\n");
-    const epsil_analyze_result *ar = s->ar;
+    const epsil_analyze_result *ar = s->ar, *as = s->ar_settled;
+    const epsil_up_window *w = &s->window;
+    if (as)
+        fprintf(f, "  force tracking (eq. 19), settled (t_s >= %.3f s: the arm at cycle %llu + walk %d + fade-in %d + "
+                   "%d cycles): left sigma %.4f skewness %.3f   right sigma %.4f skewness %.3f  (%zu samples)\n",
+                w->from_s, (unsigned long long)w->arm_seq, w->walk_cycles, w->fade_cycles, w->settle_cycles,
+                as->left.sigma, as->left.skewness, as->right.sigma, as->right.skewness, as->samples);
+    else if (ar)
+        fprintf(f, "  force tracking (eq. 19), settled: not computed (%s)\n", s->settled_note ? s->settled_note : "-");
     if (ar)
-        fprintf(f, "  force tracking (eq. 19): left sigma %.4f skewness %.3f   right sigma %.4f skewness %.3f  (%zu "
-                   "samples)\n",
+        fprintf(f, "  force tracking (eq. 19), whole run with the arming transient: left sigma %.4f skewness %.3f   "
+                   "right sigma %.4f skewness %.3f  (%zu samples)\n",
                 ar->left.sigma, ar->left.skewness, ar->right.sigma, ar->right.skewness, ar->samples);
     else
         fprintf(f, "  force tracking: not computed (%s)\n", s->ar_note);
@@ -197,9 +254,9 @@ static void json_service(cJSON *svcs, cJSON *lat, cJSON *mt, const epsil_Service
     }
 }
 
-static void json_force_tracking(cJSON *root, const epsil_analyze_result *ar)
+static void json_force_tracking(cJSON *root, const char *key, const epsil_analyze_result *ar)
 {
-    cJSON *re = cJSON_AddObjectToObject(root, "relative_error");
+    cJSON *re = cJSON_AddObjectToObject(root, key);
     const epsil_analyze_side *sd[2] = { &ar->left, &ar->right };
     const char *nm[2] = { "left", "right" };
     for (int i = 0; i < 2; i++) {
@@ -242,8 +299,23 @@ cJSON *epsil_up_summary_json(const epsil_up_summary *s, cJSON *extra)
     cJSON *rec = cJSON_AddObjectToObject(root, "recorder");
     cJSON_AddNumberToObject(rec, "samples", (double)t->rec_samples);
     cJSON_AddNumberToObject(rec, "gaps", (double)t->rec_gaps);
+    /* relative_error: the settled window's (the headline figure), else the whole run's */
+    if (s->ar_settled || s->ar)
+        json_force_tracking(root, "relative_error", s->ar_settled ? s->ar_settled : s->ar);
     if (s->ar)
-        json_force_tracking(root, s->ar);
+        json_force_tracking(root, "relative_error_whole_run", s->ar);
+    if (s->ar) {
+        cJSON *wj = cJSON_AddObjectToObject(root, "relative_error_window");
+        if (s->ar_settled) {
+            cJSON_AddNumberToObject(wj, "from_s", s->window.from_s);
+            cJSON_AddNumberToObject(wj, "arm_seq", (double)s->window.arm_seq);
+            cJSON_AddNumberToObject(wj, "walk_cycles", s->window.walk_cycles);
+            cJSON_AddNumberToObject(wj, "fade_cycles", s->window.fade_cycles);
+            cJSON_AddNumberToObject(wj, "settle_cycles", s->window.settle_cycles);
+        } else {
+            cJSON_AddStringToObject(wj, "whole_run_because", s->settled_note ? s->settled_note : "-");
+        }
+    }
     if (s->recording)
         cJSON_AddStringToObject(root, "recording", s->recording);
     else
@@ -311,6 +383,14 @@ static void floor_worst_of(const epsil_status_set *set, const epsil_up_floor *fl
             }
         }
     }
+}
+
+double epsil_up_worst_ratio(const epsil_status_set *set, const epsil_up_floor *fl, char *in, size_t n)
+{
+    floor_worst w;
+    floor_worst_of(set, fl, epsil_bare_floor_rate(&fl->loop), NULL, 0, &w);
+    snprintf(in, n, "%s", w.in);
+    return w.ratio;
 }
 
 /* --floor: the bare loop's missed periods next to each input's miss rate (DESIGN: the VM's own

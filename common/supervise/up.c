@@ -13,9 +13,12 @@
 #include "dds/endpoint.h"
 #include "dds/profile.h"
 #include "io/progress.h"
+#include "io/recording.h"
 #include "supervise/netns.h"
 #include "supervise/report.h"
+#include "supervise/runlock.h"
 #include "supervise/stack.h"
+#include "supervise/verdict.h"
 #include "vehicle-gateway/vehicle-gateway.h"
 
 #define WHO "epsil up"
@@ -42,6 +45,11 @@ struct epsil_up {
     pid_t bare_pid, chain_pid;
     int bare_fd, chain_fd;
     epsil_up_floor floor;
+    epsil_runlock lock;
+    int refused;
+    char refused_why[400];
+    int64_t t_arm_ns;
+    int armed;
 };
 
 /* the layout being run, for the atexit cleanup (one `epsil up` run at a time per process) */
@@ -60,6 +68,8 @@ void epsil_up_opts_init(epsil_up_opts *o)
     o->ready_timeout_s = 30.0;
     o->fault_at_s = -1.0;
     o->fault_for_s = 2.0;
+    o->max_miss_ratio = -1.0;
+    o->settle_cycles = -1;
 }
 
 /* Manoeuvre duration from the gateway step (10 s for a manoeuvre without an end). */
@@ -347,6 +357,8 @@ static int run_armed(epsil_up *u)
     const epsil_up_opts *o = &u->o;
     epsil_stack_arm(u->st, o->manoeuvre, u->duration);
     int64_t t_arm = epsil_now_ns();
+    u->t_arm_ns = t_arm;
+    u->armed = 1;
     if (o->floor)
         floors_start(u);
     int64_t t_end = t_arm + (int64_t)(u->duration * 1e9);
@@ -383,8 +395,15 @@ static int run_armed(epsil_up *u)
     }
     epsil_fault_close(&u->fr, u->st, &u->hosts); /* the run ended inside the fault: end it */
     u->run_s = (double)(epsil_now_ns() - t_arm) * 1e-9;
-    if (pg)
+    if (pg && rc == 0) {
         progress_line(pg, u->st, u->run_s, 1);
+    } else if (pg) { /* stopped early: the line says where, not 100 % */
+        epsil_progress_free(pg);
+        epsil_up_totals t;
+        epsil_up_totals_sum(epsil_stack_statuses(u->st), &t);
+        fprintf(stderr, "up  %.1f s of %.1f s  %.1f %%  %s at cycle %llu\n", u->run_s, u->duration,
+                100.0 * u->run_s / u->duration, rc == 130 ? "interrupted" : "stopped", (unsigned long long)t.cycles);
+    }
     return rc;
 }
 
@@ -422,6 +441,27 @@ static void finish(epsil_up *u)
     }
 }
 
+/* One run per host (shm: its RouDi) and domain: the lock, and no RouDi this run did not start.
+ * 0, or 6 (refused, said) with u->refused. */
+static int take_lock(epsil_up *u)
+{
+    int rc = epsil_runlock_take(u->o.lock_dir, u->o.profile, u->o.domain, &u->lock, u->refused_why,
+                                sizeof u->refused_why);
+    if (rc == 0 && strcmp(u->o.profile, "shm") == 0 && epsil_roudi_running()) {
+        snprintf(u->refused_why, sizeof u->refused_why,
+                 "an iox-roudi runs that no epsil up started (no run holds the lock): a shm run shares it with "
+                 "whatever uses it; stop it first");
+        epsil_runlock_release(&u->lock);
+        rc = -EBUSY;
+    }
+    if (rc == 0)
+        return 0;
+    fprintf(stderr, WHO ": refused: %s\n", u->refused_why);
+    u->refused = 1;
+    u->rc = EPSIL_EXIT_REFUSED;
+    return u->rc;
+}
+
 int epsil_up_run(const epsil_up_opts *o, epsil_up **out)
 {
     *out = NULL;
@@ -435,11 +475,16 @@ int epsil_up_run(const epsil_up_opts *o, epsil_up **out)
     u->bare_fd = u->chain_fd = -1;
     epsil_status_set_init(&u->s_fault);
     epsil_status_set_init(&u->s_undo);
+    u->lock.fd[0] = u->lock.fd[1] = -1;
     int rc = setup(u);
     if (rc) {
         epsil_stack_free(u->st);
         free(u);
         return rc;
+    }
+    if (take_lock(u)) {
+        *out = u;
+        return u->rc;
     }
     /* Ctrl-C / SIGTERM: handled through a signalfd so the run is always cleaned up */
     u->sigfd = epsil_signals_open(&u->old_mask);
@@ -454,6 +499,7 @@ int epsil_up_run(const epsil_up_opts *o, epsil_up **out)
     else if ((u->rc = start_in_order(u)) == 0 && (!u->with_recorder || (u->rc = wait_recorder(u)) == 0))
         u->rc = run_armed(u);
     finish(u);
+    epsil_runlock_release(&u->lock);
     *out = u;
     return u->rc;
 }
@@ -472,57 +518,140 @@ static void print_compose(const epsil_stack *st)
     }
 }
 
+/* The controllers' trips from their logs (a line each, supervise/verdict.h), their times after the
+ * arm from the recording's ActuatorCommand of that cycle. */
+static int read_trips(const epsil_up *u, const char *recording, epsil_verdict_trip *trips, int max)
+{
+    int n = 0;
+    const char *done[2] = { NULL, NULL };
+    for (int k = 0; k < 2 && u->st; k++) {
+        int svc = k ? EPSIL_SVC_CTL_R : EPSIL_SVC_CTL_L;
+        const char *lab = epsil_stack_label(u->st, svc);
+        if (!epsil_stack_present(u->st, svc) || (done[0] && strcmp(done[0], lab) == 0))
+            continue;
+        done[k] = lab;
+        char path[PATH_MAX + 64];
+        snprintf(path, sizeof path, "%s/%s.log", u->run_dir, lab);
+        FILE *f = fopen(path, "r");
+        char line[1024];
+        while (f && n < max && fgets(line, sizeof line, f))
+            n += epsil_verdict_parse_trip(line, &trips[n]);
+        if (f)
+            fclose(f);
+    }
+    epsil_recording *r = NULL;
+    if (n && recording && epsil_recording_load(recording, &r, NULL) == 0) {
+        for (int i = 0; i < n; i++) {
+            const epsil_ActuatorCommand *c = epsil_recording_find(r, EPSIL_REC_ACTUATOR_COMMAND, trips[i].side,
+                                                                  trips[i].seq);
+            if (c && u->t_arm_ns > 0)
+                trips[i].t_s = (double)(c->t_source_ns - u->t_arm_ns) * 1e-9;
+        }
+    }
+    epsil_recording_free(r);
+    return n;
+}
+
+/* What the verdict judges (supervise/verdict.h); worst: the worst input's name. */
+static void verdict_inputs(epsil_up *u, const char *recording, char *worst, size_t nw, epsil_verdict_in *in)
+{
+    epsil_verdict_in_init(in);
+    const epsil_status_set *set = u->st ? epsil_stack_statuses(u->st) : NULL;
+    in->set = set && set->n > 0 ? set : NULL;
+    in->refused = u->refused;
+    in->refused_why = u->refused_why;
+    in->interrupted = u->interrupted || u->rc == 130;
+    in->error = u->rc != 0 && !in->interrupted && !u->refused;
+    in->armed_s = u->run_s;
+    in->planned_s = u->duration;
+    in->allow_trip = u->o.allow_trip || u->o.fault.kind != EPSIL_FAULT_NONE;
+    in->n_trips = u->refused ? 0 : read_trips(u, recording, in->trips, EPSIL_VERDICT_MAX_TRIPS);
+    in->max_miss_ratio = u->o.max_miss_ratio >= 0 ? u->o.max_miss_ratio : u->o.floor ? 1.5 : 0.0;
+    in->floor_measured = u->bare_pid > 0 && u->floor.loop_rc == 0 && in->set;
+    worst[0] = '\0';
+    if (in->floor_measured)
+        in->worst_ratio = epsil_up_worst_ratio(set, &u->floor, worst, nw);
+    in->worst_input = worst;
+}
+
+/* The summary (an armed run with statuses) into *root. */
+static void report_summary(epsil_up *u, const char *recording, cJSON **root)
+{
+    const epsil_status_set *set = epsil_stack_statuses(u->st);
+    epsil_up_summary s = {
+        .set = set, .profile = u->o.profile, .domain = u->o.domain, .run_s = u->run_s,
+        .recording = recording, .hosts = u->o.hosts,
+    };
+    epsil_up_totals_sum(set, &s.totals);
+    epsil_analyze_result ar, as;
+    char note[600], snote[600];
+    s.ar = epsil_up_force_tracking(s.recording, &ar, note, sizeof note);
+    s.ar_note = note;
+    int settle = u->o.settle_cycles >= 0 ? u->o.settle_cycles : EPSIL_UP_SETTLE_CYCLES;
+    s.ar_settled = s.ar ? epsil_up_force_settled(s.recording, settle, &as, &s.window, snote, sizeof snote) : NULL;
+    s.settled_note = snote;
+    epsil_up_print_summary(stdout, &s);
+    if (u->o.compose)
+        print_compose(u->st);
+    cJSON *fj = cJSON_CreateObject();
+    cJSON_AddBoolToObject(fj, "compose", u->o.compose);
+    if (u->bare_pid > 0)
+        epsil_up_floor_report(stdout, fj, set, &u->floor, u->o.hosts ? &u->hosts : NULL, u->o.compose);
+    if (s.recording)
+        epsil_up_recording_report(stdout, fj, s.recording);
+    if (u->o.fault.kind) {
+        cJSON *f1 = epsil_fault_outcome(&u->o.fault, u->o.config, &u->fr.t, &u->s_fault, &u->s_undo, s.recording);
+        char *txt = cJSON_Print(f1);
+        if (txt)
+            printf("  fault: %s\n", txt);
+        free(txt);
+        cJSON_AddItemToObject(fj, "fault", f1);
+    }
+    *root = epsil_up_summary_json(&s, fj);
+}
+
 int epsil_up_report(epsil_up *u, cJSON **json)
 {
     if (json)
         *json = NULL;
-    const epsil_status_set *set = epsil_stack_statuses(u->st);
-    if (set->n > 0 && u->run_s > 0) {
-        epsil_up_summary s = {
-            .set = set, .profile = u->o.profile, .domain = u->o.domain, .run_s = u->run_s,
-            .recording = u->with_recorder && access(u->rec_path, R_OK) == 0 ? u->rec_path : NULL,
-            .hosts = u->o.hosts,
-        };
-        epsil_up_totals_sum(set, &s.totals);
-        epsil_analyze_result ar;
-        char note[600];
-        s.ar = epsil_up_force_tracking(s.recording, &ar, note, sizeof note);
-        s.ar_note = note;
-        epsil_up_print_summary(stdout, &s);
-        if (u->o.compose)
-            print_compose(u->st);
-        cJSON *fj = cJSON_CreateObject();
-        cJSON_AddBoolToObject(fj, "compose", u->o.compose);
-        if (u->bare_pid > 0)
-            epsil_up_floor_report(stdout, fj, set, &u->floor, u->o.hosts ? &u->hosts : NULL, u->o.compose);
-        if (s.recording)
-            epsil_up_recording_report(stdout, fj, s.recording);
-        if (u->o.fault.kind) {
-            cJSON *f1 = epsil_fault_outcome(&u->o.fault, u->o.config, &u->fr.t, &u->s_fault, &u->s_undo, s.recording);
-            char *txt = cJSON_Print(f1);
-            if (txt)
-                printf("  fault: %s\n", txt);
-            free(txt);
-            cJSON_AddItemToObject(fj, "fault", f1);
-        }
-        cJSON *root = epsil_up_summary_json(&s, fj);
-        if (u->o.json && epsil_up_write_json(u->o.json, root) < 0 && !u->rc)
-            u->rc = 1;
-        if (json)
-            *json = root;
-        else
-            cJSON_Delete(root);
+    const epsil_status_set *set = u->st ? epsil_stack_statuses(u->st) : NULL;
+    const char *recording = u->with_recorder && access(u->rec_path, R_OK) == 0 ? u->rec_path : NULL;
+    cJSON *root = NULL;
+    if (!u->refused && set && set->n > 0 && u->run_s > 0)
+        report_summary(u, recording, &root);
+    if (!root) { /* refused, or stopped before the arm: the verdict alone */
+        root = cJSON_CreateObject();
+        cJSON_AddStringToObject(root, "profile", u->o.profile ? u->o.profile : "?");
+        cJSON_AddNumberToObject(root, "domain", u->o.domain);
     }
+    char worst[96];
+    epsil_verdict_in in;
+    verdict_inputs(u, recording, worst, sizeof worst, &in);
+    epsil_verdict v;
+    epsil_verdict_decide(&in, &v);
+    printf("  ");
+    epsil_verdict_print(stdout, &v);
+    fflush(stdout);
+    epsil_verdict_to_json(root, &v, &in);
+    int rc = epsil_verdict_exit(v.kind);
+    if (u->o.json && epsil_up_write_json(u->o.json, root) < 0 && rc == EPSIL_EXIT_PASS)
+        rc = EPSIL_EXIT_ERROR;
+    if (json)
+        *json = root;
+    else
+        cJSON_Delete(root);
     if (u->interrupted)
         fprintf(stderr, WHO ": interrupted, everything stopped\n");
-    return u->rc;
+    return rc;
 }
 
 void epsil_up_free(epsil_up *u)
 {
     if (!u)
         return;
-    epsil_signals_close(u->sigfd, &u->old_mask);
+    if (u->sigfd >= 0)
+        epsil_signals_close(u->sigfd, &u->old_mask);
+    epsil_runlock_release(&u->lock);
     epsil_stack_free(u->st);
     free(u->env_before);
     free(u);

@@ -32,19 +32,33 @@ typedef struct epsil_up_opts {
     double fault_for_s;        /* its length before the undo and the re-arm (default 2) */
     int floor;                 /* 1: the bare loop beside the run; 2: and the bare chain */
     int compose;               /* each host's control services in one epsil-compose process */
+    double max_miss_ratio;     /* the worst input over the bare loop's floor the verdict allows;
+                                * < 0 (default): 1.5 with a floor, else not judged; 0: not judged */
+    int allow_trip;            /* a controller's trip is a reason, not the verdict (set by a fault) */
+    int settle_cycles;         /* eq. 19 over the settled window: after the arm ramp and this many
+                                * cycles (< 0: EPSIL_UP_SETTLE_CYCLES) */
+    const char *lock_dir;      /* the run locks (supervise/runlock.h); NULL: epsil_runlock_dir() */
 } epsil_up_opts;
+
+/* Cycles after the arm ramp (the FSM's walk to 10 and the fade-in) before the settled window of
+ * the eq. 19 figure begins: the arming transient of the force loop is over by then. */
+#define EPSIL_UP_SETTLE_CYCLES 2000
+/* The longest run, as epsil sim's */
+#define EPSIL_UP_MAX_DURATION_S 86400.0
 
 void epsil_up_opts_init(epsil_up_opts *o);
 
 typedef struct epsil_up epsil_up;
 
 /* The run, from the checks of o to the last process stopped. Returns its exit status: 0, 1
- * (failed, said on stderr), 2 (bad options) or 130 (interrupted). *out: the run for its report,
- * NULL when it failed before it started anything. */
+ * (failed, said on stderr), 2 (bad options), 6 (refused: another run holds the host's RouDi or
+ * the domain, said) or 130 (interrupted). *out: the run for its report (and verdict), NULL when
+ * it failed on its options. */
 int epsil_up_run(const epsil_up_opts *o, epsil_up **out);
-/* The summary on stdout (when the run was armed), the JSON to o->json; *json (may be NULL) gets
- * the summary object (the caller's to delete; NULL when there is none). Returns the run's exit
- * status (1 also when the JSON could not be written). */
+/* The summary on stdout (when the run was armed) ending with the verdict's line
+ * (supervise/verdict.h), the JSON to o->json (with "verdict", "reasons", ...); *json (may be NULL)
+ * gets the summary object (the caller's to delete). Returns the verdict's exit status (1 also when
+ * the JSON could not be written). */
 int epsil_up_report(epsil_up *r, cJSON **json);
 void epsil_up_free(epsil_up *r);
 
