@@ -147,3 +147,12 @@ foreach f : [['netem-loss', 'netem:vehicle:loss=1', '10', '82', '25', 'faults-ne
     depends : [epsil_exe, service_exes['compose']] + _svc_deps + _netdelay,
     suite : [f[5], 'faults'], timeout : 240, is_parallel : false)
 endforeach
+
+# one run per host and domain: a second `epsil up` 2 s into a first on the same domain is refused
+# (exit 6) naming the first's pid, and the first runs undisturbed (its recording complete)
+foreach p : [['shm', '91'], ['net', '92']]
+  test('one-run-per-domain-' + p[0], find_program('bash'),
+    args : [meson.current_source_dir() / 'test_one_run.sh', epsil_exe.full_path(), p[0], p[1]],
+    depends : [epsil_exe] + _svc_deps,
+    suite : 'integration', timeout : 120, is_parallel : false)
+endforeach

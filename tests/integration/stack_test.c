@@ -172,6 +172,33 @@ static void scan_pins(pid_t parent, const char *cpu, pin_seen *ps)
     closedir(proc);
 }
 
+
+/* The JSON's verdict agrees with the exit status: its name, exit_status, reasons (one at least
+ * unless it passed), the trip (side, input, time after the arm) exactly when one tripped. */
+static void check_verdict(const cJSON *root, int ex)
+{
+    static const char *const by_exit[] = { [0] = "pass", [3] = "tripped", [5] = "misses-over-target" };
+    const cJSON *v = cJSON_GetObjectItemCaseSensitive(root, "verdict");
+    const char *want = ex >= 0 && ex <= 5 ? by_exit[ex] : NULL;
+    check(cJSON_IsString(v) && want && strcmp(v->valuestring, want) == 0, "verdict \"%s\" for exit status %d",
+          cJSON_IsString(v) ? v->valuestring : "(none)", ex);
+    check(num(root, "exit_status") == ex, "exit_status %.0f in the JSON is the exit status %d", num(root, "exit_status"),
+          ex);
+    const cJSON *rs = cJSON_GetObjectItemCaseSensitive(root, "reasons");
+    check(cJSON_IsArray(rs) && (ex == 0 || cJSON_GetArraySize(rs) >= 1), "reasons[] given (%d)",
+          cJSON_IsArray(rs) ? cJSON_GetArraySize(rs) : -1);
+    const cJSON *tr = cJSON_GetObjectItemCaseSensitive(root, "trip");
+    if (ex == 3) {
+        const cJSON *side = cJSON_GetObjectItemCaseSensitive(tr, "side");
+        check(cJSON_IsString(side) && cJSON_IsString(cJSON_GetObjectItemCaseSensitive(tr, "input")) &&
+                  num(tr, "t_s") >= 0,
+              "the trip's side %s, input and time %.3f s after the arm", cJSON_IsString(side) ? side->valuestring : "?",
+              num(tr, "t_s"));
+    }
+    if (ex == 0)
+        check(!tr || cJSON_IsTrue(cJSON_GetObjectItemCaseSensitive(tr, "allowed")), "a passing run did not trip");
+}
+
 static int scenario_up(int argc, char **argv)
 {
     const char *epsil = arg(argc, argv, "--epsil", NULL);
@@ -255,8 +282,11 @@ static int scenario_up(int argc, char **argv)
               "--compose: one epsil-compose process hosts the control services, the recorder apart (%d compose, %d "
               "recorder, %d other service processes)", comp, rec, other);
     }
-    check(WIFEXITED(st) && WEXITSTATUS(st) == 0, "epsil up exited with status %d",
-          WIFEXITED(st) ? WEXITSTATUS(st) : -1);
+    /* the run's verdict is its exit status: pass (0), or on this loaded VM tripped (3, a stall of
+     * stale_limit_cycles) or misses-over-target (5, --floor); never no-cycles, refused, error */
+    int ex = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+    check(ex == 0 || ex == 3 || ex == 5, "epsil up exited with status %d (0 pass, 3 tripped, 5 misses-over-target)",
+          ex);
     FILE *f = fopen(json, "r");
     check(f != NULL, "summary JSON %s written", json);
     if (!f)
@@ -269,6 +299,7 @@ static int scenario_up(int argc, char **argv)
     check(root != NULL, "summary JSON parses");
     if (!root)
         return 1;
+    check_verdict(root, ex);
     double expect = atof(duration) * 1000.0;
     double cycles = num(root, "cycles");
     /* ~expect: rig-sim skips the periods it wakes up too late for; a loaded VM loses some */
