@@ -5,4 +5,4 @@ cd "$(dirname "$0")/.."
 bash scripts/deps.sh
 bash scripts/build.sh
 mkdir -p runs
-exec build/tools/epsil up --profile shm --manoeuvre weave60 --duration 20 --floor --json runs/up.json "$@"
+exec scripts/main-job.sh --json runs/up.json "$@"

@@ -1,6 +1,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "tools/bench.h"
 #include "tools/diagnose_actuator.h"
@@ -17,7 +18,9 @@ static void usage(FILE *f)
                "  recorder   recorder throughput to HDF5 (samples/s, gaps); --publish RATE [--duration S]\n"
                "             [--profile P] [--domain N]: the recorder service under a load generator\n"
                "  diagnose   diagnose accuracy over generated cases [--cases N]\n"
-               "             [--actuator-cases N (>= 60)] [--level steering|actuator]\n");
+               "             [--actuator-cases N (>= 60)] [--level steering|actuator]\n"
+               "  runs       the main job (scripts/main-job.sh) --count N times (default 20): its pass rate\n"
+               "             and each run's verdict (scripts/bench-runs.sh)\n");
 }
 
 int epsil_cmd_bench(int argc, char **argv)
@@ -56,6 +59,13 @@ int epsil_cmd_bench(int argc, char **argv)
         rc = epsil_bench_deadline(argc - 1, argv + 1, stdout);
     } else if (strcmp(name, "floor") == 0) {
         rc = epsil_bench_floor(argc - 1, argv + 1, stdout);
+    } else if (strcmp(name, "runs") == 0) {
+        /* the script runs the main job as the user would; it replaces this process */
+        argv[0] = "bash";
+        argv[1] = EPSIL_SOURCE_ROOT "/scripts/bench-runs.sh";
+        execvp("bash", argv);
+        perror("epsil bench runs: bash " EPSIL_SOURCE_ROOT "/scripts/bench-runs.sh");
+        return 1;
     } else if (strcmp(name, "recorder") == 0) {
         rc = epsil_bench_recorder(argc - 1, argv + 1, stdout);
     } else {
