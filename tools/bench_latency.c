@@ -38,8 +38,11 @@
 #include "dds/status.h"
 #include "tools/bench.h"
 #include "supervise/netns.h"
+#include "supervise/report.h"
+#include "supervise/runlock.h"
 #include "supervise/spawn.h"
 #include "supervise/stack.h"
+#include "supervise/verdict.h"
 
 #define DDSPERF "/usr/bin/ddsperf"
 
@@ -316,21 +319,36 @@ static void ddsperf_finish(ddsperf_run *d, double timeout_s)
 
 /* ---- the stack for a while ---------------------------------------------------------------- */
 
+/* The stack armed for o->duration_s under the run lock (supervise/runlock.h): its last statuses in
+ * *final and what the run's verdict judges in *vin (refused, error, statuses, the controllers'
+ * trips); the caller adds the floor and decides. */
 static int run_stack(const bopts *o, const char *profile, int domain, int fifo, const char *dir,
-                     epsil_status_set *final, epsil_error *err)
+                     epsil_status_set *final, epsil_verdict_in *vin, epsil_error *err)
 {
     epsil_stack_opts so = {
         .profile = profile, .domain = domain, .config = o->config, .manoeuvre = o->manoeuvre,
         .duration_s = o->duration_s + 30.0, .rt_priority = fifo, .cpu = o->cpu, .run_dir = dir,
         .compose = o->compose, .ready_timeout_s = 90.0,
     };
-    epsil_stack *st = NULL;
+    static char why[400];
+    epsil_verdict_in_init(vin);
     epsil_status_set_init(final);
+    epsil_runlock lk;
+    if (epsil_runlock_take(NULL, profile, domain, &lk, why, sizeof why) < 0) {
+        vin->refused = 1;
+        vin->refused_why = why;
+        return epsil_fail(err, -EBUSY, "%s", why);
+    }
+    epsil_stack *st = NULL;
     int rc = epsil_stack_start(&so, &st, err);
-    if (rc < 0)
+    if (rc < 0) {
+        epsil_runlock_release(&lk);
+        vin->error = 1;
         return rc;
+    }
     epsil_stack_arm(st, o->manoeuvre, o->duration_s + 30.0);
-    int64_t until = epsil_now_ns() + (int64_t)(o->duration_s * 1e9);
+    int64_t t_arm = epsil_now_ns();
+    int64_t until = t_arm + (int64_t)(o->duration_s * 1e9);
     while (epsil_now_ns() < until && rc == 0) {
         epsil_nap(100000000LL);
         rc = epsil_stack_poll(st, err);
@@ -338,8 +356,25 @@ static int run_stack(const bopts *o, const char *profile, int domain, int fifo, 
     epsil_error e2 = { 0 };
     int rc2 = epsil_stack_stop(st, rc == 0 ? err : &e2);
     *final = *epsil_stack_statuses(st);
+    vin->set = final;
+    vin->n_trips = epsil_up_read_trips(st, dir, NULL, t_arm, vin->trips, EPSIL_VERDICT_MAX_TRIPS);
+    vin->error = rc < 0 || rc2 < 0;
+    vin->armed_s = vin->planned_s = o->duration_s;
     epsil_stack_free(st);
+    epsil_runlock_release(&lk);
     return rc < 0 ? rc : rc2;
+}
+
+/* The run's verdict: printed, into j, the worst exit status so far into *ex. */
+static void bench_verdict(FILE *out, cJSON *j, const epsil_verdict_in *vin, int *ex)
+{
+    epsil_verdict v;
+    epsil_verdict_decide(vin, &v);
+    fprintf(out, "  ");
+    epsil_verdict_print(out, &v);
+    epsil_verdict_to_json(j, &v, vin);
+    if (*ex == 0)
+        *ex = epsil_verdict_exit(v.kind);
 }
 
 static int fifo_allowed(int prio)
@@ -356,7 +391,7 @@ static int fifo_allowed(int prio)
 
 /* ---- latency ------------------------------------------------------------------------------- */
 
-static cJSON *latency_one(const bopts *o, epsil_profile p, int domain, FILE *out, int *pass)
+static cJSON *latency_one(const bopts *o, epsil_profile p, int domain, FILE *out, int *pass, int *ex)
 {
     const char *pname = epsil_profile_name(p);
     char dir[4096];
@@ -374,7 +409,8 @@ static cJSON *latency_one(const bopts *o, epsil_profile p, int domain, FILE *out
         else
             fprintf(stderr, "epsil bench latency: ddsperf: %s\n", err.msg);
     }
-    int rc = run_stack(o, pname, domain, o->fifo, dir, &set, &err);
+    epsil_verdict_in vin;
+    int rc = run_stack(o, pname, domain, o->fifo, dir, &set, &vin, &err);
     if (dp_started) {
         ddsperf_finish(&dp, 10.0);
         ddsperf_parse(dp.log_ping, &dr);
@@ -470,6 +506,7 @@ static cJSON *latency_one(const bopts *o, epsil_profile p, int domain, FILE *out
     cJSON_AddNumberToObject(c, "max_us", chain_max);
     cJSON_AddNumberToObject(j, "worst_ratio_p50", worst_r50);
     cJSON_AddNumberToObject(j, "worst_ratio_p99", worst_r99);
+    bench_verdict(out, j, &vin, ex); /* the latency targets are the bench's own: not judged here */
     return j;
 }
 
@@ -521,14 +558,15 @@ int epsil_bench_latency(int argc, char **argv, FILE *out)
     cJSON *root = cJSON_CreateObject();
     cJSON_AddStringToObject(root, "bench", "latency");
     cJSON *arr = cJSON_AddArrayToObject(root, "runs");
-    int pass = 1;
+    int pass = 1, ex = 0;
     for (int i = 0; i < np; i++)
-        cJSON_AddItemToArray(arr, latency_one(&o, ps[i], o.domain + 7 * i, out, &pass));
+        cJSON_AddItemToArray(arr, latency_one(&o, ps[i], o.domain + 7 * i, out, &pass, &ex));
     int rc = 0;
     if (o.json && write_json(o.json, root) < 0)
         rc = 1;
     cJSON_Delete(root);
-    return rc ? rc : (pass ? 0 : 1);
+    /* the first run's verdict that did not pass (supervise/verdict.h), else the bench's own targets */
+    return rc ? rc : ex ? ex : (pass ? 0 : 1);
 }
 
 /* The SCHED_FIFO priority of a bench's second class (--fifo, default 50); 0 when it is not
@@ -666,7 +704,7 @@ int epsil_bench_floor(int argc, char **argv, FILE *out)
 
 /* ---- deadline ------------------------------------------------------------------------------ */
 
-static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain, FILE *out, int *pass)
+static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain, FILE *out, int *pass, int *ex)
 {
     const char *pname = epsil_profile_name(p);
     char tag[64], dir[4096];
@@ -681,7 +719,8 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
     int cfd = -1;
     pid_t chain = o->stages && !o->compose ? epsil_bare_chain_start(o->duration_s + 1.0, fifo, o->cpu ? atoi(o->cpu) : -1, o->stages, NULL, &cfd)
                             : -1;
-    int rc = run_stack(o, pname, domain, fifo, dir, &set, &err);
+    epsil_verdict_in vin;
+    int rc = run_stack(o, pname, domain, fifo, dir, &set, &vin, &err);
     epsil_bare_result br;
     int brc = bare > 0 ? epsil_bare_loop_finish(bare, rfd, &br) : -1;
     epsil_bare_chain_result cr;
@@ -802,6 +841,11 @@ static cJSON *deadline_one(const bopts *o, epsil_profile p, int fifo, int domain
         cJSON_AddNumberToObject(j, "worst_ratio_to_chain", worst_chain);
     if (rc < 0 || worst > 1.5 || !rss_ok)
         *pass = 0;
+    vin.floor_measured = brc == 0;
+    vin.worst_ratio = worst;
+    vin.worst_input = "the worst input (above)";
+    vin.max_miss_ratio = 1.5;
+    bench_verdict(out, j, &vin, ex);
     return j;
 }
 
@@ -822,13 +866,14 @@ int epsil_bench_deadline(int argc, char **argv, FILE *out)
     cJSON *root = cJSON_CreateObject();
     cJSON_AddStringToObject(root, "bench", "deadline");
     cJSON *arr = cJSON_AddArrayToObject(root, "runs");
-    int pass = 1, run = 0;
+    int pass = 1, run = 0, ex = 0;
     for (int i = 0; i < np; i++)
         for (int f = 0; f < (fifo_ok ? 2 : 1); f++, run++)
-            cJSON_AddItemToArray(arr, deadline_one(&o, ps[i], f ? prio : 0, o.domain + 7 * run, out, &pass));
+            cJSON_AddItemToArray(arr, deadline_one(&o, ps[i], f ? prio : 0, o.domain + 7 * run, out, &pass, &ex));
     int rc = 0;
     if (o.json && write_json(o.json, root) < 0)
         rc = 1;
     cJSON_Delete(root);
-    return rc ? rc : (pass ? 0 : 1);
+    /* the first run's verdict that did not pass (supervise/verdict.h), else the bench's own targets */
+    return rc ? rc : ex ? ex : (pass ? 0 : 1);
 }

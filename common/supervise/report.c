@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include "supervise/netns.h"
+#include "supervise/stack.h"
 #include "core/params.h"
 #include "io/recording.h"
 
@@ -456,4 +457,39 @@ void epsil_up_recording_report(FILE *f, cJSON *fj, const char *recording)
         cJSON_AddNumberToObject(rs, "seq_gaps", (double)r->seq_gaps_total);
     }
     epsil_recording_free(r);
+}
+
+/* The controllers' trips from their logs (a line each, supervise/verdict.h), their times after the
+ * arm from the recording's ActuatorCommand of that cycle. */
+int epsil_up_read_trips(const struct epsil_stack *st, const char *run_dir, const char *recording, int64_t t_arm_ns,
+                        epsil_verdict_trip *trips, int max)
+{
+    int n = 0;
+    const char *done[2] = { NULL, NULL };
+    for (int k = 0; k < 2 && st; k++) {
+        int svc = k ? EPSIL_SVC_CTL_R : EPSIL_SVC_CTL_L;
+        const char *lab = epsil_stack_label(st, svc);
+        if (!epsil_stack_present(st, svc) || (done[0] && strcmp(done[0], lab) == 0))
+            continue;
+        done[k] = lab;
+        char path[PATH_MAX + 64];
+        snprintf(path, sizeof path, "%s/%s.log", run_dir, lab);
+        FILE *f = fopen(path, "r");
+        char line[1024];
+        while (f && n < max && fgets(line, sizeof line, f))
+            n += epsil_verdict_parse_trip(line, &trips[n]);
+        if (f)
+            fclose(f);
+    }
+    epsil_recording *r = NULL;
+    if (n && recording && epsil_recording_load(recording, &r, NULL) == 0) {
+        for (int i = 0; i < n; i++) {
+            const epsil_ActuatorCommand *c = epsil_recording_find(r, EPSIL_REC_ACTUATOR_COMMAND, trips[i].side,
+                                                                  trips[i].seq);
+            if (c && t_arm_ns > 0)
+                trips[i].t_s = (double)(c->t_source_ns - t_arm_ns) * 1e-9;
+        }
+    }
+    epsil_recording_free(r);
+    return n;
 }

@@ -14,8 +14,10 @@
 #include "dds/status.h"
 #include "supervise/faults.h"
 #include "supervise/floor.h"
+#include "supervise/verdict.h"
 
 struct epsil_hosts;
+struct epsil_stack;
 
 /* The floors beside a run (--floor): the bare loop's result, the bare chain's when it ran. */
 typedef struct epsil_up_floor {
@@ -92,5 +94,11 @@ void epsil_up_recording_report(FILE *f, cJSON *fj, const char *recording);
  * parameters the services ran with (ramp time, stale limit), NULL for the defaults. */
 cJSON *epsil_fault_outcome(const epsil_fault_spec *f, const char *config, const epsil_fault_times *ft,
                            const epsil_status_set *s_fault, const epsil_status_set *s_undo, const char *recording);
+
+/* The controllers' trips in a stack's run (each a line in their logs, run_dir/LABEL.log,
+ * supervise/verdict.h), their times after t_arm_ns from the recording's ActuatorCommand of the
+ * cycle (NULL or t_arm_ns 0: unknown, -1). Returns how many (at most max). */
+int epsil_up_read_trips(const struct epsil_stack *st, const char *run_dir, const char *recording, int64_t t_arm_ns,
+                        epsil_verdict_trip *trips, int max);
 
 #endif

@@ -518,40 +518,6 @@ static void print_compose(const epsil_stack *st)
     }
 }
 
-/* The controllers' trips from their logs (a line each, supervise/verdict.h), their times after the
- * arm from the recording's ActuatorCommand of that cycle. */
-static int read_trips(const epsil_up *u, const char *recording, epsil_verdict_trip *trips, int max)
-{
-    int n = 0;
-    const char *done[2] = { NULL, NULL };
-    for (int k = 0; k < 2 && u->st; k++) {
-        int svc = k ? EPSIL_SVC_CTL_R : EPSIL_SVC_CTL_L;
-        const char *lab = epsil_stack_label(u->st, svc);
-        if (!epsil_stack_present(u->st, svc) || (done[0] && strcmp(done[0], lab) == 0))
-            continue;
-        done[k] = lab;
-        char path[PATH_MAX + 64];
-        snprintf(path, sizeof path, "%s/%s.log", u->run_dir, lab);
-        FILE *f = fopen(path, "r");
-        char line[1024];
-        while (f && n < max && fgets(line, sizeof line, f))
-            n += epsil_verdict_parse_trip(line, &trips[n]);
-        if (f)
-            fclose(f);
-    }
-    epsil_recording *r = NULL;
-    if (n && recording && epsil_recording_load(recording, &r, NULL) == 0) {
-        for (int i = 0; i < n; i++) {
-            const epsil_ActuatorCommand *c = epsil_recording_find(r, EPSIL_REC_ACTUATOR_COMMAND, trips[i].side,
-                                                                  trips[i].seq);
-            if (c && u->t_arm_ns > 0)
-                trips[i].t_s = (double)(c->t_source_ns - u->t_arm_ns) * 1e-9;
-        }
-    }
-    epsil_recording_free(r);
-    return n;
-}
-
 /* What the verdict judges (supervise/verdict.h); worst: the worst input's name. */
 static void verdict_inputs(epsil_up *u, const char *recording, char *worst, size_t nw, epsil_verdict_in *in)
 {
@@ -565,7 +531,8 @@ static void verdict_inputs(epsil_up *u, const char *recording, char *worst, size
     in->armed_s = u->run_s;
     in->planned_s = u->duration;
     in->allow_trip = u->o.allow_trip || u->o.fault.kind != EPSIL_FAULT_NONE;
-    in->n_trips = u->refused ? 0 : read_trips(u, recording, in->trips, EPSIL_VERDICT_MAX_TRIPS);
+    in->n_trips = u->refused || !u->st ? 0 : epsil_up_read_trips(u->st, u->run_dir, recording, u->t_arm_ns, in->trips,
+                                                                    EPSIL_VERDICT_MAX_TRIPS);
     in->max_miss_ratio = u->o.max_miss_ratio >= 0 ? u->o.max_miss_ratio : u->o.floor ? 1.5 : 0.0;
     in->floor_measured = u->bare_pid > 0 && u->floor.loop_rc == 0 && in->set;
     worst[0] = '\0';

@@ -2,7 +2,7 @@
 # One run per host and domain: a first `epsil up --profile P --duration 8`, then 2 s later a second
 # on the same domain. The second must be refused (exit 6, verdict refused) naming the first's pid,
 # without starting anything; the first must run undisturbed: not refused, its services' cycles
-# and its recording complete (no sample lost by seq). A stray iox-roudi (shm) is refused too.
+# and its recording complete (no sample lost by seq). A RouDi no epsil up started (shm): refused too.
 # usage: test_one_run.sh EPSIL PROFILE DOMAIN
 set -u
 epsil=$1 profile=$2 domain=$3
@@ -48,5 +48,19 @@ rs, rg = rec.get("samples", 0), rec.get("gaps", -1)
 say(rs > 8 * 0.7 * 8000 and 0 <= rg <= 1e-4 * rs, "first run: recording complete (%d samples, %d lost by seq)" % (rs, rg))
 sys.exit(0 if ok else 1)
 PY
+# shm: a RouDi that no epsil up started (none holds the lock) is not shared either
+if [ "$profile" = shm ] && ! pgrep -x iox-roudi >/dev/null && [ -x /usr/bin/iox-roudi ]; then
+    /usr/bin/iox-roudi >"$tmp/roudi.log" 2>&1 &
+    roudi=$!
+    for _ in $(seq 50); do pgrep -x iox-roudi >/dev/null && break; sleep 0.1; done
+    sleep 0.5
+    "$epsil" up --profile shm --domain "$domain" --duration 2 --run-dir "$tmp/c" >"$tmp/c.out" 2>&1
+    rc_c=$?
+    kill -TERM "$roudi"; wait "$roudi" 2>/dev/null
+    cat "$tmp/c.out"
+    [ "$rc_c" = 6 ] && grep -q "iox-roudi runs that no epsil up started" "$tmp/c.out" &&
+        say ok "a shm run beside a RouDi it did not start is refused (exit 6) with the reason" ||
+        say FAIL "a shm run beside a stray RouDi exited $rc_c"
+fi
 rm -rf "$tmp"
 exit $fail

@@ -234,6 +234,49 @@ const char *__lsan_default_suppressions(void)
     return "leak:libfontconfig.so\nleak:libcairo.so\n";
 }
 
+/* --from S: only the rows from t_s = S on. A run whose load cell is 200 N short during its first
+ * 2 s (an arming transient) and then off by 10 sin(2 pi 7 t) N: from 2 s on, over 14 whole periods,
+ * e has mean 0 and population sigma (10 / sqrt 2) / max|target|, with max|target| = 1500 N in the
+ * window (1000 + 500 sin(2 pi t) peaks at t = 2.25 s); over the whole run the transient dominates. */
+static void test_from_window(void **state)
+{
+    (void)state;
+    epsil_error err = { 0 };
+    epsil_run_table *t = epsil_run_table_new();
+    const char *cols[] = { "t_s", "rack_pos_m", "force_target_left_N", "force_target_right_N",
+                           "tierod_force_left_N", "tierod_force_right_N" };
+    for (int c = 0; c < 6; c++)
+        assert_true(epsil_run_table_add_column(t, cols[c], &err) >= 0);
+    for (size_t i = 0; i < 4000; i++) {
+        double tt = (double)i / 1000.0;
+        double tg = 1000.0 + 500.0 * sin(2 * M_PI * tt);
+        double d = tt < 2.0 - 1e-9 ? 200.0 : 10.0 * sin(2 * M_PI * 7.0 * tt);
+        double row[6] = { tt, 0.01 * sin(2 * M_PI * tt), tg, tg, tg - d, tg - d };
+        assert_int_equal(epsil_run_table_append_row(t, row, &err), 0);
+    }
+    epsil_analyze_options o;
+    epsil_analyze_defaults(&o);
+    o.force_cutoff_Hz = 0.0;
+    epsil_analyze_result whole, win;
+    assert_int_equal(epsil_analyze_table_opts(t, &o, &whole, &err), 0);
+    o.from_s = 2.0;
+    assert_int_equal(epsil_analyze_table_opts(t, &o, &win, &err), 0);
+    assert_int_equal(win.samples, 2000);
+    assert_true(fabs(win.from_s - 2.0) < 1e-12);
+    assert_true(fabs(win.left.mean) < 1e-9);
+    assert_true(fabs(win.left.sigma - 10.0 / sqrt(2.0) / 1500.0) < 1e-6);
+    assert_true(fabs(win.right.sigma - win.left.sigma) < 1e-12);
+    assert_true(fabs(win.left.max_target_N - 1500.0) < 1e-6);
+    assert_true(whole.left.sigma > 10.0 * win.left.sigma);
+    assert_int_equal(whole.samples, 4000);
+    assert_true(whole.from_s == 0.0);
+    /* a window with fewer than 16 rows is refused, naming where the run ends */
+    o.from_s = 3.995;
+    assert_int_equal(epsil_analyze_table_opts(t, &o, &win, &err), -EINVAL);
+    assert_non_null(strstr(err.msg, "3.999"));
+    epsil_run_table_free(t);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -242,6 +285,7 @@ int main(void)
         cmocka_unit_test(test_perfect_tracking),
         cmocka_unit_test(test_outputs),
         cmocka_unit_test(test_bad_input),
+        cmocka_unit_test(test_from_window),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
