@@ -50,10 +50,11 @@ sys.exit(0 if ok else 1)
 PY
 # shm: a RouDi that no epsil up started (none holds the lock) is not shared either
 if [ "$profile" = shm ] && ! pgrep -x iox-roudi >/dev/null && [ -x /usr/bin/iox-roudi ]; then
-    /usr/bin/iox-roudi >"$tmp/roudi.log" 2>&1 &
+    /usr/bin/iox-roudi -c "$(dirname "$0")/../../deploy/roudi.toml" >"$tmp/roudi.log" 2>&1 &
     roudi=$!
-    for _ in $(seq 50); do pgrep -x iox-roudi >/dev/null && break; sleep 0.1; done
-    sleep 0.5
+    # up once its management segment is there (what epsil up looks for, with its socket)
+    for _ in $(seq 100); do [ -e /dev/shm/iceoryx_mgmt ] && break; sleep 0.1; done
+    sleep 1
     "$epsil" up --profile shm --domain "$domain" --duration 2 --run-dir "$tmp/c" >"$tmp/c.out" 2>&1
     rc_c=$?
     kill -TERM "$roudi"; wait "$roudi" 2>/dev/null
