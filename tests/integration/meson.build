@@ -163,3 +163,11 @@ foreach p : [['shm', '77'], ['net', '78']]
     depends : [epsil_exe] + _svc_deps,
     suite : 'integration', timeout : 120, is_parallel : false)
 endforeach
+# one run per host and domain: a second `epsil up` 2 s into a first on the same domain is refused
+# (exit 6) naming the first's pid, and the first runs undisturbed (its recording complete)
+foreach p : [['shm', '91'], ['net', '92']]
+  test('one-run-per-domain-' + p[0], find_program('bash'),
+    args : [meson.current_source_dir() / 'test_one_run.sh', epsil_exe.full_path(), p[0], p[1]],
+    depends : [epsil_exe] + _svc_deps,
+    suite : 'integration', timeout : 120, is_parallel : false)
+endforeach
