@@ -28,6 +28,7 @@ dds_qos_t *epsil_qos_new(epsil_profile p, epsil_qos_role role)
             dds_qset_deadline(q, EPSIL_DDS_READER_DEADLINE_NS);
         break;
     case EPSIL_QOS_RECORDER_READER:
+        dds_qset_userdata(q, EPSIL_RECORDER_USERDATA, sizeof EPSIL_RECORDER_USERDATA - 1);
         dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_MSECS(100));
         if (p == EPSIL_PROFILE_SHM) /* deep KEEP_LAST stays on iceoryx: no copy, no UDP per sample */
             dds_qset_history(q, DDS_HISTORY_KEEP_LAST, EPSIL_RECORDER_SHM_DEPTH);

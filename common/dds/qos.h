@@ -42,6 +42,9 @@
 #define EPSIL_DDS_WRITER_DEADLINE_NS EPSIL_DDS_READER_DEADLINE_NS
 #define EPSIL_STATUS_DEADLINE_NS 5000000000LL
 #define EPSIL_RECORDER_SHM_DEPTH 256
+/* The recorder's readers carry this user data (EPSIL_QOS_RECORDER_READER): a service finds its
+ * writers' recorder matches by it (dds/service.h, the recorder wait). */
+#define EPSIL_RECORDER_USERDATA "epsil-recorder"
 /* net: control writers keep this many samples per instance so the recorder's reliable reader
  * can have a lost datagram resent (with 1 the next cycle overwrote it: a gap); the best-effort
  * control readers only ever see the newest, so their latency is unchanged */

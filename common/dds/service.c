@@ -221,7 +221,89 @@ int epsil_svc_input(epsil_svc *s, epsil_input *in, epsil_topic_id id, int only_k
 
 dds_entity_t epsil_svc_writer(epsil_svc *s, epsil_topic_id id, epsil_error *err)
 {
-    return epsil_writer_create(s->pp, s->profile, id, err);
+    dds_entity_t w = epsil_writer_create(s->pp, s->profile, id, err);
+    if (w > 0)
+        epsil_svc_watch_writer(s, w);
+    return w;
+}
+
+void epsil_svc_watch_writer(epsil_svc *s, dds_entity_t w)
+{
+    const int max = (int)(sizeof s->out_writers / sizeof s->out_writers[0]);
+    if (w > 0 && s->n_out_writers < max)
+        s->out_writers[s->n_out_writers++] = w;
+}
+
+/* 1 if writer w has a matched reader of the recorder (its user data), 0 if not, < 0 on error. */
+static int recorder_matched(dds_entity_t w)
+{
+    dds_instance_handle_t ih[32];
+    dds_return_t n = dds_get_matched_subscriptions(w, ih, 32);
+    if (n < 0)
+        return (int)n;
+    int found = 0;
+    for (dds_return_t i = 0; i < n && i < 32 && !found; i++) {
+        dds_builtintopic_endpoint_t *ep = dds_get_matched_subscription_data(w, ih[i]);
+        if (!ep)
+            continue;
+        void *ud = NULL;
+        size_t sz = 0;
+        if (ep->qos && dds_qget_userdata(ep->qos, &ud, &sz) && ud && sz == sizeof EPSIL_RECORDER_USERDATA - 1 &&
+            memcmp(ud, EPSIL_RECORDER_USERDATA, sz) == 0)
+            found = 1;
+        dds_free(ud);
+        dds_builtintopic_free_endpoint(ep);
+    }
+    return found;
+}
+
+static const char *writer_topic(dds_entity_t w, char *buf, size_t n)
+{
+    dds_entity_t t = dds_get_topic(w);
+    if (t < 0 || dds_get_name(t, buf, n) < 0)
+        snprintf(buf, n, "writer %d", (int)w);
+    return buf;
+}
+
+int epsil_svc_wait_recorder(epsil_svc *s, epsil_error *err)
+{
+    const double expect_s = s->params.dds.recorder_expect_s;
+    if (expect_s <= 0 || s->n_out_writers == 0)
+        return 0;
+    const int64_t t0 = epsil_now_ns();
+    int64_t until = t0 + (int64_t)(expect_s * 1e9);
+    int seen = 0;
+    for (;;) {
+        int n_matched = 0, missing = -1;
+        for (int i = 0; i < s->n_out_writers; i++) {
+            if (recorder_matched(s->out_writers[i]) > 0)
+                n_matched++;
+            else if (missing < 0)
+                missing = i;
+        }
+        if (n_matched > 0 && !seen) { /* a recorder is there: every writer must match it */
+            seen = 1;
+            until = epsil_now_ns() + (int64_t)(s->params.dds.recorder_wait_s * 1e9);
+        }
+        if (missing < 0) {
+            epsil_info(s->name, "every writer matched by the recorder after %.2f s", (double)(epsil_now_ns() - t0) * 1e-9);
+            return 0;
+        }
+        if (!epsil_svc_poll(s))
+            return 0;
+        if (epsil_now_ns() >= until) {
+            char topic[64];
+            if (!seen) {
+                epsil_info(s->name, "no recorder on its writers after %.1f s: running without", expect_s);
+                return 0;
+            }
+            return epsil_fail(err, -ETIMEDOUT,
+                              "%s: writer of %s has no recorder match after %.1f s ([dds] recorder_wait_s; %d of %d "
+                              "writers matched)", s->name, writer_topic(s->out_writers[missing], topic, sizeof topic),
+                              s->params.dds.recorder_wait_s, n_matched, s->n_out_writers);
+        }
+        epsil_nap(5000000LL);
+    }
 }
 
 void epsil_svc_publish_status(epsil_svc *s)
@@ -429,6 +511,21 @@ void epsil_svc_controller_states(epsil_svc *s, epsil_input *acmd, uint64_t k, in
     }
 }
 
+void epsil_svc_used_begin(const epsil_svc *s, uint32_t *mask, uint32_t *arm_count, uint64_t *seq)
+{
+    *mask = epsil_INPUTS_FILLED | (s->armed ? epsil_INPUTS_ARMED : 0);
+    *arm_count = (uint32_t)s->arm_count;
+    memset(seq, 0, epsil_INPUTS_MAX * sizeof *seq);
+}
+
+void epsil_svc_used_input(uint32_t *mask, uint64_t *seq, int i, epsil_topic_id id, const void *x)
+{
+    if (!x || i < 0 || i >= epsil_INPUTS_MAX)
+        return;
+    *mask |= 1u << i;
+    seq[i] = epsil_sample_seq(id, x);
+}
+
 /* --- the cycle executor --------------------------------------------------------------------- */
 
 /* One cycle and its counts: cycles, and an overrun when it took longer than a period. */
@@ -527,6 +624,11 @@ int epsil_svc_run(epsil_svc *s, const epsil_cycle_spec *c)
     s->cycle_rc = 0;
     s->have_pending = 0;
     s->next_deadline_ns = 0;
+    epsil_error err = { 0 };
+    if ((s->cycle_rc = epsil_svc_wait_recorder(s, &err)) < 0) {
+        epsil_errorf(s->name, "%s", err.msg);
+        return s->cycle_rc;
+    }
     if (s->lockstep || !s->params.dds.step_on_arrival)
         return run_on_thread(s, c);
     atomic_store(&s->exec_on, 1);
@@ -601,6 +703,12 @@ int epsil_svc_run_clock(epsil_svc *s, const epsil_clock_spec *c)
 {
     if (s->lockstep)
         lockstep_wait_arm(s);
+    epsil_error err = { 0 };
+    int wrc = epsil_svc_wait_recorder(s, &err);
+    if (wrc < 0) {
+        epsil_errorf(s->name, "%s", err.msg);
+        return wrc;
+    }
     s->counters.state = EPSIL_SVC_STATE_RUNNING;
     epsil_period per;
     epsil_period_init(&per, s->period_ns, epsil_now_ns());

@@ -117,6 +117,8 @@ typedef struct epsil_svc {
     void *status_arg;
     epsil_run_control_fn on_run_control; /* (epsil_run_control_fn) NULL: none */
     void *on_run_control_arg;
+    dds_entity_t out_writers[8];  /* the writers the recorder must match before the first cycle */
+    int n_out_writers;
 } epsil_svc;
 
 /* One cycle of a data-triggered service (rack-fusion, vehicle-gateway, shaper, controllers):
@@ -195,6 +197,16 @@ int epsil_svc_init(epsil_svc *s, const char *name, int instance, const epsil_svc
 /* Open a monitored input of the service (its wake, its monitor: DDS misses, ServiceStatus rows). */
 int epsil_svc_input(epsil_svc *s, epsil_input *in, epsil_topic_id id, int only_key, epsil_error *err);
 dds_entity_t epsil_svc_writer(epsil_svc *s, epsil_topic_id id, epsil_error *err);
+/* A writer made otherwise (epsil_writers: each of w[]) that the recorder wait covers too;
+ * epsil_svc_writer's are covered already. */
+void epsil_svc_watch_writer(epsil_svc *s, dds_entity_t w);
+/* The recorder wait, before a service's first cycle (epsil_svc_run, epsil_svc_run_clock: rig-sim's
+ * cycle 0): up to [dds] recorder_expect_s for a recorder reader (EPSIL_RECORDER_USERDATA) to
+ * match one of the service's writers (none: the run has no recorder, the service starts), then
+ * up to [dds] recorder_wait_s until every writer has one, so that the recording holds every
+ * output from the service's first. Returns 0, or -ETIMEDOUT with the writer's topic named in
+ * err; 0 at once when recorder_expect_s is 0 or the service must stop. */
+int epsil_svc_wait_recorder(epsil_svc *s, epsil_error *err);
 /* Endpoints are up: sd_notify READY and a first status. */
 void epsil_svc_ready(epsil_svc *s);
 /* Once per loop iteration (cheap): signals, RunControl, monitor deadlines, the 1 Hz status and
@@ -213,5 +225,12 @@ const void *epsil_svc_wait_trigger(epsil_svc *s, epsil_input *in, int key);
 /* Deadline for the companions of a trigger sample stamped t_source_ns: t_source + fraction of the
  * period when the stamp is from this clock (same host), else now + fraction/4 of a period. */
 int64_t epsil_svc_companion_deadline(const epsil_svc *s, int64_t t_source_ns, double fraction);
+
+/* The record of what a cycle's step used, carried by the service's primary output (epsil_rig.idl,
+ * INPUTS_*; epsil replay repeats the step from it): epsil_svc_used_begin sets *mask to
+ * INPUTS_FILLED (| INPUTS_ARMED when armed) and *arm_count, zeroes seq[epsil_INPUTS_MAX];
+ * epsil_svc_used_input notes input i as sample x of topic id (NULL: none, the step held it). */
+void epsil_svc_used_begin(const epsil_svc *s, uint32_t *mask, uint32_t *arm_count, uint64_t *seq);
+void epsil_svc_used_input(uint32_t *mask, uint64_t *seq, int i, epsil_topic_id id, const void *x);
 
 #endif

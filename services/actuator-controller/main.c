@@ -69,6 +69,12 @@ static int ctl_cycle(epsil_svc *s, void *ctx, const void *trigger)
                      (unsigned long long)k, rc);
         return rc;
     }
+    /* what the step used (epsil_rig.idl, INPUTS_*): the feedback, the target, the rack state (a
+     * late companion: its own cycle) */
+    epsil_svc_used_begin(s, &cmd.inputs_used_mask, &cmd.arm_count, cmd.input_seq);
+    epsil_svc_used_input(&cmd.inputs_used_mask, cmd.input_seq, 0, EPSIL_T_ACTUATOR_FEEDBACK, fb);
+    epsil_svc_used_input(&cmd.inputs_used_mask, cmd.input_seq, 1, EPSIL_T_TIEROD_COMMAND, in.target);
+    epsil_svc_used_input(&cmd.inputs_used_mask, cmd.input_seq, 2, EPSIL_T_RACK_STATE, in.rack);
     cmd.side = (uint8_t)c->side;
     cmd.seq = k;
     cmd.t_source_ns = fb->t_source_ns;

@@ -25,11 +25,17 @@ static int fusion_cycle(epsil_svc *s, void *ctx, const void *trigger)
     uint64_t k = sens->seq;
     epsil_RackState rack;
     memset(&rack, 0, sizeof rack);
-    int rc = epsil_fusion_step(f->fu, sens, epsil_input_get(f->in_fb, 0, k), epsil_input_get(f->in_fb, 1, k), &rack);
+    const epsil_ActuatorFeedback *fl = epsil_input_get(f->in_fb, 0, k), *fr = epsil_input_get(f->in_fb, 1, k);
+    int rc = epsil_fusion_step(f->fu, sens, fl, fr, &rack);
     if (rc < 0) {
         epsil_errorf(TAG, "fusion step %llu failed: %d", (unsigned long long)k, rc);
         return rc;
     }
+    /* what the step used (epsil_rig.idl, INPUTS_*): the sensors, the feedback left, right */
+    epsil_svc_used_begin(s, &rack.inputs_used_mask, &rack.arm_count, rack.input_seq);
+    epsil_svc_used_input(&rack.inputs_used_mask, rack.input_seq, 0, EPSIL_T_RIG_SENSORS, sens);
+    epsil_svc_used_input(&rack.inputs_used_mask, rack.input_seq, 1, EPSIL_T_ACTUATOR_FEEDBACK, fl);
+    epsil_svc_used_input(&rack.inputs_used_mask, rack.input_seq, 2, EPSIL_T_ACTUATOR_FEEDBACK, fr);
     rack.seq = k;
     rack.t_source_ns = sens->t_source_ns;
     epsil_write(f->w_rack, &rack, sizeof rack);

@@ -21,6 +21,8 @@ typedef struct rig_svc {
     epsil_input *in_cmd, *in_drv;
     dds_entity_t w_sens;
     epsil_writers w_fb;           /* one per side: each controller is sent its own side only */
+    uint32_t used_mask, used_arms; /* what the step to the published cycle used (RigSensors' record, */
+    uint64_t used_seq[epsil_INPUTS_MAX]; /* epsil_rig.idl INPUTS_*): commands left, right, driver */
     epsil_error err;
 } rig_svc;
 
@@ -39,14 +41,18 @@ static const void *keep(void *dst, const void *src, size_t size)
  * recorder's copies) go after it. */
 static int publish(epsil_svc *s, void *ctx, uint64_t k)
 {
-    (void)s;
     rig_svc *r = ctx;
+    if (k == 0) /* cycle 0: the initial state, no step */
+        epsil_svc_used_begin(s, &r->used_mask, &r->used_arms, r->used_seq);
     epsil_RigSensors sens;
     epsil_ActuatorFeedback fb[2];
     epsil_rigsim_sample(r->rig, &sens, fb);
     int64_t t_pub = epsil_now_ns();
     sens.seq = k;
     sens.t_source_ns = t_pub;
+    sens.inputs_used_mask = r->used_mask;
+    sens.arm_count = r->used_arms;
+    memcpy(sens.input_seq, r->used_seq, sizeof sens.input_seq);
     for (int i = 0; i < 2; i++) {
         fb[i].side = (uint8_t)i;
         fb[i].seq = k;
@@ -83,6 +89,10 @@ static int rig_cycle(epsil_svc *s, void *ctx, uint64_t k)
         epsil_errorf(TAG, "plant step %llu: %s", (unsigned long long)k, r->err.msg);
         return rc;
     }
+    epsil_svc_used_begin(s, &r->used_mask, &r->used_arms, r->used_seq);
+    epsil_svc_used_input(&r->used_mask, r->used_seq, 0, EPSIL_T_ACTUATOR_COMMAND, c.cmd[0]);
+    epsil_svc_used_input(&r->used_mask, r->used_seq, 1, EPSIL_T_ACTUATOR_COMMAND, c.cmd[1]);
+    epsil_svc_used_input(&r->used_mask, r->used_seq, 2, EPSIL_T_DRIVER_COMMAND, c.drv);
     return publish(s, r, k + 1);
 }
 
@@ -116,6 +126,8 @@ int EPSIL_SVC_MAIN(int argc, char **argv) /* dds/service.h */
         epsil_svc_fini(&s);
         return 1;
     }
+    epsil_svc_watch_writer(&s, w_fb.w[0]);
+    epsil_svc_watch_writer(&s, w_fb.w[1]);
     epsil_svc_ready(&s);
 
     rig_svc r = { .rig = rig, .in_cmd = &in_cmd, .in_drv = &in_drv, .w_sens = w_sens, .w_fb = w_fb };

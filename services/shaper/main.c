@@ -31,22 +31,32 @@ static int shaper_cycle(epsil_svc *s, void *ctx, const void *trigger)
     uint64_t k = tgt->seq;
     epsil_TieRodCommand cmd;
     memset(&cmd, 0, sizeof cmd);
-    int preroll = 0, rc = 0;
+    int preroll = 0, rc = 0, st[2] = { -1, -1 };
     if (p->track && !p->pr.done) {
-        int st[2];
         epsil_svc_controller_states(s, p->in_acmd, k, st);
         preroll = !epsil_preroll_step(&p->pr, k, st[0], st[1]);
     } else if (p->track) {
         epsil_input_poll(p->in_acmd, epsil_now_ns());
     }
+    const epsil_RackState *rack = preroll ? NULL : epsil_input_get(p->in_rack, 0, k);
     if (preroll)
         epsil_shaper_preroll(tgt, &cmd);
     else
-        rc = epsil_shaper_step(p->sh, tgt, epsil_input_get(p->in_rack, 0, k), &cmd);
+        rc = epsil_shaper_step(p->sh, tgt, rack, &cmd);
     if (rc < 0) {
         epsil_errorf(TAG, "shaper step %llu failed: %d", (unsigned long long)k, rc);
         return rc;
     }
+    /* what the step used (epsil_rig.idl, INPUTS_*): the target, the rack state; in the pre-roll
+     * the controllers' states of k-1 (inputs 2, 3: their seq) */
+    epsil_svc_used_begin(s, &cmd.inputs_used_mask, &cmd.arm_count, cmd.input_seq);
+    epsil_svc_used_input(&cmd.inputs_used_mask, cmd.input_seq, 0, EPSIL_T_TIEROD_TARGET, tgt);
+    epsil_svc_used_input(&cmd.inputs_used_mask, cmd.input_seq, 1, EPSIL_T_RACK_STATE, rack);
+    for (int i = 0; i < 2; i++)
+        if (st[i] >= 0) {
+            cmd.inputs_used_mask |= 1u << (2 + i);
+            cmd.input_seq[2 + i] = k - 1;
+        }
     cmd.seq = k;
     cmd.t_source_ns = tgt->t_source_ns;
     epsil_write(p->w_cmd, &cmd, sizeof cmd);

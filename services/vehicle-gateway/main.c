@@ -67,6 +67,15 @@ static int gw_cycle(epsil_svc *s, void *ctx, const void *trigger)
         return rc;
     }
     log_events(g, ev, k);
+    /* what the step used (epsil_rig.idl, INPUTS_*): the rack state, the arm; in the lockstep
+     * pre-roll the controllers' states of k-1 (inputs 1, 2: their seq) */
+    epsil_svc_used_begin(s, &tgt.inputs_used_mask, &tgt.arm_count, tgt.input_seq);
+    epsil_svc_used_input(&tgt.inputs_used_mask, tgt.input_seq, 0, EPSIL_T_RACK_STATE, rack);
+    for (int i = 0; i < 2; i++)
+        if (in.fsm_state[i] >= 0) {
+            tgt.inputs_used_mask |= 1u << (1 + i);
+            tgt.input_seq[1 + i] = k - 1;
+        }
     /* the shaper, when in this process, runs inside the first write and sends TieRodCommand on;
      * the gateway's own sends go after it: TieRodTarget (the path to a shaper elsewhere), then
      * DriverCommand, VehicleState */

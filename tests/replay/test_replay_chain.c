@@ -24,7 +24,7 @@
 #include "rig-sim/rig-sim.h"
 #include "sim/lockstep.h"
 #include "shaper/shaper.h"
-#include "tools/replay.h"
+#include "sim/replay.h"
 #include "vehicle-gateway/vehicle-gateway.h"
 
 #define MANOEUVRE "weave60"

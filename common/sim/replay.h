@@ -1,8 +1,8 @@
-/* Replaying a recording through a service's step function (implemented in tools/cmd_replay.c):
- * the recorded inputs of one service fed to its step, its outputs compared with the recorded
- * ones. */
-#ifndef EPSIL_TOOLS_REPLAY_H
-#define EPSIL_TOOLS_REPLAY_H
+/* Replaying a recording through a service's step function (common/sim/replay.c): the inputs the
+ * live step used (the outputs' record, epsil_rig.idl INPUTS_*) fed to its step, its outputs
+ * compared with the recorded ones. */
+#ifndef EPSIL_SIM_REPLAY_H
+#define EPSIL_SIM_REPLAY_H
 
 #include <stddef.h>
 #include <stdint.h>
@@ -28,6 +28,7 @@ typedef struct epsil_replay_result {
     uint64_t null_inputs;     /* inputs fed NULL (stale in the live run) */
     uint64_t held_inputs;     /* inputs missing in the recording, previous one fed */
     uint64_t skipped;         /* outputs not replayable (an input never seen) */
+    uint64_t missing_inputs;  /* inputs the live step used that the recording lacks (fed NULL) */
     size_t nfields;
     epsil_replay_field fields[EPSIL_REPLAY_MAX_FIELDS];
 } epsil_replay_result;
@@ -36,7 +37,8 @@ typedef struct epsil_replay_opts {
     double tolerance;         /* 0: identical */
     const char *manoeuvre;    /* vehicle-gateway: NULL = from the recorded RunControl arm */
     double duration_s;
-    int default_arm;          /* controllers when no RunControl was recorded (0, as the shells) */
+    int default_arm;          /* without the outputs' record: the arm when no RunControl was
+                               * recorded (0, as the shells) */
     int lockstep;             /* the run was --lockstep: the shells' lockstep semantics (dds/service.h):
                                * controllers armed from cycle 0 without an edge, the gateway's pre-roll */
 } epsil_replay_opts;
