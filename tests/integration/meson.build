@@ -36,6 +36,14 @@ foreach p : [['shm', '73', []], ['net', '74', ['--floor']]]
     depends : [epsil_exe, service_exes['compose']] + _svc_deps,
     suite : 'integration', timeout : 120, is_parallel : false)
 endforeach
+# a live run (clock-paced, loaded machine) replays bit for bit: every service, rig-sim included,
+# from the inputs its live steps used (the outputs' record, epsil_rig.idl INPUTS_*)
+foreach p : [['net', '191', []], ['shm', '192', []], ['net', '193', ['--compose']]]
+  test('replay-live-' + p[0] + (p[2].length() > 0 ? '-compose' : ''), find_program('bash'),
+    args : [meson.current_source_dir() / 'test_replay_live.sh', epsil_exe.full_path(), p[0], p[1]] + p[2],
+    depends : [epsil_exe, service_exes['compose']] + _svc_deps,
+    suite : 'integration', timeout : 180, is_parallel : false)
+endforeach
 # epsil-compose alone: bad arguments refused, a failing service ends the process with its
 # cause, SIGTERM stops every hosted service cleanly
 test('compose-process', find_program('bash'),
