@@ -5,7 +5,13 @@
  * kind the recording shows: rack-fusion misses RigSensors of one cycle (no RackState, hence no
  * gateway, shaper output for it; the controllers run with NULL target and rack; rig-sim holds
  * the DriverCommand), and the right controller misses its ActuatorFeedback trigger once (no
- * right command: rig-sim holds it). A tampered recording must be reported as different. */
+ * right command: rig-sim holds it). The outputs carry the record of what each step used
+ * (epsil_rig.idl, INPUTS_*), as the live shells fill it, and three decisions are staged that the
+ * recording alone does not show: the right controller uses the late companion TieRodCommand[k-1]
+ * at LATE_RIGHT, the left controller finds no RackState at STALE_LEFT, rig-sim applies the left
+ * command of k-1 at RIG_LATE, though the recorder has the cycle's own samples. The replay must
+ * follow the record (without it those cycles differ). A tampered recording must be reported as
+ * different. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
@@ -31,6 +37,9 @@
 #define CYCLES 1500u
 #define MISS_RIGHT 777u     /* the right controller misses its trigger of this cycle */
 #define MISS_FUSION 600u    /* rack-fusion misses RigSensors of this cycle */
+#define LATE_RIGHT 1000u    /* the right controller steps with TieRodCommand[k-1] */
+#define STALE_LEFT 1100u    /* the left controller steps without RackState */
+#define RIG_LATE 1200u      /* rig-sim applies the left ActuatorCommand[k-1] */
 
 static char g_path[64];
 
@@ -45,6 +54,21 @@ static void rec_add(epsil_recorder *r, epsil_rec_h5 *h, epsil_rec_topic t, const
         assert_int_equal(epsil_rec_h5_append(h, t, rows, n, &err), 0);
         epsil_recorder_clear(r, t);
     }
+}
+
+/* The record of what a step used (epsil_rig.idl, INPUTS_*), as the shells fill it: input i was
+ * the sample of cycle seq[i] (used[i]) or none. */
+static void record(uint32_t *mask, uint32_t *arms, uint64_t *seq_out, int n, const int *used, const uint64_t *seq)
+{
+    *mask = epsil_INPUTS_FILLED | epsil_INPUTS_ARMED;
+    *arms = 1;
+    for (int i = 0; i < epsil_INPUTS_MAX; i++)
+        seq_out[i] = 0;
+    for (int i = 0; i < n; i++)
+        if (used[i]) {
+            *mask |= 1u << i;
+            seq_out[i] = seq[i];
+        }
 }
 
 static char *params_ini(const epsil_params *p)
@@ -102,12 +126,17 @@ static int generate(void **state)
     epsil_DriverCommand drv;
     memset(&drv, 0, sizeof drv);
     epsil_rigsim_sample(rig, &sens, fb);
+    sens.inputs_used_mask = epsil_INPUTS_FILLED; /* cycle 0: no step */
     epsil_gateway_first_command(gw, &drv);
     drv.seq = 0;
     rec_add(r, h, EPSIL_REC_DRIVER_COMMAND, &drv);
     epsil_ActuatorCommand cmd[2];
     memset(cmd, 0, sizeof cmd);
     epsil_DriverCommand drv_next = drv;
+    epsil_TieRodCommand trc_prev;
+    epsil_ActuatorCommand cmd_prev_left;
+    memset(&trc_prev, 0, sizeof trc_prev);
+    memset(&cmd_prev_left, 0, sizeof cmd_prev_left);
     for (uint64_t k = 0; k < CYCLES; k++) {
         assert_int_equal(sens.seq, k);
         const int miss_fusion = k == MISS_FUSION, miss_right = k == MISS_RIGHT;
@@ -123,6 +152,8 @@ static int generate(void **state)
         memset(&trc, 0, sizeof trc);
         if (!miss_fusion) {
             assert_int_equal(epsil_fusion_step(fu, &sens, &fb[0], &fb[1], &rack), 0);
+            record(&rack.inputs_used_mask, &rack.arm_count, rack.input_seq, 3, (const int[]){ 1, 1, 1 },
+                   (const uint64_t[]){ k, k, k });
             rack.seq = k;
             rack.t_source_ns = sens.t_source_ns;
             rec_add(r, h, EPSIL_REC_RACK_STATE, &rack);
@@ -133,6 +164,8 @@ static int generate(void **state)
             memset(&veh, 0, sizeof veh);
             memset(&drv_next, 0, sizeof drv_next);
             assert_int_equal(epsil_gateway_step(gw, &rack, &trt, &veh, &drv_next), 0);
+            record(&trt.inputs_used_mask, &trt.arm_count, trt.input_seq, 1, (const int[]){ 1 },
+                   (const uint64_t[]){ k });
             trt.seq = veh.seq = k;
             drv_next.seq = k + 1;
             trt.t_source_ns = veh.t_source_ns = drv_next.t_source_ns = rack.t_source_ns;
@@ -141,6 +174,8 @@ static int generate(void **state)
             rec_add(r, h, EPSIL_REC_DRIVER_COMMAND, &drv_next);
 
             assert_int_equal(epsil_shaper_step(sh, &trt, &rack, &trc), 0);
+            record(&trc.inputs_used_mask, &trc.arm_count, trc.input_seq, 2, (const int[]){ 1, 1 },
+                   (const uint64_t[]){ k, k });
             rec_add(r, h, EPSIL_REC_TIEROD_COMMAND, &trc);
         }
         const epsil_ActuatorCommand *cmd_in[2] = { &cmd[0], &cmd[1] };
@@ -151,16 +186,34 @@ static int generate(void **state)
             }
             epsil_actctl_inputs in = { .target = miss_fusion ? NULL : &trc, .rack = miss_fusion ? NULL : &rack,
                                        .fb = &fb[s], .arm = k == 0 ? 0 : 1 };
+            uint64_t tgt_seq = k;
+            if (s == 1 && k == LATE_RIGHT) { /* TieRodCommand[k] came after the deadline: the late one of k-1 */
+                in.target = &trc_prev;
+                tgt_seq = k - 1;
+            }
+            if (s == 0 && k == STALE_LEFT)
+                in.rack = NULL;
+            if (s == 0)
+                cmd_prev_left = cmd[0];
             memset(&cmd[s], 0, sizeof cmd[s]);
             assert_int_equal(epsil_actctl_step(ctl[s], &in, &cmd[s]), 0);
+            record(&cmd[s].inputs_used_mask, &cmd[s].arm_count, cmd[s].input_seq, 3,
+                   (const int[]){ 1, in.target != NULL, in.rack != NULL }, (const uint64_t[]){ k, tgt_seq, k });
             cmd[s].side = (uint8_t)s;
             rec_add(r, h, EPSIL_REC_ACTUATOR_COMMAND, &cmd[s]);
         }
+        if (!miss_fusion)
+            trc_prev = trc;
+        if (k == RIG_LATE) /* the left command of k came after the tick: the one of k-1 */
+            cmd_in[0] = &cmd_prev_left;
         /* rig-sim uses the newest DriverCommand: for k+1, or the one before when it is missing */
         if (epsil_rigsim_step(rig, cmd_in[0], cmd_in[1], &drv_next, &sens, fb, &err) < 0) {
             fprintf(stderr, "generate: %s\n", err.msg);
             return -1;
         }
+        record(&sens.inputs_used_mask, &sens.arm_count, sens.input_seq, 3,
+               (const int[]){ cmd_in[0] != NULL, cmd_in[1] != NULL, 1 },
+               (const uint64_t[]){ cmd_in[0] ? cmd_in[0]->seq : 0, cmd_in[1] ? cmd_in[1]->seq : 0, drv_next.seq });
         if (k % 500 == 499)
             assert_int_equal(epsil_recorder_checkpoint(r, h, &err), 0);
     }
@@ -273,6 +326,38 @@ static void test_replay_detects_difference(void **state)
     epsil_recording_free(r);
 }
 
+/* Without the record (a recording made before it: the masks zeroed) the replay cannot know the
+ * staged decisions: the first difference is at the staged cycle. */
+static void replay_without_record(const char *service, epsil_rec_topic t, uint64_t expect_first)
+{
+    epsil_error err = { 0 };
+    epsil_recording *r = NULL;
+    assert_int_equal(epsil_recording_load(g_path, &r, &err), 0);
+    epsil_params p;
+    assert_int_equal(epsil_recording_params(r, &p, &err), 0);
+    const epsil_rec_topic_info *ti = epsil_rec_topic_get(t);
+    size_t off = 0;
+    for (size_t i = 0; i < ti->n_fields; i++)
+        if (strcmp(ti->fields[i].name, "inputs_used_mask") == 0)
+            off = ti->fields[i].offset;
+    assert_true(off > 0);
+    for (size_t i = 0; i < r->n[t]; i++)
+        memset((char *)epsil_recording_row(r, t, i) + off, 0, sizeof(uint32_t));
+    epsil_replay_result res;
+    assert_int_equal(epsil_replay_service(r, service, &p, NULL, &res, &err), 0);
+    assert_true(res.mismatch_cycles > 0);
+    assert_int_equal(res.first_mismatch_seq, expect_first);
+    epsil_recording_free(r);
+}
+
+static void test_replay_needs_the_record(void **state)
+{
+    (void)state;
+    replay_without_record("actuator-controller:right", EPSIL_REC_ACTUATOR_COMMAND, LATE_RIGHT);
+    replay_without_record("actuator-controller:left", EPSIL_REC_ACTUATOR_COMMAND, STALE_LEFT);
+    replay_without_record("rig-sim", EPSIL_REC_RIG_SENSORS, RIG_LATE + 1); /* step k's output is k+1's */
+}
+
 /* Replaying with other parameters than the recorded ones is not identical (the comparison is
  * not vacuous): rig-sim with another noise seed and a stiffer torsion bar. */
 static void test_replay_other_params_differ(void **state)
@@ -321,6 +406,7 @@ int main(void)
         cmocka_unit_test(test_replay_shaper),
         cmocka_unit_test(test_replay_controllers),
         cmocka_unit_test(test_replay_detects_difference),
+        cmocka_unit_test(test_replay_needs_the_record),
         cmocka_unit_test(test_replay_other_params_differ),
         cmocka_unit_test(test_recording_to_table),
     };
