@@ -273,6 +273,7 @@ int epsil_svc_wait_recorder(epsil_svc *s, epsil_error *err)
     const int64_t t0 = epsil_now_ns();
     int64_t until = t0 + (int64_t)(expect_s * 1e9);
     int seen = 0;
+    int64_t armed_at = 0;
     for (;;) {
         int n_matched = 0, missing = -1;
         for (int i = 0; i < s->n_out_writers; i++) {
@@ -291,10 +292,16 @@ int epsil_svc_wait_recorder(epsil_svc *s, epsil_error *err)
         }
         if (!epsil_svc_poll(s))
             return 0;
+        if (!seen && s->armed && !armed_at) { /* epsil up arms once every service, a recorder */
+            armed_at = epsil_now_ns();     /* included, is ready: none by then, soon after, is none */
+            if (armed_at + EPSIL_RECORDER_ARM_GRACE_NS < until)
+                until = armed_at + EPSIL_RECORDER_ARM_GRACE_NS;
+        }
         if (epsil_now_ns() >= until) {
             char topic[64];
             if (!seen) {
-                epsil_info(s->name, "no recorder on its writers after %.1f s: running without", expect_s);
+                epsil_info(s->name, "no recorder on its writers after %.2f s%s: running without",
+                           (double)(epsil_now_ns() - t0) * 1e-9, armed_at ? " (armed)" : "");
                 return 0;
             }
             return epsil_fail(err, -ETIMEDOUT,

@@ -201,12 +201,16 @@ dds_entity_t epsil_svc_writer(epsil_svc *s, epsil_topic_id id, epsil_error *err)
  * epsil_svc_writer's are covered already. */
 void epsil_svc_watch_writer(epsil_svc *s, dds_entity_t w);
 /* The recorder wait, before a service's first cycle (epsil_svc_run, epsil_svc_run_clock: rig-sim's
- * cycle 0): up to [dds] recorder_expect_s for a recorder reader (EPSIL_RECORDER_USERDATA) to
- * match one of the service's writers (none: the run has no recorder, the service starts), then
+ * cycle 0): up to [dds] recorder_expect_s (or EPSIL_RECORDER_ARM_GRACE_NS after the arm) for a
+ * recorder reader (EPSIL_RECORDER_USERDATA) to match one of the service's writers (none: the run
+ * has no recorder, the service starts), then
  * up to [dds] recorder_wait_s until every writer has one, so that the recording holds every
  * output from the service's first. Returns 0, or -ETIMEDOUT with the writer's topic named in
  * err; 0 at once when recorder_expect_s is 0 or the service must stop. */
 int epsil_svc_wait_recorder(epsil_svc *s, epsil_error *err);
+/* ... the first wait ends this long after the arm (epsil up arms once every service, the
+ * recorder included, is ready). */
+#define EPSIL_RECORDER_ARM_GRACE_NS 500000000LL
 /* Endpoints are up: sd_notify READY and a first status. */
 void epsil_svc_ready(epsil_svc *s);
 /* Once per loop iteration (cheap): signals, RunControl, monitor deadlines, the 1 Hz status and
