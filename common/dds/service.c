@@ -287,6 +287,11 @@ int epsil_svc_wait_recorder(epsil_svc *s, epsil_error *err)
             until = epsil_now_ns() + (int64_t)(s->params.dds.recorder_wait_s * 1e9);
         }
         if (missing < 0) {
+            /* the writer has matched the reader; the reader's own match of the writer (the other
+             * half of the discovery, until which it drops the writer's samples) follows */
+            int64_t settle = epsil_now_ns() + EPSIL_RECORDER_MATCH_SETTLE_NS;
+            while (epsil_now_ns() < settle && epsil_svc_poll(s))
+                epsil_nap(5000000LL);
             epsil_info(s->name, "every writer matched by the recorder after %.2f s", (double)(epsil_now_ns() - t0) * 1e-9);
             return 0;
         }

@@ -211,6 +211,10 @@ int epsil_svc_wait_recorder(epsil_svc *s, epsil_error *err);
 /* ... the first wait ends this long after the arm (epsil up arms once every service, the
  * recorder included, is ready). */
 #define EPSIL_RECORDER_ARM_GRACE_NS 500000000LL
+/* ... and once every writer has matched a recorder reader, this long for the reader to match the
+ * writer in turn (discovery is two-sided: before that the recorder drops the writer's samples;
+ * seen on the net profile as a recording from cycle 1). */
+#define EPSIL_RECORDER_MATCH_SETTLE_NS 300000000LL
 /* Endpoints are up: sd_notify READY and a first status. */
 void epsil_svc_ready(epsil_svc *s);
 /* Once per loop iteration (cheap): signals, RunControl, monitor deadlines, the 1 Hz status and

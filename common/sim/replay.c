@@ -251,6 +251,12 @@ static int replay_fusion(epsil_recording *r, const epsil_params *p, cmp_state *c
             fl = input_or_null(r, EPSIL_REC_ACTUATOR_FEEDBACK, 0, k, cs->res);
             fr = input_or_null(r, EPSIL_REC_ACTUATOR_FEEDBACK, 1, k, cs->res);
         }
+        if (!sens) {
+            rc = epsil_fail(err, -ENODATA, "%s: the RigSensors[%llu] that rack-fusion's step of cycle %llu used "
+                            "is not in the recording", r->path, (unsigned long long)rec->input_seq[0],
+                            (unsigned long long)k);
+            break;
+        }
         epsil_RackState rack;
         memset(&rack, 0, sizeof rack);
         rc = epsil_fusion_step(f, sens, fl, fr, &rack);
