@@ -5,6 +5,7 @@ pkgs=(meson ninja-build pkg-config gcc cmake
       cyclonedds-dev cyclonedds-tools iceoryx libsundials-dev libhdf5-dev hdf5-tools
       libinih-dev libcjson-dev libcmocka-dev libcairo2-dev libsystemd-dev
       libnetfilter-queue-dev libmnl-dev
+      libcivetweb-dev libjs-dygraphs chromium
       openssl iproute2 procps iptables)
 missing=()
 for p in "${pkgs[@]}"; do

@@ -10,6 +10,7 @@ int epsil_main(int argc, char **argv);
     X(analyze,  "force-tracking error of a run: eq. 19, PDF, normal fit, slopes, plots") \
     X(up,       "start RouDi (shm) and all services on this host, run a manoeuvre, summarise") \
     X(monitor,  "live table of rates, latencies and misses of a running stack") \
+    X(dashboard, "live strip charts of a running stack in a web browser (127.0.0.1)") \
     X(replay,   "feed a recording through a service's step function, or republish it") \
     X(export,   "convert a recorder HDF5 file to the run format (CSV)") \
     X(diagnose, "what the model gets wrong on a measured run, the cause and the gain") \

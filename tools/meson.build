@@ -1,6 +1,6 @@
 # The `epsil` command: one front-end, one source file per sub-command (cmd_NAME.c).
 tool_srcs = files(
-  'epsil.c', 'cmd_sim.c', 'cmd_analyze.c', 'cmd_bench.c', 'cmd_up.c', 'cmd_monitor.c',
+  'epsil.c', 'cmd_sim.c', 'cmd_analyze.c', 'cmd_bench.c', 'cmd_up.c', 'cmd_monitor.c', 'cmd_dashboard.c',
   'cmd_replay.c', 'cmd_export.c', 'cmd_diagnose.c', 'cmd_ident.c', 'cmd_metrics.c', 'cmd_params.c',
   'cmd_faults.c', 'stack.c', 'bare_chain.c', 'diagnose.c',
   'netns.c', 'simargs.c', 'bench_chain.c', 'bench_sim.c', 'bench_latency.c',
@@ -11,9 +11,9 @@ foreach svc, d : step_libs
 endforeach
 tools_lib = static_library('epsil_tools', tool_srcs,
   include_directories : top_inc, link_with : recorder_host_lib,
-  dependencies : tool_step_deps + [analysis_dep, sim_dep, io_dep, edds_dep, control_dep, model_dep, core_dep, sundials_dep, cjson_dep, hdf5_dep])
+  dependencies : tool_step_deps + [dashboard_dep, analysis_dep, sim_dep, io_dep, edds_dep, control_dep, model_dep, core_dep, sundials_dep, cjson_dep, hdf5_dep])
 tools_dep = declare_dependency(link_whole : tools_lib, link_with : recorder_host_lib,
-  dependencies : tool_step_deps + [analysis_dep, sim_dep, io_dep, edds_dep, control_dep, model_dep, core_dep, sundials_dep, cjson_dep, hdf5_dep])
+  dependencies : tool_step_deps + [dashboard_dep, analysis_dep, sim_dep, io_dep, edds_dep, control_dep, model_dep, core_dep, sundials_dep, cjson_dep, hdf5_dep])
 epsil_exe = executable('epsil', 'main.c', include_directories : top_inc, dependencies : tools_dep,
   install : true)
 
