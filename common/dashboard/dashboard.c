@@ -37,7 +37,7 @@ void epsil_dashboard_defaults(epsil_dashboard_opts *o)
     o->bind = "127.0.0.1";
     o->port = 8160;
     o->bin_s = 0.02;
-    o->history_s = 120.0;
+    o->history_s = 30.0;
 }
 
 static int is_file(const char *p)
@@ -412,7 +412,7 @@ int epsil_dashboard_start(const epsil_dashboard_opts *o, epsil_dashboard **out, 
         epsil_status_set_init(d->status);
         rc = epsil_profile_parse(o->profile_name ? o->profile_name : "shm", &d->prof, err);
     }
-    double bin_s = o->bin_s > 0 ? o->bin_s : 0.02, hist_s = o->history_s > 0 ? o->history_s : 120.0;
+    double bin_s = o->bin_s > 0 ? o->bin_s : 0.02, hist_s = o->history_s > 0 ? o->history_s : 30.0;
     uint32_t cpb = (uint32_t)(bin_s / 0.001 + 0.5);
     if (rc == 0 && epsil_dash_decim_init(&d->decim, cpb ? cpb : 1, 3, (size_t)(hist_s / bin_s) + 1) < 0)
         rc = epsil_fail(err, -EINVAL, "dashboard: display bin %g s, history %g s: out of range", bin_s, hist_s);

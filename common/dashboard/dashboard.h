@@ -31,7 +31,7 @@ typedef struct epsil_dashboard_opts {
                                 * the installed share/epsil/dashboard */
     const char *js_dir;        /* NULL: /usr/share/javascript */
     double bin_s;              /* display bin, default 0.02 s (20 cycles) */
-    double history_s;          /* bins kept for a new page, default 120 s */
+    double history_s;          /* bins kept for a new page, default 30 s (the page shows 20) */
 } epsil_dashboard_opts;
 
 typedef struct epsil_dashboard epsil_dashboard;

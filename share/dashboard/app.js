@@ -4,9 +4,11 @@
 'use strict';
 
 const WINDOW_S = 20;          // strip chart width
-const REDRAW_MS = 200;
+const REDRAW_MS = 250;
 const LEFT = '#1f5fbf', LEFT_T = '#0b2e6b', RIGHT = '#c0392b', RIGHT_T = '#6b1209';
 const R2D = 180 / Math.PI;
+const TOPIC_COLOURS = ['#222222', '#1f5fbf', '#c0392b', '#7b3fa0', '#2e8b57', '#c98a00', '#00838f', '#8d5524',
+  '#e377c2', '#7f7f7f', '#17becf', '#bcbd22', '#5b6ee1', '#d35400'];
 
 let ch = {};                  // channel name -> index in the frame's arrays
 let rows = [];                // [t_s, v0 .. vN-1] two per bin (earlier, later extreme)
@@ -15,6 +17,7 @@ let frames = 0, binsDrawn = 0, lastBin = null, lastFrame = null;
 let drawnSamples = { rack_pos_m: [], sw_angle_rad: [] };
 let latRows = [], missRows = [], topicNames = [], lastStatusT = -1;
 let dirty = false;
+const session = Math.random().toString(36).slice(2, 10);   // tells one page load from another
 
 function v(r, name, scale) {
   const x = r[1 + ch[name]];
@@ -60,13 +63,14 @@ function makeChart(c) {
 function statusChart(id, ylabel, logscale) {
   const o = { labels: ['run time [s]', '-'], xlabel: 'run time [s]', ylabel, legend: 'always',
     labelsDiv: document.getElementById('lg-' + id), connectSeparatedPoints: true, strokeWidth: 1.3,
+    drawPoints: true, pointSize: 2, colors: TOPIC_COLOURS,
     logscale: !!logscale, axisLabelFontSize: 11, xLabelHeight: 14, yLabelWidth: 14, gridLineColor: '#e3e6eb',
     axes: { x: { axisLabelFormatter: x => x.toFixed(1) }, y: { axisLabelWidth: 54 } } };
   return new Dygraph(document.getElementById('c-' + id), [[0, null]], o);
 }
 
 charts.forEach(makeChart);
-const latChart = statusChart('lat', 'latency p99 [\u00b5s]', true);
+const latChart = statusChart('lat', 'latency p99 [\u00b5s]', false);
 const missChart = statusChart('miss', 'deadline misses [-]', false);
 
 // two rows per bin: for each channel the extreme that came first at t, the other at t + w/2
@@ -96,7 +100,9 @@ function addBin(b, period) {
 function addStatus(f, t) {
   if (t === null || t - lastStatusT < 0.5) return;
   lastStatusT = t;
-  for (const r of f.topics) if (!topicNames.includes(r.topic)) topicNames.push(r.topic);
+  // the 1 kHz inputs (ServiceStatus and RunControl are in the table, not drawn)
+  for (const r of f.topics)
+    if (!topicNames.includes(r.topic) && r.topic !== 'ServiceStatus' && r.topic !== 'RunControl') topicNames.push(r.topic);
   const byName = {};
   f.topics.forEach(r => { byName[r.topic] = r; });
   latRows.push([t].concat(topicNames.map(n => byName[n] && byName[n].p99_us > 0 ? byName[n].p99_us : null)));
@@ -155,19 +161,20 @@ function onFrame(f) {
 function redraw() {
   if (!dirty || !rows.length) return;
   dirty = false;
-  const tmax = rows[rows.length - 1][0], tmin = tmax - WINDOW_S;
+  // the last WINDOW_S seconds of run time, or the whole run while it is shorter
+  const tmax = rows[rows.length - 1][0], tmin = Math.max(tmax - WINDOW_S, rows[0][0]);
   let i0 = 0;
-  while (i0 < rows.length && rows[i0][0] < tmin - 5) i0++;
+  while (i0 < rows.length && rows[i0][0] < tmax - WINDOW_S - 5) i0++;
   if (i0 > 0) rows.splice(0, i0);
   for (const c of charts) {
     const data = rows.map(r => [r[0]].concat(c.series.map(s => v(r, s[1], s[2]))));
     c.g.updateOptions({ file: data, dateWindow: [tmin, tmax] });
   }
-  while (latRows.length && latRows[0][0] < tmin - 5) { latRows.shift(); missRows.shift(); }
+  while (latRows.length && latRows[0][0] < tmax - WINDOW_S - 5) { latRows.shift(); missRows.shift(); }
   if (latRows.length && topicNames.length) {
     const pad = a => a.concat(new Array(1 + topicNames.length - a.length).fill(null));
     const labels = ['run time [s]'].concat(topicNames);
-    latChart.updateOptions({ file: latRows.map(pad), labels, dateWindow: [tmin, tmax] });
+    latChart.updateOptions({ file: latRows.map(pad), labels, dateWindow: [tmin, tmax], logscale: true });
     missChart.updateOptions({ file: missRows.map(pad), labels, dateWindow: [tmin, tmax] });
   }
   publishDrawn();
@@ -176,7 +183,7 @@ function redraw() {
 // what was drawn, for the tests (DOM and POST /api/drawn): the newest bin and a few of its
 // samples with their cycle, to be compared with the recording's rows of the same seq
 function drawnState() {
-  return { frames, bins: binsDrawn, last_bin: lastBin ? { seq: lastBin.seq, t_s: lastBin.t_s } : null,
+  return { session, at_ms: Date.now(), frames, bins: binsDrawn, last_bin: lastBin ? { seq: lastBin.seq, t_s: lastBin.t_s } : null,
     samples: drawnSamples, verdict: lastFrame ? lastFrame.verdict.state : null,
     run: lastFrame ? lastFrame.run.state : null, links: lastFrame ? lastFrame.run.links.length : 0 };
 }

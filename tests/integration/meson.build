@@ -147,3 +147,17 @@ foreach f : [['netem-loss', 'netem:vehicle:loss=1', '10', '82', '25', 'faults-ne
     depends : [epsil_exe, service_exes['compose']] + _svc_deps + _netdelay,
     suite : [f[5], 'faults'], timeout : 240, is_parallel : false)
 endforeach
+
+# the live dashboard in a real browser (helper dash): `epsil dashboard` beside `epsil up --profile
+# net`, headless Chromium loads the page; the drawn charts advance during the run, every sample
+# the page drew is the recording's value of its cycle, the run's recording and plots are linked
+# after it; the screenshot stays in the build dir (dashboard.png). Skips without chromium.
+dashboard_check = executable('dashboard_check', 'dashboard_check.c',
+  include_directories : top_inc,
+  dependencies : [io_dep, cjson_dep])
+test('dashboard-browser', python3,
+  args : [meson.current_source_dir() / 'test_dashboard.py', '--epsil', epsil_exe.full_path(),
+          '--checker', dashboard_check.full_path(), '--domain', '160', '--port', '18160',
+          '--png', meson.current_build_dir() / 'dashboard.png'],
+  depends : [epsil_exe, dashboard_check] + _svc_deps,
+  suite : 'integration', timeout : 90, is_parallel : false)
