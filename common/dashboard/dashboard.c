@@ -173,6 +173,7 @@ static void take_status(epsil_dashboard *d, int64_t now)
             d->status->st[k] = st;
             d->status->rx_ns[k] = now;
             d->status->received[k]++;
+            d->status_new = 1;
         }
         pthread_mutex_unlock(&d->lock);
     }
@@ -279,6 +280,21 @@ static int finish_run(epsil_dashboard *d, int64_t now, int64_t ended_ns)
     return 1;
 }
 
+/* A snapshot of the per-topic rows about once a second, while statuses come. */
+static void snapshot_status(epsil_dashboard *d, int64_t now)
+{
+    pthread_mutex_lock(&d->lock);
+    if (d->status_new && now - d->snap_ns >= 900000000LL && d->latest.have[EPSIL_DASH_SW_ANGLE]) {
+        epsil_dash_status_snap *sn = &d->snaps[d->snap_count % DASH_SNAPS];
+        sn->t_s = (double)d->latest.seq[EPSIL_DASH_SW_ANGLE] * 0.001;
+        sn->n = epsil_dash_topics(d->status->st, (size_t)d->status->n, sn->rows, EPSIL_DASH_MAX_TOPICS);
+        d->snap_count++;
+        d->snap_ns = now;
+        d->status_new = 0;
+    }
+    pthread_mutex_unlock(&d->lock);
+}
+
 /* Run state: waiting -> running (samples) -> ended (a stop, a silent stream, or asked). */
 static void run_state_step(epsil_dashboard *d, int64_t now, int64_t last_sample, int64_t *ended_ns)
 {
@@ -316,6 +332,7 @@ static void *reader_thread(void *arg)
         }
         if (now >= next_tick) {
             take_status(d, now);
+            snapshot_status(d, now);
             const char *before = d->run_state;
             run_state_step(d, now, last_sample, &ended_ns);
             if (d->run_state != before)
@@ -333,7 +350,8 @@ static void *reader_thread(void *arg)
     return NULL;
 }
 
-char *epsil_dash_make_frame(epsil_dashboard *d, uint64_t after, uint64_t *closed)
+char *epsil_dash_make_frame(epsil_dashboard *d, uint64_t after, uint64_t *closed, uint64_t snaps_after,
+                            uint64_t *snaps)
 {
     static const size_t max_bins = 4096;
     const epsil_dash_bin **bins = malloc(max_bins * sizeof *bins);
@@ -351,6 +369,11 @@ char *epsil_dash_make_frame(epsil_dashboard *d, uint64_t after, uint64_t *closed
     for (int s = 0; s < d->status->n; s++)
         for (uint32_t j = 0; j < d->status->st[s].n_inputs && j < epsil_STATUS_MAX_INPUTS; j++)
             misses += d->status->st[s].inputs[j].deadline_misses;
+    const epsil_dash_status_snap *sp[DASH_SNAPS];
+    size_t ns = 0;
+    uint64_t s0 = d->snap_count > DASH_SNAPS ? d->snap_count - DASH_SNAPS : 0;
+    for (uint64_t k = snaps_after > s0 ? snaps_after : s0; k < d->snap_count; k++)
+        sp[ns++] = &d->snaps[k % DASH_SNAPS];
     size_t nl = d->links_ready ? d->nlinks : 0;
     for (size_t i = 0; i < nl; i++)
         links[i] = (epsil_dash_link){ d->link_name[i], d->link_href[i] };
@@ -359,10 +382,12 @@ char *epsil_dash_make_frame(epsil_dashboard *d, uint64_t after, uint64_t *closed
         .nbins = nb, .closed = d->decim.closed, .latest = &d->latest, .verdict = &d->verdict,
         .misses_total = misses, .late_samples = d->decim.late,
         .topics = rows, .ntopics = epsil_dash_topics(d->status->st, (size_t)d->status->n, rows, DASH_MAX_TOPICS),
+        .snaps = sp, .nsnaps = ns, .snap_count = d->snap_count,
         .run_state = d->run_state, .links = links, .nlinks = nl,
     };
     char *s = epsil_dash_frame_json(&f);
     *closed = d->decim.closed;
+    *snaps = d->snap_count;
     pthread_mutex_unlock(&d->lock);
     free(bins);
     return s;

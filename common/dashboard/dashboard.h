@@ -7,7 +7,8 @@
  *   GET  /                      the page (index.html, app.js, style.css from the page dir)
  *   GET  /javascript/...        files of the JavaScript dir (dygraphs)
  *   GET  /api/stream            text/event-stream of frames (20 Hz)
- *   GET  /api/frame[?after=N]   one frame: the bins closed after count N (all kept: none given)
+ *   GET  /api/frame[?after=N&after_status=M]   one frame: the bins closed after count N and the
+ *                               status snapshots after count M (all kept: none given)
  *   POST /api/drawn, GET /api/drawn   what the page last drew (it posts it; tests read it)
  *   GET  /run/NAME              a file of the run directory listed in the frame's run.links
  * After the run (a RunControl stop, or the stream silent 2 s after it ran, or

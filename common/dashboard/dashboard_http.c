@@ -79,18 +79,19 @@ static int h_run(struct mg_connection *c, void *cb)
     return send_file(c, path);
 }
 
-static uint64_t query_after(const struct mg_request_info *ri)
+static uint64_t query_after(const struct mg_request_info *ri, const char *name)
 {
     char v[32];
-    if (!ri->query_string || mg_get_var(ri->query_string, strlen(ri->query_string), "after", v, sizeof v) <= 0)
+    if (!ri->query_string || mg_get_var(ri->query_string, strlen(ri->query_string), name, v, sizeof v) <= 0)
         return 0;
     return strtoull(v, NULL, 10);
 }
 
 static int h_frame(struct mg_connection *c, void *cb)
 {
-    uint64_t closed;
-    char *s = epsil_dash_make_frame(cb, query_after(mg_get_request_info(c)), &closed);
+    uint64_t closed, snaps;
+    const struct mg_request_info *ri = mg_get_request_info(c);
+    char *s = epsil_dash_make_frame(cb, query_after(ri, "after"), &closed, query_after(ri, "after_status"), &snaps);
     if (!s)
         return send_text(c, 500, "text/plain", "out of memory\n");
     int rc = send_text(c, 200, "application/json", s);
@@ -105,9 +106,10 @@ static int h_stream(struct mg_connection *c, void *cb)
     epsil_dashboard *d = cb;
     mg_printf(c, "HTTP/1.1 200 OK\r\nContent-Type: text/event-stream\r\nCache-Control: no-store\r\n"
                  "Connection: close\r\n\r\n");
-    uint64_t closed = query_after(mg_get_request_info(c)), ticks = 0;
+    const struct mg_request_info *ri = mg_get_request_info(c);
+    uint64_t closed = query_after(ri, "after"), snaps = query_after(ri, "after_status"), ticks = 0;
     while (!atomic_load(&d->stop)) {
-        char *s = epsil_dash_make_frame(d, closed, &closed);
+        char *s = epsil_dash_make_frame(d, closed, &closed, snaps, &snaps);
         if (!s)
             break;
         int ok = mg_write(c, "data: ", 6) > 0 && mg_write(c, s, strlen(s)) > 0 && mg_write(c, "\n\n", 2) > 0;

@@ -16,7 +16,8 @@
 #include "dds/status.h"
 
 #define DASH_MAX_LINKS 32
-#define DASH_MAX_TOPICS 16
+#define DASH_MAX_TOPICS EPSIL_DASH_MAX_TOPICS
+#define DASH_SNAPS 64                 /* status snapshots kept (about a minute) */
 
 enum { DASH_RD_RIG, DASH_RD_RACK, DASH_RD_VEHICLE, DASH_RD_CMD, DASH_RD_FB_L, DASH_RD_FB_R, DASH_RD_N };
 
@@ -40,6 +41,10 @@ struct epsil_dashboard {
     epsil_dash_latest latest;
     epsil_dash_verdict verdict;
     epsil_status_set *status;
+    epsil_dash_status_snap snaps[DASH_SNAPS]; /* ring, snap_count % DASH_SNAPS the next */
+    uint64_t snap_count;
+    int status_new;                   /* a status came since the last snapshot */
+    int64_t snap_ns;
     const char *run_state;            /* "waiting", "running", "ended" */
     int links_ready;
     size_t nlinks;
@@ -48,10 +53,11 @@ struct epsil_dashboard {
     char *drawn;                      /* what the page posted last (JSON text) */
 };
 
-/* The frame of the bins closed after count `after` (all the ring holds: 0) and the rest of the
- * state; malloc'd JSON, NULL on allocation failure. Takes the lock; *closed: the count after
- * its last bin. */
-char *epsil_dash_make_frame(epsil_dashboard *d, uint64_t after, uint64_t *closed);
+/* The frame of the bins closed after count `after` (all the ring holds: 0), the status
+ * snapshots after count snaps_after, and the rest of the state; malloc'd JSON, NULL on
+ * allocation failure. Takes the lock; *closed, *snaps: the counts after the last ones in it. */
+char *epsil_dash_make_frame(epsil_dashboard *d, uint64_t after, uint64_t *closed, uint64_t snaps_after,
+                            uint64_t *snaps);
 /* Start / stop the HTTP server (dashboard_http.c). */
 int epsil_dash_http_start(epsil_dashboard *d, epsil_error *err);
 void epsil_dash_http_stop(epsil_dashboard *d);

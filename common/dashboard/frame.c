@@ -357,6 +357,22 @@ static void add_topics_run(cJSON *o, const epsil_dash_frame *f)
         cJSON_AddItemToObject(to, "max_us", exact(r->max_us));
         cJSON_AddItemToArray(ta, to);
     }
+    cJSON_AddNumberToObject(o, "snap_count", (double)f->snap_count);
+    cJSON *sh = cJSON_AddArrayToObject(o, "status_history");
+    for (size_t i = 0; i < f->nsnaps; i++) {
+        const epsil_dash_status_snap *sn = f->snaps[i];
+        cJSON *so = cJSON_CreateObject(), *st = cJSON_CreateArray();
+        cJSON_AddItemToObject(so, "t_s", exact(sn->t_s));
+        for (size_t k = 0; k < sn->n && k < EPSIL_DASH_MAX_TOPICS; k++) {
+            cJSON *to = cJSON_CreateObject();
+            cJSON_AddStringToObject(to, "topic", sn->rows[k].topic);
+            cJSON_AddNumberToObject(to, "misses", (double)sn->rows[k].misses);
+            cJSON_AddItemToObject(to, "p99_us", exact(sn->rows[k].p99_us));
+            cJSON_AddItemToArray(st, to);
+        }
+        cJSON_AddItemToObject(so, "topics", st);
+        cJSON_AddItemToArray(sh, so);
+    }
     cJSON *ro = cJSON_AddObjectToObject(o, "run");
     cJSON_AddStringToObject(ro, "state", f->run_state ? f->run_state : "waiting");
     cJSON *la = cJSON_AddArrayToObject(ro, "links");

@@ -135,6 +135,15 @@ typedef struct epsil_dash_topic_row {
 /* Returns the rows written (at most max), in order of first appearance. */
 size_t epsil_dash_topics(const epsil_ServiceStatus *st, size_t n, epsil_dash_topic_row *rows, size_t max);
 
+/* The per-topic rows at one moment (about once a second, as the statuses come), for the
+ * latency and misses charts; t_s the run time of the newest cycle then. */
+#define EPSIL_DASH_MAX_TOPICS 16
+typedef struct epsil_dash_status_snap {
+    double t_s;
+    size_t n;
+    epsil_dash_topic_row rows[EPSIL_DASH_MAX_TOPICS];
+} epsil_dash_status_snap;
+
 /* The newest sample of each channel (the page's readout). */
 typedef struct epsil_dash_latest {
     int have[EPSIL_DASH_NCH];
@@ -159,6 +168,9 @@ typedef struct epsil_dash_frame {
     uint64_t late_samples;        /* samples the display dropped (late), not the recording */
     const epsil_dash_topic_row *topics;
     size_t ntopics;
+    const epsil_dash_status_snap *const *snaps; /* oldest first, the ones the page lacks */
+    size_t nsnaps;
+    uint64_t snap_count;          /* snapshots taken so far (the page asks for the ones after) */
     const char *run_state;        /* "waiting", "running", "ended" */
     const epsil_dash_link *links; /* the run directory's files, after the run */
     size_t nlinks;
@@ -172,6 +184,7 @@ typedef struct epsil_dash_frame {
  *  "verdict":{"state":"armed","fsm":[l,r],"trips":N,"tripped":bool,"trip_side":"left"|null,
  *             "trip_input":".."|null,"misses":N},
  *  "late_samples":N,"topics":[{"topic","samples","misses","gaps","p50_us","p99_us","max_us"}],
+ *  "snap_count":N,"status_history":[{"t_s":..,"topics":[{"topic","misses","p99_us"}]}],
  *  "run":{"state":"..","links":[{"name","href"}]}} */
 char *epsil_dash_frame_json(const epsil_dash_frame *f);
 

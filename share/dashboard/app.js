@@ -97,16 +97,16 @@ function addBin(b, period) {
   }
 }
 
-function addStatus(f, t) {
-  if (t === null || t - lastStatusT < 0.5) return;
-  lastStatusT = t;
-  // the 1 kHz inputs (ServiceStatus and RunControl are in the table, not drawn)
-  for (const r of f.topics)
+// one row per status snapshot (about 1 Hz): p99 latency and deadline misses per 1 kHz input
+function addStatus(snap) {
+  if (snap.t_s <= lastStatusT) return;
+  lastStatusT = snap.t_s;
+  for (const r of snap.topics)
     if (!topicNames.includes(r.topic) && r.topic !== 'ServiceStatus' && r.topic !== 'RunControl') topicNames.push(r.topic);
   const byName = {};
-  f.topics.forEach(r => { byName[r.topic] = r; });
-  latRows.push([t].concat(topicNames.map(n => byName[n] && byName[n].p99_us > 0 ? byName[n].p99_us : null)));
-  missRows.push([t].concat(topicNames.map(n => byName[n] ? byName[n].misses : null)));
+  snap.topics.forEach(r => { byName[r.topic] = r; });
+  latRows.push([snap.t_s].concat(topicNames.map(n => byName[n] && byName[n].p99_us > 0 ? byName[n].p99_us : null)));
+  missRows.push([snap.t_s].concat(topicNames.map(n => byName[n] ? byName[n].misses : null)));
 }
 
 function fmt(x, d) { return x === null || x === undefined ? '-' : Number(x).toFixed(d); }
@@ -150,8 +150,7 @@ function onFrame(f) {
   f.channels.forEach((n, i) => { ch[n] = i; });
   binW = f.cycles_per_bin * f.period_s;
   f.bins.forEach(b => addBin(b, f.period_s));
-  const s = f.latest.seq[ch.sw_angle_rad];
-  addStatus(f, s === null ? null : s * f.period_s);
+  (f.status_history || []).forEach(addStatus);
   frames++;
   lastFrame = f;
   updateBar(f);
@@ -174,8 +173,9 @@ function redraw() {
   if (latRows.length && topicNames.length) {
     const pad = a => a.concat(new Array(1 + topicNames.length - a.length).fill(null));
     const labels = ['run time [s]'].concat(topicNames);
-    latChart.updateOptions({ file: latRows.map(pad), labels, dateWindow: [tmin, tmax], logscale: true });
-    missChart.updateOptions({ file: missRows.map(pad), labels, dateWindow: [tmin, tmax] });
+    const win = [tmin, Math.max(tmax, latRows[latRows.length - 1][0])];
+    latChart.updateOptions({ file: latRows.map(pad), labels, dateWindow: win, logscale: true });
+    missChart.updateOptions({ file: missRows.map(pad), labels, dateWindow: win });
   }
   publishDrawn();
 }

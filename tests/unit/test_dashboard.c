@@ -273,9 +273,13 @@ static void frame_json_parses_back(void **state)
     strcpy(v.trip_input, "ActuatorFeedback/R");
     epsil_dash_topic_row row = { "RigSensors", 5000, 3, 1, 40.5, 310.25, 900.0 };
     epsil_dash_link link = { "recording.h5", "/run/recording.h5" };
+    epsil_dash_status_snap snap = { .t_s = 12.345, .n = 1 };
+    snap.rows[0] = row;
+    const epsil_dash_status_snap *snaps[1] = { &snap };
     epsil_dash_frame f = { .frame = 77, .period_s = 0.001, .cycles_per_bin = 20, .bins = bins, .nbins = 2,
                            .closed = 1234, .latest = &lt, .verdict = &v, .misses_total = 42, .late_samples = 5,
-                           .topics = &row, .ntopics = 1, .run_state = "ended", .links = &link, .nlinks = 1 };
+                           .topics = &row, .ntopics = 1, .snaps = snaps, .nsnaps = 1,
+                           .snap_count = 9, .run_state = "ended", .links = &link, .nlinks = 1 };
     char *s = epsil_dash_frame_json(&f);
     assert_non_null(s);
     cJSON *o = cJSON_Parse(s);
@@ -314,6 +318,13 @@ static void frame_json_parses_back(void **state)
     assert_string_equal(cJSON_GetObjectItem(tj, "topic")->valuestring, "RigSensors");
     assert_true(cJSON_GetObjectItem(tj, "p99_us")->valuedouble == 310.25);
     assert_true(cJSON_GetObjectItem(tj, "gaps")->valuedouble == 1);
+    assert_true(cJSON_GetObjectItem(o, "snap_count")->valuedouble == 9);
+    const cJSON *sj = cJSON_GetArrayItem(cJSON_GetObjectItem(o, "status_history"), 0);
+    assert_true(cJSON_GetObjectItem(sj, "t_s")->valuedouble == 12.345);
+    const cJSON *sr = cJSON_GetArrayItem(cJSON_GetObjectItem(sj, "topics"), 0);
+    assert_string_equal(cJSON_GetObjectItem(sr, "topic")->valuestring, "RigSensors");
+    assert_true(cJSON_GetObjectItem(sr, "p99_us")->valuedouble == 310.25);
+    assert_true(cJSON_GetObjectItem(sr, "misses")->valuedouble == 3);
     const cJSON *rj = cJSON_GetObjectItem(o, "run");
     assert_string_equal(cJSON_GetObjectItem(rj, "state")->valuestring, "ended");
     const cJSON *l0 = cJSON_GetArrayItem(cJSON_GetObjectItem(rj, "links"), 0);
