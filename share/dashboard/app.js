@@ -53,7 +53,8 @@ function makeChart(c) {
     legend: 'always', labelsDiv: document.getElementById('lg-' + c.id), labelsSeparateLines: false,
     connectSeparatedPoints: true, strokeWidth: 1.3, stepPlot: !!c.step, axisLabelFontSize: 11,
     xLabelHeight: 14, yLabelWidth: 14, rightGap: 4, drawGrid: true, gridLineColor: '#e3e6eb',
-    axes: { x: { axisLabelFormatter: x => x.toFixed(1) }, y: { axisLabelWidth: 54 }, y2: { axisLabelWidth: 54 } },
+    axes: { x: { axisLabelFormatter: x => x.toFixed(1) }, y: { axisLabelWidth: 54 },
+            y2: { axisLabelWidth: 54, independentTicks: true, drawGrid: false } },
   };
   if (c.y2label) opts.y2label = c.y2label;
   if (c.range) opts.valueRange = c.range;

@@ -164,7 +164,7 @@ try:
     # a fresh load after the run: the ring's bins, the links; the screenshot is kept
     if os.path.exists(a.png):
         os.unlink(a.png)
-    shot = subprocess.run(browser("--timeout=9000", "--screenshot=" + a.png, base + "/"),
+    shot = subprocess.run(browser("--timeout=7000", "--screenshot=" + a.png, base + "/"),
                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=45)
     size = os.path.getsize(a.png) if os.path.exists(a.png) else 0
     check(f"screenshot {a.png} ({size} bytes)", size > 20000)
