@@ -91,27 +91,27 @@ try:
     t0 = time.monotonic()
     while get("/") is None and time.monotonic() - t0 < 10 and dash.poll() is None:
         time.sleep(0.1)
+    live = subprocess.Popen(browser("--remote-debugging-port=0", base + "/"), stdout=subprocess.DEVNULL,
+                            stderr=open(os.path.join(work, "chromium-live.log"), "w"))
+    procs.append(live)
     check("the dashboard serves its page", get("/") is not None)
     page = get("/") or b""
     check("  which loads dygraphs from the system's JavaScript dir",
           b"/javascript/dygraphs/dygraph.min.js" in page and get("/javascript/dygraphs/dygraph.min.js") is not None)
     check("  and nothing outside it", get("/javascript/../../etc/passwd") is None and get("/run/../x") is None)
 
-    # the browser first (it starts slowly on a loaded machine), then the stack
-    live = subprocess.Popen(browser("--remote-debugging-port=0", base + "/"), stdout=subprocess.DEVNULL,
-                            stderr=open(os.path.join(work, "chromium-live.log"), "w"))
-    procs.append(live)
+    # the page must be live before the run: Chromium starts slowly on a loaded machine
     session = None
     t0 = time.monotonic()
-    while time.monotonic() - t0 < 25:
+    while time.monotonic() - t0 < 30:
         d = get_json("/api/drawn")
         if d and d.get("session") and d.get("frames", 0) > 0:
             session = d["session"]
             break
         time.sleep(0.25)
-    if not check("the page in headless Chromium gets frames and reports what it drew", session is not None):
+    if not check(f"the page in headless Chromium gets frames and reports what it drew "
+                 f"({time.monotonic() - t0:.1f} s after the checks above)", session is not None):
         raise SystemExit(1)
-
     up = subprocess.Popen([a.epsil, "up", "--profile", "net", "--duration", str(a.duration), "--domain",
                            str(a.domain), "--run-dir", run_dir], stdout=open(os.path.join(work, "up.log"), "w"),
                           stderr=subprocess.STDOUT)
