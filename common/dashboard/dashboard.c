@@ -110,6 +110,7 @@ static void on_sample(epsil_dashboard *d, int r, const void *s)
         feed(d, side ? EPSIL_DASH_TARGET_R : EPSIL_DASH_TARGET_L, x->seq, x->force_target_N);
         feed(d, side ? EPSIL_DASH_FSM_R : EPSIL_DASH_FSM_L, x->seq, (double)x->fsm_state);
         feed_eq19(d, side, 0, x->seq, x->force_target_N);
+        epsil_dash_verdict_fsm(&d->verdict, side, x->fsm_state);
         break;
     }
     default: {

@@ -204,25 +204,47 @@ static void grown_input(epsil_dash_verdict *v, int side, const epsil_ServiceStat
     }
 }
 
+/* A side's state changes; leaving 10 while armed is a trip. */
+static void set_state(epsil_dash_verdict *v, int side, int state, double uptime_s)
+{
+    int before = v->have[side] ? v->state[side] : -1;
+    v->have[side] = 1;
+    v->state[side] = state;
+    if (before == 10 && state != 10 && v->arm_given == 1) {
+        v->trips++;
+        v->tripped = 1;
+        v->trip_side = side;
+        v->trip_input[0] = 0;
+        v->input_pending[side] = 1;
+        v->trip_uptime_s = uptime_s;
+    }
+    if (v->tripped && v->have[0] && v->have[1] && v->state[0] == 10 && v->state[1] == 10)
+        v->tripped = 0; /* re-armed: the trip stays counted and named */
+}
+
 void epsil_dash_verdict_status(epsil_dash_verdict *v, const epsil_ServiceStatus *st)
 {
     if (strcmp(st->service, "actuator-controller") != 0 || st->instance > 1)
         return;
     int side = st->instance;
-    int before = v->have[side] ? v->state[side] : -1;
     char grown[32];
     grown_input(v, side, st, grown, sizeof grown);
-    v->have[side] = 1;
-    v->state[side] = st->state;
-    if (before == 10 && st->state != 10 && v->arm_given == 1) {
-        v->trips++;
-        v->tripped = 1;
-        v->trip_side = side;
-        snprintf(v->trip_input, sizeof v->trip_input, "%s", grown);
-        v->trip_uptime_s = st->uptime_s;
+    if (!v->have_fsm[side])
+        set_state(v, side, st->state, st->uptime_s);
+    /* the input of the trip: misses grown over the status before it and this one */
+    if (v->input_pending[side]) {
+        if (v->trip_side == side)
+            snprintf(v->trip_input, sizeof v->trip_input, "%s", grown);
+        v->input_pending[side] = 0;
     }
-    if (v->tripped && v->have[0] && v->have[1] && v->state[0] == 10 && v->state[1] == 10)
-        v->tripped = 0; /* re-armed: the trip stays counted and named */
+}
+
+void epsil_dash_verdict_fsm(epsil_dash_verdict *v, int side, int state)
+{
+    if (side < 0 || side > 1)
+        return;
+    v->have_fsm[side] = 1;
+    set_state(v, side, state, 0.0);
 }
 
 void epsil_dash_verdict_command(epsil_dash_verdict *v, int command)

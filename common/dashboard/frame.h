@@ -97,21 +97,25 @@ void epsil_dash_eq19_init(epsil_dash_eq19 *q);
  * max|target| > 0), else 0 (kept until its partner comes or its slot is reused). */
 int epsil_dash_eq19_add(epsil_dash_eq19 *q, int which, uint64_t seq, double v, double *e);
 
-/* The verdict so far, from the controllers' ServiceStatus (1 Hz) and RunControl:
+/* The verdict so far, from the controllers' FSM state (ActuatorCommand at 1 kHz, else their
+ * ServiceStatus at 1 Hz, which can miss a short stay at 10), their ServiceStatus and RunControl:
  *   waiting  no controller status yet        idle     controllers at 0, never armed
  *   arming   an arm given, walking 2..8      armed    both controllers at 10
  *   tripped  a controller left 10 without a disarm: its side and the input whose misses
- *            (deadline misses + seq gaps) grew most since its previous status
+ *            (deadline misses + seq gaps) grew most over its status before and its first
+ *            status after the trip
  *   disarmed the last RunControl was a disarm or stop
  * A trip stays reported (trips, trip_side, trip_input) after a re-arm. */
 typedef struct epsil_dash_verdict {
     int have[2], state[2];
+    int have_fsm[2];            /* the 1 kHz state came: the statuses' state is not used */
+    int input_pending[2];       /* a trip of this side waits for its next status to name the input */
     int arm_given;              /* last RunControl: 1 arm, 2 disarm, 3 stop, 0 none */
     int tripped;                /* the last trip was not followed by both sides back at 10 */
     uint64_t trips;
     int trip_side;              /* 0 left, 1 right, -1 none */
     char trip_input[32];        /* "" when no input's misses grew */
-    double trip_uptime_s;       /* the controller's uptime at the status that showed it */
+    double trip_uptime_s;       /* the controller's uptime at the status that showed it (0: seen at 1 kHz) */
     uint32_t n_prev[2];
     char prev_topic[2][epsil_STATUS_MAX_INPUTS][32];
     uint64_t prev_miss[2][epsil_STATUS_MAX_INPUTS];
@@ -120,6 +124,8 @@ typedef struct epsil_dash_verdict {
 void epsil_dash_verdict_init(epsil_dash_verdict *v);
 /* Every ServiceStatus received (others than the controllers' are ignored). */
 void epsil_dash_verdict_status(epsil_dash_verdict *v, const epsil_ServiceStatus *st);
+/* The FSM state of one side's ActuatorCommand (every sample, in seq order). */
+void epsil_dash_verdict_fsm(epsil_dash_verdict *v, int side, int state);
 /* A RunControl command (1 arm, 2 disarm, 3 stop). */
 void epsil_dash_verdict_command(epsil_dash_verdict *v, int command);
 /* "waiting", "idle", "arming", "armed", "tripped", "disarmed". */

@@ -207,6 +207,34 @@ static void verdict_walk(void **state)
     assert_int_equal(v.trips, 1);
 }
 
+static void verdict_from_fsm(void **state)
+{
+    (void)state;
+    epsil_dash_verdict v;
+    epsil_dash_verdict_init(&v);
+    epsil_ServiceStatus s;
+    epsil_dash_verdict_command(&v, 1);
+    s = ctl(0, 0, 5, 3); epsil_dash_verdict_status(&v, &s); /* the counts before */
+    for (int st = 0; st <= 10; st += 2) {
+        epsil_dash_verdict_fsm(&v, 0, st);
+        epsil_dash_verdict_fsm(&v, 1, st);
+    }
+    assert_string_equal(epsil_dash_verdict_state(&v), "armed");
+    /* left leaves 10 for a few cycles: a trip the 1 Hz statuses never showed */
+    epsil_dash_verdict_fsm(&v, 0, 0);
+    assert_string_equal(epsil_dash_verdict_state(&v), "tripped");
+    assert_int_equal(v.trip_side, 0);
+    assert_string_equal(v.trip_input, "");
+    /* the next status names the input: TieRodCommand +9, RackState +1 */
+    s = ctl(0, 0, 14, 4); epsil_dash_verdict_status(&v, &s);
+    assert_string_equal(v.trip_input, "TieRodCommand");
+    /* a late status saying 10 does not override the 1 kHz state, nor count a second trip */
+    s = ctl(0, 10, 14, 4); epsil_dash_verdict_status(&v, &s);
+    epsil_dash_verdict_fsm(&v, 0, 0);
+    assert_int_equal(v.trips, 1);
+    assert_int_equal(v.state[0], 0);
+}
+
 static void topics_aggregate(void **state)
 {
     (void)state;
@@ -338,7 +366,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(spike_survives),     cmocka_unit_test(ramp_min_max_and_seq),
         cmocka_unit_test(channels_apart_and_late), cmocka_unit_test(ring_keeps_newest),
-        cmocka_unit_test(eq19_pairs_on_seq),  cmocka_unit_test(verdict_walk),
+        cmocka_unit_test(eq19_pairs_on_seq),  cmocka_unit_test(verdict_walk), cmocka_unit_test(verdict_from_fsm),
         cmocka_unit_test(topics_aggregate),   cmocka_unit_test(frame_json_parses_back),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
