@@ -17,7 +17,7 @@
 static void usage(FILE *f)
 {
     fprintf(f, "usage: epsil dashboard [--profile shm|net] [--domain N] [--port P] [--bind ADDR]\n"
-               "                       [--run-dir DIR] [--no-plots] [--bin S] [--for S]\n"
+               "                       [--run-dir DIR] [--no-plots] [--bin S] [--udp] [--for S]\n"
                "Live strip charts of a running stack in a web browser: wheel angle and torque, tie-rod\n"
                "target against load cell per side with the eq. 19 error, rack position, speed, lateral\n"
                "acceleration, FSM state per side, per-topic misses and latency, the verdict so far.\n"
@@ -29,6 +29,8 @@ static void usage(FILE *f)
                "  --run-dir DIR the run's directory (epsil up --run-dir): after the run, links to its\n"
                "                recording and the analysis plots (made into DIR/plots unless --no-plots)\n"
                "  --bin S       display bin (default 0.02 s: each keeps min and max of its cycles)\n"
+               "  --udp         under shm, read over loopback UDP instead of iceoryx: no RouDi client\n"
+               "                to outlive RouDi, but the writers serialise one more copy per sample\n"
                "  --for S       exit after S seconds (default: until Ctrl-C)\n");
 }
 
@@ -39,12 +41,13 @@ static int parse(int argc, char **argv, epsil_dashboard_opts *o, double *for_s)
         { "port", required_argument, 0, 'P' },    { "bind", required_argument, 0, 'b' },
         { "run-dir", required_argument, 0, 'r' }, { "no-plots", no_argument, 0, 'n' },
         { "bin", required_argument, 0, 'B' },     { "for", required_argument, 0, 'f' },
+        { "udp", no_argument, 0, 'u' },
         { "help", no_argument, 0, 'h' },          { 0, 0, 0, 0 },
     };
     optind = 1;
     int c;
     char *end = NULL;
-    while ((c = getopt_long(argc, argv, "p:d:P:b:r:nB:f:h", lo, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, "p:d:P:b:r:nB:f:uh", lo, NULL)) != -1) {
         switch (c) {
         case 'p': o->profile_name = optarg; break;
         case 'd': o->domain = (int)strtol(optarg, &end, 10); if (*end || o->domain < 0 || o->domain > 232) goto bad; break;
@@ -52,6 +55,7 @@ static int parse(int argc, char **argv, epsil_dashboard_opts *o, double *for_s)
         case 'b': o->bind = optarg; break;
         case 'r': o->run_dir = optarg; break;
         case 'n': o->analyze = 0; break;
+        case 'u': o->net_participant = 1; break;
         case 'B': o->bin_s = strtod(optarg, &end); if (*end || o->bin_s < 0.001 || o->bin_s > 1.0) goto bad; break;
         case 'f': *for_s = strtod(optarg, &end); if (*end || *for_s <= 0) goto bad; break;
         case 'h': usage(stdout); return 1;
