@@ -4,10 +4,12 @@
  * The options go to the supervisor's run (supervise/up.h), which cleans up on failure and on
  * Ctrl-C too, and its report. */
 #include <getopt.h>
+#include <time.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <unistd.h>
 
+#include "dashboard/dashboard.h"
 #include "supervise/netns.h"
 #include "supervise/spawn.h"
 #include "supervise/up.h"
@@ -52,6 +54,9 @@ static void usage(FILE *f)
                "  --max-miss-ratio R  the worst input's miss rate over the bare loop's the verdict allows\n"
                "                  (default 1.5 with --floor, else not judged; 0: not judged)\n"
                "  --allow-trip    a controller's trip is a reason, not the verdict (implied by --fault)\n"
+               "  --dashboard[=PORT] the live dashboard on http://127.0.0.1:PORT (default 8160) during the\n"
+               "                  run (epsil dashboard --help); with --run-dir it links the recording\n"
+               "                  and the plots after the run and stays up 10 s for the page to fetch them\n"
                "  --settle-cycles N  eq. 19's settled window starts N cycles after the arm ramp (the FSM's\n"
                "                  walk to 10 and the fade-in; default %d); the whole run's figure beside it\n"
                "One run per host and domain: a second epsil up on the same domain (or any second shm run,\n"
@@ -63,10 +68,11 @@ static void usage(FILE *f)
 }
 
 /* 0, 1 (--help), 2 (bad options, said) */
-static int parse(int argc, char **argv, epsil_up_opts *o, int *cleanup)
+static int parse(int argc, char **argv, epsil_up_opts *o, int *cleanup, int *dash_port)
 {
     epsil_up_opts_init(o);
     *cleanup = 0;
+    *dash_port = 0;
     static const struct option lo[] = {
         { "profile", required_argument, 0, 'p' }, { "manoeuvre", required_argument, 0, 'm' },
         { "duration", required_argument, 0, 't' }, { "json", required_argument, 0, 'j' },
@@ -79,6 +85,7 @@ static int parse(int argc, char **argv, epsil_up_opts *o, int *cleanup)
         { "floor-chain", no_argument, 0, 'Q' },    { "compose", no_argument, 0, 'K' },
         { "cpu", required_argument, 0, 'U' },      { "max-miss-ratio", required_argument, 0, 'M' },
         { "allow-trip", no_argument, 0, 'T' },     { "settle-cycles", required_argument, 0, 'S' },
+        { "dashboard", optional_argument, 0, 'D' },
         { 0, 0, 0, 0 },
     };
     optind = 1;
@@ -122,6 +129,15 @@ static int parse(int argc, char **argv, epsil_up_opts *o, int *cleanup)
             }
             break;
         case 'T': o->allow_trip = 1; break;
+        case 'D': {
+            long v = optarg ? strtol(optarg, &end, 10) : 8160;
+            if ((optarg && (*end || end == optarg)) || v < 1 || v > 65535) {
+                fprintf(stderr, "epsil up: --dashboard=%s: expected a TCP port 1..65535\n", optarg);
+                return 2;
+            }
+            *dash_port = (int)v;
+            break;
+        }
         case 'S': {
             long v = strtol(optarg, &end, 10);
             if (*end || end == optarg || v < 0 || v > 100000000) {
@@ -179,11 +195,50 @@ static int parse(int argc, char **argv, epsil_up_opts *o, int *cleanup)
     return 0;
 }
 
+/* The dashboard beside the run: one more subscriber in this process, on the net configuration
+ * (no RouDi client of its own); NULL when not asked for or when it cannot start (said). */
+static epsil_dashboard *dashboard_start(epsil_up_opts *o, int port)
+{
+    if (!port)
+        return NULL;
+    if (o->domain < 0) /* as the run would pick it (supervise/up.c), so the page shows this run */
+        o->domain = 20 + (int)(getpid() % 200);
+    epsil_dashboard_opts dopt;
+    epsil_dashboard_defaults(&dopt);
+    dopt.profile_name = o->profile;
+    dopt.domain = o->domain;
+    dopt.port = port;
+    dopt.net_participant = 1;
+    dopt.run_dir = o->run_dir;
+    dopt.analyze = o->run_dir != NULL;
+    epsil_dashboard *dash = NULL;
+    epsil_error err = { 0 };
+    if (epsil_dashboard_start(&dopt, &dash, &err) < 0) {
+        fprintf(stderr, "epsil up: --dashboard: %s (the run goes on without it)\n", err.msg);
+        return NULL;
+    }
+    fprintf(stderr, "epsil up: dashboard at %s\n", epsil_dashboard_url(dash));
+    return dash;
+}
+
+/* After the summary: the page gets the recording's and the plots' links, 10 s to fetch them. */
+static void dashboard_end(epsil_dashboard *dash, const epsil_up_opts *o)
+{
+    if (!dash)
+        return;
+    epsil_dashboard_run_ended(dash);
+    for (int i = 0; o->run_dir && i < 100 && !epsil_dashboard_links_ready(dash); i++)
+        nanosleep(&(struct timespec){ 0, 100000000L }, NULL);
+    if (o->run_dir)
+        nanosleep(&(struct timespec){ 10, 0 }, NULL);
+    epsil_dashboard_stop(dash);
+}
+
 int epsil_cmd_up(int argc, char **argv)
 {
     epsil_up_opts o;
-    int cleanup;
-    int prc = parse(argc, argv, &o, &cleanup);
+    int cleanup, dash_port;
+    int prc = parse(argc, argv, &o, &cleanup, &dash_port);
     if (prc)
         return prc == 1 ? 0 : 2;
     if (cleanup) {
@@ -191,11 +246,13 @@ int epsil_cmd_up(int argc, char **argv)
         printf("epsil up: %d leftover namespace%s removed\n", n, n == 1 ? "" : "s");
         return 0;
     }
+    epsil_dashboard *dash = dashboard_start(&o, dash_port);
     epsil_up *run = NULL;
     int rc = epsil_up_run(&o, &run);
     if (run) {
         rc = epsil_up_report(run, NULL);
         epsil_up_free(run);
     }
+    dashboard_end(dash, &o);
     return rc;
 }
