@@ -1,9 +1,10 @@
-/* What a diagnose result says, for either level: the human summary, the JSON (DESIGN.md), the
+/* What a diagnose result says, for either level: the human summary, the JSON (docs/design.md), the
  * markdown report, the plots and the extended model file. One writer; each level's table
  * (epsil_dx_report) names its channels, labels and plots, and adds its own parts (the
  * steering level its input low-passes, the actuator level its band, unfiltered baseline,
  * position period, description and inertia compensation check). */
 #include <errno.h>
+#include <limits.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdlib.h>
@@ -527,10 +528,44 @@ int epsil_diag_write_extended(const epsil_diag_result *res, const char *path, ep
     return epsil_params_write_file(&res->extended, path, err);
 }
 
+/* The plots folder as the report's links need it: relative to the folder the report is in (the
+ * report opens from anywhere). Both must exist; else the path as given. */
+static const char *plots_from_report(const char *plots, const char *report, char *out, size_t n)
+{
+    char dir[PATH_MAX], a[PATH_MAX], b[PATH_MAX];
+    snprintf(dir, sizeof dir, "%s", report);
+    char *slash = strrchr(dir, '/');
+    if (slash)
+        *slash = '\0';
+    else
+        snprintf(dir, sizeof dir, ".");
+    if (!plots || !realpath(dir[0] ? dir : "/", a) || !realpath(plots, b))
+        return plots;
+    size_t common = 0; /* the shared leading folders, at a '/' boundary */
+    for (size_t i = 0; a[i] && a[i] == b[i]; i++)
+        if (a[i + 1] == '/' || a[i + 1] == '\0')
+            if (b[i + 1] == '/' || b[i + 1] == '\0')
+                common = i + 1;
+    if (strcmp(a, "/") == 0)
+        common = 0;
+    size_t len = 0;
+    out[0] = '\0';
+    for (const char *q = a + common; *q; q++) /* one ".." per folder of the report's below it */
+        if (*q == '/')
+            len += (size_t)snprintf(out + len, len < n ? n - len : 0, "../");
+    const char *rest = b + common + (b[common] == '/');
+    if (!*rest && len > 0)
+        out[len - 1] = '\0'; /* "../" -> ".." */
+    else
+        snprintf(out + len, len < n ? n - len : 0, "%s", *rest ? rest : ".");
+    return out;
+}
+
 int epsil_diag_write_report(const epsil_diag_result *res, const char *run, const char *model,
                             const char *plots, const char *path, epsil_error *err)
 {
-    char *md = report_md(res, run, model, plots);
+    char rel[PATH_MAX];
+    char *md = report_md(res, run, model, plots_from_report(plots, path, rel, sizeof rel));
     int rc = md ? write_text(path, md, err) : epsil_fail(err, -ENOMEM, "out of memory");
     free(md);
     return rc;
