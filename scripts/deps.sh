@@ -21,3 +21,10 @@ if [ ${#missing[@]} -gt 0 ]; then
   apt-get update -qq
   apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
+# the official MCAP reader, for the test that checks `epsil export --mcap` independently: from
+# the npm registry into the project's .deps/ (not tracked), once
+root=$(cd "$(dirname "$0")/.." && pwd)
+if [ ! -f "$root/.deps/node_mcap/node_modules/@mcap/core/package.json" ]; then
+  echo "epsil: installing @mcap/core (npm) into .deps/node_mcap" >&2
+  npm install --silent --no-audit --no-fund --prefix "$root/.deps/node_mcap" @mcap/core
+fi

@@ -27,11 +27,11 @@ test('docs-parameters', find_program('bash'),
   args : [files('test_docs_parameters.sh'), epsil_exe, meson.project_source_root()],
   suite : 'unit', timeout : 60)
 # epsil export --mcap read back by the official MCAP reader (@mcap/core under node, installed into
-# the build dir on first use; scripts/deps.sh installs nodejs and npm)
+# .deps/node_mcap by scripts/deps.sh, which installs nodejs and npm too)
 test_mcap = executable('test_mcap', 'test_mcap.c', include_directories : top_inc,
   dependencies : [tools_dep, cmocka_dep])
 test('mcap', test_mcap,
-  args : [files('mcap_check.cjs'), meson.project_build_root() / 'node_mcap'],
+  args : [files('mcap_check.cjs'), meson.project_source_root() / '.deps' / 'node_mcap'],
   suite : 'unit', timeout : 300, env : test_env)
 # the layout rules on the sources: file and function length, tools/ share, every source named
 # in its meson.build, no existence guards or weak symbols (tests/structure/check_layout.py)

@@ -2,9 +2,9 @@
  * in C where it is pure (CRC-32 check value, magic at both ends, the footer's summary CRC), then
  * read by an independent reader, the official @mcap/core under node (tests/unit/mcap_check.cjs):
  * summary, statistics, chunk indexes, messages per channel = rows per topic, one message of each
- * channel decoded as JSON with its schema's members. @mcap/core is installed with
- * `npm install --prefix BUILD/node_mcap` on the first run (skip, 77, only when neither it nor
- * npm's registry is reachable).
+ * channel decoded as JSON with its schema's members. @mcap/core comes from scripts/deps.sh
+ * (.deps/node_mcap), or from `npm install --prefix DIR` here on a first run without it (skip,
+ * 77, only when neither it nor npm's registry is reachable).
  *   test_mcap CHECK.cjs NODE_PREFIX */
 #include <stdarg.h>
 #include <stddef.h>
