@@ -8,7 +8,7 @@ size, element count, unit, key), the offsets and sizes taken by the C compiler f
 idlc generates (epsil_NAME.h), and the facts the recorder, the recording reader and the sample
 checks need (seq and t_source_ns offsets, the key). The topics are the @topic structs that no
 other struct holds as a member, in the order of the files given and of the structs in them (the
-order of the cycle, idl/meson.build). Units come from the member names' suffixes (DESIGN.md: SI
+order of the cycle, idl/meson.build). Units come from the member names' suffixes (docs/design.md: SI
 units in the names): _Nm -> "N.m", _mps2 -> "m/s^2", ...; counts, flags and states are "1",
 strings "". The IDL subset: modules, const long, @key/@topic/@final, octet, unsigned long,
 (unsigned) long long, double, string<N>, fixed arrays, members of another struct of the files.

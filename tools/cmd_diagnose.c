@@ -1,7 +1,7 @@
 /* epsil diagnose RUN --params MODEL.ini [--level steering|actuator] [--json FILE]
  *                  [--out-params FILE] [--plots DIR] [--report FILE] [--verbose]
  * What the model gets wrong on a measured run, the cause from the catalogue, and the gain
- * (DESIGN.md "Measured runs, simulation error and diagnose"). The library: common/analysis
+ * (docs/design.md "Measured runs, simulation error and diagnose"). The library: common/analysis
  * (analysis/diagnose.h: the engine, the steering and actuator levels, the result's writers). */
 #include <stdio.h>
 #include <string.h>
@@ -16,7 +16,7 @@ static void usage(FILE *f)
     fprintf(f,
             "usage: epsil diagnose RUN --params MODEL.ini [--level steering|actuator] [--json FILE]\n"
             "                      [--out-params FILE] [--plots DIR] [--report FILE] [--verbose]\n"
-            "  RUN              measured run (CSV or HDF5, DESIGN.md run format)\n"
+            "  RUN              measured run (CSV or HDF5, docs/design.md run format)\n"
             "  --params FILE    model the run is compared against (layered over the defaults)\n"
             "  --level steering steering level: th1, tie-rod forces, speed -> T_sw, x (default)\n"
             "  --level actuator actuator level: current, rod position -> load-cell force per side\n"

@@ -1,4 +1,4 @@
-/* epsil export RUN.h5 --csv OUT: a recorder file to the run format of DESIGN.md (topics joined
+/* epsil export RUN.h5 --csv OUT: a recorder file to the run format of docs/design.md (topics joined
  * on seq, t_s = k * period). */
 #include <stdio.h>
 #include <string.h>

@@ -1,4 +1,4 @@
-/* epsil diagnose (DESIGN.md "Measured runs, simulation error and diagnose"): what a model gets
+/* epsil diagnose (docs/design.md "Measured runs, simulation error and diagnose"): what a model gets
  * wrong on a measured run, the cause from a catalogue of effects, and the gain. One engine, two
  * levels:
  *  - steering: the steering model driven by the run's inputs (th1, tie-rod forces, speed) predicts
@@ -84,7 +84,7 @@ typedef struct epsil_diag_result {
 } epsil_diag_result;
 
 void epsil_diag_result_free(epsil_diag_result *res);
-/* JSON per DESIGN.md ({"level": ..., "baseline", "findings", "unexplained", "ranking"}; cJSON
+/* JSON per docs/design.md ({"level": ..., "baseline", "findings", "unexplained", "ranking"}; cJSON
  * text, the caller frees it with free()). */
 char *epsil_diag_result_json(const epsil_diag_result *res);
 /* Human summary. */
@@ -153,7 +153,7 @@ typedef struct epsil_diag_run {
     const size_t *row_line; /* file line of each sample for messages (NULL: sample indices) */
 } epsil_diag_run;
 
-/* The run format's steering-level columns of a table (DESIGN.md): a missing or misnamed column
+/* The run format's steering-level columns of a table (docs/design.md): a missing or misnamed column
  * (wrong unit suffix) is an error naming it; then epsil_run_check. The run points into t. */
 int epsil_diag_run_from_table(const epsil_run_table *t, epsil_diag_run *r, epsil_error *err);
 
@@ -186,7 +186,7 @@ int epsil_diagnose_steering(const epsil_params *model, const epsil_diag_run *run
 
 /* ---- actuator level ------------------------------------------------------------------------ */
 
-/* Effect catalogue, actuator level (actuator_friction: an extension of DESIGN.md's three
+/* Effect catalogue, actuator level (actuator_friction: an extension of docs/design.md's three
  * actuator effects, thesis ch. 4: the eq. 15 friction is the dominant feed-forward term). */
 enum { EPSIL_AFX_ACTUATOR_MASS = 0, EPSIL_AFX_FORCE_CONSTANT, EPSIL_AFX_ACTUATOR_RIPPLE,
        EPSIL_AFX_ACTUATOR_FRICTION, EPSIL_AFX_COUNT };

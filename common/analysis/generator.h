@@ -111,7 +111,7 @@ typedef struct epsil_dact_gen_effect {
 } epsil_dact_gen_effect;
 
 typedef struct epsil_dact_gen_run {
-    epsil_run_table *table; /* the run (DESIGN.md columns), owned */
+    epsil_run_table *table; /* the run (docs/design.md columns), owned */
     epsil_dact_run run;     /* views into table */
     epsil_params truth;
     int neffects;

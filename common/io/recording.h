@@ -1,6 +1,6 @@
 /* Reading a recording (the recorder's HDF5 file, io/recording_h5.h): every topic in memory,
  * lookup by (topic, side, seq), the parameter set it was recorded with, and the join of the
- * topics on seq into a run table of DESIGN.md's run format (for export, up, diagnose, analyze,
+ * topics on seq into a run table of docs/design.md's run format (for export, up, diagnose, analyze,
  * replay). */
 #ifndef EPSIL_IO_RECORDING_H
 #define EPSIL_IO_RECORDING_H
@@ -60,7 +60,7 @@ int epsil_recording_params(const epsil_recording *r, epsil_params *p, epsil_erro
 /* Manoeuvre and duration of the last RunControl arm command, 0 if present, -ENOENT if none. */
 int epsil_recording_manoeuvre(const epsil_recording *r, char *out, size_t outlen, double *duration_s);
 
-/* Join the topics on seq into a run table (DESIGN.md): cycle k -> t_s = k * period_s;
+/* Join the topics on seq into a run table (docs/design.md): cycle k -> t_s = k * period_s;
  *   sw_angle_rad, sw_torque_Nm, vehicle_speed_mps   RigSensors[k]
  *   rack_pos_m                                      RackState[k] (fused), else the rack laser
  *   tierod_force_{left,right}_N                     ActuatorFeedback[k] loadcell_force_N

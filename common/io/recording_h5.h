@@ -38,7 +38,7 @@
 
 /* ---- the recorded topics: every IDL topic, its members from the generated tables ---------- */
 
-/* In the order of the cycle (DESIGN.md), as epsil_fields.h numbers them. */
+/* In the order of the cycle (docs/design.md), as epsil_fields.h numbers them. */
 typedef enum epsil_rec_topic {
     EPSIL_REC_RIG_SENSORS = EPSIL_IDL_RIG_SENSORS,
     EPSIL_REC_ACTUATOR_FEEDBACK = EPSIL_IDL_ACTUATOR_FEEDBACK,

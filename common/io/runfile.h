@@ -1,4 +1,4 @@
-/* Run tables and run files (DESIGN.md "Measured runs").
+/* Run tables and run files (docs/design.md "Measured runs").
  *
  * A run is a table sampled uniformly in time: named columns (unit in the name suffix, SI:
  * t_s, rack_pos_m, tierod_force_left_N, ...), rows, stored column-major as doubles, plus
@@ -34,7 +34,7 @@ typedef struct epsil_run_table {
     size_t cap_rows, cap_cols, cap_meta;
 } epsil_run_table;
 
-/* Columns every measured run has (DESIGN.md); NULL-terminated, for epsil_run_validate. */
+/* Columns every measured run has (docs/design.md); NULL-terminated, for epsil_run_validate. */
 extern const char *const epsil_run_required_columns[];
 
 epsil_run_table *epsil_run_table_new(void);

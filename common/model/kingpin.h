@@ -1,5 +1,5 @@
 /* Kingpin geometry: front tyre forces and moments -> moment about each steering axis -> tie-rod
- * forces (DESIGN.md convention: positive resists +x rack motion; +x rack steers both wheels to
+ * forces (docs/design.md convention: positive resists +x rack motion; +x rack steers both wheels to
  * +delta, i.e. to the left).
  *
  * Geometry, per front wheel, vehicle axes (x forward, y left, z up), at delta = 0:

@@ -1,4 +1,4 @@
-/* 2-DoF steering system in pinion coordinates (DESIGN.md "Physics", thesis eq. 3 corrected):
+/* 2-DoF steering system in pinion coordinates (docs/design.md "Physics", thesis eq. 3 corrected):
  *   I1 th1'' = T_sw - c0 th1' - c1 (th1' - th2') - k1 th_tb - Tf1
  *   I2 th2'' = k1 th_tb + c1 (th1' - th2') - c2 th2' + Ta - rp (F_rack + F_fric + F_fx) - Th
  * th_tb = th1 - th2 (with the backlash dead zone of [effects] when set), x = rp th2.

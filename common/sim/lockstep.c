@@ -12,7 +12,7 @@
 #include "shaper/shaper.h"
 #include "vehicle-gateway/vehicle-gateway.h"
 
-/* recorded columns, in order (DESIGN.md run format first, then the chain's internals) */
+/* recorded columns, in order (docs/design.md run format first, then the chain's internals) */
 #define COLUMNS(X) \
     X(t_s) X(sw_angle_rad) X(sw_torque_Nm) X(rack_pos_m) X(tierod_force_left_N) \
     X(tierod_force_right_N) X(vehicle_speed_mps) X(tierod_perp_left_N) X(tierod_perp_right_N) \

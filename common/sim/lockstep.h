@@ -1,5 +1,5 @@
 /* The whole bench chain in lockstep in one process, through the services' own step functions,
- * in DESIGN.md's cycle order: rig-sim -> rack-fusion -> vehicle-gateway -> shaper ->
+ * in docs/design.md's cycle order: rig-sim -> rack-fusion -> vehicle-gateway -> shaper ->
  * actuator-controller L/R -> rig-sim, with the rules their shells follow under --lockstep taken
  * from the steps themselves (the gateway's session and pre-roll, the shaper's pre-roll, the
  * controllers' arm, rig-sim's command intake). Deterministic for a given [sim] seed. */
@@ -50,7 +50,7 @@ typedef int (*epsil_lockstep_progress_fn)(void *user, uint64_t cycle, uint64_t t
                                           const double *row, const epsil_run_table *cols);
 
 /* Run `manoeuvre` for duration_s (<= 0: the manoeuvre's own). If out is non-NULL, the run's
- * columns (DESIGN.md run format plus extras) are appended to it, one row per cycle, and its
+ * columns (docs/design.md run format plus extras) are appended to it, one row per cycle, and its
  * metadata set (manoeuvre, seed, build revision, params). Returns 0 or negative errno. */
 int epsil_lockstep_run(const epsil_params *p, const char *manoeuvre, double duration_s,
                        epsil_run_table *out, epsil_lockstep_result *res,

@@ -8,7 +8,7 @@
  *      +-i_limit_A with anti-windup;
  *   4. on any fault or disarm: the current ramps linearly from its last value to zero within
  *      ramp_time_s, the FSM is in 0 and stays there until arm is released and given again.
- * Sign convention (DESIGN.md, idl/rig.idl, model/rig.h): target and load-cell force are tie-rod
+ * Sign convention (docs/design.md, idl/rig.idl, model/rig.h): target and load-cell force are tie-rod
  * forces, positive when they resist +x rack motion; positive current, rod force and rod stroke
  * push the tie rod towards -x, i.e. a positive current increases the load-cell force. The rod
  * (push) coordinate q therefore moves with q' = -eta x' (eta: rocker transmission factor), and

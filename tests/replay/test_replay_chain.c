@@ -1,4 +1,4 @@
-/* Replay: a recording generated offline by the step functions in lockstep (DESIGN.md's cycle:
+/* Replay: a recording generated offline by the step functions in lockstep (docs/design.md's cycle:
  * rig-sim -> rack-fusion -> vehicle-gateway -> shaper -> controllers -> rig-sim), written by the
  * recorder's own HDF5 writer with the stamping the DDS shells do, then each service replayed
  * from the file must reproduce its recorded outputs exactly. Two live misses are staged, of the
@@ -376,7 +376,7 @@ static void test_replay_other_params_differ(void **state)
     epsil_recording_free(r);
 }
 
-/* The recording joins into DESIGN.md's run format. */
+/* The recording joins into docs/design.md's run format. */
 static void test_recording_to_table(void **state)
 {
     (void)state;

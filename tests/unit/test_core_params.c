@@ -61,7 +61,7 @@ static void defaults_in_range(void **state)
         assert_int_equal(epsil_params_get_double(&p, t[i].section, t[i].key, &v), 0);
         assert_true(v >= t[i].lo && v <= t[i].hi);
     }
-    /* the steering key names are fixed by DESIGN.md */
+    /* the steering key names are fixed by docs/design.md */
     assert_non_null(epsil_params_find("steering", "k1_Nm_per_rad"));
     assert_non_null(epsil_params_find("friction_rack", "sigma0_N_per_m"));
     assert_non_null(epsil_params_find("assist", "tau_a_s"));

@@ -5,7 +5,7 @@
  * parameter recovered within 20 % of the value the generator drew, with a positive held-out
  * gain; that two effects are both found; that a clean run gives no finding and sits at the noise
  * floor of [sensors]; that bad input is refused naming the column and line; and the command's
- * JSON / extended-model files. actuator_friction (an extension of DESIGN.md's three actuator
+ * JSON / extended-model files. actuator_friction (an extension of docs/design.md's three actuator
  * effects): the truth's Fc, Fs, visc, quad all scaled by one factor, as rig-sim's [truth]
  * act_friction_scale; the scale is recovered within 10 % of its deviation from 1 and the
  * extended model carries the model's friction keys times it. Seeded, 20 s runs. */
@@ -335,7 +335,7 @@ static void bad_input(void **s)
     epsil_dact_gen_free(&g);
 }
 
-/* the command: JSON per DESIGN.md, extended model usable by diagnose (it explains the run),
+/* the command: JSON per docs/design.md, extended model usable by diagnose (it explains the run),
  * report and plots written */
 static void command_files(void **s)
 {

@@ -101,7 +101,7 @@ static epsil_run_table *measure(const epsil_params *truth, const char *manoeuvre
     return r;
 }
 
-/* the run format's steering-level columns (DESIGN.md), as epsil diagnose reads them */
+/* the run format's steering-level columns (docs/design.md), as epsil diagnose reads them */
 static void diag_run(const epsil_run_table *t, epsil_diag_run *r)
 {
     epsil_error err = { 0 };

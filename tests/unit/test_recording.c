@@ -1,5 +1,5 @@
 /* io/recording + epsil export: a synthetic recorder file (known values per cycle) joins on
- * seq into DESIGN.md's run format; a lost sample holds the previous value and is counted; a
+ * seq into docs/design.md's run format; a lost sample holds the previous value and is counted; a
  * missing required topic is an error naming it. */
 #include <stdarg.h>
 #include <stddef.h>
