@@ -462,6 +462,11 @@ static int take_from(epsil_input *in, dds_entity_t rd, int64_t now_ns)
             int idx = in->mon_idx[key];
             if (idx < 0)
                 continue; /* the other side: not ours */
+            /* a side's reader takes its own side only: Cyclone 0.10's shared-memory path hands a
+             * reader every partition's samples, so the other side's copy also comes through the
+             * other reader (counted there, not rejected here as a repeat) */
+            if (t->side_routed && rd != in->reader[key])
+                continue;
             in->ih[key] = infos[i].instance_handle;
             if (!epsil_sample_valid(in->topic, s)) {
                 epsil_monitor_reject(in->mon, idx);
