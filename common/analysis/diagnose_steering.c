@@ -116,7 +116,14 @@ int epsil_diag_run_from_table(const epsil_run_table *t, epsil_diag_run *r, epsil
     for (int k = 0; k < 7; k++)
         if (epsil_run_table_find(t, col_names[k]) < 0)
             return epsil_dx_missing_column(t, col_names[k], "", "", err);
-    int rc = epsil_run_check(t, err);
+    /* only the columns diagnose reads are checked: a NaN elsewhere does not refuse the run */
+    const char *used[10];
+    int nu = 0;
+    for (int k = 0; k < 9; k++)
+        if (epsil_run_table_find(t, col_names[k]) >= 0)
+            used[nu++] = col_names[k];
+    used[nu] = NULL;
+    int rc = epsil_run_validate(t, used, err);
     if (rc < 0)
         return rc;
     memset(r, 0, sizeof *r);

@@ -50,7 +50,8 @@ static int side_signals(const epsil_run_table *t, const epsil_params *p, int sid
                  *lc = col_req(t, lc_c[side], err);
     if (!pos || !cur || !lc)
         return -EINVAL;
-    int rc = epsil_run_check(t, err);
+    const char *const used[] = { "t_s", pos_c[side], cur_c[side], lc_c[side], NULL };
+    int rc = epsil_run_validate(t, used, err); /* a NaN in a column not read does not refuse */
     if (rc < 0)
         return rc;
     double dt = epsil_run_table_dt(t);
@@ -364,7 +365,9 @@ static int analyze_assist(const epsil_run_table *t, const epsil_params *p, epsil
                  *spd = col_req(t, "vehicle_speed_mps", err);
     if (!swa || !swt || !fl || !fr || !spd)
         return -EINVAL;
-    int rc = epsil_run_check(t, err);
+    static const char *const used[] = { "t_s", "sw_angle_rad", "sw_torque_Nm", "tierod_force_left_N",
+                                         "tierod_force_right_N", "vehicle_speed_mps", NULL };
+    int rc = epsil_run_validate(t, used, err); /* a NaN in a column not read does not refuse */
     if (rc < 0)
         return rc;
     size_t n = t->nrows;
