@@ -113,7 +113,7 @@ try:
                  f"({time.monotonic() - t0:.1f} s after the checks above)", session is not None):
         raise SystemExit(1)
     up = subprocess.Popen([a.epsil, "up", "--profile", "net", "--duration", str(a.duration), "--domain",
-                           str(a.domain), "--run-dir", run_dir], stdout=open(os.path.join(work, "up.log"), "w"),
+                           str(a.domain), "--run-dir", run_dir, "--allow-trip"], stdout=open(os.path.join(work, "up.log"), "w"),
                           stderr=subprocess.STDOUT)
     procs.append(up)
     seen = []  # (bins drawn, newest drawn bin's seq) while the run goes

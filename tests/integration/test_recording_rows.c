@@ -75,7 +75,7 @@ static int run_up(const char *epsil, const char *profile, const char *domain, co
                   const char *rundir)
 {
     char *av[] = { (char *)epsil, "up", "--profile", (char *)profile, "--domain", (char *)domain, "--duration",
-                   (char *)duration, "--run-dir", (char *)rundir, NULL };
+                   (char *)duration, "--run-dir", (char *)rundir, "--allow-trip", NULL };
     printf("running: %s up --profile %s --domain %s --duration %s --run-dir %s\n", epsil, profile, domain, duration,
            rundir);
     fflush(stdout);

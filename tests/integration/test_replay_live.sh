@@ -19,7 +19,7 @@ check() { # check "what" condition...
   if "$@"; then echo "ok  : $what"; else echo "FAIL: $what"; fail=1; fi
 }
 
-"$epsil" up --profile "$profile" --duration 4 --domain "$domain" --run-dir "$dir/run" "$@" >"$dir/up.out" 2>&1
+"$epsil" up --profile "$profile" --duration 4 --domain "$domain" --run-dir "$dir/run" --allow-trip "$@" >"$dir/up.out" 2>&1
 rc=$?
 check "epsil up --profile $profile $* ran (exit $rc)" test $rc -eq 0
 if [ $rc -ne 0 ]; then

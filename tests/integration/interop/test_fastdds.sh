@@ -38,7 +38,7 @@ if [ "$mode" = "--ros2" ]; then
     sub_args=(--ros2)
 fi
 # the stack first: 10 s armed, the client joins it about 1 s in and reads 5 s
-env "${stack_env[@]}" "$epsil" up --profile net --domain "$domain" --duration 10 --run-dir "$tmp/run" \
+env "${stack_env[@]}" "$epsil" up --profile net --domain "$domain" --duration 10 --run-dir "$tmp/run" --allow-trip \
     > "$tmp/up.out" 2>&1 &
 up_pid=$!
 for _ in $(seq 150); do
