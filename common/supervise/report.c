@@ -455,6 +455,15 @@ void epsil_up_recording_report(FILE *f, cJSON *fj, const char *recording)
         cJSON_AddNumberToObject(rs, "rig_seq_last", (double)b);
         cJSON_AddNumberToObject(rs, "rows", (double)rows);
         cJSON_AddNumberToObject(rs, "seq_gaps", (double)r->seq_gaps_total);
+        /* what the recorder took but did not write as a row: not losses, counted apart */
+        epsil_rec_loss L;
+        if (epsil_recording_loss(recording, &L, NULL) == 0) {
+            fprintf(f, "  recording: %llu duplicates, %llu late, %llu restarts (taken, not rows; not losses)\n",
+                    (unsigned long long)L.duplicates, (unsigned long long)L.late, (unsigned long long)L.restarts);
+            cJSON_AddNumberToObject(rs, "duplicates", (double)L.duplicates);
+            cJSON_AddNumberToObject(rs, "late", (double)L.late);
+            cJSON_AddNumberToObject(rs, "restarts", (double)L.restarts);
+        }
     }
     epsil_recording_free(r);
 }

@@ -338,6 +338,12 @@ static int scenario_up(int argc, char **argv)
     double rs = rec ? num(rec, "samples") : 0, rg = rec ? num(rec, "gaps") : -1;
     check(rec && rs > 8 * 0.7 * expect && rg >= 0 && rg <= 1e-4 * rs,
           "recording holds every cycle of every topic (%.0f samples, %.0f lost by seq)", rs, rg);
+    /* and each of them once: a sample taken twice (shm hands a reader every partition's) is
+     * counted as a duplicate, never written as a second row */
+    const cJSON *rf = cJSON_GetObjectItemCaseSensitive(root, "recording_file");
+    const cJSON *dup = rf ? cJSON_GetObjectItemCaseSensitive(rf, "duplicates") : NULL;
+    check(cJSON_IsNumber(dup) && dup->valuedouble == 0, "the summary counts no duplicate sample (%.0f)",
+          cJSON_IsNumber(dup) ? dup->valuedouble : -1.0);
     if (floor_loop) {
         /* the bare loop ran the whole run beside it; every input together cannot miss more often
          * than the worst one, nor by more against the same loop */

@@ -388,6 +388,15 @@ static void command_files(void **s)
     assert_int_equal(epsil_params_load(&extp, ext, &err), 0);
     assert_true(fabs(extp.effects.actuator_ripple_amplitude_N - g.effects[0].params[0]) <= 0.2 * g.effects[0].params[0]);
     assert_int_equal(access(report, F_OK), 0);
+    {   /* the report's image links open from the report's folder: plots/ sits beside it */
+        FILE *rf = fopen(report, "r");
+        assert_non_null(rf);
+        static char md[65536];
+        size_t ml = fread(md, 1, sizeof md - 1, rf);
+        fclose(rf);
+        md[ml] = '\0';
+        assert_non_null(strstr(md, "](plots/residual_vs_position.png)"));
+    }
     char png[300];
     snprintf(png, sizeof png, "%s/residual_vs_position.png", plots);
     assert_int_equal(access(png, F_OK), 0);
