@@ -488,20 +488,7 @@ int epsil_diag_write_plots(const epsil_diag_result *r, const char *dir, epsil_er
 
 static int write_text(const char *path, const char *text, epsil_error *err)
 {
-    char tmp[4096];
-    int rc = epsil_atomic_tmp_path(path, tmp, sizeof tmp, err);
-    if (rc < 0)
-        return rc;
-    FILE *f = fopen(tmp, "w");
-    if (!f)
-        return epsil_fail(err, -errno, "%s: cannot write: %s", tmp, strerror(errno));
-    int bad = fputs(text, f) < 0;
-    bad |= fclose(f) != 0;
-    if (bad) {
-        remove(tmp);
-        return epsil_fail(err, -EIO, "%s: write failed", path);
-    }
-    return epsil_atomic_commit(tmp, path, err);
+    return epsil_atomic_write_text(path, text, NULL, err);
 }
 
 int epsil_diag_write_json(const epsil_diag_result *res, const char *path, epsil_error *err)

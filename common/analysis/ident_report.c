@@ -215,18 +215,7 @@ int epsil_report_write_text(const char *path, const char *text, epsil_error *err
         fputc('\n', stdout);
         return 0;
     }
-    char tmp[4096];
-    snprintf(tmp, sizeof tmp, "%s.tmp", path);
-    FILE *f = fopen(tmp, "w");
-    if (!f)
-        return epsil_fail(err, -errno, "%s: cannot write: %s", tmp, strerror(errno));
-    int ok = fputs(text, f) >= 0 && fputc('\n', f) != EOF;
-    ok = (fclose(f) == 0) && ok;
-    if (!ok || rename(tmp, path) != 0) {
-        unlink(tmp);
-        return epsil_fail(err, -EIO, "%s: write failed", path);
-    }
-    return 0;
+    return epsil_atomic_write_text(path, text, "\n", err);
 }
 
 int epsil_ident_write_params(const epsil_params *in, const epsil_ident_result *r, const char *path, epsil_error *err)

@@ -412,6 +412,24 @@ int epsil_atomic_commit(const char *tmp, const char *path, epsil_error *err)
     return 0;
 }
 
+int epsil_atomic_write_text(const char *path, const char *text, const char *tail, epsil_error *err)
+{
+    char tmp[4096];
+    int rc = epsil_atomic_tmp_path(path, tmp, sizeof tmp, err);
+    if (rc < 0)
+        return rc;
+    FILE *f = fopen(tmp, "w");
+    if (!f)
+        return epsil_fail(err, -errno, "%s: cannot write: %s", tmp, strerror(errno));
+    int bad = fputs(text, f) == EOF || (tail && fputs(tail, f) == EOF);
+    bad |= fclose(f) != 0;
+    if (bad) {
+        unlink(tmp);
+        return epsil_fail(err, -EIO, "%s: write failed", path);
+    }
+    return epsil_atomic_commit(tmp, path, err);
+}
+
 /* ---- format dispatch -------------------------------------------------------------------- */
 
 static int ends_with(const char *s, const char *suf)

@@ -135,5 +135,8 @@ void epsil_run_csv_abort(epsil_run_csv_writer *w);                 /* frees w */
 /* Helpers shared by the writers (also used by plot/analyze): temp path and commit. */
 int epsil_atomic_tmp_path(const char *path, char *tmp, size_t tmplen, epsil_error *err);
 int epsil_atomic_commit(const char *tmp, const char *path, epsil_error *err);
+/* text (then tail, if not NULL) into path through a temporary file and a rename: a reader never
+ * sees half a file. */
+int epsil_atomic_write_text(const char *path, const char *text, const char *tail, epsil_error *err);
 
 #endif

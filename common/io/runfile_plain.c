@@ -46,20 +46,7 @@ static char *sidecar_text(const epsil_run_table *t, const char *csv)
 
 static int write_text_atomic(const char *path, const char *text, epsil_error *err)
 {
-    char tmp[4096];
-    int rc = epsil_atomic_tmp_path(path, tmp, sizeof tmp, err);
-    if (rc < 0)
-        return rc;
-    FILE *f = fopen(tmp, "w");
-    if (!f)
-        return epsil_fail(err, -errno, "%s: cannot create: %s", tmp, strerror(errno));
-    int bad = fputs(text, f) == EOF || fputc('\n', f) == EOF;
-    bad |= fclose(f) != 0;
-    if (bad) {
-        unlink(tmp);
-        return epsil_fail(err, -EIO, "%s: write failed", tmp);
-    }
-    return epsil_atomic_commit(tmp, path, err);
+    return epsil_atomic_write_text(path, text, "\n", err);
 }
 
 int epsil_run_write_csv_plain(const epsil_run_table *t, const char *path, epsil_error *err)
