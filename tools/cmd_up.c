@@ -246,6 +246,11 @@ int epsil_cmd_up(int argc, char **argv)
         printf("epsil up: %d leftover namespace%s removed\n", n, n == 1 ? "" : "s");
         return 0;
     }
+    /* the recording keeps the command line of the run it belongs to (the recorder reads it) */
+    char line[4096] = "epsil";
+    for (int i = 0, len = 5; i < argc && len < (int)sizeof line; i++)
+        len += snprintf(line + len, sizeof line - (size_t)len, " %s", argv[i]);
+    setenv("EPSIL_RUN_COMMAND_LINE", line, 1);
     epsil_dashboard *dash = dashboard_start(&o, dash_port);
     epsil_up *run = NULL;
     int rc = epsil_up_run(&o, &run);

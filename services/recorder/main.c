@@ -404,8 +404,11 @@ int EPSIL_SVC_MAIN(int argc, char **argv) /* dds/service.h */
     }
     if (rc == 0)
         rc = epsil_recorder_new(o.block_rows, &rs.rec, &err);
-    char cmdline[2048] = "";
-    for (int i = 0, len = 0; i < argc && len < (int)sizeof cmdline; i++)
+    /* the run's command line (epsil up's, handed down as $EPSIL_RUN_COMMAND_LINE), then its own */
+    char cmdline[4096] = "";
+    const char *run_cmd = getenv("EPSIL_RUN_COMMAND_LINE");
+    int len = run_cmd && *run_cmd ? snprintf(cmdline, sizeof cmdline, "%s; recorder: ", run_cmd) : 0;
+    for (int i = 0; i < argc && len < (int)sizeof cmdline; i++)
         len += snprintf(cmdline + len, sizeof cmdline - (size_t)len, "%s%s", i ? " " : "", argv[i]);
     if (rc == 0)
         rc = open_file(&rs, &s, &args, &o, ini, cmdline, &err);

@@ -143,6 +143,11 @@ static void check_topics(const char *path)
     check(epsil_rec_file_attr_i64(f, "anchor_realtime_ns", &anchor, &err) == 0 && anchor > 1600000000000000000LL &&
               epsil_rec_file_attr_string(f, "anchor_utc", &utc, &err) == 0,
           "UTC anchor", utc);
+    char *cl = NULL; /* the run's own command line, as this test gave it, before the recorder's */
+    check(epsil_rec_file_attr_string(f, "command_line", &cl, &err) == 0 && strncmp(cl, "epsil up --profile ", 19) == 0 &&
+              strstr(cl, "; recorder: ") != NULL,
+          "root attribute command_line is epsil up's", cl);
+    free(cl);
     free(man);
     free(utc);
     epsil_rec_file_close(f);
