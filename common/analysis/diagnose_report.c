@@ -486,11 +486,6 @@ int epsil_diag_write_plots(const epsil_diag_result *r, const char *dir, epsil_er
 
 /* ---------- files ---------- */
 
-static int write_text(const char *path, const char *text, epsil_error *err)
-{
-    return epsil_atomic_write_text(path, text, NULL, err);
-}
-
 int epsil_diag_write_json(const epsil_diag_result *res, const char *path, epsil_error *err)
 {
     char *js = epsil_diag_result_json(res);
@@ -501,7 +496,7 @@ int epsil_diag_write_json(const epsil_diag_result *res, const char *path, epsil_
         memcpy(js2, js, l);
         js2[l] = '\n';
         js2[l + 1] = '\0';
-        rc = write_text(path, js2, err);
+        rc = epsil_atomic_write_text(path, js2, NULL, err);
     } else {
         rc = epsil_fail(err, -ENOMEM, "out of memory");
     }
@@ -553,7 +548,7 @@ int epsil_diag_write_report(const epsil_diag_result *res, const char *run, const
 {
     char rel[PATH_MAX];
     char *md = report_md(res, run, model, plots_from_report(plots, path, rel, sizeof rel));
-    int rc = md ? write_text(path, md, err) : epsil_fail(err, -ENOMEM, "out of memory");
+    int rc = md ? epsil_atomic_write_text(path, md, NULL, err) : epsil_fail(err, -ENOMEM, "out of memory");
     free(md);
     return rc;
 }

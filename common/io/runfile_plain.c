@@ -44,10 +44,6 @@ static char *sidecar_text(const epsil_run_table *t, const char *csv)
     return s;
 }
 
-static int write_text_atomic(const char *path, const char *text, epsil_error *err)
-{
-    return epsil_atomic_write_text(path, text, "\n", err);
-}
 
 int epsil_run_write_csv_plain(const epsil_run_table *t, const char *path, epsil_error *err)
 {
@@ -64,7 +60,7 @@ int epsil_run_write_csv_plain(const epsil_run_table *t, const char *path, epsil_
         unlink(path);
         return epsil_fail(err, -ENOMEM, "%s: out of memory", side);
     }
-    rc = write_text_atomic(side, text, err);
+    rc = epsil_atomic_write_text(side, text, "\n", err);
     free(text);
     if (rc < 0)
         unlink(path); /* both or neither */
