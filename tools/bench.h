@@ -12,5 +12,6 @@ int epsil_bench_latency(int argc, char **argv, FILE *out);
 int epsil_bench_deadline(int argc, char **argv, FILE *out);
 int epsil_bench_floor(int argc, char **argv, FILE *out);
 int epsil_bench_recorder(int argc, char **argv, FILE *out);
+int epsil_bench_frf(int argc, char **argv, FILE *out);
 
 #endif

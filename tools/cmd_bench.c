@@ -15,6 +15,7 @@ static void usage(FILE *f)
                "  deadline   deadline misses at 1 kHz vs a bare clock_nanosleep loop\n"
                "  floor      the bare loop and a bare chain of processes (no DDS): this machine's floor\n"
                "  recorder   recorder throughput to HDF5 (samples/s, gaps)\n"
+               "  frf        force-loop frequency response, measured and predicted (--help)\n"
                "  diagnose   diagnose accuracy over generated cases [--cases N]\n"
                "             [--actuator-cases N (>= 60)] [--level steering|actuator]\n");
 }
@@ -57,6 +58,8 @@ int epsil_cmd_bench(int argc, char **argv)
         rc = epsil_bench_floor(argc - 1, argv + 1, stdout);
     } else if (strcmp(name, "recorder") == 0) {
         rc = epsil_bench_recorder(argc - 1, argv + 1, stdout);
+    } else if (strcmp(name, "frf") == 0) {
+        rc = epsil_bench_frf(argc - 1, argv + 1, stdout);
     } else {
         fprintf(stderr, "epsil bench: unknown benchmark '%s'\n", name);
         usage(stderr);

@@ -5,6 +5,7 @@ tool_srcs = files(
   'cmd_faults.c', 'stack.c', 'bare_chain.c', 'diagnose.c', 'ident.c', 'metrics.c',
   'recording.c', 'netns.c', 'simargs.c', 'bench_chain.c', 'bench_sim.c', 'bench_latency.c',
   'bench_diagnose.c', 'generator.c', 'diagnose_actuator.c', 'delayq.c')
+tool_srcs += files('bench_frf.c')
 tool_step_deps = []
 foreach svc, d : step_libs
   tool_step_deps += d

@@ -5,6 +5,7 @@ analysis_srcs = ['analyze.c']
 analysis_srcs += []
 # identification estimators and procedures, on-centre metrics
 analysis_srcs += []
+analysis_srcs += ['frf.c']
 analysis_lib = static_library('epsil_analysis', analysis_srcs, include_directories : top_inc,
   dependencies : [sim_dep, io_dep, signal_dep, cjson_dep])
 analysis_dep = declare_dependency(link_with : analysis_lib,

@@ -641,3 +641,45 @@ int epsil_plot_write(const epsil_plot *p, const char *path, epsil_error *err)
     }
     return epsil_atomic_commit(tmp, path, err);
 }
+
+int epsil_plot_write_stacked(const epsil_plot *const *plots, int n, const char *path, epsil_error *err)
+{
+    char tmp[4096];
+    int rc = epsil_atomic_tmp_path(path, tmp, sizeof tmp, err);
+    if (rc < 0)
+        return rc;
+    int W = 0, H = 0;
+    for (int i = 0; i < n; i++) {
+        W = plots[i]->w > W ? plots[i]->w : W;
+        H += plots[i]->h;
+    }
+    cairo_surface_t *sf = cairo_image_surface_create(CAIRO_FORMAT_RGB24, W > 0 ? W : 1, H > 0 ? H : 1);
+    if (cairo_surface_status(sf) != CAIRO_STATUS_SUCCESS) {
+        const char *why = cairo_status_to_string(cairo_surface_status(sf));
+        cairo_surface_destroy(sf);
+        return epsil_fail(err, -EIO, "%s: cannot create surface: %s", path, why);
+    }
+    cairo_t *cr = cairo_create(sf);
+    cairo_set_source_rgb(cr, 1, 1, 1);
+    cairo_paint(cr);
+    double y = 0.0;
+    for (int i = 0; i < n; i++) {
+        cairo_save(cr);
+        cairo_translate(cr, 0.0, y);
+        cairo_rectangle(cr, 0, 0, plots[i]->w, plots[i]->h);
+        cairo_clip(cr);
+        render(plots[i], cr);
+        cairo_restore(cr);
+        y += plots[i]->h;
+    }
+    cairo_status_t st = cairo_status(cr);
+    cairo_destroy(cr);
+    if (st == CAIRO_STATUS_SUCCESS)
+        st = cairo_surface_write_to_png(sf, tmp);
+    cairo_surface_destroy(sf);
+    if (st != CAIRO_STATUS_SUCCESS) {
+        unlink(tmp);
+        return epsil_fail(err, -EIO, "%s: cannot write plot: %s", tmp, cairo_status_to_string(st));
+    }
+    return epsil_atomic_commit(tmp, path, err);
+}

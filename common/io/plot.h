@@ -44,5 +44,7 @@ int epsil_plot_histogram(epsil_plot *p, double lo, double hi, const double *heig
 void epsil_plot_style(epsil_plot *p, int series, int color, int dashed, double width_px);
 
 int epsil_plot_write(const epsil_plot *p, const char *path, epsil_error *err);
+/* n plots one above the other in one PNG (each at its own size), atomically. */
+int epsil_plot_write_stacked(const epsil_plot *const *plots, int n, const char *path, epsil_error *err);
 
 #endif
