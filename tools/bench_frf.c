@@ -115,6 +115,11 @@ int epsil_bench_frf(int argc, char **argv, FILE *out)
     for (int k = 0; k < nm; k++) {
         print_summary(out, names[modes[k]], "measured", &meas[k]);
         print_summary(out, names[modes[k]], "predicted", &pred[k]);
+        fprintf(out, "%-12s measured: largest output power off the probe frequency %.1f %%; predicted closed loop: %s",
+                names[modes[k]], 100.0 * meas[k].distortion,
+                pred[k].unstable_poles == 0 ? "stable\n" : pred[k].unstable_poles < 0 ? "stability unknown\n" : "UNSTABLE, ");
+        if (pred[k].unstable_poles > 0)
+            fprintf(out, "%d poles outside the unit circle\n", pred[k].unstable_poles);
         double dB, deg;
         epsil_frf_compare(&meas[k], &pred[k], 30.0, &dB, &deg);
         fprintf(out, "%-12s predicted - measured to 30 Hz: max %.2f dB, %.1f deg", names[modes[k]], dB, deg);

@@ -9,6 +9,7 @@
 #include <string.h>
 
 #include "actuator-controller/actuator-controller.h"
+#include "control/filters.h"
 #include "control/kalman.h"
 #include "io/plot.h"
 #include "model/bench.h"
@@ -198,6 +199,7 @@ int epsil_frf_measure(const epsil_params *p, const epsil_frf_options *o, int mod
         const double w = 2.0 * M_PI * fj * dt;
         long ns = lround(fmax(o->settle_cycles / fj, o->min_settle_s) / dt);
         double complex Y = 0, R = 0;
+        double sy = 0.0, syy = 0.0;
         for (long k = 0; k < ns + nm; k++) {
             epsil_rigsim_truth tr;
             epsil_rigsim_truth_get(c.rig, &tr);
@@ -207,6 +209,8 @@ int epsil_frf_measure(const epsil_params *p, const epsil_frf_options *o, int mod
                                                           : 0.5 * (tr.tierod_force_N[0] + tr.tierod_force_N[1]);
                 double complex e = cexp(-I * w * (double)(k - ns));
                 Y += y * e;
+                sy += y;
+                syy += y * y;
                 R += r * e;
             }
             if ((rc = chain_step(&c, o->bias_N + r, o->bias_N + sgn_r * r, err)) < 0) {
@@ -214,9 +218,24 @@ int epsil_frf_measure(const epsil_params *p, const epsil_frf_options *o, int mod
                 chain_free(&c);
                 return rc;
             }
+            for (int s = 0; s < 2; s++) {
+                const epsil_actctl_trip *t = epsil_actctl_last_trip(c.ctl[s]);
+                if (epsil_actctl_state(c.ctl[s]) != 10 || t) {
+                    char why[256] = "";
+                    if (t)
+                        epsil_actctl_trip_format(t, why, sizeof why);
+                    rc = epsil_fail(err, -ERANGE, "frf: at %.3g Hz the %s controller left state 10 (%s): the loop "
+                                    "is unstable or beyond its limits at this amplitude", fj, s ? "right" : "left", why);
+                    chain_free(&c);
+                    return rc;
+                }
+            }
             phase = fmod(phase + w, 2.0 * M_PI);
         }
         double complex H = Y / R;
+        double ac = syy - sy * sy / (double)nm;
+        if (ac > 0.0)
+            out->distortion = fmax(out->distortion, 1.0 - 2.0 * creal(Y * conj(Y)) / (double)nm / ac);
         out->f_Hz[j] = fj;
         out->re[j] = creal(H);
         out->im[j] = cimag(H);
@@ -508,7 +527,109 @@ static void ctl_tf(const epsil_params *p, double eta0, double complex z, lin_ctl
     g->g_target = 1.0 / (eta0 * kact) + pid;
     g->g_force = -pid;
     g->g_rodvel = c->ff_enable * fric * lpf1_tf(c->speed_filter_hz, dt, zi) / kact;
-    g->g_acc = c->ff_enable * c->mass_eq_kg * (-eta0) * lpf1_tf(c->acc_filter_hz, dt, zi) / kact;
+    /* the lead-lag on the acceleration, as control/filters.h builds it */
+    epsil_lead1 ld;
+    double complex lead = 1.0;
+    if (epsil_lead1_init(&ld, p->feedforward.lead_hz, p->feedforward.lead_deg, dt) == 0)
+        lead = (ld.b0 + ld.b1 * zi) / (1.0 + ld.a1 * zi);
+    const double complex m_ff = c->ff_enable * c->mass_eq_kg * lead / kact;
+    g->g_acc = 0.0;
+    if (p->feedforward.acc_source == 1) {
+        /* x_k = phi x_{k-1} + gam u_k: the derivative state x[1] per unit rod speed */
+        epsil_svf f;
+        epsil_lpf2_init(&f, p->feedforward.diff_filter_hz, p->feedforward.diff_zeta, dt);
+        double complex M[4], X[2];
+        for (int r = 0; r < 2; r++) {
+            for (int k = 0; k < 2; k++)
+                M[r * 2 + k] = (r == k) - f.phi[r][k] * zi;
+            X[r] = f.gam[r];
+        }
+        csolve(2, 1, M, X);
+        g->g_rodvel += m_ff * X[1];
+    } else {
+        g->g_acc = m_ff * (-eta0) * lpf1_tf(c->acc_filter_hz, dt, zi);
+    }
+}
+
+typedef struct lin_loop {
+    lin_plant *L;
+    lin_fusion F;
+    double eta0;
+    const epsil_params *p;
+} lin_loop;
+
+/* The loop at z: det(I - Gm P) and the response H of mode (sr = +1 common, -1 differential). */
+static int loop_at(const lin_loop *lp, double complex z, double sr, double complex *det, double complex *H)
+{
+    double complex P[NM][2];
+    if (plant_tf(lp->L, z, P) < 0)
+        return -1;
+    /* fusion: rack acceleration from [x, vL, vR] with vL,R = -rod speed / eta0 */
+    double complex Fa[3];
+    {
+        double complex M[9], X[9];
+        for (int r = 0; r < 3; r++)
+            for (int c = 0; c < 3; c++) {
+                M[r * 3 + c] = (r == c) - lp->F.Af[r][c] / z;
+                X[r * 3 + c] = lp->F.Bf[r][c];
+            }
+        if (csolve(3, 3, M, X) < 0)
+            return -1;
+        for (int c = 0; c < 3; c++)
+            Fa[c] = X[2 * 3 + c];
+    }
+    const double eta0 = lp->eta0;
+    lin_ctl g;
+    ctl_tf(lp->p, eta0, z, &g);
+    /* u = Gr r + Gm P u  ->  (I - Gm P) u = Gr r, with Gm the 2 x NM controller map */
+    double complex Gm[2][NM];
+    memset(Gm, 0, sizeof Gm);
+    for (int s = 0; s < 2; s++) {
+        Gm[s][M_FL + s] += g.g_force;
+        Gm[s][M_VL + s] += g.g_rodvel;
+        Gm[s][M_X] += g.g_acc * Fa[0];
+        Gm[s][M_VL] += g.g_acc * Fa[1] * (-1.0 / eta0);
+        Gm[s][M_VR] += g.g_acc * Fa[2] * (-1.0 / eta0);
+    }
+    double complex A[4], U[2] = { g.g_target, g.g_target * sr };
+    for (int r = 0; r < 2; r++)
+        for (int c = 0; c < 2; c++) {
+            double complex sum = 0;
+            for (int k = 0; k < NM; k++)
+                sum += Gm[r][k] * P[k][c];
+            A[r * 2 + c] = (r == c) - sum;
+        }
+    *det = A[0] * A[3] - A[1] * A[2];
+    if (csolve(2, 1, A, U) < 0)
+        return -1;
+    double complex yl = P[M_FL][0] * U[0] + P[M_FL][1] * U[1];
+    double complex yr = P[M_FR][0] * U[0] + P[M_FR][1] * U[1];
+    *H = 0.5 * (yl + sr * yr);
+    return 0;
+}
+
+/* Closed-loop poles outside the unit circle, by the argument principle: the plant and the
+ * controller laws are stable by themselves (their integrators sit at z = 1, inside the contour
+ * |z| = 1 + 1e-7), so the closed-loop poles outside are minus the winding number of
+ * det(I - Gm P) along the contour; the lower half mirrors the upper. */
+static int loop_unstable(const lin_loop *lp)
+{
+    const int N = 40000;
+    const double r = 1.0 + 1e-7;
+    double complex d, h;
+    if (loop_at(lp, r, 1.0, &d, &h) < 0)
+        return -1;
+    double prev = carg(d), total = 0.0;
+    for (int k = 1; k <= N; k++) {
+        double th = M_PI * (double)k / N;
+        if (loop_at(lp, r * cexp(I * th), 1.0, &d, &h) < 0)
+            return -1;
+        double a = carg(d);
+        total += remainder(a - prev, 2.0 * M_PI);
+        prev = a;
+    }
+    long wind = lround(2.0 * total / (2.0 * M_PI));
+    return wind <= 0 ? (int)-wind : -1;
 }
 
 int epsil_frf_predict(const epsil_params *p, const epsil_frf_options *o, int mode, const double *f_Hz,
@@ -520,73 +641,32 @@ int epsil_frf_predict(const epsil_params *p, const epsil_frf_options *o, int mod
     if (p->controller.ff_speed_source != 1)
         return epsil_fail(err, -ENOTSUP, "frf: the prediction models [controller] ff_speed_source = 1 only");
     const double dt = p->sim.dt_s;
-    lin_plant *L = malloc(sizeof *L);
-    if (!L)
+    lin_loop lp = { .p = p };
+    lp.L = malloc(sizeof *lp.L);
+    if (!lp.L)
         return epsil_fail(err, -ENOMEM, "frf: out of memory");
-    int rc = plant_linearise(p, o->speed_mps, dt, L, err);
-    if (rc < 0) {
-        free(L);
-        return rc;
-    }
+    int rc = plant_linearise(p, o->speed_mps, dt, lp.L, err);
     epsil_rig_geom geom;
-    if ((rc = epsil_rig_geom_from_params(&geom, &p->rig, err)) < 0) {
-        free(L);
+    if (rc < 0 || (rc = epsil_rig_geom_from_params(&geom, &p->rig, err)) < 0) {
+        free(lp.L);
         return rc;
     }
-    const double eta0 = epsil_rig_eta_of_rod(&geom, 0.0);
-    lin_fusion F;
-    fusion_linearise(p, &F);
+    lp.eta0 = epsil_rig_eta_of_rod(&geom, 0.0);
+    fusion_linearise(p, &lp.F);
     const double sr = mode == EPSIL_FRF_DIFFERENTIAL ? -1.0 : 1.0;
     for (size_t j = 0; j < n; j++) {
-        const double complex z = cexp(I * 2.0 * M_PI * f_Hz[j] * dt);
-        double complex P[NM][2];
-        if (plant_tf(L, z, P) < 0) {
-            free(L);
-            return epsil_fail(err, -EDOM, "frf: the linearised plant is singular at %g Hz", f_Hz[j]);
+        double complex det, H;
+        if (loop_at(&lp, cexp(I * 2.0 * M_PI * f_Hz[j] * dt), sr, &det, &H) < 0) {
+            free(lp.L);
+            return epsil_fail(err, -EDOM, "frf: the linearised loop is singular at %g Hz", f_Hz[j]);
         }
-        /* fusion: rack acceleration from [x, vL, vR] with vL,R = -rod speed / eta0 */
-        double complex Fa[3];
-        {
-            double complex M[9], X[9];
-            for (int r = 0; r < 3; r++)
-                for (int c = 0; c < 3; c++) {
-                    M[r * 3 + c] = (r == c) - F.Af[r][c] / z;
-                    X[r * 3 + c] = F.Bf[r][c];
-                }
-            csolve(3, 3, M, X);
-            for (int c = 0; c < 3; c++)
-                Fa[c] = X[2 * 3 + c];
-        }
-        lin_ctl g;
-        ctl_tf(p, eta0, z, &g);
-        /* u = Gr r + Gm P u  ->  (I - Gm P) u = Gr r, with Gm the 2 x NM controller map */
-        double complex Gm[2][NM];
-        memset(Gm, 0, sizeof Gm);
-        for (int s = 0; s < 2; s++) {
-            Gm[s][M_FL + s] += g.g_force;
-            Gm[s][M_VL + s] += g.g_rodvel;
-            Gm[s][M_X] += g.g_acc * Fa[0];
-            Gm[s][M_VL] += g.g_acc * Fa[1] * (-1.0 / eta0);
-            Gm[s][M_VR] += g.g_acc * Fa[2] * (-1.0 / eta0);
-        }
-        double complex A[4], U[2] = { g.g_target, g.g_target * sr };
-        for (int r = 0; r < 2; r++)
-            for (int c = 0; c < 2; c++) {
-                double complex s = 0;
-                for (int k = 0; k < NM; k++)
-                    s += Gm[r][k] * P[k][c];
-                A[r * 2 + c] = (r == c) - s;
-            }
-        csolve(2, 1, A, U);
-        double complex yl = P[M_FL][0] * U[0] + P[M_FL][1] * U[1];
-        double complex yr = P[M_FR][0] * U[0] + P[M_FR][1] * U[1];
-        double complex H = 0.5 * (yl + sr * yr);
         out->f_Hz[j] = f_Hz[j];
         out->re[j] = creal(H);
         out->im[j] = cimag(H);
         out->n = j + 1;
     }
-    free(L);
+    out->unstable_poles = loop_unstable(&lp);
+    free(lp.L);
     return 0;
 }
 

@@ -56,6 +56,11 @@ typedef struct epsil_frf_curve {
     size_t n;
     double f_Hz[EPSIL_FRF_MAX];
     double re[EPSIL_FRF_MAX], im[EPSIL_FRF_MAX];   /* H = re + j im, output / target */
+    int unstable_poles;   /* prediction: closed-loop poles outside the unit circle (argument
+                           * principle on det(I - loop), both modes), -1 unknown; measurement: 0 */
+    double distortion;    /* measurement: largest share of the output's AC power not at the
+                           * probe frequency over the sweep (0: a pure sine; limit cycles, saturation
+                           * and friction show here) */
 } epsil_frf_curve;
 
 double epsil_frf_mag_dB(const epsil_frf_curve *c, size_t i);

@@ -144,3 +144,36 @@ double epsil_svf_step(epsil_svf *f, double u)
         f->x[i] = nx[i];
     return f->x[0];
 }
+
+int epsil_lead1_init(epsil_lead1 *f, double fc_hz, double phi_max_deg, double dt_s)
+{
+    if (!f || !(dt_s > 0.0) || !isfinite(fc_hz) || !isfinite(phi_max_deg) || fabs(phi_max_deg) >= 89.0 ||
+        fc_hz >= 0.5 / dt_s)
+        return -EINVAL;
+    memset(f, 0, sizeof *f);
+    if (fc_hz <= 0.0 || phi_max_deg == 0.0) {
+        f->b0 = 1.0;
+        return 0;
+    }
+    const double sp = sin(phi_max_deg * M_PI / 180.0);
+    const double a = (1.0 + sp) / (1.0 - sp);
+    const double wc = 2.0 * M_PI * fc_hz;
+    const double K = wc / tan(0.5 * wc * dt_s);
+    const double cz = K / (wc / sqrt(a)), cp = K / (wc * sqrt(a));
+    f->b0 = (1.0 + cz) / (1.0 + cp);
+    f->b1 = (1.0 - cz) / (1.0 + cp);
+    f->a1 = (1.0 - cp) / (1.0 + cp);
+    return 0;
+}
+
+double epsil_lead1_step(epsil_lead1 *f, double u)
+{
+    if (!f->init) {
+        f->u1 = f->y1 = u;
+        f->init = 1;
+    }
+    const double y = f->b0 * u + f->b1 * f->u1 - f->a1 * f->y1;
+    f->u1 = u;
+    f->y1 = y;
+    return y;
+}

@@ -39,4 +39,18 @@ int epsil_svd3_init(epsil_svf *f, double fc_hz, double dt_s);
 double epsil_svf_step(epsil_svf *f, double u);
 void epsil_svf_reset(epsil_svf *f);
 
+/* First-order lead-lag C(s) = (1 + s / wz) / (1 + s / wp) with its largest phase phi_max at
+ * fc = sqrt(wz wp): wz = 2 pi fc / sqrt(a), wp = 2 pi fc sqrt(a), a = (1 + sin phi) / (1 - sin phi)
+ * (phi > 0: lead, gain a at high frequency; phi < 0: lag). DC gain 1. Tustin, prewarped at fc:
+ * the discrete filter has exactly phi_max at fc. y_k = b0 u_k + b1 u_{k-1} - a1 y_{k-1}.
+ * fc <= 0 or phi = 0: identity. The first sample initialises it at rest (y = u). */
+typedef struct epsil_lead1 {
+    double b0, b1, a1;
+    double u1, y1;
+    int init;
+} epsil_lead1;
+/* Returns 0 or -EINVAL (|phi| >= 89 deg, fc at or above Nyquist, dt <= 0). */
+int epsil_lead1_init(epsil_lead1 *f, double fc_hz, double phi_max_deg, double dt_s);
+double epsil_lead1_step(epsil_lead1 *f, double u);
+
 #endif

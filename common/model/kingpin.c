@@ -3,6 +3,8 @@
 
 #include <math.h>
 
+#include "model/rig.h"
+
 static void cross(const double a[3], const double b[3], double o[3])
 {
     o[0] = a[1] * b[2] - a[2] * b[1];
@@ -46,12 +48,17 @@ void epsil_kingpin_forces(const epsil_kingpin_geom *g, double delta_rad, double 
                           const epsil_kingpin_wheel *left, const epsil_kingpin_wheel *right,
                           epsil_kingpin_out *out)
 {
+    (void)rack_pos_m; /* the rod's inner end translates with the rack: it does not turn the rod */
     const epsil_kingpin_wheel *w[2] = { left, right };
+    /* arc law (model/rig.h): the ball joint on the steering arm turns with delta about the
+     * kingpin; the same on both sides (1 - cos delta is even) */
+    const double phi = g->tierod_length_m > 0
+                           ? epsil_arc_rod_angle(g->tierod_length_m * sin(g->tierod_angle0_rad), g->steering_arm_m,
+                                                 g->tierod_length_m, delta_rad)
+                           : g->tierod_angle0_rad;
     for (int s = 0; s < 2; s++) {
         out->moment_Nm[s] = epsil_kingpin_moment(g, s, delta_rad, w[s]);
         out->tierod_axial_N[s] = -out->moment_Nm[s] / g->steering_arm_m;
-        const double dphi = g->tierod_length_m > 0 ? rack_pos_m / g->tierod_length_m : 0.0;
-        const double phi = g->tierod_angle0_rad + (s == 0 ? dphi : -dphi);
         out->tierod_perp_N[s] = fabs(out->tierod_axial_N[s]) * fabs(sin(phi));
     }
 }

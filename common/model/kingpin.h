@@ -19,10 +19,12 @@
  * M_k = -/+ Fz (s tan(caster) + t tan(kpi)) / |e~| (left -, right +): an equal-and-opposite
  * tie-rod preload whose sum (the rack force) is zero at equal loads.
  *
- * Perpendicular tie-rod load (misalignment of the rod to the rack, [rig] geometry):
- *   phi_left = tierod_angle0 + x / tierod_length, phi_right = tierod_angle0 - x / tierod_length
- *   (mirror-symmetric: +x moves the rack toward the left wheel),
- *   perp = |F_axial| |sin(phi)|. */
+ * Perpendicular tie-rod load (misalignment of the rod to the rack, [rig] geometry): the rod's
+ * inner end translates with the rack (that does not turn it); its outer end rides on the
+ * steering arm (radius steering_arm_m) turning by delta about the kingpin and moves
+ * steering_arm_m (1 - cos delta) across the rack: the arc law of model/rig.h,
+ *   phi = asin((tierod_length sin(tierod_angle0) - steering_arm (1 - cos delta)) / tierod_length),
+ *   the same on both sides, perp = |F_axial| |sin(phi)|. The rack position no longer enters. */
 #ifndef EPSIL_MODEL_KINGPIN_H
 #define EPSIL_MODEL_KINGPIN_H
 
@@ -45,7 +47,7 @@ typedef struct epsil_kingpin_out {
 double epsil_kingpin_moment(const epsil_kingpin_geom *g, int side, double delta_rad,
                             const epsil_kingpin_wheel *w);
 
-/* Both front wheels at road-wheel angle delta and rack position x. */
+/* Both front wheels at road-wheel angle delta (rack_pos_m: unused, kept for the callers). */
 void epsil_kingpin_forces(const epsil_kingpin_geom *g, double delta_rad, double rack_pos_m,
                           const epsil_kingpin_wheel *left, const epsil_kingpin_wheel *right,
                           epsil_kingpin_out *out);

@@ -111,14 +111,19 @@ double epsil_rig_tierod_to_rod(const epsil_rig_geom *g, double p_m)
     return epsil_rig_xact(g, epsil_rig_theta_of_tierod(g, p_m));
 }
 
-double epsil_rig_tierod_angle(const epsil_rig_geom *g, double theta_rad)
+double epsil_arc_rod_angle(double h0_m, double r_arm_m, double L_rod_m, double theta_rad)
 {
-    double s = (g->h0_m - g->r_out_m * (1.0 - cos(theta_rad))) / g->L_tr_m;
+    double s = (h0_m - r_arm_m * (1.0 - cos(theta_rad))) / L_rod_m;
     if (s > 1.0)
         s = 1.0;
     if (s < -1.0)
         s = -1.0;
     return asin(s);
+}
+
+double epsil_rig_tierod_angle(const epsil_rig_geom *g, double theta_rad)
+{
+    return epsil_arc_rod_angle(g->h0_m, g->r_out_m, g->L_tr_m, theta_rad);
 }
 
 /* eq. 1 solved for cos(alpha) and the rest by trigonometric identities (no libm calls but

@@ -57,6 +57,13 @@ double epsil_rig_rod_to_tierod(const epsil_rig_geom *g, double xact_m);
 double epsil_rig_tierod_to_rod(const epsil_rig_geom *g, double p_m);
 /* tie-rod misalignment phi(theta) to the rack axis and tan(phi) */
 double epsil_rig_tierod_angle(const epsil_rig_geom *g, double theta_rad);
+/* The arc law behind it, for any rod whose inner end translates along the rack and whose outer
+ * end is carried by an arm of radius r_arm turning by theta about a fixed axis (the rocker's
+ * output arm here, a steering arm about the kingpin in kingpin.h): the outer end moves
+ * r_arm (1 - cos theta) across the rack, the inner end does not, so
+ *   phi = asin((h0 - r_arm (1 - cos theta)) / L_rod)   (argument clamped to [-1, 1]),
+ * h0: the rod's transverse offset at theta = 0. A rod translating along its axis does not turn. */
+double epsil_arc_rod_angle(double h0_m, double r_arm_m, double L_rod_m, double theta_rad);
 
 /* Everything the plant needs at one rod stroke, without trigonometric calls: from eq. 1,
  * cos(alpha) = (R^2 + OA^2 - (L + X)^2) / (2 R OA), sin(alpha) = sqrt(1 - cos^2), and theta =

@@ -313,7 +313,61 @@ static const coeff_ref coeff_table[] = {
     C_("ALIGNING_COEFFICIENTS", QHZ4),
     O_("MODEL", VXLOW, 1.0),
     O_("VERTICAL_FORCE_RANGE", FZMIN, 0.0), O_("VERTICAL_FORCE_RANGE", FZMAX, 1e9),
+    /* relaxation, combined slip, longitudinal: optional (0, scale factors 1, when absent) */
+    O_("LATERAL_COEFFICIENTS", PTY1, 0.0), O_("LATERAL_COEFFICIENTS", PTY2, 0.0),
+    O_("SCALING_COEFFICIENTS", LSGAL, 1.0), O_("SCALING_COEFFICIENTS", LYKA, 1.0),
+    O_("SCALING_COEFFICIENTS", LVYKA, 1.0), O_("SCALING_COEFFICIENTS", LXAL, 1.0),
+    O_("SCALING_COEFFICIENTS", LCX, 1.0), O_("SCALING_COEFFICIENTS", LMUX, 1.0),
+    O_("SCALING_COEFFICIENTS", LEX, 1.0), O_("SCALING_COEFFICIENTS", LKX, 1.0),
+    O_("SCALING_COEFFICIENTS", LHX, 1.0), O_("SCALING_COEFFICIENTS", LVX, 1.0),
+    O_("SCALING_COEFFICIENTS", LKYC, 1.0), O_("SCALING_COEFFICIENTS", LKZC, 1.0),
+    O_("LONGITUDINAL_COEFFICIENTS", PCX1, 0.0), O_("LONGITUDINAL_COEFFICIENTS", PDX1, 0.0),
+    O_("LONGITUDINAL_COEFFICIENTS", PDX2, 0.0), O_("LONGITUDINAL_COEFFICIENTS", PDX3, 0.0),
+    O_("LONGITUDINAL_COEFFICIENTS", PEX1, 0.0), O_("LONGITUDINAL_COEFFICIENTS", PEX2, 0.0),
+    O_("LONGITUDINAL_COEFFICIENTS", PEX3, 0.0), O_("LONGITUDINAL_COEFFICIENTS", PEX4, 0.0),
+    O_("LONGITUDINAL_COEFFICIENTS", PKX1, 0.0), O_("LONGITUDINAL_COEFFICIENTS", PKX2, 0.0),
+    O_("LONGITUDINAL_COEFFICIENTS", PKX3, 0.0), O_("LONGITUDINAL_COEFFICIENTS", PHX1, 0.0),
+    O_("LONGITUDINAL_COEFFICIENTS", PHX2, 0.0), O_("LONGITUDINAL_COEFFICIENTS", PVX1, 0.0),
+    O_("LONGITUDINAL_COEFFICIENTS", PVX2, 0.0),
+    O_("LONGITUDINAL_COEFFICIENTS", RBX1, 0.0), O_("LONGITUDINAL_COEFFICIENTS", RBX2, 0.0),
+    O_("LONGITUDINAL_COEFFICIENTS", RBX3, 0.0), O_("LONGITUDINAL_COEFFICIENTS", RCX1, 0.0),
+    O_("LONGITUDINAL_COEFFICIENTS", REX1, 0.0), O_("LONGITUDINAL_COEFFICIENTS", REX2, 0.0),
+    O_("LONGITUDINAL_COEFFICIENTS", RHX1, 0.0),
+    O_("LATERAL_COEFFICIENTS", RBY1, 0.0), O_("LATERAL_COEFFICIENTS", RBY2, 0.0),
+    O_("LATERAL_COEFFICIENTS", RBY3, 0.0), O_("LATERAL_COEFFICIENTS", RBY4, 0.0),
+    O_("LATERAL_COEFFICIENTS", RCY1, 0.0), O_("LATERAL_COEFFICIENTS", REY1, 0.0),
+    O_("LATERAL_COEFFICIENTS", REY2, 0.0), O_("LATERAL_COEFFICIENTS", RHY1, 0.0),
+    O_("LATERAL_COEFFICIENTS", RHY2, 0.0), O_("LATERAL_COEFFICIENTS", RVY1, 0.0),
+    O_("LATERAL_COEFFICIENTS", RVY2, 0.0), O_("LATERAL_COEFFICIENTS", RVY3, 0.0),
+    O_("LATERAL_COEFFICIENTS", RVY4, 0.0), O_("LATERAL_COEFFICIENTS", RVY5, 0.0),
+    O_("LATERAL_COEFFICIENTS", RVY6, 0.0),
+    /* MF 6.1 (FITTYP 61) terms; PAC2002 files leave them at these neutral values */
+    O_("LATERAL_COEFFICIENTS", PKY4, 2.0), O_("LATERAL_COEFFICIENTS", PKY5, 0.0),
+    O_("LATERAL_COEFFICIENTS", PKY6, 0.0), O_("LATERAL_COEFFICIENTS", PKY7, 0.0),
+    O_("LATERAL_COEFFICIENTS", PEY5, 0.0), O_("LATERAL_COEFFICIENTS", PPY1, 0.0),
+    O_("LATERAL_COEFFICIENTS", PPY2, 0.0), O_("LATERAL_COEFFICIENTS", PPY3, 0.0),
+    O_("LATERAL_COEFFICIENTS", PPY4, 0.0), O_("LATERAL_COEFFICIENTS", PPY5, 0.0),
+    O_("ALIGNING_COEFFICIENTS", QBZ6, 0.0), O_("ALIGNING_COEFFICIENTS", QDZ10, 0.0),
+    O_("ALIGNING_COEFFICIENTS", QDZ11, 0.0), O_("ALIGNING_COEFFICIENTS", PPZ1, 0.0),
+    O_("ALIGNING_COEFFICIENTS", PPZ2, 0.0),
+    O_("OPERATING_CONDITIONS", INFLPRES, 0.0), O_("OPERATING_CONDITIONS", NOMPRES, 0.0),
+    O_("STRUCTURAL", LATERAL_STIFFNESS, 0.0),
 };
+
+/* MF 6.1 drops some PAC2002 coefficients: optional there, at their neutral value. */
+static int mf61_optional(const char *key, double *def)
+{
+    static const struct { const char *k; double d; } t[] = {
+        { "LGAY", 1.0 }, { "LGAZ", 1.0 }, { "PHY3", 0.0 }, { "QBZ4", 0.0 }, { "LHY", 1.0 }, { "LVY", 1.0 },
+    };
+    for (size_t i = 0; i < sizeof t / sizeof t[0]; i++)
+        if (strcmp(t[i].k, key) == 0) {
+            *def = t[i].d;
+            return 1;
+        }
+    return 0;
+}
+
 
 static int check_coeffs(const epsil_tyre_coeffs *c, const char *who, epsil_error *err)
 {
@@ -352,24 +406,35 @@ int epsil_tyre_load(const char *path, epsil_tyre **ret, epsil_error *err)
     epsil_tyre_coeffs c;
     memset(&c, 0, sizeof c);
     const char *fmt = epsil_tir_get_str(f, "MODEL", "PROPERTY_FILE_FORMAT");
-    if (!fmt) {
-        rc = epsil_fail(err, -ENOENT, "%s: [MODEL] PROPERTY_FILE_FORMAT missing (expected 'PAC2002')",
+    double fittyp = 0.0;
+    {
+        epsil_error tmp = { 0 };
+        if (epsil_tir_get(f, "MODEL", "FITTYP", &fittyp, &tmp) < 0)
+            fittyp = 0.0;
+    }
+    if (fmt && strcasecmp(fmt, "PAC2002") == 0) {
+        c.fittyp = 2002;
+    } else if (fittyp == 61.0 || (fmt && (strcasecmp(fmt, "MF_61") == 0 || strcasecmp(fmt, "MF61") == 0))) {
+        c.fittyp = 61;
+    } else if (!fmt && fittyp == 0.0) {
+        rc = epsil_fail(err, -ENOENT, "%s: [MODEL] has neither PROPERTY_FILE_FORMAT ('PAC2002') nor FITTYP (61)",
                         path);
         goto out;
-    }
-    if (strcasecmp(fmt, "PAC2002") != 0) {
-        rc = epsil_fail(err, -ENOTSUP, "%s: PROPERTY_FILE_FORMAT '%s' not supported (supported: PAC2002)",
-                        path, fmt);
+    } else {
+        rc = epsil_fail(err, -ENOTSUP, "%s: tyre model PROPERTY_FILE_FORMAT '%s' FITTYP %g not supported "
+                        "(supported: PAC2002, FITTYP = 61 for MF 6.1)", path, fmt ? fmt : "(none)", fittyp);
         goto out;
     }
     for (size_t i = 0; i < sizeof coeff_table / sizeof coeff_table[0]; i++) {
         const coeff_ref *r = &coeff_table[i];
         double *dst = (double *)((char *)&c + r->off);
-        if (r->optional) {
+        double d61;
+        if (r->optional || (c.fittyp == 61 && mf61_optional(r->key, &d61))) {
+            const double def = r->optional ? r->def : d61;
             epsil_error tmp = { 0 };
             if (epsil_tir_get(f, r->section, r->key, dst, &tmp) < 0) {
                 if (tmp.code == -ENOENT) {
-                    *dst = r->def;
+                    *dst = def;
                 } else {
                     rc = epsil_fail(err, tmp.code, "%s", tmp.msg);
                     goto out;
@@ -419,47 +484,128 @@ static double sgn(double x)
     return x > 0 ? 1.0 : (x < 0 ? -1.0 : 0.0);
 }
 
-/* the tyre as the file describes it (no mirroring); want_mz = 0: Fy only (the rest zero).
- * Exact identities instead of libm calls: sin(2 atan x) = 2x / (1 + x^2),
- * cos(atan x) = 1 / sqrt(1 + x^2); cos(alpha) once. */
-static void eval_file_side(const epsil_tyre_coeffs *c, double alpha, double Fz, double gamma,
+/* y = D sin(C atan(B x - E (B x - atan(B x)))) */
+static double mf(double B, double C, double D, double E, double x)
+{
+    const double bx = B * x;
+    return D * sin(C * atan(bx - E * (bx - atan(bx))));
+}
+
+/* weighting function cos(C atan(B x - E (B x - atan(B x)))) */
+static double mfw(double B, double C, double E, double x)
+{
+    const double bx = B * x;
+    return cos(C * atan(bx - E * (bx - atan(bx))));
+}
+
+/* the load the formulas see: FZMIN..FZMAX; below FZMIN the forces scale with Fz / FZMIN */
+static double load_used(const epsil_tyre_coeffs *c, double Fz, double *scale)
+{
+    double lo = c->FZMIN > 0 ? c->FZMIN : 0.0, hi = c->FZMAX > 0 ? c->FZMAX : 1e9;
+    *scale = 1.0;
+    if (Fz > hi)
+        return hi;
+    if (lo > 0 && Fz < lo) {
+        *scale = Fz / lo;
+        return lo;
+    }
+    return Fz;
+}
+
+/* the tyre as the file describes it (no mirroring); want_mz = 0: Fy (and Fx) only.
+ * Slip angle used as alpha* = tan(alpha) (PAC2002 / MF 6.1, V_cx > 0); cos(alpha) once. */
+static void eval_file_side(const epsil_tyre_coeffs *c, double alpha, double kappa, double Fz_in, double gamma,
                            epsil_tyre_out *o, int want_mz)
 {
     memset(o, 0, sizeof *o);
-    if (!(Fz > 0))
+    if (!(Fz_in > 0))
         return;
+    double scale;
+    const double Fz = load_used(c, Fz_in, &scale);
+    const int mf61 = c->fittyp == 61;
     const double Fz0 = c->FNOMIN * c->LFZO;
     const double dfz = (Fz - Fz0) / Fz0;
+    const double dpi = (mf61 && c->NOMPRES > 0 && c->INFLPRES > 0) ? (c->INFLPRES - c->NOMPRES) / c->NOMPRES : 0.0;
     const double gy = gamma * c->LGAY, gz = gamma * c->LGAZ;
+    const double ta = tan(alpha);
 
-    const double SHy = (c->PHY1 + c->PHY2 * dfz) * c->LHY + c->PHY3 * gy;
-    const double SVy = Fz * ((c->PVY1 + c->PVY2 * dfz) * c->LVY + (c->PVY3 + c->PVY4 * dfz) * gy) * c->LMUY;
-    const double ay = alpha + SHy;
+    /* pure side slip */
     const double Cy = c->PCY1 * c->LCY;
-    const double muy = (c->PDY1 + c->PDY2 * dfz) * (1.0 - c->PDY3 * gy * gy) * c->LMUY;
-    const double Dy = muy * Fz;
-    double Ey = (c->PEY1 + c->PEY2 * dfz) * (1.0 - (c->PEY3 + c->PEY4 * gy) * sgn(ay)) * c->LEY;
+    double muy, Ey, Ky, SHy, SVy;
+    if (mf61) {
+        muy = (c->PDY1 + c->PDY2 * dfz) * (1.0 + c->PPY3 * dpi + c->PPY4 * dpi * dpi) * (1.0 - c->PDY3 * gamma * gamma) *
+              c->LMUY;
+        Ky = c->PKY1 * Fz0 * (1.0 + c->PPY1 * dpi) * (1.0 - c->PKY3 * fabs(gamma)) *
+             sin(c->PKY4 * atan(Fz / ((c->PKY2 + c->PKY5 * gamma * gamma) * (1.0 + c->PPY2 * dpi) * Fz0))) * c->LKY;
+        const double SVyg = Fz * (c->PVY3 + c->PVY4 * dfz) * gamma * c->LKYC * c->LMUY;
+        SVy = Fz * (c->PVY1 + c->PVY2 * dfz) * c->LVY * c->LMUY + SVyg;
+        const double Kyg0 = Fz * (c->PKY6 + c->PKY7 * dfz) * (1.0 + c->PPY5 * dpi) * c->LKYC;
+        SHy = (c->PHY1 + c->PHY2 * dfz) * c->LHY + (Ky != 0.0 ? (Kyg0 * gamma - SVyg) / Ky : 0.0);
+        Ey = (c->PEY1 + c->PEY2 * dfz) * (1.0 + c->PEY5 * gamma * gamma - (c->PEY3 + c->PEY4 * gamma) * sgn(ta + SHy)) *
+             c->LEY;
+    } else {
+        muy = (c->PDY1 + c->PDY2 * dfz) * (1.0 - c->PDY3 * gy * gy) * c->LMUY;
+        const double xk = Fz / (c->PKY2 * Fz0);
+        Ky = c->PKY1 * Fz0 * (2.0 * xk / (1.0 + xk * xk)) * (1.0 - c->PKY3 * fabs(gy)) * c->LKY;
+        SHy = (c->PHY1 + c->PHY2 * dfz) * c->LHY + c->PHY3 * gy;
+        SVy = Fz * ((c->PVY1 + c->PVY2 * dfz) * c->LVY + (c->PVY3 + c->PVY4 * dfz) * gy) * c->LMUY;
+        Ey = (c->PEY1 + c->PEY2 * dfz) * (1.0 - (c->PEY3 + c->PEY4 * gy) * sgn(ta + SHy)) * c->LEY;
+    }
     if (Ey > 1.0)
         Ey = 1.0;
-    const double xk = Fz / (c->PKY2 * Fz0);
-    const double Ky = c->PKY1 * Fz0 * (2.0 * xk / (1.0 + xk * xk)) * (1.0 - c->PKY3 * fabs(gy)) * c->LKY;
-    double By = 0.0;
-    if (Cy * Dy != 0.0)
-        By = Ky / (Cy * Dy);
-    const double Bya = By * ay;
-    const double Fy = Dy * sin(Cy * atan(Bya - Ey * (Bya - atan(Bya)))) + SVy;
-    o->Fy_N = Fy;
+    const double ay = ta + SHy;
+    const double Dy = muy * Fz;
+    const double By = Cy * Dy != 0.0 ? Ky / (Cy * Dy) : 0.0;
+    const double Fy0 = mf(By, Cy, Dy, Ey, ay) + SVy;
+
+    /* combined slip: Fy weighted by Gyk plus the kappa-induced SVyk; Fx0 by Gxa */
+    double Gyk = 1.0, SVyk = 0.0, Fx = 0.0;
+    if (kappa != 0.0) {
+        const double Byk = (c->RBY1 + c->RBY4 * gamma * gamma) * cos(atan(c->RBY2 * (ta - c->RBY3))) * c->LYKA;
+        const double Eyk = fmin(c->REY1 + c->REY2 * dfz, 1.0);
+        const double SHyk = c->RHY1 + c->RHY2 * dfz;
+        const double den = mfw(Byk, c->RCY1, Eyk, SHyk);
+        if (den != 0.0)
+            Gyk = mfw(Byk, c->RCY1, Eyk, kappa + SHyk) / den;
+        const double DVyk = muy * Fz * (c->RVY1 + c->RVY2 * dfz + c->RVY3 * gamma) * cos(atan(c->RVY4 * ta));
+        SVyk = DVyk * sin(c->RVY5 * atan(c->RVY6 * kappa)) * c->LVYKA;
+    }
+    {
+        const double Cx = c->PCX1 * c->LCX;
+        const double Dx = (c->PDX1 + c->PDX2 * dfz) * (1.0 - c->PDX3 * gamma * gamma) * c->LMUX * Fz;
+        const double SHx = (c->PHX1 + c->PHX2 * dfz) * c->LHX;
+        const double SVx = Fz * (c->PVX1 + c->PVX2 * dfz) * c->LVX * c->LMUX;
+        const double kx = kappa + SHx;
+        const double Ex = fmin((c->PEX1 + c->PEX2 * dfz + c->PEX3 * dfz * dfz) * (1.0 - c->PEX4 * sgn(kx)) * c->LEX, 1.0);
+        const double Kx = Fz * (c->PKX1 + c->PKX2 * dfz) * exp(c->PKX3 * dfz) * c->LKX;
+        const double Bx = Cx * Dx != 0.0 ? Kx / (Cx * Dx) : 0.0;
+        const double Fx0 = Cx * Dx != 0.0 ? mf(Bx, Cx, Dx, Ex, kx) + SVx : 0.0;
+        double Gxa = 1.0;
+        const double Bxa = (c->RBX1 + c->RBX3 * gamma * gamma) * cos(atan(c->RBX2 * kappa)) * c->LXAL;
+        const double Exa = fmin(c->REX1 + c->REX2 * dfz, 1.0);
+        const double den = mfw(Bxa, c->RCX1, Exa, c->RHX1);
+        if (den != 0.0)
+            Gxa = mfw(Bxa, c->RCX1, Exa, ta + c->RHX1) / den;
+        Fx = Gxa * Fx0;
+    }
+    const double Fyc = Gyk * Fy0;
+    o->Fy_N = scale * (Fyc + SVyk);
+    o->Fx_N = scale * Fx;
     if (!want_mz)
         return;
 
-    /* aligning torque */
+    /* aligning torque (pure-slip trail and residual torque; combined slip scales the force) */
     const double ca = cos(alpha);
     const double SHt = c->QHZ1 + c->QHZ2 * dfz + (c->QHZ3 + c->QHZ4 * dfz) * gz;
-    const double at = alpha + SHt;
-    const double Bt = (c->QBZ1 + c->QBZ2 * dfz + c->QBZ3 * dfz * dfz) * (1.0 + c->QBZ4 * gz + c->QBZ5 * fabs(gz)) *
-                      c->LKY / c->LMUY;
+    const double at = ta + SHt;
+    const double Bt = mf61 ? (c->QBZ1 + c->QBZ2 * dfz + c->QBZ3 * dfz * dfz) * (1.0 + c->QBZ5 * fabs(gamma) + c->QBZ6 * gamma * gamma) *
+                                 c->LKY / c->LMUY
+                           : (c->QBZ1 + c->QBZ2 * dfz + c->QBZ3 * dfz * dfz) * (1.0 + c->QBZ4 * gz + c->QBZ5 * fabs(gz)) *
+                                 c->LKY / c->LMUY;
     const double Ct = c->QCZ1;
-    const double Dt = Fz * (c->QDZ1 + c->QDZ2 * dfz) * (1.0 + c->QDZ3 * gz + c->QDZ4 * gz * gz) * (c->R0 / Fz0) * c->LTR;
+    const double Dt = mf61 ? Fz * (c->QDZ1 + c->QDZ2 * dfz) * (1.0 - c->PPZ1 * dpi) *
+                                 (1.0 + c->QDZ3 * fabs(gamma) + c->QDZ4 * gamma * gamma) * (c->R0 / Fz0) * c->LTR
+                           : Fz * (c->QDZ1 + c->QDZ2 * dfz) * (1.0 + c->QDZ3 * gz + c->QDZ4 * gz * gz) * (c->R0 / Fz0) * c->LTR;
     double Et = (c->QEZ1 + c->QEZ2 * dfz + c->QEZ3 * dfz * dfz) *
                 (1.0 + (c->QEZ4 + c->QEZ5 * gz) * (2.0 / M_PI) * atan(Bt * Ct * at));
     if (Et > 1.0)
@@ -467,39 +613,55 @@ static void eval_file_side(const epsil_tyre_coeffs *c, double alpha, double Fz, 
     const double Bta = Bt * at;
     const double trail = Dt * cos(Ct * atan(Bta - Et * (Bta - atan(Bta)))) * ca;
     const double SHf = SHy + (Ky != 0.0 ? SVy / Ky : 0.0);
-    const double ar = alpha + SHf;
+    const double ar = ta + SHf;
     const double Br = c->QBZ9 * c->LKY / c->LMUY + c->QBZ10 * By * Cy;
-    const double Dr = Fz * ((c->QDZ6 + c->QDZ7 * dfz) * c->LRES + (c->QDZ8 + c->QDZ9 * dfz) * gz) * c->R0 * c->LMUY;
+    const double Dr = mf61 ? Fz * c->R0 * c->LMUY *
+                                 ((c->QDZ6 + c->QDZ7 * dfz) * c->LRES +
+                                  ((c->QDZ8 + c->QDZ9 * dfz) * (1.0 + c->PPZ2 * dpi) + (c->QDZ10 + c->QDZ11 * dfz) * fabs(gamma)) *
+                                      gamma * c->LKZC)
+                           : Fz * ((c->QDZ6 + c->QDZ7 * dfz) * c->LRES + (c->QDZ8 + c->QDZ9 * dfz) * gz) * c->R0 * c->LMUY;
     const double Bar = Br * ar;
     const double Mzr = Dr / sqrt(1.0 + Bar * Bar) * ca;
 
     o->trail_m = trail;
-    o->Mzr_Nm = Mzr;
-    o->Mz_Nm = -trail * Fy + Mzr;
+    o->Mzr_Nm = scale * Mzr;
+    o->Mz_Nm = scale * (-trail * Fyc + Mzr);
 }
 
-void epsil_tyre_eval(const epsil_tyre *t, double alpha_rad, double Fz_N, double gamma_rad,
-                     epsil_tyre_side side, epsil_tyre_out *out)
+void epsil_tyre_eval_combined(const epsil_tyre *t, double alpha_rad, double kappa, double Fz_N, double gamma_rad,
+                              epsil_tyre_side side, epsil_tyre_out *out)
 {
     if (side == t->c.file_side) {
-        eval_file_side(&t->c, alpha_rad, Fz_N, gamma_rad, out, 1);
+        eval_file_side(&t->c, alpha_rad, kappa, Fz_N, gamma_rad, out, 1);
     } else {
-        eval_file_side(&t->c, -alpha_rad, Fz_N, -gamma_rad, out, 1);
+        eval_file_side(&t->c, -alpha_rad, kappa, Fz_N, -gamma_rad, out, 1);
         out->Fy_N = -out->Fy_N;
         out->Mz_Nm = -out->Mz_Nm;
         out->Mzr_Nm = -out->Mzr_Nm;
     }
 }
 
-double epsil_tyre_fy(const epsil_tyre *t, double alpha_rad, double Fz_N, epsil_tyre_side side)
+void epsil_tyre_eval(const epsil_tyre *t, double alpha_rad, double Fz_N, double gamma_rad,
+                     epsil_tyre_side side, epsil_tyre_out *out)
+{
+    epsil_tyre_eval_combined(t, alpha_rad, 0.0, Fz_N, gamma_rad, side, out);
+}
+
+double epsil_tyre_fy_gamma(const epsil_tyre *t, double alpha_rad, double Fz_N, double gamma_rad,
+                           epsil_tyre_side side)
 {
     epsil_tyre_out o;
     if (side == t->c.file_side) {
-        eval_file_side(&t->c, alpha_rad, Fz_N, 0.0, &o, 0);
+        eval_file_side(&t->c, alpha_rad, 0.0, Fz_N, gamma_rad, &o, 0);
         return o.Fy_N;
     }
-    eval_file_side(&t->c, -alpha_rad, Fz_N, -0.0, &o, 0);
+    eval_file_side(&t->c, -alpha_rad, 0.0, Fz_N, -gamma_rad, &o, 0);
     return -o.Fy_N;
+}
+
+double epsil_tyre_fy(const epsil_tyre *t, double alpha_rad, double Fz_N, epsil_tyre_side side)
+{
+    return epsil_tyre_fy_gamma(t, alpha_rad, Fz_N, 0.0, side);
 }
 
 double epsil_tyre_cornering_stiffness(const epsil_tyre *t, double Fz_N)
@@ -507,4 +669,25 @@ double epsil_tyre_cornering_stiffness(const epsil_tyre *t, double Fz_N)
     const double h = 1e-5;
     double d = epsil_tyre_fy(t, h, Fz_N, t->c.file_side) - epsil_tyre_fy(t, -h, Fz_N, t->c.file_side);
     return fabs(d / (2 * h));
+}
+
+double epsil_tyre_relaxation_length(const epsil_tyre *t, double Fz_N, double gamma_rad)
+{
+    const epsil_tyre_coeffs *c = &t->c;
+    if (!(Fz_N > 0))
+        return 0.0;
+    double scale;
+    const double Fz = load_used(c, Fz_N, &scale);
+    const double Fz0 = c->FNOMIN * c->LFZO;
+    if (c->PTY1 != 0.0 && c->PTY2 != 0.0) {
+        const double x = Fz / (c->PTY2 * Fz0);
+        return fabs(c->PTY1 * (2.0 * x / (1.0 + x * x)) * (1.0 - c->PKY3 * fabs(gamma_rad)) * c->R0 * c->LFZO * c->LSGAL);
+    }
+    if (c->LATERAL_STIFFNESS > 0.0) {
+        const double h = 1e-5;
+        double d = epsil_tyre_fy_gamma(t, h, Fz_N, gamma_rad, c->file_side) -
+                   epsil_tyre_fy_gamma(t, -h, Fz_N, gamma_rad, c->file_side);
+        return fabs(d / (2 * h)) / c->LATERAL_STIFFNESS * c->LSGAL;
+    }
+    return 0.0;
 }

@@ -131,6 +131,24 @@ static inline epsil_tyre_side wheel_side(int i)
     return (i % 2 == 0) ? EPSIL_TYRE_LEFT : EPSIL_TYRE_RIGHT;
 }
 
+/* ISO inclination of wheel i from the static camber (vehicle sense, negative = top inward):
+ * top outward is +y on the left, -y on the right */
+static inline double wheel_gamma(const epsil_vehicle *v, int i)
+{
+    const double cam = i < 2 ? v->p.camber_front_rad : v->p.camber_rear_rad;
+    return (i % 2 == 0) ? cam : -cam;
+}
+
+/* relaxation length of wheel i at load Fz: [vehicle] relax_length_m, or the tyre's when < 0 */
+static inline double wheel_relax(const epsil_vehicle *v, int i, double Fz)
+{
+    const double L = v->p.relax_length_m;
+    if (L >= 0)
+        return L;
+    const double s = epsil_tyre_relaxation_length(v->tyre, Fz, wheel_gamma(v, i));
+    return s > 1e-3 ? s : 1e-3;
+}
+
 static double vxlow_of(const epsil_vehicle *v)
 {
     const double vl = epsil_tyre_coeffs_get(v->tyre)->VXLOW;
@@ -160,7 +178,7 @@ static void tyres(const epsil_vehicle *v, const double a_used[4], const double F
         if (v->cache_ok && a_used[i] == v->cache_alpha[i] && Fz[i] == v->cache_Fz[i])
             o[i] = v->cache_o[i];
         else
-            epsil_tyre_eval(v->tyre, a_used[i], Fz[i], 0.0, wheel_side(i), &o[i]);
+            epsil_tyre_eval(v->tyre, a_used[i], Fz[i], wheel_gamma(v, i), wheel_side(i), &o[i]);
     }
 }
 
@@ -244,7 +262,7 @@ void epsil_vehicle_eval(const epsil_vehicle *v, double rack_pos_m, double u_mps,
     static_loads(v, st->ay_mps2, Fz);
     slips(v, st->vy_mps, st->r_radps, u_mps, cd, sd, alpha, vx);
     for (int i = 0; i < 4; i++)
-        a_used[i] = p->relax_length_m > 0 ? st->alpha_lag_rad[i] : alpha[i];
+        a_used[i] = p->relax_length_m != 0 ? st->alpha_lag_rad[i] : alpha[i];
     epsil_tyre_out o[4];
     tyres(v, a_used, Fz, o);
     double k[5];
@@ -274,7 +292,7 @@ void epsil_vehicle_step(epsil_vehicle *v, double rack_pos_m, double u_mps, doubl
     const double h = dt_s;
     const double delta = epsil_vehicle_delta(v, rack_pos_m);
     const double cd = cos(delta), sd = sin(delta);
-    const int relax = p->relax_length_m > 0;
+    const int relax = p->relax_length_m != 0;
     double y[NSTATE];
     pack(&v->s, y);
     double Fz[4];
@@ -299,7 +317,7 @@ void epsil_vehicle_step(epsil_vehicle *v, double rack_pos_m, double u_mps, doubl
     for (int i = 0; i < 4; i++) {
         if (relax) {
             double e, phi;
-            exp_phi(0.5 * (vx1[i] + vx2[i]) / p->relax_length_m * h, &e, &phi);
+            exp_phi(0.5 * (vx1[i] + vx2[i]) / wheel_relax(v, i, Fz[i]) * h, &e, &phi);
             a2[i] = e * y[5 + i] + (1.0 - e) * ak1[i] + (1.0 - phi) * (ak2[i] - ak1[i]);
         } else {
             a2[i] = ak2[i];
@@ -334,7 +352,7 @@ void epsil_vehicle_step(epsil_vehicle *v, double rack_pos_m, double u_mps, doubl
         double ak[4], vx[4], FyB = 0;
         slips(v, y[0], y[1], u_mps, cd, sd, ak, vx);
         for (int i = 0; i < 4; i++)
-            FyB += (i < 2 ? cd : 1.0) * epsil_tyre_fy(v->tyre, ak[i], Fz[i], wheel_side(i));
+            FyB += (i < 2 ? cd : 1.0) * epsil_tyre_fy_gamma(v->tyre, ak[i], Fz[i], wheel_gamma(v, i), wheel_side(i));
         v->s.ay_mps2 = FyB / p->mass_kg;
     }
     /* prepare the tyres at the new state and loads (next eval and first stage) */
@@ -342,7 +360,7 @@ void epsil_vehicle_step(epsil_vehicle *v, double rack_pos_m, double u_mps, doubl
         static_loads(v, v->s.ay_mps2, v->cache_Fz);
         for (int i = 0; i < 4; i++) {
             v->cache_alpha[i] = y[5 + i];
-            epsil_tyre_eval(v->tyre, y[5 + i], v->cache_Fz[i], 0.0, wheel_side(i), &v->cache_o[i]);
+            epsil_tyre_eval(v->tyre, y[5 + i], v->cache_Fz[i], wheel_gamma(v, i), wheel_side(i), &v->cache_o[i]);
         }
         v->cache_ok = 1;
     }

@@ -12,7 +12,9 @@
  *   slip (ISO): alpha_i = atan(V_wy / |V_wx|), V_w = wheel-frame velocity of the contact point,
  *               with |V_wx| >= VXLOW of the .tir;
  *   relaxation: alpha_i' lagged, d(alpha_i')/dt = |V_wx| / relax_length (alpha_i - alpha_i')
- *               (relax_length_m = 0: no lag); the tyres are evaluated at the lagged slip.
+ *               (relax_length_m = 0: no lag; < 0: the tyre file's length at each wheel's load,
+ *               tyre.h epsil_tyre_relaxation_length); the tyres are evaluated at the lagged slip,
+ *               with the static camber of [vehicle] camber_front_rad / camber_rear_rad.
  *   loads: Fz_f,static = m g b / (2L) per wheel, Fz_r = m g a / (2L);
  *          dFz_f = roll_split_front m ay h_cg / track_front, dFz_r = (1 - split) m ay h_cg /
  *          track_rear (track_rear = track_front); left wheels get -dFz, right +dFz (ay > 0 is a

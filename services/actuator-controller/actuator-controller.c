@@ -14,7 +14,9 @@
  * (push) coordinate q therefore moves with q' = -eta x' (eta: rocker transmission factor), and
  * the actuator balance M q'' = k_act i - F_f(q') - F_rod gives
  * i = (F_target/eta + M q'' + F_f(q')) / k_act. q'' comes from the rack acceleration (filtered,
- * thesis 4.4.2), q' from the rod encoder or the rack speed ([controller] ff_speed_source).
+ * thesis 4.4.2; or, [feedforward] acc_source 1, the rod encoder speed through a second-order
+ * differentiating filter, then an optional lead-lag), q' from the rod encoder or the rack speed
+ * ([controller] ff_speed_source).
  * On entering 10 the target, the feed-forward and the PID error are faded in over ramp_time_s
  * (no step, no integrator kick). Rejected samples are counted in the state (c->rejected) for a
  * status report; the header has no getter for it yet. */
@@ -45,6 +47,9 @@ struct epsil_actctl {
     epsil_ff_friction fric;
     epsil_lpf1 acc_lpf;
     epsil_lpf1 vel_lpf;
+    epsil_feedforward_params ffp;
+    epsil_svf rod_diff;      /* [feedforward] acc_source 1: rod acceleration from the encoder speed */
+    epsil_lead1 acc_lead;
     epsil_fsm fsm;
 
     /* last accepted inputs */
@@ -110,10 +115,13 @@ int epsil_actctl_new(const epsil_params *p, int side, epsil_actctl **ret, epsil_
                                     cp->ff_sigma5)) < 0 ||
         (r = epsil_lpf1_init(&c->acc_lpf, cp->acc_filter_hz, c->dt_s)) < 0 ||
         (r = epsil_lpf1_init(&c->vel_lpf, cp->speed_filter_hz, c->dt_s)) < 0 ||
+        (r = epsil_lpf2_init(&c->rod_diff, p->feedforward.diff_filter_hz, p->feedforward.diff_zeta, c->dt_s)) < 0 ||
+        (r = epsil_lead1_init(&c->acc_lead, p->feedforward.lead_hz, p->feedforward.lead_deg, c->dt_s)) < 0 ||
         (r = epsil_fsm_init(&c->fsm, cp->fsm_step_cycles)) < 0) {
         free(c);
-        return epsil_fail(err, r, "actuator-controller: invalid [controller] parameters");
+        return epsil_fail(err, r, "actuator-controller: invalid [controller] or [feedforward] parameters");
     }
+    c->ffp = p->feedforward;
     *ret = c;
     return 0;
 }
@@ -236,10 +244,12 @@ int epsil_actctl_step(epsil_actctl *c, const epsil_actctl_inputs *in, epsil_Actu
      * settled when the FSM reaches 10 */
     double eta = epsil_rocker_factor(&c->rocker, c->have_fb ? c->fb.rod_pos_m : 0.0);
     double acc_f = epsil_lpf1_step(&c->acc_lpf, c->have_rack ? c->rack.rack_acc_mps2 : 0.0);
+    epsil_svf_step(&c->rod_diff, c->have_fb ? c->fb.rod_vel_mps : 0.0);
     double q_vel = epsil_lpf1_step(&c->vel_lpf, c->cp.ff_speed_source == 1
                                                     ? (c->have_fb ? c->fb.rod_vel_mps : 0.0)
                                                     : -eta * (c->have_rack ? c->rack.rack_vel_mps : 0.0));
-    double q_acc = -eta * acc_f;
+    double q_acc = c->ffp.acc_source == 1 ? c->rod_diff.x[1] : -eta * acc_f;
+    q_acc = epsil_lead1_step(&c->acc_lead, q_acc);
     double F_fric = epsil_ff_friction_step(&c->fric, q_vel, c->dt_s);
     double F_comp = c->cp.ff_enable * (epsil_ff_inertia(c->cp.mass_eq_kg, q_acc) + F_fric);
 

@@ -4,7 +4,9 @@
  * left/right) the forces are mirror-equal; a steady left turn gives positive (self-aligning)
  * forces on both rods with the rack force (t sum Fy - sum Mz) / (|e~| arm) at delta = 0;
  * kingpin inclination with scrub centres the steering (rack force odd in delta, resisting);
- * the perpendicular load is |F| |sin(phi0 +- x / l)|. */
+ * the perpendicular load follows the rod's angle in a top-view construction: the ball joint on
+ * the steering arm turned about the kingpin, the inner end on the rack line, the rod of fixed
+ * length between them (a rod translating with the rack alone does not turn). */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -118,15 +120,44 @@ static void kingpin_centring(void **state)
     assert_double_equal(p.tierod_axial_N[0] + p.tierod_axial_N[1], k * d / G0.steering_arm_m, 1e-3 * fabs(k * d / G0.steering_arm_m));
 }
 
+/* Top view, kingpin at the origin, rack line y = yr parallel to x. The steering arm (length a)
+ * points along +y at delta = 0 and turns with delta: ball joint B = a (-sin delta, cos delta).
+ * yr is chosen so that the rod (length L) makes phi0 with the rack at delta = 0:
+ * B0y - yr = L sin phi0. The inner end I sits on the rack line at distance L from B; the rod's
+ * angle to the rack is atan2(|By - yr|, |Bx - Ix|). */
+static double construction_angle(const epsil_kingpin_geom *g, double delta)
+{
+    const double a = g->steering_arm_m, L = g->tierod_length_m;
+    const double yr = a - L * sin(g->tierod_angle0_rad);
+    const double Bx = -a * sin(delta), By = a * cos(delta);
+    const double dy = By - yr;
+    const double Ix = Bx + sqrt(L * L - dy * dy); /* inner end inboard along +x */
+    return atan2(dy, Ix - Bx);
+}
+
 static void perpendicular_load(void **state)
 {
     (void)state;
     const epsil_kingpin_wheel l = { 2000, -50, 3600 }, r = { 2600, -70, 4800 };
     epsil_kingpin_out o;
-    const double x = 0.03;
-    epsil_kingpin_forces(&G0, x / G0.steering_arm_m, x, &l, &r, &o);
-    assert_double_equal(o.tierod_perp_N[0], fabs(o.tierod_axial_N[0]) * fabs(sin(G0.tierod_angle0_rad + x / G0.tierod_length_m)), 1e-9);
-    assert_double_equal(o.tierod_perp_N[1], fabs(o.tierod_axial_N[1]) * fabs(sin(G0.tierod_angle0_rad - x / G0.tierod_length_m)), 1e-9);
+    for (double delta = -0.5; delta <= 0.5 + 1e-12; delta += 0.05) {
+        epsil_kingpin_forces(&G0, delta, 0.13 * sin(delta), &l, &r, &o);
+        const double phi = construction_angle(&G0, delta);
+        for (int s = 0; s < 2; s++)
+            assert_double_equal(o.tierod_perp_N[s], fabs(o.tierod_axial_N[s]) * fabs(sin(phi)),
+                                1e-9 * (1 + fabs(o.tierod_axial_N[s])));
+    }
+    /* centred: the static misalignment alone; the rack position does not turn the rod */
+    epsil_kingpin_out o1, o2;
+    epsil_kingpin_forces(&G0, 0.0, 0.0, &l, &r, &o1);
+    epsil_kingpin_forces(&G0, 0.0, 0.03, &l, &r, &o2);
+    assert_double_equal(o1.tierod_perp_N[0], fabs(o1.tierod_axial_N[0]) * sin(G0.tierod_angle0_rad), 1e-9);
+    assert_double_equal(o1.tierod_perp_N[0], o2.tierod_perp_N[0], 1e-12);
+    /* the arc brings the joint across the rack by a (1 - cos delta) either way: even in delta */
+    epsil_kingpin_forces(&G0, 0.3, 0.0, &l, &l, &o1);
+    epsil_kingpin_forces(&G0, -0.3, 0.0, &l, &l, &o2);
+    assert_double_equal(o1.tierod_perp_N[0] / fabs(o1.tierod_axial_N[0]),
+                        o2.tierod_perp_N[0] / fabs(o2.tierod_axial_N[0]), 1e-12);
 }
 
 int main(void)

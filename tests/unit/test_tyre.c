@@ -244,7 +244,10 @@ static void peak_matches_analytic(void **state)
                 ga = x1;
         }
         a_best = 0.5 * (ga + gb);
-        assert_double_equal(a_best, a_peak, 1e-6);
+        /* the formula's argument is tan(alpha) (PAC2002's alpha*): the peak is at atan(x) */
+        assert_double_equal(a_best, atan(a_peak), 1e-6);
+        /* the slope at alpha = 0 is B C D (d tan / d alpha = 1 there) */
+        assert_double_equal(epsil_tyre_cornering_stiffness(t, loads[k]), fabs(B * C * D), 1e-5 * fabs(B * C * D));
         assert_double_equal(fabs(epsil_tyre_fy(t, a_best, loads[k], EPSIL_TYRE_LEFT)), fabs(D), 1e-6 * fabs(D));
     }
     epsil_tyre_free(t);
@@ -291,6 +294,97 @@ static void zero_load_no_force(void **state)
     assert_non_null(strstr(e2.msg, "/nonexistent/x.tir"));
 }
 
+#define TIR61 EPSIL_SOURCE_ROOT "/data/tires/Generic_205_55R16_MF61.tir"
+
+/* Relaxation length from the file's PTY1/PTY2 by hand (numbers typed from the .tir):
+ * sigma = PTY1 sin(2 atan(Fz / (PTY2 FNOMIN LFZO))) R0 LFZO at gamma = 0. */
+static void relaxation_from_file(void **state)
+{
+    (void)state;
+    epsil_tyre *t = NULL;
+    epsil_error err = { 0 };
+    assert_int_equal(epsil_tyre_load(TIR, &t, &err), 0);
+    const double Fz0 = 4850 * 0.81;
+    for (double Fz = 1000; Fz <= 9000; Fz += 2000) {
+        const double want = 2.1439 * sin(2 * atan(Fz / (1.9829 * Fz0))) * 0.344 * 0.81;
+        assert_double_equal(epsil_tyre_relaxation_length(t, Fz, 0.0), want, 1e-9);
+    }
+    /* about half a metre at a front wheel's load (the issue's ~0.5 m) */
+    const double s = epsil_tyre_relaxation_length(t, 4000, 0.0);
+    assert_true(s > 0.45 && s < 0.55);
+    epsil_tyre_free(t);
+}
+
+/* FZMAX clamps the load the formulas see; below FZMIN the force scales with the load */
+static void load_range_clamped(void **state)
+{
+    (void)state;
+    epsil_tyre *t = NULL;
+    epsil_error err = { 0 };
+    assert_int_equal(epsil_tyre_load(TIR, &t, &err), 0);
+    const double a = 0.05;
+    assert_double_equal(epsil_tyre_fy(t, a, 20000, EPSIL_TYRE_LEFT), epsil_tyre_fy(t, a, 10125, EPSIL_TYRE_LEFT), 0);
+    assert_double_equal(epsil_tyre_fy(t, a, 112.5, EPSIL_TYRE_LEFT), 0.5 * epsil_tyre_fy(t, a, 225, EPSIL_TYRE_LEFT), 1e-9);
+    epsil_tyre_free(t);
+}
+
+/* MF 6.1 file: read (FITTYP 61), Ky = PKY1 Fz0 sin(PKY4 atan(Fz / (PKY2 Fz0))) by hand at zero
+ * camber and nominal pressure (the file has no shifts at gamma = 0), odd in alpha, peak = D */
+static void mf61_file(void **state)
+{
+    (void)state;
+    epsil_tyre *t = NULL;
+    epsil_error err = { 0 };
+    assert_int_equal(epsil_tyre_load(TIR61, &t, &err), 0);
+    assert_int_equal(epsil_tyre_coeffs_get(t)->fittyp, 61);
+    for (double Fz = 2000; Fz <= 8000; Fz += 2000) {
+        const double Ky = -18.0 * 4000 * sin(2.0 * atan(Fz / (1.80 * 4000)));
+        assert_double_equal(epsil_tyre_cornering_stiffness(t, Fz), fabs(Ky), 1e-5 * fabs(Ky));
+        const double D = (1.00 - 0.15 * (Fz - 4000) / 4000) * Fz;
+        double best = 0;
+        for (double a = 1e-3; a < 0.6; a += 1e-4)
+            best = fmax(best, fabs(epsil_tyre_fy(t, a, Fz, EPSIL_TYRE_LEFT)));
+        assert_double_equal(best, D, 1e-4 * D);
+        for (double a = 0.01; a < 0.3; a += 0.05)
+            assert_double_equal(epsil_tyre_fy(t, a, Fz, EPSIL_TYRE_LEFT), -epsil_tyre_fy(t, -a, Fz, EPSIL_TYRE_LEFT), 1e-9 * Fz);
+    }
+    /* no PTY1/PTY2: the relaxation length is |Ky| / LATERAL_STIFFNESS */
+    const double Ky4 = 18.0 * 4000 * sin(2.0 * atan(1 / 1.80));
+    assert_double_equal(epsil_tyre_relaxation_length(t, 4000, 0.0), Ky4 / 150000, 1e-5);
+    epsil_tyre_free(t);
+}
+
+/* Combined slip: at fixed alpha |Fy| falls monotonically as |kappa| grows (Gyk <= 1 and
+ * decreasing for RCY1 ~ 1; the file's RVY1..4 = 0 give no kappa-induced force), kappa = 0 is the
+ * pure-slip force exactly, and Fx grows with kappa in the linear range and shrinks with alpha. */
+static void combined_slip(void **state)
+{
+    (void)state;
+    epsil_tyre *t = NULL;
+    epsil_error err = { 0 };
+    assert_int_equal(epsil_tyre_load(TIR61, &t, &err), 0);
+    const double Fz = 4000, a = 0.05;
+    epsil_tyre_out o0, o;
+    epsil_tyre_eval(t, a, Fz, 0.0, EPSIL_TYRE_LEFT, &o0);
+    epsil_tyre_eval_combined(t, a, 0.0, Fz, 0.0, EPSIL_TYRE_LEFT, &o);
+    assert_double_equal(o.Fy_N, o0.Fy_N, 0);
+    double prev = fabs(o0.Fy_N);
+    for (double k = 0.01; k <= 0.5; k += 0.01) {
+        epsil_tyre_eval_combined(t, a, k, Fz, 0.0, EPSIL_TYRE_LEFT, &o);
+        assert_true(fabs(o.Fy_N) < prev);
+        prev = fabs(o.Fy_N);
+        epsil_tyre_out ob;
+        epsil_tyre_eval_combined(t, a, -k, Fz, 0.0, EPSIL_TYRE_LEFT, &ob);
+        assert_true(fabs(ob.Fy_N) < fabs(o0.Fy_N));
+    }
+    epsil_tyre_out x1, x2, xa;
+    epsil_tyre_eval_combined(t, 0.0, 0.01, Fz, 0.0, EPSIL_TYRE_LEFT, &x1);
+    epsil_tyre_eval_combined(t, 0.0, 0.02, Fz, 0.0, EPSIL_TYRE_LEFT, &x2);
+    epsil_tyre_eval_combined(t, 0.1, 0.02, Fz, 0.0, EPSIL_TYRE_LEFT, &xa);
+    assert_true(x1.Fx_N > 0 && x2.Fx_N > x1.Fx_N && xa.Fx_N < x2.Fx_N);
+    epsil_tyre_free(t);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -300,6 +394,10 @@ int main(void)
         cmocka_unit_test(odd_and_zero_without_shifts),
         cmocka_unit_test(shifts_of_file_honest),
         cmocka_unit_test(peak_matches_analytic),
+        cmocka_unit_test(relaxation_from_file),
+        cmocka_unit_test(load_range_clamped),
+        cmocka_unit_test(mf61_file),
+        cmocka_unit_test(combined_slip),
         cmocka_unit_test(cornering_stiffness_and_trail),
         cmocka_unit_test(zero_load_no_force),
     };
