@@ -220,6 +220,18 @@ int epsil_analyze_table_opts(const epsil_run_table *t, const epsil_analyze_optio
     res->force_cutoff_Hz = o->force_cutoff_Hz > 0.0 ? o->force_cutoff_Hz : 0.0;
     hist_range(&w, o, &res->hist_lo, &res->hist_hi, &res->nbins);
     work_free(&w);
+    /* eq. 19 also on the raw channels (the filter hides what the force loop does above it) */
+    res->left_raw = res->left;
+    res->right_raw = res->right;
+    if (res->force_cutoff_Hz > 0.0) {
+        epsil_analyze_options raw = *o;
+        raw.force_cutoff_Hz = 0.0;
+        if ((rc = work_init(&w, t, &raw, err)) < 0)
+            return rc;
+        analyse_side(&w, 0, &res->left_raw);
+        analyse_side(&w, 1, &res->right_raw);
+        work_free(&w);
+    }
     return 0;
 }
 
@@ -446,6 +458,9 @@ cJSON *epsil_analyze_cjson(const epsil_analyze_result *res)
     cJSON *re = cJSON_AddObjectToObject(root, "relative_error");
     cJSON_AddItemToObject(re, "left", side_json(&res->left));
     cJSON_AddItemToObject(re, "right", side_json(&res->right));
+    cJSON *rr = cJSON_AddObjectToObject(root, "relative_error_raw");
+    cJSON_AddItemToObject(rr, "left", side_json(&res->left_raw));
+    cJSON_AddItemToObject(rr, "right", side_json(&res->right_raw));
     cJSON_AddNumberToObject(root, "samples", (double)res->samples);
     cJSON_AddNumberToObject(root, "duration_s", res->duration_s);
     cJSON_AddNumberToObject(root, "dt_s", res->dt_s);
@@ -520,4 +535,7 @@ void epsil_analyze_print(const epsil_analyze_result *r, const char *source, FILE
     ROW("  = uncompensated inertia [kg]", "%12.4g", inertia_kg);
     ROW("load cell lag behind target [s]", "%12.4g", lag_s);
 #undef ROW
+    fprintf(f, "  %-48s %12.5f %12.5f\n", r->force_cutoff_Hz > 0.0 ? "sigma [-], unfiltered channels" : "sigma [-] (channels unfiltered)",
+            r->left_raw.sigma, r->right_raw.sigma);
+    fprintf(f, "  %-48s %12.3f %12.3f\n", "rms error [N], unfiltered channels", r->left_raw.rmse_N, r->right_raw.rmse_N);
 }

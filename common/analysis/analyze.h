@@ -48,7 +48,8 @@ typedef struct epsil_analyze_side {
 } epsil_analyze_side;
 
 typedef struct epsil_analyze_result {
-    epsil_analyze_side left, right;
+    epsil_analyze_side left, right;            /* eq. 19 on the channels low-passed at force_cutoff_Hz */
+    epsil_analyze_side left_raw, right_raw;    /* eq. 19 on the raw channels (the same when unfiltered) */
     size_t samples;
     double duration_s, dt_s, cutoff_Hz, force_cutoff_Hz;
     double hist_lo, hist_hi;
@@ -68,7 +69,8 @@ int epsil_analyze_plots(const epsil_run_table *t, const epsil_analyze_options *o
 
 /* JSON text (caller frees) and file (atomic):
  * {"relative_error": {"left": {"mean", "sigma", "skewness", "slope_vs_pos", "slope_vs_vel",
- *  "slope_vs_acc", "inertia_kg", ...}, "right": {...}}, "samples", "duration_s", ...} */
+ *  "slope_vs_acc", "inertia_kg", ...}, "right": {...}}, "relative_error_raw": {the same on the
+ *  unfiltered channels}, "samples", "duration_s", ...} */
 char *epsil_analyze_json(const epsil_analyze_result *res);
 /* The same as a cJSON tree (caller owns it), to embed in another document (epsil sim --json). */
 struct cJSON;

@@ -3,7 +3,7 @@
 lib_tests = ['core_params', 'core_histogram', 'core_rng', 'steering', 'lugre', 'assist', 'tyre', 'vehicle',
   'kingpin', 'track', 'manoeuvre', 'driver', 'rig', 'actuator', 'bench', 'pid', 'fsm',
   'feedforward', 'shaper', 'rack_fusion', 'rig_sim', 'actctl', 'gateway', 'runfile', 'stats',
-  'plot', 'analyze', 'monitor', 'recorder', 'fuzz']
+  'plot', 'analyze', 'monitor', 'recorder', 'fuzz', 'frf']
 # tests of the epsil tool's internals link the whole tool library
 tool_tests = ['lockstep', 'late_commands', 'shaper_bench', 'diagnose', 'diagnose_actuator', 'diagnose_thesis', 'ident', 'metrics', 'recording', 'netns', 'delayq', 'bare_chain', 'svc_cmd']
 lib_test_deps = tool_step_deps + [analysis_dep, sim_dep, io_dep, edds_dep, control_dep, model_dep, core_dep, idl_dep,
