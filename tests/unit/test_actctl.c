@@ -9,7 +9,9 @@
  * reaching 10 in exactly 4 fsm_step_cycles cycles, the safe ramp after stale targets (current
  * ~0 within ramp_time_s + 5 ms of the fault, state leaves 10 and does not re-arm by itself),
  * NaN / out-of-range / repeated-seq targets rejected, the current never beyond i_limit_A; and the
- * rocker correction against the virtual-work ratio of the rig kinematics. */
+ * rocker correction against the virtual-work ratio of the rig kinematics; the inertia
+ * feed-forward's acceleration ([feedforward] acc_source 0 and 1, the lead-lag) on synthetic
+ * inputs against closed forms and an RK4 integration of its filter. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -559,6 +561,162 @@ static void synthetic_faults(void **state)
     }
 }
 
+/* [feedforward] on synthetic inputs: controllers fed the same targets, rack states and feedback
+ * (load cell = target: the PID sees no error; eq. 15 friction off: sigma1..4 = 0) except the
+ * acceleration input, so their current commands differ by ff_enable M_eq q'' / k_act alone
+ * (eta(0): the rocker factor at the centre, checked above):
+ *  - acc_source 0: q'' = -eta(0) x'' through the first-order low-pass: a step of the rack
+ *    acceleration A at cycle k0 gives -A (1 - e^{-wc (k - k0 + 1) dt}); the rod speed is unused;
+ *  - acc_source 1: q'' = the derivative state of the second-order low-pass of the rod speed,
+ *    against an RK4 integration of y'' + 2 zeta wn y' + wn^2 y = wn^2 u (u held over each period,
+ *    the sample of the period's end, as control/filters.h discretises); the rack acceleration
+ *    is unused;
+ *  - a lead-lag at lead_hz with lead_deg: a sine of the rod speed at lead_hz gives a current
+ *    difference sqrt(a) e^{j phi} times the one without it (a = (1 + sin phi) / (1 - sin phi)). */
+static void ff_synth(epsil_actctl *c, uint64_t k, double rod_vel, double rack_acc, epsil_ActuatorCommand *cmd)
+{
+    epsil_TieRodCommand t = {.seq = k, .force_left_N = 500.0, .force_right_N = 500.0};
+    epsil_RackState r = {.seq = k, .rack_acc_mps2 = rack_acc};
+    epsil_ActuatorFeedback f = {.side = 0, .seq = k, .rod_vel_mps = rod_vel, .loadcell_force_N = 500.0};
+    epsil_actctl_inputs in = {.target = &t, .rack = &r, .fb = &f, .arm = 1};
+    assert_int_equal(epsil_actctl_step(c, &in, cmd), 0);
+}
+
+static void lpf2_deriv(double wn, double z, double u, const double x[2], double d[2])
+{
+    d[0] = x[1];
+    d[1] = wn * wn * (u - x[0]) - 2.0 * z * wn * x[1];
+}
+
+static void inertia_feedforward_sources(void **state)
+{
+    (void)state;
+    epsil_params p;
+    epsil_params_defaults(&p);
+    p.controller.ff_sigma1 = p.controller.ff_sigma2 = p.controller.ff_sigma3 = p.controller.ff_sigma4 = 0.0;
+    p.controller.mass_eq_kg = 12.0;
+    p.controller.ff_enable = 1.0;
+    p.feedforward.lead_hz = 0.0;
+    const double dt = p.sim.dt_s, kact = p.actuator.k_act_N_per_A, M = p.controller.mass_eq_kg;
+    const long warm = 4L * p.controller.fsm_step_cycles + (long)ceil(p.controller.ramp_time_s / dt) + 5;
+    epsil_error err = {0};
+    epsil_ActuatorCommand c0, c1;
+    epsil_rocker rk;
+    assert_int_equal(epsil_rocker_init(&rk, &p.rig, &err), 0);
+    const double eta0 = epsil_rocker_factor(&rk, 0.0);
+
+    /* source 0: rack acceleration step, the rod speed differing too (unused) */
+    {
+        p.feedforward.acc_source = 0;
+        epsil_actctl *a = NULL, *b = NULL;
+        assert_int_equal(epsil_actctl_new(&p, 0, &a, &err), 0);
+        assert_int_equal(epsil_actctl_new(&p, 0, &b, &err), 0);
+        const double A = 3.0, wc = 2 * M_PI * p.controller.acc_filter_hz;
+        uint64_t k = 1;
+        for (; k <= (uint64_t)warm; k++) {
+            ff_synth(a, k, 0.0, 0.0, &c0);
+            ff_synth(b, k, 0.0, 0.0, &c1);
+        }
+        assert_int_equal(c0.fsm_state, 10);
+        assert_true(fabs(c1.current_cmd_A - c0.current_cmd_A) < 1e-15);
+        double maxdev = 0.0;
+        for (int j = 1; j <= 600; j++, k++) {
+            ff_synth(a, k, 0.0, 0.0, &c0);
+            ff_synth(b, k, 0.05 * sin(0.1 * j), A, &c1);
+            double want = M * (-eta0) * A * (1.0 - exp(-wc * j * dt)) / kact;
+            maxdev = fmax(maxdev, fabs(c1.current_cmd_A - c0.current_cmd_A - want));
+        }
+        print_message("acc_source 0: largest deviation from -M A (1 - e^{-wc t}) / k_act: %.3g A\n", maxdev);
+        assert_true(maxdev < 1e-9);
+        epsil_actctl_free(a);
+        epsil_actctl_free(b);
+    }
+    /* source 1: the rod speed (two tones and seeded noise), the rack acceleration differing too (unused) */
+    {
+        p.feedforward.acc_source = 1;
+        p.feedforward.diff_filter_hz = 70.0;
+        p.feedforward.diff_zeta = 0.8;
+        const double wn = 2 * M_PI * p.feedforward.diff_filter_hz, zeta = p.feedforward.diff_zeta;
+        epsil_actctl *a = NULL, *b = NULL;
+        assert_int_equal(epsil_actctl_new(&p, 0, &a, &err), 0);
+        assert_int_equal(epsil_actctl_new(&p, 0, &b, &err), 0);
+        srand(3131);
+        double x[2] = {0.0, 0.0}, maxdev = 0.0, maxd = 0.0;
+        for (uint64_t k = 1; k <= (uint64_t)warm + 2000; k++) {
+            double t = (double)k * dt, u = 0.0;
+            if (k > (uint64_t)warm / 2) /* starts at rest, the FSM still walking */
+                u = 0.05 * sin(2 * M_PI * 3.0 * t) + 0.01 * sin(2 * M_PI * 23.0 * t) +
+                    0.002 * ((double)rand() / RAND_MAX - 0.5);
+            ff_synth(a, k, 0.0, 0.0, &c0);
+            ff_synth(b, k, u, -4.0, &c1);
+            const int m = 100;
+            const double h = dt / m;
+            for (int s = 0; s < m; s++) {
+                double k1[2], k2[2], k3[2], k4[2], y[2];
+                lpf2_deriv(wn, zeta, u, x, k1);
+                for (int i = 0; i < 2; i++) y[i] = x[i] + 0.5 * h * k1[i];
+                lpf2_deriv(wn, zeta, u, y, k2);
+                for (int i = 0; i < 2; i++) y[i] = x[i] + 0.5 * h * k2[i];
+                lpf2_deriv(wn, zeta, u, y, k3);
+                for (int i = 0; i < 2; i++) y[i] = x[i] + h * k3[i];
+                lpf2_deriv(wn, zeta, u, y, k4);
+                for (int i = 0; i < 2; i++) x[i] += h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
+            }
+            if (k > (uint64_t)warm) {
+                assert_int_equal(c1.fsm_state, 10);
+                double d = c1.current_cmd_A - c0.current_cmd_A;
+                maxdev = fmax(maxdev, fabs(d - M * x[1] / kact));
+                maxd = fmax(maxd, fabs(d));
+            }
+        }
+        print_message("acc_source 1: |di| up to %.4f A, largest deviation from M y' / k_act %.3g A\n", maxd, maxdev);
+        assert_true(maxd > 1e-3);
+        assert_true(maxdev < 1e-6 * maxd);
+        epsil_actctl_free(a);
+        epsil_actctl_free(b);
+    }
+    /* the lead-lag: a rod-speed sine at its centre, with and without it */
+    {
+        p.feedforward.acc_source = 1;
+        const double fc = 40.0, phi = 30.0, sp = sin(phi * M_PI / 180.0), a_ll = (1.0 + sp) / (1.0 - sp);
+        epsil_actctl *c[3] = {NULL, NULL, NULL};
+        for (int i = 0; i < 3; i++) {
+            epsil_params q = p;
+            if (i == 2) {
+                q.feedforward.lead_hz = fc;
+                q.feedforward.lead_deg = phi;
+            }
+            assert_int_equal(epsil_actctl_new(&q, 0, &c[i], &err), 0);
+        }
+        const double w = 2 * M_PI * fc;
+        double re[2] = {0, 0}, im[2] = {0, 0}; /* phasors (core/params.h takes the name I) */
+        const long n = 2000; /* 80 whole periods of 25 cycles */
+        for (long k = 1; k <= warm + 1000 + n; k++) {
+            double u = k > warm ? 0.01 * sin(w * (double)k * dt) : 0.0;
+            epsil_ActuatorCommand cc[3];
+            ff_synth(c[0], (uint64_t)k, 0.0, 0.0, &cc[0]);
+            ff_synth(c[1], (uint64_t)k, u, 0.0, &cc[1]);
+            ff_synth(c[2], (uint64_t)k, u, 0.0, &cc[2]);
+            if (k > warm + 1000) {
+                const double cs = cos(w * (double)k * dt), sn = sin(w * (double)k * dt);
+                for (int i = 0; i < 2; i++) {
+                    double d = cc[i + 1].current_cmd_A - cc[0].current_cmd_A;
+                    re[i] += d * cs;
+                    im[i] -= d * sn;
+                }
+            }
+        }
+        const double mag = hypot(re[1], im[1]) / hypot(re[0], im[0]);
+        const double ph = remainder(atan2(im[1], re[1]) - atan2(im[0], re[0]), 2 * M_PI) * 180 / M_PI;
+        print_message("lead-lag %.0f deg at %.0f Hz: |ratio| %.6f (sqrt a %.6f), phase %.4f deg\n", phi, fc, mag,
+                      sqrt(a_ll), ph);
+        assert_true(fabs(mag / sqrt(a_ll) - 1.0) < 1e-6);
+        assert_true(fabs(ph - phi) < 1e-4);
+        for (int i = 0; i < 3; i++)
+            epsil_actctl_free(c[i]);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -571,6 +729,7 @@ int main(void)
         cmocka_unit_test(bad_targets_rejected),
         cmocka_unit_test(current_limit_holds),
         cmocka_unit_test(synthetic_faults),
+        cmocka_unit_test(inertia_feedforward_sources),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

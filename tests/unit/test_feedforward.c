@@ -3,7 +3,9 @@
  * RK4 integration of dz = s5 (u - |u| z), |z| <= 1 for random speeds, the inertia term, the
  * first-order low-pass step response, the second-order low-pass gain, and the state-variable
  * differentiator's acceleration of a sine against (j w)^2 wc^3 / (j w + wc)^3, and its exact
- * discretisation against an RK4 integration of the continuous filter with the input held. */
+ * discretisation against an RK4 integration of the continuous filter with the input held; the
+ * first-order lead-lag (epsil_lead1) against the continuous (1 + s/wz) / (1 + s/wp) through the
+ * bilinear map prewarped at its centre. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -205,6 +207,108 @@ static void svd3_matches_rk4(void **state)
         assert_true(maxdev[i] < 1e-7 * scale[i]);
 }
 
+/* The lead-lag's design: C(s) = (1 + s / wz) / (1 + s / wp), a = (1 + sin phi) / (1 - sin phi),
+ * wz = wc / sqrt(a), wp = wc sqrt(a); its phase is largest at sqrt(wz wp) = wc, where it is phi
+ * and |C| = sqrt(a); DC gain 1, high-frequency gain a. The Tustin map prewarped at fc makes the
+ * discrete filter at e^{j w dt} equal to C(j W) with W = wc tan(w dt / 2) / tan(wc dt / 2). */
+static double complex lead_analytic(double f, double fc, double phi_deg, double dt)
+{
+    const double sp = sin(phi_deg * M_PI / 180.0), a = (1.0 + sp) / (1.0 - sp);
+    const double wc = 2 * M_PI * fc, wz = wc / sqrt(a), wp = wc * sqrt(a);
+    const double W = wc * tan(M_PI * f * dt) / tan(0.5 * wc * dt);
+    return (1.0 + I * W / wz) / (1.0 + I * W / wp);
+}
+
+/* steady-state response of the filter to a sampled sine (a pure discrete filter: no hold factor) */
+static double complex lead_measured(epsil_lead1 *f, double fr, double dt)
+{
+    enum { N = 8000 };
+    static double y[N];
+    const double w = 2 * M_PI * fr;
+    for (int k = 0; k < N; k++)
+        y[k] = epsil_lead1_step(f, sin(w * k * dt));
+    /* whole periods over the second half */
+    int q = 1;
+    while (fabs(q * fr * dt - round(q * fr * dt)) > 1e-9)
+        q++;
+    assert_true(q <= N / 8);
+    int n = (N / 2 / q) * q;
+    return phasor(y, N - n, n, w, dt) / (1.0 / I);
+}
+
+static void lead1_frequency_response(void **state)
+{
+    (void)state;
+    const double dt = 1e-3, fc = 40.0;
+    const double phis[] = { 35.0, -25.0 };
+    for (int ip = 0; ip < 2; ip++) {
+        const double phi = phis[ip], sp = sin(phi * M_PI / 180.0), a = (1.0 + sp) / (1.0 - sp);
+        const double freqs[] = { 2.0, 10.0, 25.0, 40.0, 64.0, 160.0, 400.0 };
+        for (size_t i = 0; i < sizeof freqs / sizeof freqs[0]; i++) {
+            epsil_lead1 f;
+            assert_int_equal(epsil_lead1_init(&f, fc, phi, dt), 0);
+            double complex m = lead_measured(&f, freqs[i], dt), e = lead_analytic(freqs[i], fc, phi, dt);
+            print_message("lead %+.0f deg at %g Hz, %g Hz: |C| %.5f/%.5f, phase %.3f/%.3f deg\n", phi, fc, freqs[i],
+                          cabs(m), cabs(e), carg(m) * 180 / M_PI, carg(e) * 180 / M_PI);
+            assert_true(cabs(m - e) < 1e-6 * cabs(e));
+            if (freqs[i] == fc) { /* at the centre: phi exactly, |C| = sqrt(a) */
+                assert_true(fabs(carg(m) * 180 / M_PI - phi) < 1e-4);
+                assert_true(fabs(cabs(m) - sqrt(a)) < 1e-6);
+            }
+        }
+        /* the largest phase lies at the geometric mean of the corners: scan the analytic form */
+        double best = -1.0, fbest = 0.0;
+        for (double fr = 5.0; fr < 300.0; fr *= 1.001) {
+            double ph = fabs(carg(lead_analytic(fr, fc, phi, dt)));
+            if (ph > best) {
+                best = ph;
+                fbest = fr;
+            }
+        }
+        const double wz = 2 * M_PI * fc / sqrt(a), wp = 2 * M_PI * fc * sqrt(a);
+        assert_true(fabs(fbest / (sqrt(wz * wp) / (2 * M_PI)) - 1.0) < 2e-3);
+        /* and the filter's own phase at fc is above its phase at 0.8 fc and 1.25 fc (a third of an
+         * octave to either side; whole periods of 1 ms samples) */
+        epsil_lead1 f;
+        double ph[3];
+        const double fs3[3] = { 0.8 * fc, fc, 1.25 * fc };
+        for (int j = 0; j < 3; j++) {
+            epsil_lead1_init(&f, fc, phi, dt);
+            ph[j] = fabs(carg(lead_measured(&f, fs3[j], dt)));
+        }
+        assert_true(ph[1] > ph[0] && ph[1] > ph[2]);
+        /* DC gain 1 (a step settles at its height), gain a at Nyquist (alternating input) */
+        epsil_lead1_init(&f, fc, phi, dt);
+        double y = epsil_lead1_step(&f, 0.0);
+        for (int k = 0; k < 2000; k++)
+            y = epsil_lead1_step(&f, 2.0);
+        assert_true(fabs(y - 2.0) < 1e-9);
+        epsil_lead1_init(&f, fc, phi, dt);
+        epsil_lead1_step(&f, 0.0);
+        for (int k = 0; k < 2000; k++)
+            y = epsil_lead1_step(&f, (k % 2) ? 1.0 : -1.0);
+        assert_true(fabs(fabs(y) - a) < 1e-6 * a);
+    }
+    /* at rest on the first sample; identity without a centre or a phase; invalid designs */
+    epsil_lead1 f;
+    assert_int_equal(epsil_lead1_init(&f, fc, 30.0, dt), 0);
+    assert_true(fabs(epsil_lead1_step(&f, 3.0) - 3.0) < 1e-12 && fabs(epsil_lead1_step(&f, 3.0) - 3.0) < 1e-12);
+    srand(4242);
+    for (int id = 0; id < 2; id++) {
+        assert_int_equal(epsil_lead1_init(&f, id ? fc : 0.0, id ? 0.0 : 30.0, dt), 0);
+        for (int k = 0; k < 100; k++) {
+            double u = (double)rand() / RAND_MAX - 0.5;
+            assert_true(epsil_lead1_step(&f, u) == u);
+        }
+    }
+    assert_int_equal(epsil_lead1_init(&f, fc, 89.0, dt), -EINVAL);
+    assert_int_equal(epsil_lead1_init(&f, fc, -89.5, dt), -EINVAL);
+    assert_int_equal(epsil_lead1_init(&f, 500.0, 30.0, dt), -EINVAL);
+    assert_int_equal(epsil_lead1_init(&f, fc, 30.0, 0.0), -EINVAL);
+    assert_int_equal(epsil_lead1_init(&f, NAN, 30.0, dt), -EINVAL);
+    assert_int_equal(epsil_lead1_init(NULL, fc, 30.0, dt), -EINVAL);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -214,6 +318,7 @@ int main(void)
         cmocka_unit_test(lpf1_step_response),
         cmocka_unit_test(lpf2_and_svd3_frequency_response),
         cmocka_unit_test(svd3_matches_rk4),
+        cmocka_unit_test(lead1_frequency_response),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
