@@ -68,6 +68,7 @@ struct epsil_actctl {
     double fade;             /* 0..1 fade-in of the target in state 10 */
     int ramping;             /* ramping the current to zero after a fault or disarm */
     double ramp_step_A;      /* current decrement per cycle of the ramp */
+    int ramp_left;           /* ramp cycles still to go (the last one sets exactly 0) */
     double i_last_A;
 };
 
@@ -278,6 +279,7 @@ int epsil_actctl_step(epsil_actctl *c, const epsil_actctl_inputs *in, epsil_Actu
         c->ramping = 1;
         int n = (int)ceil(c->cp.ramp_time_s / c->dt_s - 1e-9);
         c->ramp_step_A = n > 0 ? c->i_last_A / n : c->i_last_A;
+        c->ramp_left = n > 0 ? n : 1;
     }
     if (c->fsm.state == EPSIL_FSM_ACTIVE) {
         if (prev_state != EPSIL_FSM_ACTIVE) {
@@ -295,9 +297,10 @@ int epsil_actctl_step(epsil_actctl *c, const epsil_actctl_inputs *in, epsil_Actu
         double e = c->fade * (c->target_N - c->fb.loadcell_force_N);
         i_cmd = epsil_pid_step(&c->pid, e, i_ff);
     } else if (c->ramping) {
-        /* linear ramp from the last command to zero */
+        /* linear ramp from the last command to zero in exactly ramp_left cycles (counted: n
+         * subtractions of i_last / n may leave a rounding residue of either sign) */
         double i = c->i_last_A - c->ramp_step_A;
-        if ((c->ramp_step_A >= 0.0 && i <= 0.0) || (c->ramp_step_A < 0.0 && i >= 0.0)) {
+        if (--c->ramp_left <= 0 || (c->ramp_step_A >= 0.0 && i <= 0.0) || (c->ramp_step_A < 0.0 && i >= 0.0)) {
             i = 0.0;
             c->ramping = 0;
         }
