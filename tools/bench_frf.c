@@ -12,17 +12,19 @@
 #include "analysis/frf.h"
 #include "tools/simargs.h"
 
-enum { OPT_POINTS = 2000, OPT_AMP, OPT_FLO, OPT_FHI, OPT_SPEED, OPT_PNG, OPT_MODE, OPT_BIAS };
+enum { OPT_POINTS = 2000, OPT_AMP, OPT_FLO, OPT_FHI, OPT_SPEED, OPT_PNG, OPT_MODE, OPT_BIAS, OPT_DELAY };
 
 static void frf_usage(FILE *f)
 {
     fprintf(f, "usage: epsil bench frf [--mode common|differential|both] [--points N (40)]\n"
                "         [--amplitude N (200)] [--bias N (0)] [--f-lo HZ (0.5)] [--f-hi HZ (100)]\n"
-               "         [--speed MPS (0)] [--png PATH (frf_bode.png, '' for none)] [parameter options]\n"
+               "         [--speed MPS (0)] [--delay CYCLES (0)] [--png PATH (frf_bode.png, '' for none)]\n"
+               "         [parameter options]\n"
                "Stepped sine of the tie-rod force targets (both sides equal: common mode; opposite:\n"
                "differential) through rig-sim ([truth]), rack-fusion and both actuator controllers,\n"
                "the steering wheel held; H = true load-cell force / target. 'pred' is the loop\n"
-               "linearised at rest (ZOH plant, steady-state Kalman filter, controller laws).\n%s",
+               "linearised at rest (ZOH plant, steady-state Kalman filter, controller laws).\n"
+               "--delay 1 or 2: every command reaches the plant that many periods late (the delay margin).\n%s",
             epsil_simargs_help());
 }
 
@@ -58,6 +60,7 @@ int epsil_bench_frf(int argc, char **argv, FILE *out)
         { "speed", required_argument, NULL, OPT_SPEED },
         { "png", required_argument, NULL, OPT_PNG },
         { "mode", required_argument, NULL, OPT_MODE },
+        { "delay", required_argument, NULL, OPT_DELAY },
         { "help", no_argument, NULL, 'h' },
         { 0, 0, 0, 0 },
     };
@@ -86,6 +89,7 @@ int epsil_bench_frf(int argc, char **argv, FILE *out)
         case OPT_SPEED: o.speed_mps = atof(optarg); break;
         case OPT_PNG: png = optarg; break;
         case OPT_MODE: mode = optarg; break;
+        case OPT_DELAY: o.delay_cycles = atoi(optarg); break;
         case 'h': frf_usage(out); return 0;
         default: frf_usage(stderr); return 2;
         }
@@ -102,7 +106,8 @@ int epsil_bench_frf(int argc, char **argv, FILE *out)
     static const char *const names[2] = { "common", "differential" };
     static epsil_frf_curve meas[2], pred[2];
     fprintf(out, "force loop FRF: amplitude %.0f N, bias %.0f N, %.3g .. %.3g Hz, %d points, speed %.3g m/s, "
-                 "seed %d\n", o.amplitude_N, o.bias_N, o.f_lo_Hz, o.f_hi_Hz, o.npoints, o.speed_mps, a.params.sim.seed);
+                 "commands %d cycles late, seed %d\n", o.amplitude_N, o.bias_N, o.f_lo_Hz, o.f_hi_Hz, o.npoints, o.speed_mps,
+            o.delay_cycles, a.params.sim.seed);
     for (int k = 0; k < nm; k++) {
         int md = modes[k];
         if (epsil_frf_measure(&a.params, &o, md, &meas[k], &err) < 0 ||

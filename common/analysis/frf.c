@@ -29,6 +29,7 @@ void epsil_frf_defaults(epsil_frf_options *o)
     o->min_settle_s = 0.15;
     o->measure_cycles = 4.0;
     o->min_measure_s = 0.3;
+    o->delay_cycles = 0;
 }
 
 double epsil_frf_mag_dB(const epsil_frf_curve *c, size_t i)
@@ -106,6 +107,8 @@ typedef struct chain {
     epsil_RigSensors sens;
     epsil_ActuatorFeedback fb[2];
     epsil_DriverCommand drv;
+    epsil_ActuatorCommand late[2][2]; /* the commands of the last delay cycles, newest first */
+    int delay;
     uint64_t k;
 } chain;
 
@@ -136,6 +139,14 @@ static int chain_step(chain *c, double fl, double fr, epsil_error *err)
     }
     c->drv.seq = c->sens.seq + 1;
     c->k++;
+    /* the newest commands first; with a delay the plant gets the one of delay cycles ago */
+    for (int s = 0; s < 2; s++) {
+        epsil_ActuatorCommand now = cmd[s];
+        if (c->delay > 0)
+            cmd[s] = c->late[c->delay - 1][s];
+        c->late[1][s] = c->late[0][s];
+        c->late[0][s] = now;
+    }
     return epsil_rigsim_step(c->rig, &cmd[0], &cmd[1], &c->drv, &c->sens, c->fb, err);
 }
 
@@ -150,6 +161,9 @@ static int chain_new(const epsil_params *p, const epsil_frf_options *o, chain *c
     }
     c->drv.vehicle_speed_mps = o->speed_mps;
     epsil_rigsim_sample(c->rig, &c->sens, c->fb);
+    /* the delay starts with the sweep: the pre-roll arms on time (as a run's late commands do) */
+    c->delay = 0;
+    memset(c->late, 0, sizeof c->late);
     /* arm (at most 5 s), then settle on the bias for 0.5 s, as the lockstep pre-roll does */
     const double dt = p->sim.dt_s;
     uint64_t active_at = 0;
@@ -182,9 +196,12 @@ int epsil_frf_measure(const epsil_params *p, const epsil_frf_options *o, int mod
     double f[EPSIL_FRF_MAX];
     size_t n = epsil_frf_frequencies(o, f);
     chain c;
+    if (o->delay_cycles < 0 || o->delay_cycles > 2)
+        return epsil_fail(err, -EINVAL, "frf: delay of %d cycles (0 .. 2)", o->delay_cycles);
     int rc = chain_new(p, o, &c, err);
     if (rc < 0)
         return rc;
+    c.delay = o->delay_cycles;
     const double dt = p->sim.dt_s;
     const double sgn_r = mode == EPSIL_FRF_DIFFERENTIAL ? -1.0 : 1.0;
     double phase = 0.0;
@@ -555,6 +572,7 @@ typedef struct lin_loop {
     lin_plant *L;
     lin_fusion F;
     double eta0;
+    int delay;
     const epsil_params *p;
 } lin_loop;
 
@@ -564,6 +582,10 @@ static int loop_at(const lin_loop *lp, double complex z, double sr, double compl
     double complex P[NM][2];
     if (plant_tf(lp->L, z, P) < 0)
         return -1;
+    for (int d = 0; d < lp->delay; d++) /* commands applied late: z^-d on the plant's input */
+        for (int r = 0; r < NM; r++)
+            for (int c = 0; c < 2; c++)
+                P[r][c] /= z;
     /* fusion: rack acceleration from [x, vL, vR] with vL,R = -rod speed / eta0 */
     double complex Fa[3];
     {
@@ -641,7 +663,9 @@ int epsil_frf_predict(const epsil_params *p, const epsil_frf_options *o, int mod
     if (p->controller.ff_speed_source != 1)
         return epsil_fail(err, -ENOTSUP, "frf: the prediction models [controller] ff_speed_source = 1 only");
     const double dt = p->sim.dt_s;
-    lin_loop lp = { .p = p };
+    if (o->delay_cycles < 0 || o->delay_cycles > 2)
+        return epsil_fail(err, -EINVAL, "frf: delay of %d cycles (0 .. 2)", o->delay_cycles);
+    lin_loop lp = { .p = p, .delay = o->delay_cycles };
     lp.L = malloc(sizeof *lp.L);
     if (!lp.L)
         return epsil_fail(err, -ENOMEM, "frf: out of memory");

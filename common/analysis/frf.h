@@ -48,6 +48,9 @@ typedef struct epsil_frf_options {
     double speed_mps;          /* vehicle speed the assist sees, default 0 */
     double settle_cycles, min_settle_s;   /* default 3 cycles, 0.15 s */
     double measure_cycles, min_measure_s; /* default 4 cycles, 0.3 s */
+    int delay_cycles;          /* the current commands reach the plant this many periods late
+                                * (0 .. 2; rig-sim applies the newest command at its next tick
+                                * when one comes late): the loop's delay margin. Default 0 */
 } epsil_frf_options;
 
 void epsil_frf_defaults(epsil_frf_options *o);
