@@ -5,7 +5,8 @@
  * and in a second variant taken from rack-fusion.
  * Checks: eq. 19 relative error (target - load cell) / max|target| with sigma < 1 % and
  * |skewness| <= 0.2 per actuator (weave, a faster profile, and a low-speed large-angle
- * "chicane" where the EPS boost is high; there a 5 ms assist lag must ring), the FSM
+ * "chicane" where the EPS boost is high; there a 5 ms assist lag must ring, with the default and
+ * with the thesis force loop), the FSM
  * reaching 10 in exactly 4 fsm_step_cycles cycles, the safe ramp after stale targets (current
  * ~0 within ramp_time_s + 5 ms of the fault, state leaves 10 and does not re-arm by itself),
  * NaN / out-of-range / repeated-seq targets rejected, the current never beyond i_limit_A; and the
@@ -43,6 +44,7 @@ typedef struct profile {
 typedef struct loop_stats {
     double mean[2], sigma[2], skew[2], max_target[2];
     double i_abs_max[2];
+    double rack_acc_rms;               /* true rack acceleration after settle_s */
     long cycles_to_active[2];
     long n;
 } loop_stats;
@@ -175,6 +177,7 @@ static void run_profile_src(const epsil_params *p, const profile *pr, loop_stats
         st->cycles_to_active[s] = -1;
     }
     long m = 0;
+    double sa2 = 0.0;
     for (long k = 0; k < n; k++) {
         /* the load cell of cycle k against the target of cycle k (what a recorder stores) */
         double lc[2] = {L.fb[0].loadcell_force_N, L.fb[1].loadcell_force_N};
@@ -189,10 +192,15 @@ static void run_profile_src(const epsil_params *p, const profile *pr, loop_stats
                 e[s][m] = tg[s][m] - lc[s];
             }
         }
-        if (k >= n0)
+        if (k >= n0) {
+            epsil_rigsim_truth tr;
+            epsil_rigsim_truth_get(L.rs, &tr);
+            sa2 += tr.rack_acc_mps2 * tr.rack_acc_mps2;
             m++;
+        }
     }
     st->n = m;
+    st->rack_acc_rms = m ? sqrt(sa2 / (double)m) : 0.0;
     for (int s = 0; s < 2; s++) {
         double mx = 0, mean = 0, m2 = 0, m3 = 0;
         for (long i = 0; i < m; i++)
@@ -308,10 +316,31 @@ static void closed_loop_low_speed_chicane(void **state)
     loop_stats st;
     run_profile(&p, &chicane, &st);
     report_and_check("chicane 9 m/s", &p, &st);
+    const double acc_1ms = st.rack_acc_rms, sig_1ms = fmax(st.sigma[0], st.sigma[1]);
     p.assist.tau_a_s = 0.005;
     run_profile(&p, &chicane, &st);
-    print_message("chicane 9 m/s, 5 ms assist lag: sigma %.2f %% / %.2f %%\n", 100 * st.sigma[0],
-                  100 * st.sigma[1]);
+    print_message("chicane 9 m/s, 5 ms assist lag: rack acceleration rms %.3f -> %.3f m/s^2, eq. 19 sigma %.2f %% -> "
+                  "%.2f %% / %.2f %%\n", acc_1ms, st.rack_acc_rms, 100 * sig_1ms, 100 * st.sigma[0], 100 * st.sigma[1]);
+    /* 5 ms: the rack rings (the assist loop unstable beyond friction's reach): its acceleration
+     * several times the profile's, and the eq. 19 error beyond the 1 % the tracking cases meet.
+     * The Routh bound above treats the tie-rod forces as given. They are not: the targets carry
+     * a rack-position spring and the force loop realises it, so the loop's response at the assist
+     * loop's 35-50 Hz enters the rack's balance and sets how hard it rings. The thesis force loop
+     * (its +12 dB resonance at 29 Hz, data/params/force_loop_thesis.ini) rings harder: the
+     * acceleration an order of magnitude above the profile's, the error beyond 2 %. */
+    assert_true(st.rack_acc_rms > 5.0 * acc_1ms);
+    assert_true(st.sigma[0] > 0.01 && st.sigma[1] > 0.01);
+    epsil_params q;
+    bench_params(&q);
+    epsil_error err = {0};
+    assert_int_equal(epsil_params_load(&q, EPSIL_SOURCE_ROOT "/data/params/force_loop_thesis.ini", &err), 0);
+    run_profile(&q, &chicane, &st);
+    const double acc_th = st.rack_acc_rms;
+    q.assist.tau_a_s = 0.005;
+    run_profile(&q, &chicane, &st);
+    print_message("thesis force loop: rack acceleration rms %.3f -> %.3f m/s^2, eq. 19 sigma %.2f %% / %.2f %%\n", acc_th,
+                  st.rack_acc_rms, 100 * st.sigma[0], 100 * st.sigma[1]);
+    assert_true(st.rack_acc_rms > 10.0 * acc_th);
     assert_true(st.sigma[0] > 0.02 && st.sigma[1] > 0.02);
 }
 

@@ -414,6 +414,20 @@ static void command_files(void **s)
     epsil_dact_gen_free(&g);
 }
 
+/* The thesis's actuator diagnosis ran under the thesis force loop (data/params/force_loop_thesis.ini):
+ * its +12 dB resonance at 29 Hz moved the rods, so a wrong actuator mass showed in the load-cell
+ * force. The default loop is flat to 30 Hz: in the sine sweep the rods accelerate too little for
+ * 12 kg of mass to leave the load cells' noise floor (actuator_mass explains 0.3 % of the cost,
+ * the residual at 1.02 x the noise), so these cases keep the thesis loop. */
+static void thesis_force_loop(epsil_params *p)
+{
+    epsil_error err = { 0 };
+    int rc = epsil_params_load(p, EPSIL_SOURCE_ROOT "/data/params/force_loop_thesis.ini", &err);
+    if (rc < 0)
+        print_error("%s\n", err.msg);
+    assert_int_equal(rc, 0);
+}
+
 /* The thesis case through the whole bench in lockstep (as epsil sim): the real actuators are
  * 40 % heavier than the model's 30 kg ([truth] act_mass_scale), the force constant 3 % low (the
  * default truth), the friction as the model (identified beforehand). A sine sweep, then
@@ -425,6 +439,7 @@ static void thesis_lockstep(void **s)
     (void)s;
     epsil_params p;
     epsil_params_defaults(&p);
+    thesis_force_loop(&p);
     p.truth.act_mass_scale = 1.4;
     p.truth.act_friction_scale = 1.0;
     epsil_run_table *t = epsil_run_table_new();
@@ -471,6 +486,7 @@ static void thesis_lockstep_friction(void **s)
     (void)s;
     epsil_params p;
     epsil_params_defaults(&p);
+    thesis_force_loop(&p);
     p.truth.act_mass_scale = 1.4;
     const double cf = p.truth.act_friction_scale; /* the default truth */
     assert_true(fabs(cf - 1.15) < 1e-12);
