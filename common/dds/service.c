@@ -15,6 +15,7 @@
 #include "core/clock.h"
 #include "core/log.h"
 #include "core/notify.h"
+#include "epsil_rig.h"
 
 static void usage(FILE *f, const char *name, unsigned opts)
 {
@@ -171,6 +172,8 @@ int epsil_svc_init(epsil_svc *s, const char *name, int instance, const epsil_svc
     epsil_params_defaults(&s->params);
     if (a->config && (rc = epsil_params_load(&s->params, a->config, err)) < 0)
         return rc;
+    if ((rc = epsil_dds_naming_apply(s->params.dds.ros2_names, err)) < 0) /* before any topic */
+        return rc;
     s->period_ns = (int64_t)(s->params.sim.dt_s * 1e9 + 0.5);
     /* the companion deadlines are fractions of a period: the default 50 us slack would blur them */
     prctl(PR_SET_TIMERSLACK, 1UL, 0, 0, 0);
@@ -192,7 +195,7 @@ int epsil_svc_init(epsil_svc *s, const char *name, int instance, const epsil_svc
             epsil_warn(s->name, "real-time set-up (priority %d, cpu %d) failed: %s; running without", a->rt_priority,
                        a->cpu, strerror(-r));
     }
-    s->pp = epsil_participant_create(s->profile, s->domain, err);
+    s->pp = epsil_participant_create_xml(s->profile, s->domain, a->dds_xml, err);
     if (s->pp < 0)
         return s->pp;
     s->rc_reader = epsil_reader_create(s->pp, s->profile, EPSIL_T_RUN_CONTROL, err);
@@ -220,11 +223,109 @@ int epsil_svc_input(epsil_svc *s, epsil_input *in, epsil_topic_id id, int only_k
 
 dds_entity_t epsil_svc_writer(epsil_svc *s, epsil_topic_id id, epsil_error *err)
 {
-    return epsil_writer_create(s->pp, s->profile, id, err);
+    dds_entity_t w = epsil_writer_create(s->pp, s->profile, id, err);
+    if (w > 0)
+        epsil_svc_watch_writer(s, w);
+    return w;
+}
+
+void epsil_svc_watch_writer(epsil_svc *s, dds_entity_t w)
+{
+    const int max = (int)(sizeof s->out_writers / sizeof s->out_writers[0]);
+    if (w > 0 && s->n_out_writers < max)
+        s->out_writers[s->n_out_writers++] = w;
+}
+
+/* 1 if writer w has a matched reader of the recorder (its user data), 0 if not, < 0 on error. */
+static int recorder_matched(dds_entity_t w)
+{
+    dds_instance_handle_t ih[32];
+    dds_return_t n = dds_get_matched_subscriptions(w, ih, 32);
+    if (n < 0)
+        return (int)n;
+    int found = 0;
+    for (dds_return_t i = 0; i < n && i < 32 && !found; i++) {
+        dds_builtintopic_endpoint_t *ep = dds_get_matched_subscription_data(w, ih[i]);
+        if (!ep)
+            continue;
+        void *ud = NULL;
+        size_t sz = 0;
+        if (ep->qos && dds_qget_userdata(ep->qos, &ud, &sz) && ud && sz == sizeof EPSIL_RECORDER_USERDATA - 1 &&
+            memcmp(ud, EPSIL_RECORDER_USERDATA, sz) == 0)
+            found = 1;
+        dds_free(ud);
+        dds_builtintopic_free_endpoint(ep);
+    }
+    return found;
+}
+
+static const char *writer_topic(dds_entity_t w, char *buf, size_t n)
+{
+    dds_entity_t t = dds_get_topic(w);
+    if (t < 0 || dds_get_name(t, buf, n) < 0)
+        snprintf(buf, n, "writer %d", (int)w);
+    return buf;
+}
+
+int epsil_svc_wait_recorder(epsil_svc *s, epsil_error *err)
+{
+    const double expect_s = s->params.dds.recorder_expect_s;
+    if (expect_s <= 0 || s->n_out_writers == 0)
+        return 0;
+    const int64_t t0 = epsil_now_ns();
+    int64_t until = t0 + (int64_t)(expect_s * 1e9);
+    int seen = 0;
+    int64_t armed_at = 0;
+    for (;;) {
+        int n_matched = 0, missing = -1;
+        for (int i = 0; i < s->n_out_writers; i++) {
+            if (recorder_matched(s->out_writers[i]) > 0)
+                n_matched++;
+            else if (missing < 0)
+                missing = i;
+        }
+        if (n_matched > 0 && !seen) { /* a recorder is there: every writer must match it */
+            seen = 1;
+            until = epsil_now_ns() + (int64_t)(s->params.dds.recorder_wait_s * 1e9);
+        }
+        if (missing < 0) {
+            /* the writer has matched the reader; the reader's own match of the writer (the other
+             * half of the discovery, until which it drops the writer's samples) follows */
+            int64_t settle = epsil_now_ns() + EPSIL_RECORDER_MATCH_SETTLE_NS;
+            while (epsil_now_ns() < settle && epsil_svc_poll(s))
+                epsil_nap(5000000LL);
+            epsil_info(s->name, "every writer matched by the recorder after %.2f s", (double)(epsil_now_ns() - t0) * 1e-9);
+            return 0;
+        }
+        if (!epsil_svc_poll(s))
+            return 0;
+        if (!seen && s->armed && !armed_at) { /* epsil up arms once every service, a recorder */
+            armed_at = epsil_now_ns();     /* included, is ready: none by then, soon after, is none */
+            if (armed_at + EPSIL_RECORDER_ARM_GRACE_NS < until)
+                until = armed_at + EPSIL_RECORDER_ARM_GRACE_NS;
+        }
+        if (epsil_now_ns() >= until) {
+            char topic[64];
+            if (!seen) {
+                epsil_info(s->name, "no recorder on its writers after %.2f s%s: running without",
+                           (double)(epsil_now_ns() - t0) * 1e-9, armed_at ? " (armed)" : "");
+                return 0;
+            }
+            return epsil_fail(err, -ETIMEDOUT,
+                              "%s: writer of %s has no recorder match after %.1f s ([dds] recorder_wait_s; %d of %d "
+                              "writers matched)", s->name, writer_topic(s->out_writers[missing], topic, sizeof topic),
+                              s->params.dds.recorder_wait_s, n_matched, s->n_out_writers);
+        }
+        epsil_nap(5000000LL);
+    }
 }
 
 void epsil_svc_publish_status(epsil_svc *s)
 {
+    if (s->status_fn) {
+        s->status_fn(s, s->status_arg);
+        return;
+    }
     int64_t now = epsil_now_ns();
     double cpu = epsil_cpu_time_s();
     uint64_t dc = s->counters.cycles - s->cycles_last;
@@ -274,6 +375,7 @@ static void poll_signals(epsil_svc *s)
         if (!s->stop)
             epsil_info(s->name, "signal %u: stopping", si.ssi_signo);
         s->stop = 1;
+        s->signals++;
     }
 }
 
@@ -287,6 +389,8 @@ static void poll_run_control(epsil_svc *s)
     while (dds_take(s->rc_reader, ptrs, &info, 1, 1) == 1) {
         if (!info.valid_data)
             continue;
+        if (s->on_run_control)
+            s->on_run_control(s, s->on_run_control_arg, &rc);
         s->rc = rc;
         switch (rc.command) {
         case EPSIL_RC_ARM:
@@ -396,30 +500,6 @@ const void *epsil_svc_wait_trigger(epsil_svc *s, epsil_input *in, int key)
     }
 }
 
-void epsil_preroll_init(epsil_preroll *pr, double dt_s)
-{
-    memset(pr, 0, sizeof *pr);
-    pr->dt_s = dt_s;
-}
-
-int epsil_preroll_step(epsil_preroll *pr, uint64_t k, int state_l, int state_r)
-{
-    if (pr->done)
-        return 1;
-    const int active = state_l == 10 && state_r == 10;
-    if (active && !pr->have_active) {
-        pr->have_active = 1;
-        pr->active_at = k;
-    }
-    /* the same test as tools/lockstep.c's pre-roll loop */
-    if (active && (double)(k - pr->active_at) * pr->dt_s >= EPSIL_LOCKSTEP_SETTLE_S) {
-        pr->done = 1;
-        pr->start_cycle = k;
-        return 1;
-    }
-    return 0;
-}
-
 int epsil_svc_wait_armed(epsil_svc *s, int64_t timeout_ns)
 {
     int64_t until = epsil_now_ns() + timeout_ns;
@@ -429,6 +509,35 @@ int epsil_svc_wait_armed(epsil_svc *s, int64_t timeout_ns)
             epsil_nap(1000000LL);
     }
     return s->armed;
+}
+
+void epsil_svc_controller_states(epsil_svc *s, epsil_input *acmd, uint64_t k, int state[2])
+{
+    (void)s;
+    state[0] = state[1] = -1;
+    if (k == 0)
+        return;
+    epsil_input *one[1] = { acmd };
+    epsil_inputs_wait(one, 1, k - 1, epsil_now_ns() + EPSIL_LOCKSTEP_WAIT_NS);
+    for (int i = 0; i < 2; i++) {
+        const epsil_ActuatorCommand *c = epsil_input_get(acmd, i, k - 1);
+        state[i] = c ? c->fsm_state : -1;
+    }
+}
+
+void epsil_svc_used_begin(const epsil_svc *s, uint32_t *mask, uint32_t *arm_count, uint64_t *seq)
+{
+    *mask = epsil_INPUTS_FILLED | (s->armed ? epsil_INPUTS_ARMED : 0);
+    *arm_count = (uint32_t)s->arm_count;
+    memset(seq, 0, epsil_INPUTS_MAX * sizeof *seq);
+}
+
+void epsil_svc_used_input(uint32_t *mask, uint64_t *seq, int i, epsil_topic_id id, const void *x)
+{
+    if (!x || i < 0 || i >= epsil_INPUTS_MAX)
+        return;
+    *mask |= 1u << i;
+    seq[i] = epsil_sample_seq(id, x);
 }
 
 /* --- the cycle executor --------------------------------------------------------------------- */
@@ -511,6 +620,8 @@ static int run_on_thread(epsil_svc *s, const epsil_cycle_spec *c)
             epsil_inputs_wait((epsil_input *const *)c->comps, c->n_comps, epsil_sample_seq(c->trigger->topic, x),
                               epsil_svc_companion_deadline(s, epsil_sample_t_source(c->trigger->topic, x), c->fraction));
         pthread_mutex_lock(&s->cycle_lock);
+        if (c->wait_arm && s->lockstep && !s->armed) /* (the arm's first cycle, as in the sim) */
+            epsil_svc_wait_armed(s, EPSIL_LOCKSTEP_WAIT_NS);
         int rc = run_cycle(s, c, x);
         pthread_mutex_unlock(&s->cycle_lock);
         if (rc < 0) {
@@ -527,6 +638,11 @@ int epsil_svc_run(epsil_svc *s, const epsil_cycle_spec *c)
     s->cycle_rc = 0;
     s->have_pending = 0;
     s->next_deadline_ns = 0;
+    epsil_error err = { 0 };
+    if ((s->cycle_rc = epsil_svc_wait_recorder(s, &err)) < 0) {
+        epsil_errorf(s->name, "%s", err.msg);
+        return s->cycle_rc;
+    }
     if (s->lockstep || !s->params.dds.step_on_arrival)
         return run_on_thread(s, c);
     atomic_store(&s->exec_on, 1);
@@ -558,4 +674,82 @@ int epsil_svc_run(epsil_svc *s, const epsil_cycle_spec *c)
     pthread_mutex_lock(&s->cycle_lock); /* a cycle under way on a listener ends first */
     pthread_mutex_unlock(&s->cycle_lock);
     return s->cycle_rc;
+}
+
+/* --- the clock master's executor -------------------------------------------------------------- */
+
+/* --lockstep: wait (bounded) until every input has its samples of cycle k + lead, polling the
+ * service once a period meanwhile. */
+static void lockstep_wait_inputs(epsil_svc *s, const epsil_clock_spec *c, uint64_t k)
+{
+    int64_t until = epsil_now_ns() + EPSIL_LOCKSTEP_WAIT_NS, next_svc = epsil_now_ns() + s->period_ns;
+    for (;;) {
+        int64_t now = epsil_now_ns();
+        for (int i = 0; i < c->n_ins; i++)
+            epsil_input_poll(c->ins[i], now);
+        int all = 1;
+        for (int i = 0; i < c->n_ins && all; i++)
+            all = epsil_input_has_all(c->ins[i], k + c->lead[i]);
+        if (all || now >= until)
+            break;
+        if (now >= next_svc) {
+            if (!epsil_svc_poll(s))
+                break;
+            next_svc = now + s->period_ns;
+        }
+        epsil_inputs_block(c->ins, c->n_ins, next_svc - now);
+    }
+}
+
+/* --lockstep: cycle 0 starts once armed, and once the arm had time to reach every service. */
+static void lockstep_wait_arm(epsil_svc *s)
+{
+    epsil_info(s->name, "lockstep: waiting for the arm");
+    while (!s->armed && epsil_svc_poll(s))
+        epsil_nap(1000000LL);
+    int64_t until = epsil_now_ns() + EPSIL_LOCKSTEP_ARM_SETTLE_NS;
+    while (epsil_now_ns() < until && epsil_svc_poll(s))
+        epsil_nap(1000000LL);
+    epsil_info(s->name, "lockstep: armed, cycle 0");
+}
+
+int epsil_svc_run_clock(epsil_svc *s, const epsil_clock_spec *c)
+{
+    if (s->lockstep)
+        lockstep_wait_arm(s);
+    epsil_error err = { 0 };
+    int wrc = epsil_svc_wait_recorder(s, &err);
+    if (wrc < 0) {
+        epsil_errorf(s->name, "%s", err.msg);
+        return wrc;
+    }
+    s->counters.state = EPSIL_SVC_STATE_RUNNING;
+    epsil_period per;
+    epsil_period_init(&per, s->period_ns, epsil_now_ns());
+    uint64_t k = 0, timer_late_base = 0;
+    int rc = c->start ? c->start(s, c->ctx, 0) : 0;
+    while (rc == 0 && epsil_svc_poll(s)) {
+        if (s->lockstep) {
+            lockstep_wait_inputs(s, c, k);
+            if (s->stop)
+                break;
+        } else {
+            epsil_period_wait(&per); /* (the inputs' listeners stamp their arrival: no watch) */
+        }
+        int64_t t0 = epsil_now_ns();
+        for (int i = 0; i < c->n_ins; i++)
+            epsil_input_poll(c->ins[i], t0);
+        if ((rc = c->fn(s, c->ctx, k)) < 0)
+            break;
+        k++;
+        s->counters.cycles++;
+        if (s->stats_reset) { /* first arm: the run's statistics start here */
+            timer_late_base = per.late;
+            s->stats_reset = 0;
+        }
+        s->counters.timer_late = per.late - timer_late_base;
+        if (epsil_now_ns() - t0 > s->period_ns)
+            s->counters.overruns++;
+    }
+    return rc;
 }

@@ -4,7 +4,7 @@
 # shm tests start iox-roudi themselves when none is running.
 stack_test = executable('stack_test', 'stack_test.c',
   include_directories : top_inc,
-  dependencies : [edds_dep, core_dep, cjson_dep, m_dep])
+  dependencies : [supervise_dep, edds_dep, core_dep, cjson_dep, m_dep])
 
 _svc_needed = ['rig-sim', 'rack-fusion', 'vehicle-gateway', 'shaper', 'actuator-controller', 'recorder']
 _svc_deps = []
@@ -35,6 +35,14 @@ foreach p : [['shm', '73', []], ['net', '74', ['--floor']]]
             '--compose'] + p[2],
     depends : [epsil_exe, service_exes['compose']] + _svc_deps,
     suite : 'integration', timeout : 120, is_parallel : false)
+endforeach
+# a live run (clock-paced, loaded machine) replays bit for bit: every service, rig-sim included,
+# from the inputs its live steps used (the outputs' record, epsil_rig.idl INPUTS_*)
+foreach p : [['net', '191', []], ['shm', '192', []], ['net', '193', ['--compose']]]
+  test('replay-live-' + p[0] + (p[2].length() > 0 ? '-compose' : ''), find_program('bash'),
+    args : [meson.current_source_dir() / 'test_replay_live.sh', epsil_exe.full_path(), p[0], p[1]] + p[2],
+    depends : [epsil_exe, service_exes['compose']] + _svc_deps,
+    suite : 'integration', timeout : 180, is_parallel : false)
 endforeach
 # epsil-compose alone: bad arguments refused, a failing service ends the process with its
 # cause, SIGTERM stops every hosted service cleanly
@@ -107,7 +115,7 @@ endforeach
 # safe state, misses reported, gap recorded, recovery by re-arm. Needs root and iproute2 (skip).
 netns_test = executable('netns_test', 'netns_test.c',
   include_directories : top_inc,
-  dependencies : [core_dep, cjson_dep, m_dep])
+  dependencies : [supervise_dep, core_dep, cjson_dep, m_dep])
 _hosts_ini = meson.project_source_root() / 'deploy' / 'hosts' / 'three-hosts.ini'
 test('netns-three-hosts-30s', netns_test,
   args : ['layout', '--epsil', epsil_exe.full_path(), '--hosts', _hosts_ini, '--domain', '81', '--duration', '30'],
@@ -147,3 +155,40 @@ foreach f : [['netem-loss', 'netem:vehicle:loss=1', '10', '82', '25', 'faults-ne
     depends : [epsil_exe, service_exes['compose']] + _svc_deps + _netdelay,
     suite : [f[5], 'faults'], timeout : 240, is_parallel : false)
 endforeach
+
+# outside DDS clients (docs/interop.md): a Fast DDS 2.9 subscriber built from idl/ joins a running
+# net stack, plain and with the ROS 2 names; in its own folder (its generated C++ headers)
+subdir('interop')
+# one row per sample (issue: the shm recording held every ActuatorFeedback twice): `epsil up`
+# 5 s per profile, then every topic's rows counted against its distinct (instance, seq) keys and
+# the file's loss table (received = rows, 0 duplicates)
+test_recording_rows = executable('test_recording_rows', 'test_recording_rows.c',
+  include_directories : top_inc,
+  dependencies : [io_dep, core_dep])
+foreach p : [['shm', '77'], ['net', '78']]
+  test('recording-rows-' + p[0], test_recording_rows,
+    args : ['--epsil', epsil_exe.full_path(), '--profile', p[0], '--domain', p[1], '--duration', '5'],
+    depends : [epsil_exe] + _svc_deps,
+    suite : 'integration', timeout : 120, is_parallel : false)
+endforeach
+# one run per host and domain: a second `epsil up` 2 s into a first on the same domain is refused
+# (exit 6) naming the first's pid, and the first runs undisturbed (its recording complete)
+foreach p : [['shm', '91'], ['net', '92']]
+  test('one-run-per-domain-' + p[0], find_program('bash'),
+    args : [meson.current_source_dir() / 'test_one_run.sh', epsil_exe.full_path(), p[0], p[1]],
+    depends : [epsil_exe] + _svc_deps,
+    suite : 'integration', timeout : 120, is_parallel : false)
+endforeach
+# the live dashboard in a real browser (helper dash): `epsil dashboard` beside `epsil up --profile
+# net`, headless Chromium loads the page; the drawn charts advance during the run, every sample
+# the page drew is the recording's value of its cycle, the run's recording and plots are linked
+# after it; the screenshot stays in the build dir (dashboard.png). Skips without chromium.
+dashboard_check = executable('dashboard_check', 'dashboard_check.c',
+  include_directories : top_inc,
+  dependencies : [io_dep, cjson_dep])
+test('dashboard-browser', python3,
+  args : [meson.current_source_dir() / 'test_dashboard.py', '--epsil', epsil_exe.full_path(),
+          '--checker', dashboard_check.full_path(), '--domain', '160', '--port', '18160',
+          '--png', meson.current_build_dir() / 'dashboard.png'],
+  depends : [epsil_exe, dashboard_check] + _svc_deps,
+  suite : 'integration', timeout : 90, is_parallel : false)

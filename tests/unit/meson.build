@@ -3,14 +3,38 @@
 lib_tests = ['core_params', 'core_histogram', 'core_rng', 'steering', 'lugre', 'assist', 'tyre', 'vehicle',
   'kingpin', 'track', 'manoeuvre', 'driver', 'rig', 'actuator', 'bench', 'pid', 'fsm',
   'feedforward', 'shaper', 'rack_fusion', 'rig_sim', 'actctl', 'gateway', 'runfile', 'stats',
-  'plot', 'analyze', 'monitor', 'recorder', 'fuzz', 'frf']
+  'plot', 'analyze', 'monitor', 'recorder', 'fields', 'fuzz', 'dds_naming', 'diagnose',
+  'diagnose_thesis', 'diagnose_fit', 'dashboard', 'frf']
 # tests of the epsil tool's internals link the whole tool library
-tool_tests = ['lockstep', 'late_commands', 'shaper_bench', 'diagnose', 'diagnose_actuator', 'diagnose_thesis', 'ident', 'metrics', 'recording', 'netns', 'delayq', 'bare_chain', 'svc_cmd']
-lib_test_deps = tool_step_deps + [analysis_dep, sim_dep, io_dep, edds_dep, control_dep, model_dep, core_dep, idl_dep,
+tool_tests = ['lockstep', 'late_commands', 'shaper_bench', 'diagnose_actuator', 'ident', 'metrics', 'recording', 'up_report']
+# tests of the process supervisor (common/supervise) link it alone
+supervise_tests = ['netns', 'delayq', 'bare_chain', 'svc_cmd', 'faults', 'spawn', 'verdict', 'runlock']
+lib_test_deps = tool_step_deps + [dash_frame_dep, analysis_dep, sim_dep, io_dep, edds_dep, control_dep, model_dep, core_dep, idl_dep,
   sundials_dep, cmocka_dep]
 test_env = ['EPSIL_SOURCE_ROOT=' + meson.project_source_root(), 'CMOCKA_MESSAGE_OUTPUT=STDOUT']
-foreach n : lib_tests + tool_tests
-  t = executable('test_' + n, 'test_' + n + '.c', include_directories : top_inc,
-    dependencies : n in tool_tests ? [tools_dep, cmocka_dep] : lib_test_deps)
+foreach n : lib_tests + tool_tests + supervise_tests
+  deps = lib_test_deps
+  if n in tool_tests
+    deps = [tools_dep, cmocka_dep]
+  elif n in supervise_tests
+    deps = [supervise_dep, cmocka_dep]
+  endif
+  t = executable('test_' + n, 'test_' + n + '.c', include_directories : top_inc, dependencies : deps)
   test(n, t, suite : 'unit', timeout : 300, env : test_env)
 endforeach
+# docs/parameters.md is the output of `epsil params --markdown` and agrees with params.def as text
+test('docs-parameters', find_program('bash'),
+  args : [files('test_docs_parameters.sh'), epsil_exe, meson.project_source_root()],
+  suite : 'unit', timeout : 60)
+# epsil export --mcap read back by the official MCAP reader (@mcap/core under node, installed into
+# the build dir on first use; scripts/deps.sh installs nodejs and npm)
+test_mcap = executable('test_mcap', 'test_mcap.c', include_directories : top_inc,
+  dependencies : [tools_dep, cmocka_dep])
+test('mcap', test_mcap,
+  args : [files('mcap_check.cjs'), meson.project_build_root() / 'node_mcap'],
+  suite : 'unit', timeout : 300, env : test_env)
+# the layout rules on the sources: file and function length, tools/ share, every source named
+# in its meson.build, no existence guards or weak symbols (tests/structure/check_layout.py)
+test('layout', find_program('python3'),
+  args : [meson.project_source_root() / 'tests' / 'structure' / 'check_layout.py', meson.project_source_root()],
+  suite : 'unit', timeout : 60)

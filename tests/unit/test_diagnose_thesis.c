@@ -29,7 +29,7 @@
 
 #include "core/params.h"
 #include "io/runfile.h"
-#include "tools/diagnose.h"
+#include "analysis/diagnose.h"
 #include "sim/lockstep.h"
 
 /* The bench runs the thesis force loop (data/params/force_loop_thesis.ini), the one these
