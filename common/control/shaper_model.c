@@ -2,6 +2,8 @@
  * header for the equations. */
 #include "control/shaper_model.h"
 
+#include "model/eps.h"
+
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -18,8 +20,8 @@ struct epsil_shaper_model {
     epsil_steering_state ms;
     /* inverse model: reference twist, previous reference rack speed, own friction and assist */
     double q, w2r;
-    double z_inv, Ta_inv;
-    double e_q, e_lag; /* exp(-h k1/c1), exp(-h/tau_a) of the real unit */
+    double z_inv, Ta_inv, qc_inv;     /* friction, motor torque, EPS compensator of the real unit */
+    double e_q, e_lag, e_tf; /* exp(-h k1/c1), exp(-h/tau_a), exp(-h/tf) of the real unit */
     int started;
 };
 
@@ -63,6 +65,7 @@ int epsil_shaper_model_new(const epsil_params *p, epsil_shaper_model **ret, epsi
     double c1 = m->real.st.c1_Nms_per_rad, k1 = m->real.st.k1_Nm_per_rad;
     m->e_q = c1 > 0.0 ? exp(-m->h * k1 / c1) : 0.0;
     m->e_lag = exp(-m->h / m->real.as.tau_a_s);
+    m->e_tf = exp(-m->h / m->real.as.tf_s);
     *ret = m;
     return 0;
 }
@@ -89,10 +92,12 @@ static void start(epsil_shaper_model *m, const epsil_shaper_model_input *in)
     m->ms.th1_rad = in->sw_angle_rad;
     m->ms.th2_rad = in->rack_pos_m / m->mod.st.rp_m_per_rad;
     m->ms.w2_rad_per_s = in->rack_vel_mps / m->mod.st.rp_m_per_rad;
+    m->ms.q_rad = epsil_steering_backlash(&m->mod.fx, m->ms.th1_rad - m->ms.th2_rad);
     m->q = in->sw_angle_rad - in->rack_pos_m / rp_r;
     m->w2r = in->rack_vel_mps / rp_r;
     m->z_inv = 0.0;
     m->Ta_inv = 0.0;
+    m->qc_inv = epsil_steering_backlash(&m->real.fx, m->q);
     m->started = 1;
 }
 
@@ -118,7 +123,8 @@ void epsil_shaper_model_step(epsil_shaper_model *m, const epsil_shaper_model_inp
     double h = m->h;
     double F_perp = in->perp_left_N + in->perp_right_N;
     double F_target = in->force_left_N + in->force_right_N;
-    double s_speed = 1.0 / (1.0 + fabs(in->speed_mps) / R->as.v_ref_mps);
+    epsil_eps_ctl ctl;
+    epsil_eps_ctl_init(&ctl, &R->as, R->fx.assist_gain_scale, k1, in->speed_mps);
 
     epsil_steering_input din = {0};
     din.a1_rad_per_s2 = m->a1;
@@ -160,17 +166,19 @@ void epsil_shaper_model_step(epsil_shaper_model *m, const epsil_shaper_model_inp
         /* reference rack motion of the real unit */
         double th2r0 = th1_s - q0, th2r1 = th1_e - q1;
         double w2r_mean = (th2r1 - th2r0) / h;
-        double w2r1 = w1_e - qd1;
-        double a2r = (w2r1 - m->w2r) / h;
+        double w2r0 = m->w2r, w2r1 = w1_e - qd1;
+        double a2r = (w2r1 - w2r0) / h;
         m->w2r = w2r1;
         double x_mean = 0.5 * rp * (th2r0 + th2r1), v_mean = rp * w2r_mean;
 
-        /* the real unit's own friction and assist along the reference */
+        /* the real unit's own friction and EPS (controller and motor) along the reference */
         double F_fric = epsil_lugre_update(&R->fr, &m->z_inv, v_mean, F_perp, h);
-        double qe = epsil_steering_backlash(&R->fx, 0.5 * (q0 + q1));
-        double a_dem = R->fx.assist_gain_scale * epsil_assist_map(&R->as, qe, 0.0) * s_speed;
+        double qe0 = epsil_steering_backlash(&R->fx, q0), qe1 = epsil_steering_backlash(&R->fx, q1);
+        double a_0 = epsil_eps_demand(&ctl, qe0, m->qc_inv, th2r0, w2r0);
+        m->qc_inv = epsil_eps_lag_linear(m->qc_inv, qe0, qe1, h, ctl.tf, m->e_tf);
+        double a_1 = epsil_eps_demand(&ctl, qe1, m->qc_inv, th2r1, w2r1);
         double Ta0 = m->Ta_inv;
-        m->Ta_inv = a_dem + (Ta0 - a_dem) * m->e_lag;
+        m->Ta_inv = epsil_eps_lag_linear(Ta0, a_0, a_1, h, R->as.tau_a_s, m->e_lag);
         double Ta_mean = 0.5 * (Ta0 + m->Ta_inv);
         double Th = epsil_steering_end_stop(rs, x_mean);
         double F_fx = epsil_steering_effects_force(&R->fx, x_mean);

@@ -13,7 +13,8 @@
  * rack must follow th2_ref. Eq. 18 with the real parameters gives the total rack force:
  *     rp F_total = T_tb_mod - c2 w2_ref + Ta_real - Th_real - I2 a2_ref - rp (F_fric_real + F_fx)
  * with F_fric_real the real unit's LuGre friction at the reference speed (its own bristle state),
- * Ta_real the real unit's lagged assist for the reference twist (its own lag state). Each 1 ms
+ * Ta_real the real unit's EPS (model/eps.h: controller and motor lag, its own states) along the
+ * reference twist, pinion angle and speed. Each 1 ms
  * cycle is evaluated over the same fixed sub-steps as the model and averaged (the force is held).
  * The difference F_total - (target_left + target_right) is added half to each side.
  * Pure: no I/O, no globals, no allocation in the step. */

@@ -1,6 +1,8 @@
 /* Bench plant ODE and its fixed-step integrator. See bench.h. */
 #include "model/bench.h"
 
+#include "model/eps.h"
+
 #include <math.h>
 #include <string.h>
 
@@ -129,7 +131,7 @@ void epsil_bench_deriv(const epsil_bench_model *m, double t, const double *y,
     epsil_steering_state st = {
         .th1_rad = th1, .w1_rad_per_s = w1,
         .th2_rad = y[EPSIL_BENCH_TH2], .w2_rad_per_s = y[EPSIL_BENCH_W2],
-        .z_m = y[EPSIL_BENCH_Z], .Ta_Nm = y[EPSIL_BENCH_TA],
+        .z_m = y[EPSIL_BENCH_Z], .Ta_Nm = y[EPSIL_BENCH_TA], .q_rad = y[EPSIL_BENCH_TQ],
     };
     epsil_steering_input sin_ = {
         .th1_rad = th1, .w1_rad_per_s = w1, .a1_rad_per_s2 = a1,
@@ -144,6 +146,7 @@ void epsil_bench_deriv(const epsil_bench_model *m, double t, const double *y,
         dy[EPSIL_BENCH_W2] = ds.w2_rad_per_s;
         dy[EPSIL_BENCH_Z] = ds.z_m;
         dy[EPSIL_BENCH_TA] = ds.Ta_Nm;
+        dy[EPSIL_BENCH_TQ] = ds.q_rad;
     }
     if (out) {
         out->sw_angle_rad = th1;
@@ -236,8 +239,7 @@ typedef struct fmodel {
     int ideal;
     double wn, zeta;
     double rp, k1, c1, c2, inv_I2, bl_w, x_stop, rp_kstop, fx_off, fx_A, fx_P, fx_ph;
-    double gain, Tmax, th_sat, as_n, as_k, Tsat, s_speed;
-    int pow_int, pow_n, pow_half;
+    epsil_eps_ctl ctl;
     double rFc, rdF, rsig0, rsig1, rsig2, romega;
     double kch, cch, klc, clc, inv_mside, smax, slim, kstop, cstop;
     stribeck Er;
@@ -263,19 +265,7 @@ static void fmodel_init(fmodel *F, const epsil_bench_model *m, const epsil_bench
     F->fx_A = e->fx.ripple_amplitude_N;
     F->fx_P = e->fx.ripple_period_m;
     F->fx_ph = e->fx.ripple_phase_rad;
-    F->gain = e->fx.assist_gain_scale;
-    F->Tmax = e->as.Tmax_Nm;
-    F->th_sat = e->as.theta_sat_rad;
-    F->as_n = e->as.n;
-    F->as_k = e->as.k_Nm_per_rad;
-    F->Tsat = e->as.Tmax_Nm - e->as.k_Nm_per_rad * e->as.theta_sat_rad;
-    if (F->Tsat < 0.0)
-        F->Tsat = 0.0;
-    F->s_speed = 1.0 / (1.0 + fabs(in->speed_mps) / e->as.v_ref_mps);
-    double n2 = 2.0 * e->as.n;
-    F->pow_int = n2 == floor(n2) && n2 <= 20.0;
-    F->pow_n = (int)e->as.n;
-    F->pow_half = n2 - 2.0 * F->pow_n > 0.5;
+    epsil_eps_ctl_init(&F->ctl, &e->as, e->fx.assist_gain_scale, e->st.k1_Nm_per_rad, in->speed_mps);
     F->rFc = e->fr.Fc_N;
     F->rdF = e->fr.Fs_N - e->fr.Fc_N;
     F->rsig0 = e->fr.sigma0_N_per_m;
@@ -323,7 +313,7 @@ typedef struct side_pos {
 
 typedef struct bench_pos {      /* position-dependent terms at one instant */
     double r, rd, rdd, th1;     /* robot reference and wheel angle */
-    double x, th_tb, Tk, Th, F_fx, a_dem;
+    double x, th_tb, Tk, Th, F_fx;
     side_pos sd[2];
 } bench_pos;
 
@@ -350,30 +340,6 @@ static inline void eval_pos(const fmodel *F, double t, const double *y, const ep
     if (F->fx_A != 0.0)
         ffx += F->fx_A * sin(2.0 * M_PI * x / F->fx_P + F->fx_ph);
     P->F_fx = ffx;
-    double a_map = 0.0;                                          /* epsil_assist_map */
-    double th = fabs(th_tb);
-    if (th != 0.0) {
-        double rr = th / F->th_sat, mag;
-        if (rr >= 1.0) {
-            mag = F->Tmax;
-        } else {
-            double pw;
-            if (F->pow_int) {
-                pw = 1.0;
-                for (int i = 0; i < F->pow_n; i++)
-                    pw *= rr;
-                if (F->pow_half)
-                    pw *= sqrt(rr);
-            } else {
-                pw = pow(rr, F->as_n);
-            }
-            mag = F->Tsat * pw + F->as_k * th;
-            if (mag > F->Tmax)
-                mag = F->Tmax;
-        }
-        a_map = F->s_speed * sgnd(th_tb) * mag;
-    }
-    P->a_dem = F->gain * a_map;
     for (int i = 0; i < 2; i++) {
         const double *ys = y + EPSIL_BENCH_IDX(i, 0);
         const fside *A = &F->a[i];
@@ -469,7 +435,7 @@ static inline double eval_vel(fmodel *F, const double *y, const bench_pos *P, co
         out->st.a_mps2 = F->rp * a2;
         out->st.F_fric_N = F_fric;
         out->st.Ta_Nm = y[EPSIL_BENCH_TA];
-        out->st.a_demand_Nm = P->a_dem;
+        out->st.a_demand_Nm = epsil_eps_demand(&F->ctl, P->th_tb, y[EPSIL_BENCH_TQ], y[EPSIL_BENCH_TH2], w2);
         out->st.Th_Nm = P->Th;
     }
     return F_perp;
@@ -480,7 +446,7 @@ long epsil_bench_step_fixed(const epsil_bench_model *m, double *y_io, const epsi
 {
     if (nsub < 1)
         nsub = 1;
-    const double h = dt / nsub, inv_h = 1.0 / h;
+    const double h = dt / nsub;
     fmodel F;
     fmodel_init(&F, m, in, h);
     double y[EPSIL_BENCH_NSTATE];
@@ -490,6 +456,7 @@ long epsil_bench_step_fixed(const epsil_bench_model *m, double *y_io, const epsi
     long nf = 0;
     const double tau_a = m->eps.as.tau_a_s;
     const double e_lag = exp(-h / tau_a);
+    const double e_q = exp(-h / F.ctl.tf);
     enum { TH1 = EPSIL_BENCH_TH1, W1 = EPSIL_BENCH_W1, W2 = EPSIL_BENCH_W2 };
     /* velocity entries, each following its position */
     static const int vel[6] = { EPSIL_BENCH_W1, EPSIL_BENCH_W2,
@@ -497,7 +464,7 @@ long epsil_bench_step_fixed(const epsil_bench_model *m, double *y_io, const epsi
                                 EPSIL_BENCH_IDX(1, EPSIL_BENCH_SD), EPSIL_BENCH_IDX(1, EPSIL_BENCH_QD) };
     eval_pos(&F, t0, y, in, &P);
     double F_perp = eval_vel(&F, y, &P, NULL, -1.0, acc, NULL);
-    double a_dem = P.a_dem;
+    double a_dem = epsil_eps_demand(&F.ctl, P.th_tb, y[EPSIL_BENCH_TQ], y[EPSIL_BENCH_TH2], y[W2]);
     nf++;
     for (int k = 0; k < nsub; k++) {
         const double t = t0 + k * h;
@@ -516,10 +483,10 @@ long epsil_bench_step_fixed(const epsil_bench_model *m, double *y_io, const epsi
             if (g >= 1e-9)
                 y[EPSIL_BENCH_Z] = bristle_update(y[EPSIL_BENCH_Z], v, h, F.rsig0 * fabs(v) / g * h);
         }
-        /* assist lag: predicted with the demand frozen, corrected below with the demand
+        /* motor lag: predicted with the demand frozen, corrected below with the demand
          * varying linearly over the sub-step (the assist loop has a high gain: a frozen demand
          * makes the scheme first order) */
-        const double a0 = a_dem, Ta0 = y[EPSIL_BENCH_TA];
+        const double a0 = a_dem, Ta0 = y[EPSIL_BENCH_TA], th_tb0 = P.th_tb;
         y[EPSIL_BENCH_TA] = a0 + (Ta0 - a0) * e_lag;
         for (int i = 0; i < 2; i++) {
             double *ys = y + EPSIL_BENCH_IDX(i, 0);
@@ -542,11 +509,12 @@ long epsil_bench_step_fixed(const epsil_bench_model *m, double *y_io, const epsi
         eval_pos(&F, t + h, y, in, &P);
         eval_vel(&F, y, &P, E_act, E_rack, acc, NULL);
         nf++;
-        a_dem = P.a_dem;
-        {
-            const double sl = (a_dem - a0) * tau_a; /* slope x tau */
-            y[EPSIL_BENCH_TA] = a_dem - sl * inv_h + (Ta0 - a0 + sl * inv_h) * e_lag;
-        }
+        /* EPS controller: compensator filter exact for the twist linear over the sub-step, the
+         * demand at the end with the predicted end speed, the motor lag corrected */
+        y[EPSIL_BENCH_TQ] = epsil_eps_lag_linear(y[EPSIL_BENCH_TQ], th_tb0, P.th_tb, h, F.ctl.tf, e_q);
+        const double a_pos = epsil_eps_demand_pos(&F.ctl, P.th_tb, y[EPSIL_BENCH_TQ], y[EPSIL_BENCH_TH2]);
+        y[EPSIL_BENCH_TA] = epsil_eps_lag_linear(Ta0, a0, epsil_eps_demand_finish(&F.ctl, a_pos, y[W2] + 0.5 * h * acc[1]),
+                                                 h, tau_a, e_lag);
         double vh[6];
         for (int j = 0; j < 6; j++) {
             vh[j] = y[vel[j]];
@@ -558,6 +526,7 @@ long epsil_bench_step_fixed(const epsil_bench_model *m, double *y_io, const epsi
             y[vel[j]] = vh[j] + 0.5 * h * acc[j];
         if (F.ideal)
             y[W1] = in->sw_ref_rate_rad_per_s + in->sw_ref_acc_rad_per_s2 * (t + h - in->t_ref_s);
+        a_dem = epsil_eps_demand_finish(&F.ctl, a_pos, y[W2]);
     }
     memcpy(y_io, y, sizeof y);
     if (out) {

@@ -21,7 +21,7 @@
  *  Rack: F_rack = F_lc,0 + F_lc,1, F_perp = sum |F_lc tan phi(theta)|.
  *
  *  State vector (EPSIL_BENCH_NSTATE doubles): th1 w1 th2 w2 z Ta (the steering state order),
- *  then per side: s s' q q' z_a i.
+ *  then per side: s s' q q' z_a i, then the EPS compensator state (steering q_rad).
  * Pure functions. */
 #ifndef EPSIL_MODEL_BENCH_H
 #define EPSIL_MODEL_BENCH_H
@@ -39,7 +39,8 @@ enum {
 };
 enum { EPSIL_BENCH_S = 0, EPSIL_BENCH_SD, EPSIL_BENCH_Q, EPSIL_BENCH_QD, EPSIL_BENCH_ZA,
        EPSIL_BENCH_I, EPSIL_BENCH_NSIDE };
-#define EPSIL_BENCH_NSTATE (EPSIL_BENCH_SIDE0 + 2 * EPSIL_BENCH_NSIDE)
+#define EPSIL_BENCH_TQ (EPSIL_BENCH_SIDE0 + 2 * EPSIL_BENCH_NSIDE) /* EPS compensator filter */
+#define EPSIL_BENCH_NSTATE (EPSIL_BENCH_TQ + 1)
 #define EPSIL_BENCH_IDX(side, k) (EPSIL_BENCH_SIDE0 + EPSIL_BENCH_NSIDE * (side) + (k))
 
 typedef struct epsil_bench_model {

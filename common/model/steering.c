@@ -1,6 +1,8 @@
-/* 2-DoF steering model in pinion coordinates with LuGre rack friction, EPS assist with lag,
+/* 2-DoF steering model in pinion coordinates with LuGre rack friction, the EPS controller and motor lag,
  * column Coulomb friction, end stops and the [effects] terms. See steering.h. */
 #include "model/steering.h"
+
+#include "model/eps.h"
 
 #include <math.h>
 #include <string.h>
@@ -42,41 +44,11 @@ double epsil_lugre_force(const epsil_friction_rack_params *fr, double z_m, doubl
     return fr->sigma0_N_per_m * z_m + fr->sigma1_Ns_per_m * dz + fr->sigma2_Ns_per_m * v_mps;
 }
 
-/* r^n for r in [0, 1), exact fast paths for integer and half-integer exponents. */
-static double pow_frac(double r, double n)
-{
-    double n2 = 2.0 * n;
-    if (n2 == floor(n2) && n2 <= 20.0) {
-        int ni = (int)n;
-        double p = 1.0;
-        for (int i = 0; i < ni; i++)
-            p *= r;
-        if (n2 - 2.0 * ni > 0.5)
-            p *= sqrt(r);
-        return p;
-    }
-    return pow(r, n);
-}
-
 double epsil_assist_map(const epsil_assist_params *as, double th_tb_rad, double speed_mps)
 {
-    double th = fabs(th_tb_rad);
-    if (th == 0.0)
-        return 0.0;
-    double s = 1.0 / (1.0 + fabs(speed_mps) / as->v_ref_mps);
-    double r = th / as->theta_sat_rad;
-    double mag;
-    if (r >= 1.0) {
-        mag = as->Tmax_Nm; /* Tsat r^n + k th >= Tsat + k theta_sat = Tmax */
-    } else {
-        double Tsat = as->Tmax_Nm - as->k_Nm_per_rad * as->theta_sat_rad;
-        if (Tsat < 0.0)
-            Tsat = 0.0; /* k theta_sat > Tmax: the linear part alone reaches Tmax */
-        mag = Tsat * pow_frac(r, as->n) + as->k_Nm_per_rad * th;
-        if (mag > as->Tmax_Nm)
-            mag = as->Tmax_Nm;
-    }
-    return s * sgn(th_tb_rad) * mag;
+    epsil_eps_ctl c;
+    epsil_eps_ctl_init(&c, as, 1.0, 1.0, speed_mps);
+    return c.s_speed * epsil_eps_map(&c, th_tb_rad);
 }
 
 static inline double backlash(double th_tb, double width)
@@ -158,7 +130,9 @@ void epsil_steering_deriv(const epsil_steering_model *m, epsil_drive_mode mode,
     double F_fric = m->fr.sigma0_N_per_m * s->z_m + m->fr.sigma1_Ns_per_m * dz + m->fr.sigma2_Ns_per_m * v;
     double Th = end_stop(st, x);
     double F_fx = effects_force(&m->fx, x);
-    double a_dem = m->fx.assist_gain_scale * epsil_assist_map(&m->as, th_tb, in->speed_mps);
+    epsil_eps_ctl ctl;
+    epsil_eps_ctl_init(&ctl, &m->as, m->fx.assist_gain_scale, st->k1_Nm_per_rad, in->speed_mps);
+    double a_dem = epsil_eps_demand(&ctl, th_tb, s->q_rad, s->th2_rad, s->w2_rad_per_s);
     double a2 = (T_tb - st->c2_Nms_per_rad * s->w2_rad_per_s + s->Ta_Nm
                  - rp * (in->F_rack_N + F_fric + F_fx) - Th) / st->I2_kgm2;
     double a1, T_sw;
@@ -176,6 +150,7 @@ void epsil_steering_deriv(const epsil_steering_model *m, epsil_drive_mode mode,
         ds->w2_rad_per_s = a2;
         ds->z_m = dz;
         ds->Ta_Nm = (a_dem - s->Ta_Nm) / m->as.tau_a_s;
+        ds->q_rad = epsil_eps_dq(&ctl, th_tb, s->q_rad);
     }
     if (out) {
         out->T_sw_Nm = T_sw;
@@ -192,15 +167,23 @@ void epsil_steering_deriv(const epsil_steering_model *m, epsil_drive_mode mode,
     }
 }
 
+/* Per-step constants of the sub-steps. */
+typedef struct step_k {
+    epsil_eps_ctl ctl;
+    double e_lag, phi_lag; /* exp(-h / tau_a), (1 - e_lag) / (h / tau_a): mean of the lag over h */
+    double e_q;            /* exp(-h / tf) */
+} step_k;
+
 /* One sub-step of length h:
  *  - bristle state: exact exponential update for the frozen speed (unconditionally stable for
  *    any sigma0), its mean rate feeds the sigma1 term;
  *  - mechanics: semi-implicit (symplectic) Euler, the linear viscous terms of each inertia
- *    implicit; explicit elastic/friction forces evaluated with the updated bristle state;
- *  - assist lag: exact exponential for the demand held over the sub-step. */
+ *    implicit; explicit elastic/friction forces evaluated with the updated bristle state; the
+ *    motor torque is its mean over the sub-step for the demand held at its start value;
+ *  - EPS controller: the compensator filter exact for the twist linear over the sub-step, the
+ *    motor lag exact for the demand linear between its start and end values. */
 static void substep(const epsil_steering_model *m, epsil_drive_mode mode, epsil_steering_state *s,
-                    const epsil_steering_input *in, double t0, double h, double e_lag,
-                    double s_speed)
+                    const epsil_steering_input *in, double t0, double h, const step_k *K)
 {
     const epsil_steering_params *st = &m->st;
     const epsil_friction_rack_params *fr = &m->fr;
@@ -223,28 +206,14 @@ static void substep(const epsil_steering_model *m, epsil_drive_mode mode, epsil_
     double Th = end_stop(st, x);
     double F_fx = effects_force(&m->fx, x);
 
-    /* assist demand from the torsion bar angle at the start of the sub-step */
-    double a_dem = 0.0;
-    if (th_tb != 0.0) {
-        double th = fabs(th_tb);
-        double r = th / m->as.theta_sat_rad;
-        double mag;
-        if (r >= 1.0) {
-            mag = m->as.Tmax_Nm;
-        } else {
-            double Tsat = m->as.Tmax_Nm - m->as.k_Nm_per_rad * m->as.theta_sat_rad;
-            if (Tsat < 0.0)
-                Tsat = 0.0;
-            mag = Tsat * pow_frac(r, m->as.n) + m->as.k_Nm_per_rad * th;
-            if (mag > m->as.Tmax_Nm)
-                mag = m->as.Tmax_Nm;
-        }
-        a_dem = m->fx.assist_gain_scale * s_speed * sgn(th_tb) * mag;
-    }
-    double Ta = s->Ta_Nm;
+    /* controller demand at the start of the sub-step, motor torque's mean under it */
+    double a0 = epsil_eps_demand(&K->ctl, th_tb, s->q_rad, s->th2_rad, s->w2_rad_per_s);
+    double Ta0 = s->Ta_Nm;
+    double Ta = a0 + (Ta0 - a0) * K->phi_lag;
 
     double c1 = st->c1_Nms_per_rad;
     double D2 = c1 + st->c2_Nms_per_rad + rp * rp * fr->sigma2_Ns_per_m; /* implicit in w2 */
+    double th1_e;
     if (mode == EPSIL_DRIVE_ANGLE) {
         double w1_end = in->w1_rad_per_s + in->a1_rad_per_s2 * (t0 + h);
         double f2 = Tk + c1 * w1_end + Ta - rp * (in->F_rack_N + F_fric_el + F_fx) - Th;
@@ -253,6 +222,7 @@ static void substep(const epsil_steering_model *m, epsil_drive_mode mode, epsil_
         double t1 = t0 + h;
         s->th1_rad = in->th1_rad + in->w1_rad_per_s * t1 + 0.5 * in->a1_rad_per_s2 * t1 * t1;
         s->w1_rad_per_s = w1_end;
+        th1_e = s->th1_rad;
     } else {
         /* both inertias' viscous terms implicit (2x2 linear solve), c1 couples them */
         double Tf1 = m->fc.Tc_Nm * tanh(w1 / m->fc.w_smooth_rad_per_s);
@@ -270,8 +240,12 @@ static void substep(const epsil_steering_model *m, epsil_drive_mode mode, epsil_
         s->w2_rad_per_s = w2n;
         s->th1_rad += h * w1n;
         s->th2_rad += h * w2n;
+        th1_e = s->th1_rad;
     }
-    s->Ta_Nm = a_dem + (Ta - a_dem) * e_lag;
+    double th_tb1 = backlash(th1_e - s->th2_rad, m->fx.backlash_width_rad);
+    s->q_rad = epsil_eps_lag_linear(s->q_rad, th_tb, th_tb1, h, K->ctl.tf, K->e_q);
+    double a1 = epsil_eps_demand(&K->ctl, th_tb1, s->q_rad, s->th2_rad, s->w2_rad_per_s);
+    s->Ta_Nm = epsil_eps_lag_linear(Ta0, a0, a1, h, m->as.tau_a_s, K->e_lag);
 }
 
 void epsil_steering_step(const epsil_steering_model *m, epsil_drive_mode mode,
@@ -281,10 +255,14 @@ void epsil_steering_step(const epsil_steering_model *m, epsil_drive_mode mode,
     if (nsub < 1)
         nsub = 1;
     double h = dt / nsub;
-    double e_lag = exp(-h / m->as.tau_a_s);
-    double s_speed = 1.0 / (1.0 + fabs(in->speed_mps) / m->as.v_ref_mps);
+    step_k K;
+    epsil_eps_ctl_init(&K.ctl, &m->as, m->fx.assist_gain_scale, m->st.k1_Nm_per_rad, in->speed_mps);
+    double x = h / m->as.tau_a_s;
+    K.e_lag = exp(-x);
+    K.phi_lag = x > 1e-8 ? (1.0 - K.e_lag) / x : 1.0 - 0.5 * x;
+    K.e_q = exp(-h / m->as.tf_s);
     for (int i = 0; i < nsub; i++)
-        substep(m, mode, s, in, i * h, h, e_lag, s_speed);
+        substep(m, mode, s, in, i * h, h, &K);
     if (out) {
         epsil_steering_input end = *in;
         if (mode == EPSIL_DRIVE_ANGLE) {

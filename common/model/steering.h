@@ -3,7 +3,9 @@
  *   I2 th2'' = k1 th_tb + c1 (th1' - th2') - c2 th2' + Ta - rp (F_rack + F_fric + F_fx) - Th
  * th_tb = th1 - th2 (with the backlash dead zone of [effects] when set), x = rp th2.
  * F_fric: LuGre (eqs 5-7) on v = x' with Fc' = Fc + omega F_perp, Fs' = Fs + omega F_perp.
- * Ta: first-order lag (tau_a) of the assist demand a (eq. 10, EPS form) times assist_gain_scale.
+ * Ta: the EPS motor torque, first-order lag (tau_a) of the controller's demand a (model/eps.h:
+ *     boost curve eq. 10 of the phase-lead compensated twist, active damping and return) times
+ *     assist_gain_scale; q: the compensator's filter state.
  * F_fx: position ripple + direction asymmetry of [effects] (zero by default).
  * Pure functions: no I/O, no globals. */
 #ifndef EPSIL_MODEL_STEERING_H
@@ -29,10 +31,11 @@ typedef struct epsil_steering_state {
     double th1_rad, w1_rad_per_s;
     double th2_rad, w2_rad_per_s;
     double z_m;     /* LuGre bristle deflection */
-    double Ta_Nm;   /* lagged assist torque */
+    double Ta_Nm;   /* lagged assist (motor) torque */
+    double q_rad;   /* EPS controller: low-passed twist of the torque-derivative compensation */
 } epsil_steering_state;
 
-#define EPSIL_STEERING_NSTATE 6 /* order of the fields above, for ODE solvers */
+#define EPSIL_STEERING_NSTATE 7 /* order of the fields above, for ODE solvers */
 
 typedef struct epsil_steering_input {
     double T_sw_Nm;            /* torque-driven */
@@ -51,7 +54,7 @@ typedef struct epsil_steering_output {
     double x_m, v_mps, a_mps2;
     double F_fric_N;     /* rack friction force (resists motion) */
     double Ta_Nm;
-    double a_demand_Nm;  /* assist map output before the lag */
+    double a_demand_Nm;  /* EPS controller demand before the motor lag */
     double Th_Nm;        /* end stop torque at the pinion */
     double Tf1_Nm;       /* column friction */
 } epsil_steering_output;
@@ -64,7 +67,8 @@ double epsil_lugre_g(const epsil_friction_rack_params *fr, double v_mps, double 
 /* LuGre: dz/dt and force for bristle state z at speed v (eqs 5, 7). */
 double epsil_lugre_dz(const epsil_friction_rack_params *fr, double z_m, double v_mps, double F_perp_N);
 double epsil_lugre_force(const epsil_friction_rack_params *fr, double z_m, double v_mps, double F_perp_N);
-/* Assist demand a(th_tb, v) of eq. 10 (EPS form), odd in th_tb, before lag and gain scale. */
+/* Boost curve s(v) a(th) of eq. 10 (EPS form), odd in th: the static part of the EPS controller
+ * (model/eps.h) without compensation, damping, return, gain scale and lag. */
 double epsil_assist_map(const epsil_assist_params *as, double th_tb_rad, double speed_mps);
 
 /* Time derivative of the state (for CVODE and other solvers). `out` may be NULL. In angle mode

@@ -285,13 +285,14 @@ static void closed_loop_fast(void **state)
 }
 
 /* Low speed, large steering angle: the Monza chicane regime (9 m/s, 120 deg of wheel at up to
- * 6.6 rad/s, ~1000 N per tie rod from the aligning stiffness), where the assist speed factor
- * s(v) is high and the torsion bar works towards theta_sat: the EPS boost B = s(v) a'(th_tb) / k1
- * reaches ~3-4 (th_tb ~0.1 rad). Without friction the rack's assist loop,
- * I2 th2'' + c2 th2' + k1 (1 + B / (1 + tau_a s)) th2 = 0, is stable only for
- * B < (I2 + c2 tau_a)(c2 + k1 tau_a) / (tau_a I2 k1) - 1 (Routh-Hurwitz): ~3 with the ~1 ms lag
- * of a real EPS (the rack friction adds the rest), ~1.4 with 5 ms. So the default bench tracks,
- * and the same bench with a 5 ms assist lag rings (the chicane instability of that default). */
+ * 6.6 rad/s, ~1000 N per tie rod from the aligning stiffness), where the boost speed factor s(v)
+ * is high: the EPS boost B = s(v) a'(th_tb) / k1 is ~7 on centre and more towards theta_sat.
+ * A static boost curve behind the motor lag alone is stable only for
+ * B < (I2 + c tau_a)(c + k1 tau_a) / (tau_a I2 k1) - 1 (Routh-Hurwitz of
+ * I2 th2'' + c th2' + k1 (1 + B / (1 + tau_a s)) th2 = 0): ~1 with the defaults' I2 and c2
+ * (plus the rack's viscous friction). So the default EPS, with its torque-derivative
+ * compensation and active damping (test_eps: stable at any boost the map gives), tracks, and the
+ * same bench with both switched off rings (the instability a bare assist map has). */
 static const profile chicane = {
     .sw_amp_rad = 120 * DEG, .sw_freq_hz = 0.5, .F_amp_N = 200.0, .F_freq_hz = 0.5,
     .k_spring_N_per_m = 6e4, .duration_s = 8.0, .settle_s = 2.0, .speed_mps = 9.0,
@@ -306,10 +307,11 @@ static void closed_loop_low_speed_chicane(void **state)
     loop_stats st;
     run_profile(&p, &chicane, &st);
     report_and_check("chicane 9 m/s", &p, &st);
-    p.assist.tau_a_s = 0.005;
+    p.assist.td_s = 0.0;
+    p.assist.damping_Nms_per_rad = 0.0;
     run_profile(&p, &chicane, &st);
-    print_message("chicane 9 m/s, 5 ms assist lag: sigma %.2f %% / %.2f %%\n", 100 * st.sigma[0],
-                  100 * st.sigma[1]);
+    print_message("chicane 9 m/s, no torque-derivative compensation nor active damping: sigma "
+                  "%.2f %% / %.2f %%\n", 100 * st.sigma[0], 100 * st.sigma[1]);
     assert_true(st.sigma[0] > 0.02 && st.sigma[1] > 0.02);
 }
 

@@ -44,7 +44,8 @@ static const char *write_file(const char *name, const char *text)
 /* a complete [assist] section as text, so tests can change one line */
 static const char *assist_ok =
     "[assist]\nTmax_Nm = 50\ntheta_sat_rad = 0.06\nn = 2\nk_Nm_per_rad = 10\n"
-    "v_ref_mps = 20\ntau_a_s = 0.03\n";
+    "v_ref_mps = 20\ntau_a_s = 0.03\ntd_s = 0.003\ntf_s = 0.0005\ndamping_Nms_per_rad = 0.5\n"
+    "return_Nm_per_rad = 1\nreturn_speed_mps = 4\nreturn_fade_Nm = 1\n";
 
 static void defaults_in_range(void **state)
 {
@@ -101,9 +102,9 @@ static void bad_inputs(void **state)
 {
     (void)state;
     char buf[1024];
-    /* unknown key on line 8 */
+    /* unknown key on line 14 */
     snprintf(buf, sizeof buf, "%sTmax_N = 3\n", assist_ok);
-    expect_error(buf, -ENOENT, ":8:", "Tmax_N");
+    expect_error(buf, -ENOENT, ":14:", "Tmax_N");
     /* unknown section */
     expect_error("[assists]\nTmax_Nm = 1\n", -ENOENT, ":1:", "assists");
     /* out of range (n below 1) on line 4 */
@@ -120,7 +121,7 @@ static void bad_inputs(void **state)
     expect_error("[assist]\nthis is not ini\n", -EINVAL, ":2:", "syntax");
     /* duplicate key */
     snprintf(buf, sizeof buf, "%sn = 3\n", assist_ok);
-    expect_error(buf, -EINVAL, ":8:", "twice");
+    expect_error(buf, -EINVAL, ":14:", "twice");
     /* missing file */
     epsil_params p;
     epsil_params_defaults(&p);

@@ -105,7 +105,9 @@ static void test_steady_state_in_model(void **state)
             in.F_perp_N = Fp;
             epsil_steering_output out;
             double t = 0;
-            for (int n = 0; n < 1500; n++) {
+            /* 12 bristle relaxation times g / (sigma0 |v|) (and at least 1.5 s for the rack) */
+            const int N = (int)fmax(1500.0, 12e3 * g_ref(&m.fr, v, Fp) / (m.fr.sigma0_N_per_m * fabs(v)));
+            for (int n = 0; n < N; n++) {
                 in.th1_rad = in.w1_rad_per_s * t;
                 epsil_steering_step(&m, EPSIL_DRIVE_ANGLE, &s, &in, 1e-3, 10, &out);
                 t += 1e-3;

@@ -24,14 +24,12 @@ typedef struct loop_result {
     double rms_err_Nm, peak_Nm, model_rms_err_Nm, x_rms_err_m, x_peak_m;
 } loop_result;
 
-/* The default set has too little rack damping for its assist slope and lag: driven by a noisy
- * angle the model develops a self-excited ~40 Hz judder at low rack speed (a smooth drive can
- * stay on the unstable branch). The closed-loop comparisons need a unit that is stable, as a
- * real one is: c2 = 0.3 N m s/rad. */
+/* The project defaults: the EPS controller's phase lead and active damping keep the unit stable
+ * at its boost (test_eps); an earlier default needed c2 = 0.3 N m s/rad here to stop a
+ * self-excited ~40 Hz judder when driven by the noisy angle. */
 static void stable_defaults(epsil_params *p)
 {
     epsil_params_defaults(p);
-    p->steering.c2_Nms_per_rad = 0.3;
 }
 
 static double quantize(double v, double q) { return q > 0 ? q * round(v / q) : v; }
@@ -105,6 +103,35 @@ static void run_loop(const epsil_params *p, const epsil_steering_model *mod, wea
     epsil_shaper_free(sh);
 }
 
+/* RMS error of the shaper's angle observer's acceleration on the weave as the bench measures it
+ * (0.015 deg encoder), after the start transient: the direct model's I1 a1 term carries I1 times
+ * this, whatever the unit's torque. */
+static double observer_acc_rms(const epsil_params *p, weave wv, double T_s)
+{
+    epsil_shaper_model *sm;
+    epsil_error err = {0};
+    assert_int_equal(epsil_shaper_model_new(p, &sm, &err), 0);
+    double dt = p->sim.dt_s, w = 2 * M_PI * wv.f_hz, q = p->sensors.sw_angle_res_rad;
+    int N = (int)lround(T_s / dt), cnt = 0;
+    double se = 0;
+    for (int k = 0; k < N; k++) {
+        double t = k * dt;
+        double ramp = t < 1.0 ? t : 1.0, dramp = t < 1.0 ? 1.0 : 0.0;
+        double s = sin(w * t), c = cos(w * t);
+        double a1 = wv.amp_rad * (-ramp * w * w * s + 2 * dramp * w * c);
+        epsil_shaper_model_input in = {0};
+        in.sw_angle_rad = quantize(wv.amp_rad * ramp * s, q);
+        epsil_shaper_model_output o;
+        epsil_shaper_model_step(sm, &in, &o);
+        if (t >= 2.0) {
+            se += (o.a1_rad_per_s2 - a1) * (o.a1_rad_per_s2 - a1);
+            cnt++;
+        }
+    }
+    epsil_shaper_model_free(sm);
+    return sqrt(se / cnt);
+}
+
 static void modified_by_hand(const epsil_params *p, epsil_steering_model *mod, double k1_factor)
 {
     epsil_steering_model_from_params(mod, p);
@@ -134,11 +161,16 @@ static void test_shaper_closed_loop(void **state)
                       100 * on.rms_err_Nm / on.peak_Nm, off.rms_err_Nm,
                       100 * off.rms_err_Nm / off.peak_Nm, on.model_rms_err_Nm, on.x_rms_err_m,
                       off.x_rms_err_m, on.x_peak_m);
-        assert_true(on.peak_Nm > 1.0);
+        assert_true(on.peak_Nm > 0.5);
         assert_true(on.rms_err_Nm < 0.02 * on.peak_Nm);
         assert_true(off.rms_err_Nm > 0.02 * off.peak_Nm); /* the issue: off, it does not match within 2 % */
-        /* the direct model's own torque output predicts the modified unit */
-        assert_true(on.model_rms_err_Nm < 0.03 * on.peak_Nm);
+        /* the direct model's own torque output predicts the modified unit, up to its I1 a1 term:
+         * the direct model's acceleration comes from the angle observer (quantisation noise, lag
+         * at 1 Hz), an error of I1 times the observer's that does not shrink with the unit's
+         * torque (the EPS's boost of ~6 made that 3-4x smaller than an earlier default's) */
+        const double floor = p.steering.I1_kgm2 * observer_acc_rms(&p, cases[i], T);
+        print_message("  observer floor I1 x rms(a1 error) = %.4f Nm\n", floor);
+        assert_true(on.model_rms_err_Nm < 0.03 * on.peak_Nm + 1.2 * floor);
     }
 }
 

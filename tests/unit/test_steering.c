@@ -273,7 +273,9 @@ static void test_angle_torque_consistency(void **state)
     double f2, fpk;
     double f1 = run_consistency(1e-4, 1, &f2, &fpk);
     print_message("angle->torque (0.1 ms x 1): max th1 err %.3g rad, th2 err %.3g rad\n", f1, f2);
-    assert_true(tpk > 1.0);
+    /* a non-trivial driver torque: the rack load rp (Kv x + Fc) ~ 3 N m shared with the EPS's boost
+     * s(v) k / k1 ~ 6.6 at 15 m/s leaves ~0.4 N m to the torsion bar, plus the column friction */
+    assert_true(tpk > 0.5);
     assert_true(e1 < 0.03 * A && e2 < 0.03 * A);
     assert_true(f1 < 0.01 * A && f2 < 0.01 * A);
 }
