@@ -58,6 +58,12 @@ int epsil_manoeuvre_init(epsil_manoeuvre *m, const char *name, const epsil_manoe
         m->speed_mps = (is_w60 ? 60 : 120) * KMH;
         m->f0_hz = m->f1_hz = 0.2;
         m->amp_rad = 0.15 * G0 / epsil_manoeuvre_ay_per_sw(veh, m->speed_mps);
+        if (veh->params) {
+            int rc = epsil_manoeuvre_weave_amplitude(veh->params, m->speed_mps, m->f0_hz, 0.15 * G0,
+                                                     m->amp_rad, &m->amp_rad, err);
+            if (rc < 0)
+                return rc;
+        }
         m->t_active_s = 4 / m->f0_hz;
         m->duration_s = m->t_start_s + m->t_active_s + 1.0;
     } else if (is_step) {

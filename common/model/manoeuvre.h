@@ -4,11 +4,16 @@
  *   ramp_steer  100 km/h; 1 s straight, then the wheel turns at exactly 5 deg/s for 20 s
  *               (to 100 deg, into the limit), then holds 1 s. Duration 22 s.
  *   weave60     0.2 Hz sine at 60 km/h, 1 s straight, 4 periods, 1 s straight (22 s).
- *   weave120    same at 120 km/h. Amplitude: peak lateral acceleration 0.15 g (thesis: < 0.15 g)
- *               by the linear steady-state gain of the vehicle,
+ *   weave120    same at 120 km/h. Amplitude: peak lateral acceleration 0.15 g (thesis 3.4: "the
+ *               amplitude changes to maintain the same peak of lateral acceleration"). With
+ *               the parameters (epsil_manoeuvre_vehicle.params) it is found on the closed chain
+ *               (manoeuvre_cal.c): the nominal steering unit angle-driven by the weave and
+ *               loaded by the vehicle's tie-rod forces, the vehicle steered by the unit's rack,
+ *               so the torsion bar's twist and the vehicle's dynamic gain at 0.2 Hz count;
+ *               the amplitude is scaled until the mean half-cycle |ay| peak is 0.15 g. Without
+ *               them: the rigid linear steady-state gain,
  *               A_sw = 0.15 g / (rw_per_sw u^2 / (L + K u^2)),
  *               rw_per_sw = road-wheel per steering-wheel radian = rp / steering_arm.
- *               (At 0.2 Hz the dynamic gain is within a few % of the steady one.)
  *   step        80 km/h; 1 s straight, then 30 deg in 0.15 s (raised-cosine rise, finite
  *               acceleration), held 5 s (6.15 s).
  *   sine_sweep  80 km/h; 1 s straight, linear chirp 0.2 -> 3 Hz over 25 s (40 whole periods,
@@ -21,6 +26,7 @@
 #define EPSIL_MODEL_MANOEUVRE_H
 
 #include "core/error.h"
+#include "core/params.h"
 
 typedef enum epsil_manoeuvre_kind {
     EPSIL_MAN_RAMP_STEER, EPSIL_MAN_WEAVE, EPSIL_MAN_STEP, EPSIL_MAN_SINE_SWEEP, EPSIL_MAN_LAP
@@ -31,6 +37,8 @@ typedef struct epsil_manoeuvre_vehicle {
     double L_m;              /* wheelbase */
     double K_rad_per_mps2;   /* understeer gradient */
     double rw_per_sw;        /* road-wheel / steering-wheel angle */
+    const epsil_params *params; /* NULL: rigid steady-state amplitudes; else the weaves'
+                                 * amplitudes from the closed chain (steering unit + vehicle) */
 } epsil_manoeuvre_vehicle;
 
 typedef struct epsil_manoeuvre {
@@ -54,6 +62,22 @@ typedef struct epsil_manoeuvre_out {
  * only the TRACK text is stored (the gateway resolves it). veh may be NULL for lap. */
 int epsil_manoeuvre_init(epsil_manoeuvre *m, const char *name, const epsil_manoeuvre_vehicle *veh,
                          double duration_s, epsil_error *err);
+
+/* Closed-chain weave (manoeuvre_cal.c): the nominal steering unit of p angle-driven by
+ * A sin(2 pi f t) from rest at speed u, loaded by the vehicle's tie-rod forces (kingpin geometry
+ * and the steered wheels' inertia), the vehicle steered by its rack, for `periods` periods at
+ * 1 kHz ([sim] friction_substeps sub-steps). peaks: the |ay| maximum of each half period
+ * (npeaks = 2 periods at most; may be NULL). Returns the mean of the half-cycle peaks after the
+ * first (the first if there is only one), or a negative errno (vehicle set-up failed). */
+int epsil_manoeuvre_weave_chain(const epsil_params *p, double u_mps, double f_hz, double A_rad,
+                                double periods, double *peaks, int *npeaks, double *mean_peak,
+                                epsil_error *err);
+
+/* Amplitude giving the mean half-cycle peak ay_target on the closed chain (secant iteration from
+ * A0, to 0.1 %). 0 or negative errno. */
+int epsil_manoeuvre_weave_amplitude(const epsil_params *p, double u_mps, double f_hz,
+                                    double ay_target_mps2, double A0_rad, double *A_rad,
+                                    epsil_error *err);
 
 /* Linear steady-state ay per steering-wheel radian at speed u. */
 double epsil_manoeuvre_ay_per_sw(const epsil_manoeuvre_vehicle *veh, double u_mps);

@@ -6,7 +6,9 @@
  * to t_{k+1} with x[k] held, and the manoeuvre (at t_{k+1}) or the path-following driver (from
  * the state at t_{k+1}) gives DriverCommand[k+1]. The speed of a step is the one commanded for
  * it. seq / t_source_ns are copied from the RackState (DriverCommand: seq + 1).
- * TieRodTarget: forces from model/kingpin.h (positive resists +x), sw_angle_rad echoes the
+ * TieRodTarget: forces from model/kingpin.h (positive resists +x) plus the steered wheels'
+ * inertia J delta'' / steering_arm per side ([steering] wheel_inertia_kgm2, delta'' from the
+ * last DriverCommand's acceleration), sw_angle_rad echoes the
  * RackState's measured wheel angle, lat_acc_mps2 and vehicle_speed_mps are the vehicle's.
  * VehicleState: slip angles are the relaxed ISO slips, mean per axle (left turn: negative).
  * Manoeuvre time = steps done x [sim] dt_s (first_command is t = 0); a lap starts on the centre
@@ -39,6 +41,7 @@ struct epsil_gateway {
     double dt, duration_s, rw_per_sw;
     uint64_t nsteps;
     double speed_cmd, rack_hold;
+    double sw_acc_cmd; /* the last DriverCommand's steering-wheel acceleration */
 };
 
 void epsil_gateway_free(epsil_gateway *g)
@@ -126,6 +129,7 @@ static void next_command(epsil_gateway *g, double dt, epsil_DriverCommand *drv)
         drv->vehicle_speed_mps = o.speed_mps;
     }
     g->speed_cmd = drv->vehicle_speed_mps;
+    g->sw_acc_cmd = drv->sw_acc_rad_per_s2;
 }
 
 int epsil_gateway_new(const epsil_params *p, const char *manoeuvre, double duration_s,
@@ -143,7 +147,7 @@ int epsil_gateway_new(const epsil_params *p, const char *manoeuvre, double durat
     g->rw_per_sw = p->steering.rp_m_per_rad / p->vehicle.steering_arm_m;
     epsil_vehicle_linear lin;
     epsil_vehicle_linear_get(g->veh, &lin);
-    const epsil_manoeuvre_vehicle mv = { lin.L_m, lin.K_rad_per_mps2, g->rw_per_sw };
+    const epsil_manoeuvre_vehicle mv = { lin.L_m, lin.K_rad_per_mps2, g->rw_per_sw, p };
     rc = epsil_manoeuvre_init(&g->man, manoeuvre, &mv, duration_s, err);
     if (rc < 0)
         goto fail;
@@ -209,12 +213,19 @@ int epsil_gateway_step(epsil_gateway *g, const epsil_RackState *rack, epsil_TieR
     const epsil_kingpin_wheel wr = { f.Fy_N[EPSIL_WHEEL_FR], f.Mz_Nm[EPSIL_WHEEL_FR], f.Fz_N[EPSIL_WHEEL_FR] };
     epsil_kingpin_out ko;
     epsil_kingpin_forces(&g->kg, f.delta_rad, x, &wl, &wr, &ko);
+    /* the steered wheels' inertia about their axes (the bench has no wheels): J delta'' / arm
+     * per tie rod, delta'' = rw_per_sw times the commanded steering-wheel acceleration (the
+     * rack follows the wheel through the boosted torsion bar; the measured rack acceleration
+     * would close an acceleration loop through the force control that one late cycle
+     * destabilises) */
+    const double F_inertia = g->p.steering.wheel_inertia_kgm2 * g->rw_per_sw * g->sw_acc_cmd /
+                             g->p.vehicle.steering_arm_m;
 
     memset(target, 0, sizeof *target);
     target->seq = rack->seq;
     target->t_source_ns = rack->t_source_ns;
-    target->force_left_N = ko.tierod_axial_N[0];
-    target->force_right_N = ko.tierod_axial_N[1];
+    target->force_left_N = ko.tierod_axial_N[0] + F_inertia;
+    target->force_right_N = ko.tierod_axial_N[1] + F_inertia;
     target->perp_left_N = ko.tierod_perp_N[0];
     target->perp_right_N = ko.tierod_perp_N[1];
     target->vehicle_speed_mps = u;

@@ -1,9 +1,12 @@
-/* Manoeuvres: ramp steer at exactly 5 deg/s and 100 km/h; weaves at 0.2 Hz (zero crossings
- * 2.5 s apart) at 60 / 120 km/h with the amplitude of 0.15 g by the linear steady-state gain
- * u^2 / (L + K u^2) (checked here, and in closed loop with the vehicle model: the peak lateral
- * acceleration is about 0.15 g); step to 30 deg in 0.15 s at 80 km/h; sweep 0.2 -> 3 Hz at
- * 80 km/h; rates and accelerations are the derivatives of the angles; unknown names list the
- * valid ones. */
+/* Manoeuvres, against their specification (thesis 3.4) measured where it matters:
+ *  - on the whole bench (lockstep chain, common/sim/lockstep.h): weave60 and weave120 peak at
+ *    0.15 g +-3 % in every half cycle, by the vehicle's own lateral acceleration; the ramp turns
+ *    the bench's steering wheel at 5 deg/s at 100 km/h;
+ *  - the rigid fallback amplitude (no parameters) steers the vehicle model, held at it, to
+ *    0.15 g in steady state; the closed-chain amplitude is larger (the torsion bar twists);
+ *  - the profiles' shapes: zero crossings (0.2 Hz weaves, 0.2 -> 3 Hz sweep), step rise,
+ *    rates and accelerations the finite differences of the angles; unknown names list the
+ *    valid ones. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -16,6 +19,7 @@
 
 #include "model/manoeuvre.h"
 #include "model/vehicle_model.h"
+#include "sim/lockstep.h"
 
 #define assert_double_equal(a, b, tol)                                                           \
     do {                                                                                         \
@@ -26,33 +30,7 @@
     } while (0)
 
 #define DEG (M_PI / 180)
-static const epsil_manoeuvre_vehicle V = { 2.6, 9e-4, 0.008 / 0.13 };
-
-static void ramp(void **state)
-{
-    (void)state;
-    epsil_manoeuvre m;
-    epsil_error err = { 0 };
-    assert_int_equal(epsil_manoeuvre_init(&m, "ramp_steer", &V, 0, &err), 0);
-    assert_double_equal(m.duration_s, 22, 1e-12);
-    epsil_manoeuvre_out o;
-    epsil_manoeuvre_eval(&m, 0.5, &o);
-    assert_double_equal(o.sw_angle_rad, 0, 0);
-    assert_double_equal(o.speed_mps, 100 / 3.6, 1e-12);
-    for (double t = 1.0; t <= 21.0; t += 0.37) {
-        epsil_manoeuvre_eval(&m, t, &o);
-        assert_double_equal(o.sw_angle_rad, 5 * DEG * (t - 1.0), 1e-12);
-        if (t > 1.0 && t < 21.0)
-            assert_double_equal(o.sw_rate_rad_per_s, 5 * DEG, 1e-15);
-    }
-    epsil_manoeuvre_eval(&m, 21.5, &o);
-    assert_double_equal(o.sw_angle_rad, 100 * DEG, 1e-12);
-    assert_double_equal(o.sw_rate_rad_per_s, 0, 0);
-    /* a longer run keeps ramping */
-    assert_int_equal(epsil_manoeuvre_init(&m, "ramp_steer", &V, 41, &err), 0);
-    epsil_manoeuvre_eval(&m, 31, &o);
-    assert_double_equal(o.sw_angle_rad, 150 * DEG, 1e-12);
-}
+static const epsil_manoeuvre_vehicle V = { 2.6, 9e-4, 0.008 / 0.13, NULL };
 
 static void check_derivatives(const epsil_manoeuvre *m, double t0, double t1)
 {
@@ -69,6 +47,55 @@ static void check_derivatives(const epsil_manoeuvre *m, double t0, double t1)
     }
 }
 
+/* the ramp's profile, then on the bench: the steering robot turns the wheel at 5 deg/s (linear
+ * fit of the recorded angle over the ramp) at 100 km/h */
+static void ramp(void **state)
+{
+    (void)state;
+    epsil_manoeuvre m;
+    epsil_error err = { 0 };
+    assert_int_equal(epsil_manoeuvre_init(&m, "ramp_steer", &V, 0, &err), 0);
+    assert_double_equal(m.duration_s, 22, 1e-12);
+    epsil_manoeuvre_out o;
+    epsil_manoeuvre_eval(&m, 0.5, &o);
+    assert_double_equal(o.sw_angle_rad, 0, 0);
+    epsil_manoeuvre_eval(&m, 21.5, &o);
+    assert_double_equal(o.sw_angle_rad, 100 * DEG, 1e-12);
+    assert_double_equal(o.sw_rate_rad_per_s, 0, 0);
+    check_derivatives(&m, 1.01, 20.99);
+    /* a longer run keeps ramping */
+    assert_int_equal(epsil_manoeuvre_init(&m, "ramp_steer", &V, 41, &err), 0);
+    epsil_manoeuvre_eval(&m, 31, &o);
+    assert_double_equal(o.sw_angle_rad, 150 * DEG, 1e-12);
+
+    epsil_params p;
+    epsil_params_defaults(&p);
+    epsil_run_table *t = epsil_run_table_new();
+    epsil_lockstep_result res;
+    assert_int_equal(epsil_lockstep_run(&p, "ramp_steer", 0.0, t, &res, NULL, NULL, &err), 0);
+    const double *ts = epsil_run_table_column(t, "t_s"), *sw = epsil_run_table_column(t, "sw_angle_rad");
+    const double *u = epsil_run_table_column(t, "vehicle_speed_mps");
+    assert_non_null(ts);
+    assert_non_null(sw);
+    assert_non_null(u);
+    double st = 0, ss = 0, stt = 0, sts = 0;
+    int n = 0;
+    for (size_t i = 0; i < t->nrows; i++) {
+        if (ts[i] < 2.0 || ts[i] > 20.0)
+            continue;
+        st += ts[i];
+        ss += sw[i];
+        stt += ts[i] * ts[i];
+        sts += ts[i] * sw[i];
+        n++;
+        assert_double_equal(u[i], 100 / 3.6, 1e-9);
+    }
+    const double rate = (n * sts - st * ss) / (n * stt - st * st);
+    print_message("ramp_steer on the bench: %.4f deg/s at %.1f km/h\n", rate / DEG, u[0] * 3.6);
+    assert_double_equal(rate, 5 * DEG, 0.01 * 5 * DEG);
+    epsil_run_table_free(t);
+}
+
 static void weaves(void **state)
 {
     (void)state;
@@ -79,9 +106,6 @@ static void weaves(void **state)
         epsil_error err = { 0 };
         assert_int_equal(epsil_manoeuvre_init(&m, names[k], &V, 0, &err), 0);
         const double u = kmh[k] / 3.6;
-        /* 0.15 g at the linear steady-state gain */
-        const double gain = V.rw_per_sw * u * u / (V.L_m + V.K_rad_per_mps2 * u * u);
-        assert_double_equal(m.amp_rad * gain, 0.15 * 9.80665, 1e-9);
         /* zero crossings every 2.5 s (0.2 Hz) */
         double last = -1, prev_sw = 0;
         int crossings = 0;
@@ -103,8 +127,10 @@ static void weaves(void **state)
     }
 }
 
-/* the vehicle driven by weave120 with ideal steering: peak ay about 0.15 g */
-static void weave_peak_lat_acc(void **state)
+/* The rigid amplitude (no parameters), held as a constant steering angle through the rigid
+ * ratio, brings the vehicle model to 0.15 g in steady state; the closed-chain amplitude (with
+ * the parameters) is larger, by the torsion bar's twist. */
+static void rigid_amplitude_steady_state(void **state)
 {
     (void)state;
     epsil_params p;
@@ -114,23 +140,56 @@ static void weave_peak_lat_acc(void **state)
     assert_int_equal(epsil_vehicle_new(&p.vehicle, &v, &err), 0);
     epsil_vehicle_linear lin;
     epsil_vehicle_linear_get(v, &lin);
-    const epsil_manoeuvre_vehicle mv = { lin.L_m, lin.K_rad_per_mps2, p.steering.rp_m_per_rad / p.vehicle.steering_arm_m };
+    const double rw = p.steering.rp_m_per_rad / p.vehicle.steering_arm_m;
+    const epsil_manoeuvre_vehicle rigid = { lin.L_m, lin.K_rad_per_mps2, rw, NULL };
+    const epsil_manoeuvre_vehicle chain = { lin.L_m, lin.K_rad_per_mps2, rw, &p };
     const char *names[] = { "weave60", "weave120" };
     for (int k = 0; k < 2; k++) {
-        epsil_manoeuvre m;
-        assert_int_equal(epsil_manoeuvre_init(&m, names[k], &mv, 0, &err), 0);
+        epsil_manoeuvre m, mc;
+        assert_int_equal(epsil_manoeuvre_init(&m, names[k], &rigid, 0, &err), 0);
+        assert_int_equal(epsil_manoeuvre_init(&mc, names[k], &chain, 0, &err), 0);
         epsil_vehicle_reset(v, 0, 0, 0, m.speed_mps);
-        double peak = 0;
-        for (int i = 0; i < (int)(m.duration_s * 1000); i++) {
-            epsil_manoeuvre_out o;
-            epsil_manoeuvre_eval(&m, i * 1e-3, &o);
-            epsil_vehicle_step(v, o.sw_angle_rad * p.steering.rp_m_per_rad, o.speed_mps, 1e-3);
-            peak = fmax(peak, fabs(epsil_vehicle_state_get(v)->ay_mps2));
-        }
-        print_message("%s: sw amplitude %.2f deg, peak ay %.3f g\n", names[k], m.amp_rad / DEG, peak / 9.80665);
-        assert_double_equal(peak, 0.15 * 9.80665, 0.1 * 0.15 * 9.80665);
+        for (int i = 0; i < 10000; i++)
+            epsil_vehicle_step(v, m.amp_rad * p.steering.rp_m_per_rad, m.speed_mps, 1e-3);
+        const double ay = epsil_vehicle_state_get(v)->ay_mps2;
+        print_message("%s: rigid amplitude %.3f deg holds %.4f g; closed-chain amplitude %.3f deg\n",
+                      names[k], m.amp_rad / DEG, ay / 9.80665, mc.amp_rad / DEG);
+        assert_double_equal(ay, 0.15 * 9.80665, 0.02 * 0.15 * 9.80665);
+        assert_true(mc.amp_rad > 1.01 * m.amp_rad);
     }
     epsil_vehicle_free(v);
+}
+
+/* weave60 and weave120 on the whole bench: every half cycle's |ay| peak (the vehicle's own
+ * lateral acceleration, lat_acc_mps2) within 3 % of 0.15 g; four periods at 0.2 Hz */
+static void weave_peaks_on_the_bench(void **state)
+{
+    (void)state;
+    const char *names[] = { "weave60", "weave120" };
+    for (int k = 0; k < 2; k++) {
+        epsil_params p;
+        epsil_params_defaults(&p);
+        epsil_error err = { 0 };
+        epsil_run_table *t = epsil_run_table_new();
+        epsil_lockstep_result res;
+        assert_int_equal(epsil_lockstep_run(&p, names[k], 0.0, t, &res, NULL, NULL, &err), 0);
+        const double *ts = epsil_run_table_column(t, "t_s"), *ay = epsil_run_table_column(t, "lat_acc_mps2");
+        assert_non_null(ts);
+        assert_non_null(ay);
+        double pk[8] = { 0 };
+        for (size_t i = 0; i < t->nrows; i++) {
+            const int h = (int)floor((ts[i] - 1.0) / 2.5);
+            if (ts[i] >= 1.0 && h >= 0 && h < 8)
+                pk[h] = fmax(pk[h], fabs(ay[i]));
+        }
+        print_message("%s on the bench, half-cycle |ay| peaks [g]:", names[k]);
+        for (int h = 0; h < 8; h++)
+            print_message(" %.4f", pk[h] / 9.80665);
+        print_message("\n");
+        for (int h = 0; h < 8; h++)
+            assert_double_equal(pk[h], 0.15 * 9.80665, 0.03 * 0.15 * 9.80665);
+        epsil_run_table_free(t);
+    }
 }
 
 static void step_and_sweep(void **state)
@@ -196,7 +255,8 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(ramp),
         cmocka_unit_test(weaves),
-        cmocka_unit_test(weave_peak_lat_acc),
+        cmocka_unit_test(rigid_amplitude_steady_state),
+        cmocka_unit_test(weave_peaks_on_the_bench),
         cmocka_unit_test(step_and_sweep),
         cmocka_unit_test(names),
     };
