@@ -193,6 +193,7 @@ void epsil_rigsim_truth_get(const epsil_rigsim *r, epsil_rigsim_truth *t)
         t->current_A[i] = ys[EPSIL_BENCH_I];
     }
     t->assist_Nm = o->st.Ta_Nm;
+    t->tb_torque_Nm = o->st.T_tb_Nm;
     t->rack_friction_N = o->st.F_fric_N;
 }
 

@@ -26,7 +26,8 @@ typedef struct epsil_rigsim_truth {
     double tierod_perp_N[2];
     double rod_pos_m[2], rod_vel_mps[2];
     double current_A[2];        /* true drive current after its limit and lag */
-    double assist_Nm;
+    double assist_Nm;           /* EPS motor torque at the pinion */
+    double tb_torque_Nm;        /* torsion bar torque (what the EPS's torque sensor reads) */
     double rack_friction_N;
 } epsil_rigsim_truth;
 

@@ -1,6 +1,6 @@
 # Unit tests of pure functions (cmocka). Each test_NAME.c here becomes test 'NAME' in suite unit.
 # Add a new test's NAME to one of the lists below.
-lib_tests = ['core_params', 'core_histogram', 'core_rng', 'steering', 'eps', 'lugre', 'assist', 'tyre', 'vehicle',
+lib_tests = ['core_params', 'core_histogram', 'core_rng', 'steering', 'eps', 'eps_bench', 'lugre', 'assist', 'tyre', 'vehicle',
   'kingpin', 'track', 'manoeuvre', 'driver', 'rig', 'actuator', 'bench', 'pid', 'fsm',
   'feedforward', 'shaper', 'rack_fusion', 'rig_sim', 'actctl', 'gateway', 'runfile', 'stats',
   'plot', 'analyze', 'monitor', 'recorder', 'fuzz']
