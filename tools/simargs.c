@@ -1,5 +1,7 @@
 #include "tools/simargs.h"
 
+#include "model/bench.h"
+
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -54,6 +56,17 @@ int epsil_simargs_option(epsil_simargs *a, int opt, const char *arg, epsil_error
         snprintf(buf, sizeof buf, "shaper.enabled=%s", strcmp(arg, "on") == 0 ? "1" :
                  strcmp(arg, "off") == 0 ? "0" : arg);
         return epsil_params_set_arg(&a->params, buf, err) < 0 ? err->code : 1;
+    case EPSIL_OPT_TRUTH:
+        if (strcmp(arg, "ideal") == 0) {
+            epsil_bench_truth_ideal(&a->params.truth);
+        } else if (strcmp(arg, "realistic") == 0) {
+            epsil_params d;
+            epsil_params_defaults(&d);
+            a->params.truth = d.truth;
+        } else {
+            return epsil_fail(err, -EINVAL, "--truth %s: expected ideal or realistic", arg);
+        }
+        return 1;
     default: return 0;
     }
 }
@@ -63,6 +76,9 @@ const char *epsil_simargs_help(void)
     return "  --params FILE      parameter file over the defaults (see epsil params)\n"
            "  --set SEC.KEY=VAL  one parameter (repeatable, applied in order)\n"
            "  --seed N           seed of sensor noise ([sim] seed)\n"
-           "  --integrator NAME  plant integrator: cvode (default) or fixed (0.1 ms steps)\n"
-           "  --shaper on|off    the inverted-model shaper ([shaper] enabled)\n";
+           "  --integrator NAME  plant integrator: fixed (default, 0.1 ms steps) or cvode\n"
+           "  --shaper on|off    the inverted-model shaper ([shaper] enabled)\n"
+           "  --truth ideal|realistic  the simulated bench: the nominal model exactly (ideal) or\n"
+           "                     the [truth] defaults (realistic: mismatch, ripple, stiction,\n"
+           "                     frame mode); applied in order with --params and --set\n";
 }

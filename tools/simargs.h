@@ -14,7 +14,7 @@ typedef struct epsil_simargs {
 } epsil_simargs;
 
 enum { EPSIL_OPT_MANOEUVRE = 1000, EPSIL_OPT_DURATION, EPSIL_OPT_PARAMS, EPSIL_OPT_SET,
-       EPSIL_OPT_SEED, EPSIL_OPT_INTEGRATOR, EPSIL_OPT_SHAPER };
+       EPSIL_OPT_SEED, EPSIL_OPT_INTEGRATOR, EPSIL_OPT_SHAPER, EPSIL_OPT_TRUTH };
 
 #define EPSIL_SIMARGS_OPTIONS \
     { "manoeuvre", required_argument, NULL, EPSIL_OPT_MANOEUVRE }, \
@@ -23,7 +23,8 @@ enum { EPSIL_OPT_MANOEUVRE = 1000, EPSIL_OPT_DURATION, EPSIL_OPT_PARAMS, EPSIL_O
     { "set", required_argument, NULL, EPSIL_OPT_SET }, \
     { "seed", required_argument, NULL, EPSIL_OPT_SEED }, \
     { "integrator", required_argument, NULL, EPSIL_OPT_INTEGRATOR }, \
-    { "shaper", required_argument, NULL, EPSIL_OPT_SHAPER }
+    { "shaper", required_argument, NULL, EPSIL_OPT_SHAPER }, \
+    { "truth", required_argument, NULL, EPSIL_OPT_TRUTH }
 
 void epsil_simargs_init(epsil_simargs *a);
 /* Returns 1 if the option was one of EPSIL_SIMARGS_OPTIONS (applied), 0 if not, <0 on error. */

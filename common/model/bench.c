@@ -41,9 +41,36 @@ int epsil_bench_model_from_params(epsil_bench_model *m, const epsil_params *p, i
         m->eps.fc.Tc_Nm *= t->eps_friction_scale;
         m->eps.st.I1_kgm2 *= t->eps_inertia_scale;
         m->eps.st.I2_kgm2 *= t->eps_inertia_scale;
+        /* the error sources a real bench has and the model does not */
+        if (t->eps_ripple_N != 0.0) {
+            m->eps_ripple_N = t->eps_ripple_N;
+            m->eps_ripple_period_m = t->eps_ripple_period_m;
+        }
+        if (t->act_ripple_N > 0.0) {
+            if (a->ripple_amplitude_N == 0.0)
+                a->ripple_period_m = t->act_ripple_period_m;
+            a->ripple_amplitude_N += t->act_ripple_N;
+        }
+        a->Fs_N += t->act_stiction_N;
+        if (t->frame_mode_hz > 0.0) {
+            const double w = 2.0 * M_PI * t->frame_mode_hz;
+            m->frame_mass_kg = t->frame_mass_kg;
+            m->frame_k_N_per_m = t->frame_mass_kg * w * w;
+            m->frame_c_Ns_per_m = 2.0 * t->frame_zeta * t->frame_mass_kg * w;
+        }
     }
     m->act[1] = m->act[0];
     return 0;
+}
+
+void epsil_bench_truth_ideal(epsil_truth_params *t)
+{
+    t->act_mass_scale = t->act_friction_scale = t->k_act_scale = 1.0;
+    t->chain_stiffness_scale = t->eps_friction_scale = t->eps_inertia_scale = 1.0;
+    t->eps_ripple_N = 0.0;
+    t->act_ripple_N = 0.0;
+    t->act_stiction_N = 0.0;
+    t->frame_mode_hz = 0.0;
 }
 
 void epsil_bench_state_init(double y[EPSIL_BENCH_NSTATE])
@@ -86,9 +113,12 @@ void epsil_bench_deriv(const epsil_bench_model *m, double t, const double *y,
         double s = ys[EPSIL_BENCH_S], sd = ys[EPSIL_BENCH_SD];
         double q = ys[EPSIL_BENCH_Q], qd = ys[EPSIL_BENCH_QD];
         double za = ys[EPSIL_BENCH_ZA], cur = ys[EPSIL_BENCH_I];
+        const int frame = m->frame_k_N_per_m > 0.0;
+        double u = frame ? y[EPSIL_BENCH_FU(i)] : 0.0, ud = frame ? y[EPSIL_BENCH_FU(i) + 1] : 0.0;
+        double s_abs = s + u; /* the rocker sees the rod's travel over the ground */
         double s_lim = 1.1 * m->stroke_max_m;
         epsil_rig_kin kin;
-        epsil_rig_kin_of_rod(g, s > s_lim ? s_lim : (s < -s_lim ? -s_lim : s), &kin);
+        epsil_rig_kin_of_rod(g, s_abs > s_lim ? s_lim : (s_abs < -s_lim ? -s_lim : s_abs), &kin);
         double pen = fabs(s) - m->stroke_max_m, F_stop = 0.0;
         if (pen > 0.0) {
             F_stop = m->rod_stop_N_per_m * pen + m->rod_stop_Ns_per_m * fabs(sd) * (s * sd > 0.0);
@@ -96,13 +126,15 @@ void epsil_bench_deriv(const epsil_bench_model *m, double t, const double *y,
         }
         double eta = kin.eta;
         double pp = kin.tierod_pos_m;
-        double pd = sd / eta;
+        double pd = (sd + ud) / eta;
         double F_ch = m->k_chain_N_per_m * (pp - q) + m->c_chain_Ns_per_m * (pd - qd);
         double F_lc = m->k_lc_N_per_m * (q + x) + m->c_lc_Ns_per_m * (qd + v);
         double dza = epsil_actuator_dz(a, za, sd);
         double F_fr = a->sigma0_N_per_m * za + a->sigma1_Ns_per_m * dza + epsil_actuator_viscous(a, sd);
         double F_act = epsil_actuator_force(a, cur, s);
-        double sdd = (F_act - F_fr - F_ch / eta - F_stop) / a->mass_kg;
+        double F_int = F_act - F_fr - F_stop; /* between rod and body */
+        double udd = frame ? (-m->frame_k_N_per_m * u - m->frame_c_Ns_per_m * ud - F_int) / m->frame_mass_kg : 0.0;
+        double sdd = (F_int - F_ch / eta) / a->mass_kg - udd;
         double qdd = (F_ch - F_lc) / m->m_side_kg;
         double perp = fabs(F_lc * kin.tan_phi);
         F_rack += F_lc;
@@ -115,6 +147,8 @@ void epsil_bench_deriv(const epsil_bench_model *m, double t, const double *y,
             d[EPSIL_BENCH_QD] = qdd;
             d[EPSIL_BENCH_ZA] = dza;
             d[EPSIL_BENCH_I] = epsil_actuator_di(a, cur, in->i_cmd_A[i]);
+            dy[EPSIL_BENCH_FU(i)] = ud;
+            dy[EPSIL_BENCH_FU(i) + 1] = udd;
         }
         if (out) {
             out->tierod_force_N[i] = F_lc;
@@ -133,9 +167,10 @@ void epsil_bench_deriv(const epsil_bench_model *m, double t, const double *y,
         .th2_rad = y[EPSIL_BENCH_TH2], .w2_rad_per_s = y[EPSIL_BENCH_W2],
         .z_m = y[EPSIL_BENCH_Z], .Ta_Nm = y[EPSIL_BENCH_TA], .q_rad = y[EPSIL_BENCH_TQ],
     };
+    double F_rip = m->eps_ripple_N != 0.0 ? m->eps_ripple_N * sin(2.0 * M_PI * x / m->eps_ripple_period_m) : 0.0;
     epsil_steering_input sin_ = {
         .th1_rad = th1, .w1_rad_per_s = w1, .a1_rad_per_s2 = a1,
-        .F_rack_N = F_rack, .F_perp_N = F_perp, .speed_mps = in->speed_mps,
+        .F_rack_N = F_rack + F_rip, .F_perp_N = F_perp, .speed_mps = in->speed_mps,
     };
     epsil_steering_state ds;
     epsil_steering_deriv(&m->eps, EPSIL_DRIVE_ANGLE, &st, &sin_, &ds, out ? &out->st : NULL);
@@ -242,6 +277,9 @@ typedef struct fmodel {
     epsil_eps_ctl ctl;
     double rFc, rdF, rsig0, rsig1, rsig2, romega;
     double kch, cch, klc, clc, inv_mside, smax, slim, kstop, cstop;
+    double rip_A, rip_P;              /* truth: EPS ripple on the rack */
+    int frame;                        /* truth: frame mode */
+    double kf, cf, inv_mf;
     stribeck Er;
     fside a[2];
     epsil_rig_kin_prep kp;
@@ -282,6 +320,12 @@ static void fmodel_init(fmodel *F, const epsil_bench_model *m, const epsil_bench
     F->slim = 1.1 * m->stroke_max_m;
     F->kstop = m->rod_stop_N_per_m;
     F->cstop = m->rod_stop_Ns_per_m;
+    F->rip_A = m->eps_ripple_N;
+    F->rip_P = m->eps_ripple_period_m;
+    F->frame = m->frame_k_N_per_m > 0.0;
+    F->kf = m->frame_k_N_per_m;
+    F->cf = m->frame_c_Ns_per_m;
+    F->inv_mf = F->frame ? 1.0 / m->frame_mass_kg : 0.0;
     epsil_rig_kin_prepare(&m->geom, &F->kp);
     for (int i = 0; i < 2; i++) {
         const epsil_actuator_model *a = &m->act[i];
@@ -339,13 +383,16 @@ static inline void eval_pos(const fmodel *F, double t, const double *y, const ep
     double ffx = F->fx_off;                                      /* [effects] force */
     if (F->fx_A != 0.0)
         ffx += F->fx_A * sin(2.0 * M_PI * x / F->fx_P + F->fx_ph);
+    if (F->rip_A != 0.0)                                         /* truth: EPS ripple */
+        ffx += F->rip_A * sin(2.0 * M_PI * x / F->rip_P);
     P->F_fx = ffx;
     for (int i = 0; i < 2; i++) {
         const double *ys = y + EPSIL_BENCH_IDX(i, 0);
         const fside *A = &F->a[i];
         side_pos *S = &P->sd[i];
         double s = ys[EPSIL_BENCH_S], q = ys[EPSIL_BENCH_Q];
-        epsil_rig_kin_of_rod_prep(&F->kp, s > F->slim ? F->slim : (s < -F->slim ? -F->slim : s), &S->k);
+        double sa = F->frame ? s + y[EPSIL_BENCH_FU(i)] : s; /* over the ground */
+        epsil_rig_kin_of_rod_prep(&F->kp, sa > F->slim ? F->slim : (sa < -F->slim ? -F->slim : sa), &S->k);
         S->inv_eta = 1.0 / S->k.eta;
         S->pen = fabs(s) - F->smax;
         S->F_ch_spring = F->kch * (S->k.tierod_pos_m - q);
@@ -354,7 +401,7 @@ static inline void eval_pos(const fmodel *F, double t, const double *y, const ep
     }
 }
 
-/* Accelerations at the positions of P and the velocities of y into acc[6] (w1', w2', then per
+/* Accelerations at the positions of P and the velocities of y into acc[8] (w1', w2', then per
  * side s'', q''); the Stribeck exponentials from E_act / E_rack when given (>= 0). Returns the
  * perpendicular tie-rod load. out (may be NULL): the outputs of epsil_bench_deriv. */
 static inline double eval_vel(fmodel *F, const double *y, const bench_pos *P, const double *E_act,
@@ -383,7 +430,8 @@ static inline double eval_vel(fmodel *F, const double *y, const bench_pos *P, co
             F_stop = s > 0.0 ? F_stop : -F_stop;
         }
         double eta = S->k.eta;
-        double pd = sd * S->inv_eta;
+        double ud = F->frame ? y[EPSIL_BENCH_FU(i) + 1] : 0.0;
+        double pd = (sd + ud) * S->inv_eta;
         double F_ch = S->F_ch_spring + F->cch * (pd - qd);
         double F_lc = S->F_lc_spring + F->clc * (qd + v);
         double Ea = E_act ? E_act[i] : stribeck_at(&A->E, sd);
@@ -394,7 +442,13 @@ static inline double eval_vel(fmodel *F, const double *y, const bench_pos *P, co
             av = A->vpk;
         double fv = A->visc * av - A->quad * av * av;
         double F_fr = A->sig0 * za + A->sig1 * dza + (sd >= 0.0 ? fv : -fv);
-        double sdd = (S->F_act - F_fr - F_ch * S->inv_eta - F_stop) * A->inv_mass;
+        double F_int = S->F_act - F_fr - F_stop; /* between rod and body */
+        double udd = 0.0;
+        if (F->frame) {
+            udd = (-F->kf * y[EPSIL_BENCH_FU(i)] - F->cf * ud - F_int) * F->inv_mf;
+            acc[6 + i] = udd;
+        }
+        double sdd = (F_int - F_ch * S->inv_eta) * A->inv_mass - udd;
         double qdd = (F_ch - F_lc) * F->inv_mside;
         double perp = fabs(F_lc * S->k.tan_phi);
         acc[2 + 2 * i] = sdd;
@@ -451,7 +505,7 @@ long epsil_bench_step_fixed(const epsil_bench_model *m, double *y_io, const epsi
     fmodel_init(&F, m, in, h);
     double y[EPSIL_BENCH_NSTATE];
     memcpy(y, y_io, sizeof y);
-    double acc[6];
+    double acc[8];
     bench_pos P;
     long nf = 0;
     const double tau_a = m->eps.as.tau_a_s;
@@ -459,9 +513,11 @@ long epsil_bench_step_fixed(const epsil_bench_model *m, double *y_io, const epsi
     const double e_q = exp(-h / F.ctl.tf);
     enum { TH1 = EPSIL_BENCH_TH1, W1 = EPSIL_BENCH_W1, W2 = EPSIL_BENCH_W2 };
     /* velocity entries, each following its position */
-    static const int vel[6] = { EPSIL_BENCH_W1, EPSIL_BENCH_W2,
+    static const int vel[8] = { EPSIL_BENCH_W1, EPSIL_BENCH_W2,
                                 EPSIL_BENCH_IDX(0, EPSIL_BENCH_SD), EPSIL_BENCH_IDX(0, EPSIL_BENCH_QD),
-                                EPSIL_BENCH_IDX(1, EPSIL_BENCH_SD), EPSIL_BENCH_IDX(1, EPSIL_BENCH_QD) };
+                                EPSIL_BENCH_IDX(1, EPSIL_BENCH_SD), EPSIL_BENCH_IDX(1, EPSIL_BENCH_QD),
+                                EPSIL_BENCH_FU(0) + 1, EPSIL_BENCH_FU(1) + 1 };
+    const int nvel = F.frame ? 8 : 6; /* the frame's pairs on a flexible frame only */
     eval_pos(&F, t0, y, in, &P);
     double F_perp = eval_vel(&F, y, &P, NULL, -1.0, acc, NULL);
     double a_dem = epsil_eps_demand(&F.ctl, P.th_tb, y[EPSIL_BENCH_TQ], y[EPSIL_BENCH_TH2], y[W2]);
@@ -469,7 +525,7 @@ long epsil_bench_step_fixed(const epsil_bench_model *m, double *y_io, const epsi
     for (int k = 0; k < nsub; k++) {
         const double t = t0 + k * h;
         /* half kick, drift (velocity Verlet on the pairs th1/w1, th2/w2, s/s', q/q') */
-        for (int j = 0; j < 6; j++) {
+        for (int j = 0; j < nvel; j++) {
             y[vel[j]] += 0.5 * h * acc[j];
             y[vel[j] - 1] += h * y[vel[j]];
         }
@@ -515,14 +571,14 @@ long epsil_bench_step_fixed(const epsil_bench_model *m, double *y_io, const epsi
         const double a_pos = epsil_eps_demand_pos(&F.ctl, P.th_tb, y[EPSIL_BENCH_TQ], y[EPSIL_BENCH_TH2]);
         y[EPSIL_BENCH_TA] = epsil_eps_lag_linear(Ta0, a0, epsil_eps_demand_finish(&F.ctl, a_pos, y[W2] + 0.5 * h * acc[1]),
                                                  h, tau_a, e_lag);
-        double vh[6];
-        for (int j = 0; j < 6; j++) {
+        double vh[8];
+        for (int j = 0; j < nvel; j++) {
             vh[j] = y[vel[j]];
             y[vel[j]] = vh[j] + 0.5 * h * acc[j];
         }
         F_perp = eval_vel(&F, y, &P, NULL, -1.0, acc, NULL);
         nf++;
-        for (int j = 0; j < 6; j++)
+        for (int j = 0; j < nvel; j++)
             y[vel[j]] = vh[j] + 0.5 * h * acc[j];
         if (F.ideal)
             y[W1] = in->sw_ref_rate_rad_per_s + in->sw_ref_acc_rad_per_s2 * (t + h - in->t_ref_s);

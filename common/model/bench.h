@@ -20,8 +20,18 @@
  *  geometry is evaluated with s clamped to 1.1 stroke_max (kept valid by the rig checks).
  *  Rack: F_rack = F_lc,0 + F_lc,1, F_perp = sum |F_lc tan phi(theta)|.
  *
+ *  The real bench ([truth], apply_truth) adds what the thesis names as its error sources: the EPS's
+ *  ripple on the rack force (A sin(2 pi x / period), its motor's belt and ball nut), the
+ *  actuators' ball-screw ripple and extra breakaway (stiction), and a frame mode per side: the
+ *  actuator's body on its mounting (modal mass m_f, stiffness and damping from frame_mode_hz and
+ *  frame_zeta) moves along the rod by u, the stroke s (the encoder's) is relative to it, the
+ *  rocker sees s + u; the drive force, the friction and the end of stroke act between rod and
+ *  body:  m_f u'' = -k_f u - c_f u' - (k_act i + ripple - F_fric,act - F_stop),
+ *         M (s'' + u'') = k_act i + ripple - F_fric,act - F_chain / eta - F_stop.
+ *
  *  State vector (EPSIL_BENCH_NSTATE doubles): th1 w1 th2 w2 z Ta (the steering state order),
- *  then per side: s s' q q' z_a i, then the EPS compensator state (steering q_rad).
+ *  then per side: s s' q q' z_a i, then the EPS compensator state (steering q_rad), then per
+ *  side the frame mode u u' (zero on a rigid frame).
  * Pure functions. */
 #ifndef EPSIL_MODEL_BENCH_H
 #define EPSIL_MODEL_BENCH_H
@@ -40,7 +50,9 @@ enum {
 enum { EPSIL_BENCH_S = 0, EPSIL_BENCH_SD, EPSIL_BENCH_Q, EPSIL_BENCH_QD, EPSIL_BENCH_ZA,
        EPSIL_BENCH_I, EPSIL_BENCH_NSIDE };
 #define EPSIL_BENCH_TQ (EPSIL_BENCH_SIDE0 + 2 * EPSIL_BENCH_NSIDE) /* EPS compensator filter */
-#define EPSIL_BENCH_NSTATE (EPSIL_BENCH_TQ + 1)
+/* frame mode per side: displacement u and speed of the actuator's mounting along the rod */
+#define EPSIL_BENCH_FU(side) (EPSIL_BENCH_TQ + 1 + 2 * (side))
+#define EPSIL_BENCH_NSTATE (EPSIL_BENCH_TQ + 5)
 #define EPSIL_BENCH_IDX(side, k) (EPSIL_BENCH_SIDE0 + EPSIL_BENCH_NSIDE * (side) + (k))
 
 typedef struct epsil_bench_model {
@@ -52,11 +64,14 @@ typedef struct epsil_bench_model {
     double k_lc_N_per_m, c_lc_Ns_per_m;
     double robot_wn_rad_per_s, robot_zeta;
     double stroke_max_m, rod_stop_N_per_m, rod_stop_Ns_per_m;
+    double eps_ripple_N, eps_ripple_period_m;  /* truth: EPS ripple on the rack */
+    double frame_mass_kg, frame_k_N_per_m, frame_c_Ns_per_m; /* truth: frame mode (k = 0: rigid) */
 } epsil_bench_model;
 
 /* Nominal model from p; with apply_truth the real bench: nominal scaled by [truth]
  * (act mass, act friction Fc/Fs/visc/quad, k_act, chain stiffness, EPS rack friction Fc/Fs/
- * sigma2 and column Tc, EPS inertias I1/I2). Fails on an invalid rocker geometry. */
+ * sigma2 and column Tc, EPS inertias I1/I2) and its error sources (EPS ripple, actuator
+ * ripple and stiction, frame mode). Fails on an invalid rocker geometry. */
 int epsil_bench_model_from_params(epsil_bench_model *m, const epsil_params *p, int apply_truth,
                                   epsil_error *err);
 
@@ -83,6 +98,10 @@ typedef struct epsil_bench_output {
 } epsil_bench_output;
 
 void epsil_bench_state_init(double y[EPSIL_BENCH_NSTATE]); /* centred, at rest, no current */
+
+/* [truth] of an ideal bench: every scale 1, no ripple, stiction nor frame mode (the real bench is
+ * then the nominal model). */
+void epsil_bench_truth_ideal(epsil_truth_params *t);
 
 /* Continuous right-hand side dy/dt at time t (for CVODE and other solvers). dy, out may be NULL. */
 void epsil_bench_deriv(const epsil_bench_model *m, double t, const double *y,

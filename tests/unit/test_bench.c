@@ -1,5 +1,7 @@
 /* Bench plant: energy conservation of the free plant, static equilibrium against the analytic
- * torsion-bar deflection, CVODE against the fixed-step reference on a weave. */
+ * torsion-bar deflection, CVODE against the fixed-step reference on a weave (the real bench:
+ * [truth] with its ripple, stiction and frame mode), the frame mode's static deflection, the
+ * ideal [truth] giving the nominal model. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -183,6 +185,59 @@ static void test_cvode_vs_fixed(void **st)
     epsil_bench_cvode_free(cv);
 }
 
+/* [truth] ideal: the real bench is the nominal model, field for field */
+static void test_truth_ideal_is_nominal(void **st)
+{
+    (void)st;
+    epsil_params p;
+    epsil_params_defaults(&p);
+    epsil_bench_model nominal, ideal, real;
+    epsil_error err = {0};
+    assert_int_equal(epsil_bench_model_from_params(&nominal, &p, 0, &err), 0);
+    assert_int_equal(epsil_bench_model_from_params(&real, &p, 1, &err), 0);
+    assert_true(memcmp(&nominal, &real, sizeof nominal) != 0); /* the defaults are a real bench */
+    epsil_bench_truth_ideal(&p.truth);
+    assert_int_equal(epsil_bench_model_from_params(&ideal, &p, 1, &err), 0);
+    assert_memory_equal(&nominal, &ideal, sizeof nominal);
+}
+
+/* The frame mode at rest: the rod's drive force reacts on its mounting, which gives way by
+ * u = -F_chain / (eta k_f), k_f = m_f (2 pi f)^2; the encoder's stroke is the rod over the
+ * mounting, so the rocker (and the rack) end where the rigid bench's would with s + u. */
+static void test_frame_static_deflection(void **st)
+{
+    (void)st;
+    epsil_params p;
+    epsil_params_defaults(&p);
+    epsil_bench_truth_ideal(&p.truth);
+    p.truth.frame_mode_hz = 150.0;
+    p.friction_rack.Fc_N = p.friction_rack.Fs_N = 0.0;
+    p.actuator.Fc_N = p.actuator.Fs_N = 0.0;
+    p.friction_column.Tc_Nm = 0.0;
+    p.assist.Tmax_Nm = 0.0;
+    p.assist.k_Nm_per_rad = 0.0;
+    p.rig.robot_bw_hz = 0.0;
+    epsil_bench_model m;
+    epsil_error err = {0};
+    assert_int_equal(epsil_bench_model_from_params(&m, &p, 1, &err), 0);
+    const double w = 2 * M_PI * p.truth.frame_mode_hz, kf = p.truth.frame_mass_kg * w * w;
+    assert_true(fabs(m.frame_k_N_per_m - kf) < 1e-9 * kf);
+    double y[EPSIL_BENCH_NSTATE];
+    epsil_bench_state_init(y);
+    epsil_bench_input in = {.i_cmd_A = {1.5, 0.8}};
+    epsil_bench_output o;
+    for (int k = 0; k < 3000; k++)
+        epsil_bench_step_fixed(&m, y, &in, k * 1e-3, 1e-3, 10, &o);
+    for (int i = 0; i < 2; i++) {
+        const double u = y[EPSIL_BENCH_FU(i)], expect = -o.chain_force_N[i] / (o.eta[i] * kf);
+        print_message("side %d: frame deflection %.4g m, expected %.4g m (chain force %.1f N)\n", i, u,
+                      expect, o.chain_force_N[i]);
+        assert_true(fabs(expect) > 1e-6);
+        assert_true(fabs(u - expect) < 1e-3 * fabs(expect));
+        assert_true(fabs(y[EPSIL_BENCH_FU(i) + 1]) < 1e-6);
+    }
+}
+
 static void test_rod_end_stop(void **st)
 {
     (void)st;
@@ -240,6 +295,8 @@ int main(void)
         cmocka_unit_test(test_energy_conservation),
         cmocka_unit_test(test_static_equilibrium),
         cmocka_unit_test(test_cvode_vs_fixed),
+        cmocka_unit_test(test_truth_ideal_is_nominal),
+        cmocka_unit_test(test_frame_static_deflection),
         cmocka_unit_test(test_rod_end_stop),
         cmocka_unit_test(test_cvode_failure_reported),
     };

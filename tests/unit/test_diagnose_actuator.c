@@ -414,6 +414,17 @@ static void command_files(void **s)
     epsil_dact_gen_free(&g);
 }
 
+/* the [truth] error sources the actuator level has no parameters for (ripple of the EPS,
+ * stiction, frame mode) off, the actuators' own ball-screw ripple too: the cases below hide
+ * exactly the effects they name */
+static void truth_only_named(epsil_params *p)
+{
+    p->truth.eps_ripple_N = 0.0;
+    p->truth.act_ripple_N = 0.0;
+    p->truth.act_stiction_N = 0.0;
+    p->truth.frame_mode_hz = 0.0;
+}
+
 /* The thesis case through the whole bench in lockstep (as epsil sim): the real actuators are
  * 40 % heavier than the model's 30 kg ([truth] act_mass_scale), the force constant 3 % low (the
  * default truth), the friction as the model (identified beforehand). A sine sweep, then
@@ -427,6 +438,7 @@ static void thesis_lockstep(void **s)
     epsil_params_defaults(&p);
     p.truth.act_mass_scale = 1.4;
     p.truth.act_friction_scale = 1.0;
+    truth_only_named(&p);
     epsil_run_table *t = epsil_run_table_new();
     epsil_lockstep_result lr;
     epsil_error err = { 0 };
@@ -472,6 +484,7 @@ static void thesis_lockstep_friction(void **s)
     epsil_params p;
     epsil_params_defaults(&p);
     p.truth.act_mass_scale = 1.4;
+    truth_only_named(&p);
     const double cf = p.truth.act_friction_scale; /* the default truth */
     assert_true(fabs(cf - 1.15) < 1e-12);
     epsil_run_table *t = epsil_run_table_new();

@@ -255,6 +255,13 @@ static void test_bench_end_to_end(void **state)
     (void)state;
     epsil_params p;
     epsil_params_defaults(&p);
+    /* the plant is the nominal one scaled by [truth], as the expectations below say: without the
+     * error sources ident has no parameters for (ripple, stiction, frame mode; with them the
+     * fitted Coulomb level, viscous and quadratic terms come out about +13 %, +12 % and +97 %) */
+    p.truth.eps_ripple_N = 0.0;
+    p.truth.act_ripple_N = 0.0;
+    p.truth.act_stiction_N = 0.0;
+    p.truth.frame_mode_hz = 0.0;
     epsil_ident_options o;
     epsil_ident_options_default(&o);
     o.quick = 1;
