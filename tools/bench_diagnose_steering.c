@@ -7,8 +7,9 @@
  * catalogue (generator_ooc.h, its uncatalogued kinds in turn); else a catalogue effect, the
  * effects in turn. An out-of-catalogue case counts as flagged when unexplained.significant. A catalogue case counts as right when the first determined finding names the
  * hidden effect; "not determined" when the engine reports the effect but says the run does not
- * determine it; "not excited" when the hidden effect leaves the residual at the noise floor
- * (baseline below min_excess x the floor). */
+ * determine it; "not excited" when the hidden effect's footprint (the model as given on the same case
+ * recorded without noise, footprint below) would not lift the baseline to the floor test
+ * (sqrt(1 + footprint^2) below min_excess). */
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
@@ -76,13 +77,40 @@ static void count_clean(steer_bench *B, const epsil_gen_run *g, int design, cons
                 epsil_diag_effect_name(r->findings[first_named(r)].effect), r->findings[first_named(r)].params[0]);
 }
 
+/* The hidden effect's footprint: the same case recorded by perfect sensors (cfg with noise off:
+ * the generator draws the effect and the manoeuvre before the noise), and the model as given
+ * driven by its inputs; the rms of what it leaves over the noise floor (noise-weighted over the
+ * channels). The truth's own measure of whether the run shows the effect, independent of the
+ * engine's floor test (which sees the input sensors' noise through the model as well: on holds a
+ * clean run's baseline is up to 9 x the floor). -1 when it cannot be computed. */
+static double footprint(const epsil_params *base, const epsil_gen_config *cfg, const epsil_diag_options *opt)
+{
+    epsil_gen_config c = *cfg;
+    c.noise = 0;
+    epsil_gen_run g;
+    epsil_error err = { 0 };
+    if (epsil_gen_make(base, &c, &g, &err) < 0)
+        return -1.0;
+    epsil_diag_options o = *opt;
+    o.max_findings = 0; /* the model as given only */
+    epsil_diag_result r;
+    double f = -1.0;
+    if (epsil_diagnose_steering(base, &g.run, &o, &r, &err) == 0) {
+        f = excess(&r);
+        epsil_diag_result_free(&r);
+    }
+    epsil_gen_free(&g);
+    return f;
+}
+
 static void count_effect(steer_bench *B, const epsil_gen_run *g, const epsil_params *base, int design,
-                         const epsil_diag_result *r, double min_excess, int i, FILE *out)
+                         const epsil_diag_result *r, double fp, double min_excess, int i, FILE *out)
 {
     const int e = g->effects[0].effect;
     B->n_cat++;
     const double ex = excess(r);
-    const int excited = ex > min_excess;
+    /* excited: the footprint alone would lift a perfect recording's baseline to the floor test */
+    const int excited = fp > sqrt(min_excess * min_excess - 1.0);
     const int k = first_named(r);
     int top = k >= 0 ? r->findings[k].effect : EPSIL_FX_COUNT;
     /* one law at the rack named by its other name (epsil_diag_equivalent): right, its value
@@ -110,10 +138,14 @@ static void count_effect(steer_bench *B, const epsil_gen_run *g, const epsil_par
         }
         const epsil_diag_finding *f = &r->findings[k];
         B->n_det++;
-        if (f->effect == e)
-            B->n_p10 += epsil_gen_param_error(&g->effects[0], f, 0) <= 0.10;
-        else
-            B->n_p10 += fabs(v_conv - g->effects[0].params[0]) <= 0.10 * fabs(g->effects[0].params[0]);
+        const double pe = f->effect == e ? epsil_gen_param_error(&g->effects[0], f, 0)
+                                         : fabs(v_conv - g->effects[0].params[0]) / fabs(g->effects[0].params[0]);
+        B->n_p10 += pe <= 0.10;
+        if (pe > 0.10)
+            fprintf(out, "  off: case %d %s (%s, %s, truth %.4g, footprint %.2f x noise) -> %.4g [%.4g, %.4g], %.0f %% off\n",
+                    i, epsil_diag_effect_name(e), epsil_gen_design_names[design],
+                    epsil_gen_manoeuvre_names[g->manoeuvre], g->effects[0].params[0], fp, f->params[0],
+                    f->ci_lo[0], f->ci_hi[0], 100.0 * pe);
         if (f->needs && f->effect == e) {
             /* the truth in the finding's reporting convention: params[0] of the generator's */
             const double v = g->effects[0].params[0];
@@ -128,9 +160,9 @@ static void count_effect(steer_bench *B, const epsil_gen_run *g, const epsil_par
         B->n_none++;
     else
         B->n_other++;
-    fprintf(out, "  miss: case %d %s (%s, %s, truth %.4g, baseline %.2f x noise) -> %s%s\n", i,
+    fprintf(out, "  miss: case %d %s (%s, %s, truth %.4g, footprint %.2f, baseline %.2f x noise) -> %s%s\n", i,
             epsil_diag_effect_name(e), epsil_gen_design_names[design], epsil_gen_manoeuvre_names[g->manoeuvre],
-            g->effects[0].params[0], ex, top < EPSIL_FX_COUNT ? epsil_diag_effect_name(top) : "none",
+            g->effects[0].params[0], fp, ex, top < EPSIL_FX_COUNT ? epsil_diag_effect_name(top) : "none",
             undet ? " (found, not determined)" : excited ? "" : " (not excited)");
 }
 
@@ -195,7 +227,7 @@ static void print_tables(const steer_bench *B, FILE *out)
 
 static void print_summary(const steer_bench *B, int ncases, double dur, FILE *out)
 {
-    fprintf(out, "right effect named first where the run excites it (baseline above the floor): "
+    fprintf(out, "right effect named first where the run excites it (its noise-free footprint above the floor test): "
                  "%d/%d = %.1f %% (all catalogue cases: %d/%d = %.1f %%; not determined %d, none %d, other %d)\n",
             B->n_exc_ok, B->n_exc, pct(B->n_exc_ok, B->n_exc), B->n_ok, B->n_cat, pct(B->n_ok, B->n_cat),
             B->n_undet, B->n_none, B->n_other);
@@ -329,7 +361,7 @@ int epsil_bench_diagnose(int ncases, FILE *out)
         if (g.neffects == 0)
             count_clean(&B, &g, design, &r, i, out);
         else
-            count_effect(&B, &g, &base, design, &r, opt.min_excess, i, out);
+            count_effect(&B, &g, &base, design, &r, footprint(&base, &cfg, &opt), opt.min_excess, i, out);
         epsil_diag_result_free(&r);
         epsil_gen_free(&g);
         if ((i + 1) % 30 == 0)
