@@ -2,8 +2,8 @@
  * catalogue's parameters, and the verdict on the final residual with its signature.
  *
  * Plausible ranges. A fit is a finding only when its parameters stay strictly inside the range
- * a real steering system of the model's kind can have (a fit within 1 % of a bound "hits" it):
- * an effect the catalogue lacks otherwise comes out as a catalogue effect bent to stand in for
+ * a real steering system of the model's kind can have (a fit within 1 % of a bound "hits" it;
+ * 1 % of the log range where the range spans decades): an effect the catalogue lacks otherwise comes out as a catalogue effect bent to stand in for
  * it (a speed-dependent rack damping as friction_scale 2.0, or as a Coulomb friction of 2.8 x
  * the model's). A rejected fit is noted in the result: evidence for the unexplained verdict.
  *
@@ -125,6 +125,11 @@ int epsil_dxs_plausible(const epsil_params *model, const epsil_diag_finding *f,
         if (r->lo == 0.0 && v >= 0.0) /* a range from nil: only its top is a bound */
             tol = 0.01 * hi;
         int inside = isfinite(v) && v < hi - tol && (r->lo == 0.0 ? v >= 0.0 : v > lo + tol);
+        if (lo > 0.0 && hi > 10.0 * lo) { /* decades wide (bristles): 1 % of the log range, else
+                                           * a tenth of the range is lost at the bottom */
+            const double lt = 0.01 * log(hi / lo);
+            inside = isfinite(v) && v > 0.0 && log(v / lo) > lt && log(hi / v) > lt;
+        }
         if (!inside) {
             *why = (epsil_diag_rejected){ f->effect, j, v, lo, hi };
             return 0;

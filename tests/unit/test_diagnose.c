@@ -146,7 +146,40 @@ static void t_assist_lag(void **s)
     }
 }
 static void t_assist_gain(void **s) { (void)s; check_effect(EPSIL_FX_ASSIST_GAIN, 3, EPSIL_GEN_MULTISINE); }
-static void t_rack_inertia(void **s) { (void)s; check_effect_dd(EPSIL_GEN_DESIGN_STATIC_MAP, EPSIL_FX_RACK_INERTIA, 7, EPSIL_GEN_MULTISINE, 25.0); }
+/* The rack's inertia sits behind the boost: where it lifts the baseline above 1.5 x the noise
+ * (a multisine on each design, four seeds) it is named, within 20 %; below, it is named, or
+ * nothing, or the scale of both inertias (inertia_scale: the rack's share is then within the
+ * noise of the column's), never another effect. */
+static void t_rack_inertia(void **s)
+{
+    (void)s;
+    for (int d = 0; d < EPSIL_GEN_NDESIGN; d++) {
+        int right = 0;
+        for (unsigned long seed = 7; seed < 11; seed++) {
+            epsil_gen_run g;
+            assert_int_equal(make_dn(d, EPSIL_FX_RACK_INERTIA, EPSIL_GEN_NONE, seed, EPSIL_GEN_MULTISINE, 25.0, 1, &g), 0);
+            epsil_diag_result r;
+            diagnose_d(d, &g, &r);
+            int ok = r.nfindings >= 1 && r.findings[0].effect == EPSIL_FX_RACK_INERTIA &&
+                     epsil_gen_param_error(&g.effects[0], &r.findings[0], 0) <= 0.20;
+            double ex = 0;
+            for (int c = 0; c < EPSIL_DIAG_NCH; c++)
+                ex += pow(r.baseline_rmse[c] / r.noise[c], 2) / EPSIL_DIAG_NCH;
+            printf("  %s seed %lu: baseline %.2f x noise, rack_inertia truth %.5g -> %s %.5g\n",
+                   epsil_gen_design_names[d], seed, sqrt(ex),
+                   g.effects[0].params[0], r.nfindings ? epsil_diag_effect_name(r.findings[0].effect) : "none",
+                   r.nfindings ? r.findings[0].params[0] : 0.0);
+            right += ok;
+            if (sqrt(ex) > 1.5)
+                assert_true(ok);
+            else
+                assert_true(ok || r.nfindings == 0 || r.findings[0].effect == EPSIL_FX_INERTIA_SCALE);
+            epsil_diag_result_free(&r);
+            epsil_gen_free(&g);
+        }
+        assert_true(right >= 1);
+    }
+}
 static void t_column_inertia(void **s) { (void)s; check_effect(EPSIL_FX_COLUMN_INERTIA, 3, EPSIL_GEN_MULTISINE); }
 static void t_coulomb(void **s) { (void)s; check_effect(EPSIL_FX_COULOMB_FRICTION, 3, EPSIL_GEN_MULTISINE); }
 static void t_stiction(void **s) { (void)s; check_effect(EPSIL_FX_STICTION, 3, EPSIL_GEN_MULTISINE); }
@@ -506,6 +539,37 @@ static void expect_error(const epsil_params *p, const epsil_diag_run *run, const
     assert_non_null(strstr(err.msg, needle));
 }
 
+/* The plausible range of a parameter that spans decades (bristle stiffness: 0.01-20 x the
+ * model's, docs/design.md) holds a fit a tenth of the model's: bristles 5-10 x softer are a
+ * real rack; the bounds themselves still reject. A linear range keeps its 1 % margin. */
+static int plausible_at(const epsil_params *m, int effect, double v)
+{
+    epsil_diag_finding f;
+    epsil_diag_rejected why;
+    memset(&f, 0, sizeof f);
+    f.effect = effect;
+    f.nparams = 1;
+    f.params[0] = v;
+    return epsil_dxs_plausible(m, &f, &why);
+}
+
+static void t_plausible_decades(void **s)
+{
+    (void)s;
+    epsil_params m;
+    epsil_params_defaults(&m);
+    const double s0 = m.friction_rack.sigma0_N_per_m, fc = m.friction_rack.Fc_N;
+    const double soft[] = { 0.1, 0.15, 0.2, 0.05, 0.02, 10.0, 15.0 };
+    for (size_t k = 0; k < sizeof soft / sizeof soft[0]; k++)
+        assert_true(plausible_at(&m, EPSIL_FX_PRESLIDING, soft[k] * s0));
+    assert_false(plausible_at(&m, EPSIL_FX_PRESLIDING, 0.009 * s0));
+    assert_false(plausible_at(&m, EPSIL_FX_PRESLIDING, 21.0 * s0));
+    assert_false(plausible_at(&m, EPSIL_FX_PRESLIDING, 0.0102 * s0)); /* within 1 % of the log range */
+    assert_true(plausible_at(&m, EPSIL_FX_COULOMB_FRICTION, 0.35 * fc));
+    assert_false(plausible_at(&m, EPSIL_FX_COULOMB_FRICTION, 0.31 * fc)); /* 1 % of 0.3-3 x */
+    assert_false(plausible_at(&m, EPSIL_FX_COULOMB_FRICTION, 3.1 * fc));
+}
+
 static void t_bad_input(void **s)
 {
     (void)s;
@@ -558,6 +622,7 @@ static void t_bad_input(void **s)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
+        cmocka_unit_test(t_plausible_decades),
         cmocka_unit_test(t_bad_input),
         cmocka_unit_test(t_clean),
         cmocka_unit_test(t_clean_holds_designs),

@@ -159,8 +159,10 @@ static void diagnose_run_on(const epsil_params *truth, const char *manoeuvre, in
     if (rc < 0)
         print_error("diagnose: %s\n", err.msg);
     assert_int_equal(rc, 0);
-    print_message("%s: baseline rmse sw_torque %.4g N.m (noise %.3g), rack %.3g m (noise %.3g)\n",
-                  manoeuvre, res->baseline_rmse[0], res->noise[0], res->baseline_rmse[1], res->noise[1]);
+    print_message("%s: baseline rmse sw_torque %.4g N.m (noise %.3g), rack %.3g m (noise %.3g); inputs "
+                  "low-passed: angle %.3g Hz, forces %.3g Hz\n",
+                  manoeuvre, res->baseline_rmse[0], res->noise[0], res->baseline_rmse[1], res->noise[1],
+                  res->angle_cutoff_hz, res->force_cutoff_hz);
     for (int i = 0; i < res->nfindings; i++)
         print_message("  finding %d: %s %s=%.5g (held-out gain %.1f %%)\n", i + 1,
                       epsil_diag_effect_name(res->findings[i].effect), res->findings[i].param_names[0],
