@@ -238,7 +238,8 @@ typedef struct epsil_diag_options {
     double min_duration_s;   /* shortest accepted run (5) */
     int keep_series;         /* keep residual series in the result (for plots) */
     double angle_cutoff_hz;  /* zero-phase low-pass of the wheel angle (0: 10 Hz) */
-    double force_cutoff_hz;  /* zero-phase low-pass of the tie-rod forces (0: an octave above the record's band over the load cells' noise, 10-60 Hz) */
+    double force_cutoff_hz;  /* zero-phase low-pass of the tie-rod forces (0: an octave above
+                              * the record's band over the load cells' noise, 10-60 Hz) */
     int verbose;             /* progress on stderr */
 } epsil_diag_options;
 
