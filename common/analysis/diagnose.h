@@ -70,11 +70,14 @@ typedef struct epsil_diag_structure {
  * residual: the verdict and the residual's signature per channel against the regressors
  * epsil_diag_sig_names (position, speed, force, the channel's own model output, |v| v, the
  * direction of motion, the direction times |force|, time, the rate of the channel's model
- * output). */
-#define EPSIL_DIAG_NSIG 9
+ * output; then a hidden rack force as the channel sees it: the model's response of the channel
+ * to a unit rack force times position, speed, |v| v and the direction of motion). */
+#define EPSIL_DIAG_NSIG 13
 enum { EPSIL_DIAG_SIG_POS, EPSIL_DIAG_SIG_SPEED, EPSIL_DIAG_SIG_FORCE, EPSIL_DIAG_SIG_OUTPUT,
        EPSIL_DIAG_SIG_SPEED_SQ, EPSIL_DIAG_SIG_DIRECTION, EPSIL_DIAG_SIG_DIRECTION_LOAD,
-       EPSIL_DIAG_SIG_TIME, EPSIL_DIAG_SIG_OUTPUT_RATE };
+       EPSIL_DIAG_SIG_TIME, EPSIL_DIAG_SIG_OUTPUT_RATE, EPSIL_DIAG_SIG_HF_POS,
+       EPSIL_DIAG_SIG_HF_SPEED, EPSIL_DIAG_SIG_HF_SPEED_SQ, EPSIL_DIAG_SIG_HF_DIRECTION };
+#define EPSIL_DIAG_NSIG_MOTION 9 /* the first ones: the joint test of r2 (the rest: hidden_*) */
 extern const char *const epsil_diag_sig_names[EPSIL_DIAG_NSIG];
 #define EPSIL_DIAG_MAX_REJECTED 8
 
@@ -94,7 +97,15 @@ typedef struct epsil_diag_signature {
                                     * (signed as a, b): a friction or a damping law? */
     double r2;                     /* share of the in-band variance the regressors explain jointly */
     double structured_excess;      /* band_excess x sqrt(r2): the explained part over white noise's */
-    int follows;                   /* the regressor it follows best (|corr|) */
+    int follows;                   /* the regressor it follows best (|corr|, of the first
+                                    * EPSIL_DIAG_NSIG_MOTION) */
+    /* a hidden rack force: the share of the in-band variance the hidden_force regressors
+     * explain beyond what the findings took (the final model's prediction less the model's as
+     * given: a catalogue effect bent to stand in for the force), its part over white noise's
+     * (as structured_excess), the law that explains most of it (EPSIL_DIAG_SIG_HF_*) and its
+     * coefficient fitted with the findings' part (HF_POS: N/m, a spring's k) */
+    double r2_hidden, hidden_excess, hidden_coef;
+    int hidden_law;
 } epsil_diag_signature;
 
 /* A fit left out because its parameter hit or left the effect's plausible range. */

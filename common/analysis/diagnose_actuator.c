@@ -354,7 +354,8 @@ static void ac_describe(void *lv, const epsil_dx_cand *k, const void *m, double 
 }
 
 static const epsil_dx_solver solver = { sizeof(theta), ac_rank, ac_fit, ac_heldout, NULL, NULL,
-    ac_report, ac_accept, ac_signals, ac_structure, ac_finish, ac_describe, NULL };
+    ac_report, ac_accept, ac_signals, ac_structure, ac_finish, ac_describe, NULL,
+    NULL };
 const epsil_dx_level epsil_dx_actuator = { "actuator", "diagnose actuator", &catalogue, &analysis,
                                            &selection, &solver, &epsil_dx_report_actuator };
 

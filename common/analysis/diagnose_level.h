@@ -48,6 +48,12 @@ typedef struct epsil_dx_signals {
     const double *lag_m[EPSIL_DIAG_NCH];
     const double *var[EPSIL_DIAG_NCH][EPSIL_DIAG_NVAR]; /* correlates (NULL: the level's own);
                                                     * the first EPSIL_DIAG_NPLOT are plotted */
+    const double *sens_force[EPSIL_DIAG_NCH];      /* the model's response of each channel to a
+                                                    * unit constant rack force, n each */
+    const double *taken[EPSIL_DIAG_NCH];           /* the model's prediction less the model's as
+                                                    * given (what the findings took), n each
+                                                    * (both NULL: none; the unexplained verdict
+                                                    * sets them from the solver's hidden_force) */
 } epsil_dx_signals;
 
 /* A level is made of these tables. */
@@ -113,6 +119,10 @@ typedef struct epsil_dx_solver {
     /* Optional: 1 when finding f's parameters lie inside the effect's plausible range, else 0
      * with why set (a fit that hits or leaves it is no finding: diagnose_unexplained.c). */
     int (*plausible)(void *lv, const epsil_diag_finding *f, epsil_diag_rejected *why);
+    /* Optional, the unexplained verdict's hidden-force regressors over the whole run, per
+     * channel into [c][0 .. n): the response of m (the current model) to a unit constant rack
+     * force (sens), and m's prediction less the model's as given (taken). 0, or < 0: none. */
+    int (*hidden_force)(void *lv, const void *m, double *const *sens, double *const *taken);
 } epsil_dx_solver;
 
 /* Optional hooks of a level whose model is driven by measured inputs (errors in variables). */

@@ -203,6 +203,11 @@ static void json_verdict(const epsil_dx_level *L, const epsil_diag_unexplained *
         cJSON_AddNumberToObject(h, "vs_position_norm", g->loop_pos_norm);
         cJSON_AddNumberToObject(h, "vs_speed_norm", g->loop_speed_norm);
         cJSON_AddStringToObject(o, "follows", epsil_diag_sig_names[g->follows]);
+        cJSON *hf = cJSON_AddObjectToObject(o, "hidden_force");
+        cJSON_AddStringToObject(hf, "law", epsil_diag_sig_names[g->hidden_law]);
+        cJSON_AddNumberToObject(hf, "coefficient", g->hidden_coef);
+        cJSON_AddNumberToObject(hf, "share", g->r2_hidden);
+        cJSON_AddNumberToObject(hf, "excess", g->hidden_excess);
         cJSON *ag = cJSON_AddObjectToObject(o, "against");
         for (int k = 0; k < EPSIL_DIAG_NSIG; k++) {
             cJSON *x = cJSON_AddObjectToObject(ag, epsil_diag_sig_names[k]);

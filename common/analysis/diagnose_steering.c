@@ -608,10 +608,55 @@ static int st_bias(void *lv, const void *m, double *const *out)
     return 0;
 }
 
+/* m's prediction into out[c] (scale 1) or less it (scale -1), simulated into S->trial */
+static int add_pred(steer *S, const epsil_params *P, double scale, double *const *out)
+{
+    epsil_error e2 = { 0 };
+    if (epsil_dxs_simulate(&S->pp, P, S->pp.n, 1, &S->trial, &e2) < 0)
+        return -1;
+    int dch = epsil_dxs_delay_channel(P);
+    double dsamp = dch >= 0 ? P->effects.delay_s / S->pp.dt : 0.0;
+    for (int c = 0; c < EPSIL_DIAG_NCH; c++)
+        for (size_t i = 0; i < S->pp.n; i++)
+            out[c][i] += scale * epsil_dxs_pred_at(&S->trial, c, i, dch, dsamp);
+    return 0;
+}
+
+/* The hidden-force regressors at m: the response to a unit constant rack force, m with 20 N
+ * more of a constant force (direction_asymmetry's offset, as the ranking's slot 3) less m, per
+ * newton; and m's prediction less the model's as given (none without findings). Two
+ * simulations over the whole run (S->trial: scratch). */
+static int st_hidden_force(void *lv, const void *m, double *const *sens, double *const *taken)
+{
+    steer *S = lv;
+    const epsil_params *P = m;
+    epsil_params q;
+    double ua = P->effects.asymmetry_offset_N + 20.0;
+    epsil_dxs_set(EPSIL_FX_DIRECTION_ASYMMETRY, P, S->pp.orig, &ua, &q);
+    int dch = epsil_dxs_delay_channel(P);
+    double dsamp = dch >= 0 ? P->effects.delay_s / S->pp.dt : 0.0;
+    for (int c = 0; c < EPSIL_DIAG_NCH; c++)
+        for (size_t i = 0; i < S->pp.n; i++) {
+            taken[c][i] = epsil_dxs_pred_at(&S->cur, c, i, dch, dsamp);
+            sens[c][i] = -taken[c][i];
+        }
+    if (add_pred(S, &q, 1.0, sens) < 0)
+        return -1;
+    for (int c = 0; c < EPSIL_DIAG_NCH; c++)
+        for (size_t i = 0; i < S->pp.n; i++)
+            sens[c][i] /= 20.0;
+    if (memcmp(P, S->model, sizeof *P) == 0) {
+        for (int c = 0; c < EPSIL_DIAG_NCH; c++)
+            memset(taken[c], 0, S->pp.n * sizeof(double));
+        return 0;
+    }
+    return add_pred(S, S->model, -1.0, taken);
+}
+
 static const epsil_dx_eiv eiv_hooks = { st_excess, st_perturbed, st_bias };
 static const epsil_dx_solver solver = { sizeof(epsil_params), st_rank, st_fit, st_heldout,
     st_refit, st_polish, st_report, st_accept, st_signals, NULL, st_finish, st_describe,
-    st_plausible };
+    st_plausible, st_hidden_force };
 const epsil_dx_level epsil_dx_steering = { "steering", "diagnose", &catalogue, &analysis,
                                            &selection, &solver, &epsil_dx_report_steering };
 

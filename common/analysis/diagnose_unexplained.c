@@ -18,8 +18,17 @@
  *  - structured_excess: the part of the in-band rms the regressors explain jointly beyond
  *    chance (a band-limited residual of effective bandwidth B over T has ~2 B T degrees of
  *    freedom, p regressors explain p / 2 B T of anything), over white noise's;
+ *  - hidden_excess: a hidden rack force f(x, v) reaches a channel through the model as g(t) f,
+ *    g the model's response to a unit rack force (the boost curve and the speed schedule move
+ *    it); a catalogue effect fitted for it takes a part F of the prediction (the final model's
+ *    less the model's as given) and leaves g f - F, which neither g f nor F follows alone (a
+ *    centring spring under a fitted ripple, stiction or inertia scale: 0.2-0.3 of the in-band
+ *    variance with the motion regressors). The share of the in-band variance g x, g v,
+ *    g |v| v and g sign(v) explain jointly beyond F (F first: a spurious finding's own misfit
+ *    on the held-out part is F's), less chance as below, as structured_excess;
  *  - significant: a channel's excess above SIG_EXCESS AND its structured_excess above
- *    SIG_STRUCTURED, or an offset and drift in time holding most of a large in-band residual.
+ *    SIG_STRUCTURED, or its excess above the floor and its hidden_excess above SIG_STRUCTURED,
+ *    or an offset and drift in time holding most of a large in-band residual.
  *    The model's own mismatch on clean runs (the filtered inputs under the EPS's phase lead
  *    leave up to 1.7 x the floor on some multisines and weaves) follows none of the regressors:
  *    band_excess alone would flag it, the structure does not (0 of 120 clean runs flagged,
@@ -31,8 +40,10 @@
  * sum |dx| (a damping or a friction: the loop's half height; a spring or a sensor gain: none)
  * and sum r dv / sum |dv| (a position law against the speed); the parts of r = a sign(v) +
  * b |v| v (a friction or a damping law); the share of the in-band power an offset and a linear
- * drift in time explain; the band of the in-band power (25 % to 75 %). The hint puts the
- * best-followed regressor into words. */
+ * drift in time explain; the band of the in-band power (25 % to 75 %); the hidden force's law
+ * (the one of the four explaining most beyond F) and its coefficient fitted with F (g x: the
+ * spring's k in N/m). The hint puts the hidden force's law into words where its part is the
+ * larger and the law passive (coefficient > 0), else the best-followed regressor. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -42,7 +53,9 @@
 
 const char *const epsil_diag_sig_names[EPSIL_DIAG_NSIG] = {
     "rack_position", "rack_speed", "rack_force", "model_output", "speed_squared",
-    "direction_of_motion", "direction_times_load", "time", "model_output_rate"
+    "direction_of_motion", "direction_times_load", "time", "model_output_rate",
+    "hidden_force_position", "hidden_force_speed", "hidden_force_speed_squared",
+    "hidden_force_direction"
 };
 
 /* ---------- plausible ranges ---------- */
@@ -153,6 +166,11 @@ void epsil_dx_note_rejected(epsil_diag_result *res, const epsil_diag_rejected *w
 #define SIG_STRUCTURED 1.5 /* the regressors' part of the in-band rms over white noise's */
 #define SIG_DRIFT 0.5      /* or: an offset and a drift hold this share of the in-band power ... */
 #define SIG_DRIFT_BAND 5.0 /* ... and the in-band rms is this many times white noise's */
+/* a hidden rack force's part s (in-band, over white noise's) raises the broadband excess only to
+ * sqrt(1 + s^2 x 2 x 1.026 fc dt): 1.03 at s = 2.3 (fc 6 Hz, 1 kHz); SIG_EXCESS would ask
+ * s > 2.9. The hidden-force test is specific (beyond what the findings took, a law of the
+ * motion through the model's own response): it needs the residual above the floor only */
+#define SIG_EXCESS_HIDDEN 1.0
 
 static double dot(const double *a, const double *b, size_t n)
 {
@@ -275,10 +293,14 @@ static double loop_of(const double *r, const double *u, size_t n)
     return d > 0 ? s / d : 0.0;
 }
 
-/* the regressors of channel c on [a, b), low-passed like the residual, into u[k] (m each) */
+#define TAKEN EPSIL_DIAG_NSIG /* u[TAKEN]: the findings' part of the prediction */
+#define NHF (EPSIL_DIAG_NSIG - EPSIL_DIAG_NSIG_MOTION)
+
+/* the regressors of channel c on [a, b), low-passed like the residual, into u[k] (m each;
+ * k <= TAKEN) */
 static int regressors(const epsil_dx_signals *s, int c, size_t a, size_t m, double **u)
 {
-    const double *v = s->var[c][EPSIL_DIAG_VAR_SPEED];
+    const double *v = s->var[c][EPSIL_DIAG_VAR_SPEED], *x = s->lag_m[EPSIL_DIAG_CH_RACK];
     for (size_t i = 0; i < m; i++) {
         size_t j = a + i;
         u[EPSIL_DIAG_SIG_POS][i] = s->lag_m[EPSIL_DIAG_CH_RACK][j]; /* the model's: the measured
@@ -291,19 +313,29 @@ static int regressors(const epsil_dx_signals *s, int c, size_t a, size_t m, doub
         u[EPSIL_DIAG_SIG_DIRECTION_LOAD][i] = s->var[c][EPSIL_DIAG_VAR_DIRECTION][j] *
                                               fabs(s->var[c][EPSIL_DIAG_VAR_FORCE][j]);
         u[EPSIL_DIAG_SIG_TIME][i] = s->t_s[j];
+        /* a hidden rack force f(x, v) as the channel sees it: the model's response to a unit
+         * rack force (the boost curve and the speed schedule move it along the run) times f */
+        double g = s->sens_force[c] ? s->sens_force[c][j] : 0.0;
+        u[EPSIL_DIAG_SIG_HF_POS][i] = g * x[j];
+        u[EPSIL_DIAG_SIG_HF_SPEED][i] = g * v[j];
+        u[EPSIL_DIAG_SIG_HF_SPEED_SQ][i] = g * fabs(v[j]) * v[j];
+        u[EPSIL_DIAG_SIG_HF_DIRECTION][i] = g * s->var[c][EPSIL_DIAG_VAR_DIRECTION][j];
+        u[TAKEN][i] = s->taken[c] ? s->taken[c][j] : 0.0; /* what the findings took */
     }
-    for (int k = 0; k < EPSIL_DIAG_NSIG - 1; k++)
-        if (epsil_lowpass4_zero_phase(u[k], u[k], m, BAND_CUT_HZ, s->dt) < 0)
+    for (int k = 0; k <= TAKEN; k++)
+        if (k != EPSIL_DIAG_SIG_OUTPUT_RATE &&
+            epsil_lowpass4_zero_phase(u[k], u[k], m, BAND_CUT_HZ, s->dt) < 0)
             return -ENOMEM;
     return epsil_derivative(u[EPSIL_DIAG_SIG_OUTPUT], u[EPSIL_DIAG_SIG_OUTPUT_RATE], m, s->dt);
 }
 
 /* share of r's variance (r and u centred) the regressors u explain jointly: r projected on
- * their Gram-Schmidt orthonormal basis (a regressor dependent on the earlier ones adds none);
- * u is left orthonormalised */
-static double joint_r2(const double *r, double **u, int nu, size_t m)
+ * their Gram-Schmidt orthonormal basis (a regressor dependent on the earlier ones adds none,
+ * and is not counted in *used); u is left orthonormalised */
+static double joint_r2(const double *r, double **u, int nu, size_t m, double keep, int *used)
 {
     double rr = dot(r, r, m), ex = 0;
+    *used = 0;
     for (int k = 0; k < nu && rr > 0; k++) {
         double n0 = sqrt(dot(u[k], u[k], m));
         for (int pass = 0; pass < 2; pass++) /* modified Gram-Schmidt, twice: orthogonal to the
@@ -315,14 +347,49 @@ static double joint_r2(const double *r, double **u, int nu, size_t m)
             }
         double nk = sqrt(dot(u[k], u[k], m));
         /* what is left of a regressor nearly dependent on the earlier ones (the force is the
-         * vehicle law's K x + c v) is their noise, not a regressor */
-        double sc = nk > 0.3 * n0 && nk > 0 ? 1.0 / nk : 0.0;
+         * vehicle law's K x + c v) is their noise, not a regressor: kept above keep x its norm */
+        double sc = nk > keep * n0 && nk > 0 ? 1.0 / nk : 0.0;
+        *used += sc > 0.0;
         for (size_t i = 0; i < m; i++)
             u[k][i] *= sc;
         double p = dot(r, u[k], m);
         ex += p * p;
     }
     return rr > 0 ? ex / rr : 0.0;
+}
+
+/* A hidden rack force f(x, v) reaches channel c as g(t) f (g: the model's response to a unit
+ * rack force); the findings may have bent to stand in for it, taking a part F of the
+ * prediction, and leave r = g f - F. The share of r's variance the hidden-force regressors
+ * explain jointly beyond F (F first in the Gram-Schmidt order: the findings' own misfit, a
+ * spurious fit worse on the held-out part, is F's and does not count); the law that explains
+ * most beyond F alone, and its coefficient fitted with F (u and r centred; the hidden-force
+ * regressors and u[TAKEN] are left orthonormalised). */
+static void hidden_test(const double *r, double **u, size_t m, epsil_diag_signature *sg)
+{
+    const double *F = u[TAKEN];
+    double rr = dot(r, r, m), ff = dot(F, F, m), rf = dot(r, F, m), best = 0.0;
+    sg->hidden_law = EPSIL_DIAG_SIG_HF_POS;
+    sg->hidden_coef = sg->r2_hidden = 0.0;
+    for (int k = EPSIL_DIAG_NSIG_MOTION; k < EPSIL_DIAG_NSIG && rr > 0; k++) {
+        double hh = dot(u[k], u[k], m), hf = dot(u[k], F, m), rh = dot(r, u[k], m);
+        double det = hh * ff - hf * hf;
+        if (!(hh > 0.0))
+            continue;
+        double pr = ff > 0 ? rh - hf * rf / ff : rh, pn = ff > 0 ? det / ff : hh; /* h less F */
+        double part = pn > 1e-12 * hh ? pr * pr / pn / rr : 0.0;
+        if (part > best) {
+            best = part;
+            sg->hidden_law = k;
+            sg->hidden_coef = ff > 0 && det > 1e-12 * hh * ff ? (rh * ff - hf * rf) / det : rh / hh;
+        }
+    }
+    double *h[NHF + 1] = { u[TAKEN] };
+    for (int k = 0; k < NHF; k++)
+        h[k + 1] = u[EPSIL_DIAG_SIG_HF_POS + k];
+    int used;
+    double rf2 = ff > 0 && rr > 0 ? rf * rf / (ff * rr) : 0.0;
+    sg->r2_hidden = fmax(0.0, joint_r2(r, h, NHF + 1, m, 1e-4, &used) - rf2);
 }
 
 /* r = a u1 + b u2 (centred): the rms of each part, signed as its coefficient */
@@ -370,23 +437,53 @@ static int signature(const epsil_dx_signals *s, int c, size_t a, double noise, d
         sg->coef[k] = uu > 0 ? ru / uu : 0.0;
         sg->corr[k] = uu > 0 && rr > 0 ? ru / sqrt(uu * rr) : 0.0;
         sg->phase_deg[k] = k == EPSIL_DIAG_SIG_TIME ? 0.0 : phase_of(rl, u[k], m, s->dt, w);
-        if (fabs(sg->corr[k]) > fabs(sg->corr[sg->follows]))
+        if (k < EPSIL_DIAG_NSIG_MOTION && fabs(sg->corr[k]) > fabs(sg->corr[sg->follows]))
             sg->follows = k;
     }
     two_parts(rl, u[EPSIL_DIAG_SIG_DIRECTION], u[EPSIL_DIAG_SIG_SPEED_SQ], m, &sg->friction_part,
               &sg->damping_part);
-    sg->r2 = joint_r2(rl, u, EPSIL_DIAG_NSIG, m);
+    centre(u[TAKEN], m);
+    hidden_test(rl, u, m, sg); /* before joint_r2: it leaves the motion regressors orthonormal */
+    int used;
+    sg->r2 = joint_r2(rl, u, EPSIL_DIAG_NSIG_MOTION, m, 0.3, &used);
     /* a band-limited residual has about 2 beff T degrees of freedom: p regressors explain
      * p / (2 beff T) of it by chance, whatever it is; what they explain beyond counts. Taken at
      * most a half: on a weave every regressor is the weave's sine and its harmonics, the dof
      * are few, and what follows the motion is what the regressors can tell */
-    double chance = fmin(0.5, EPSIL_DIAG_NSIG / fmax(1.0, 2.0 * beff * (double)m * s->dt));
+    (void)used;
+    double dof = fmax(1.0, 2.0 * beff * (double)m * s->dt);
+    double chance = fmin(0.5, EPSIL_DIAG_NSIG_MOTION / dof);
     double r2a = fmax(0.0, (sg->r2 - chance) / (1.0 - chance));
     sg->structured_excess = sg->band_excess * sqrt(r2a);
+    chance = fmin(0.5, NHF / dof);
+    sg->hidden_excess = sg->band_excess * sqrt(fmax(0.0, (sg->r2_hidden - chance) / (1.0 - chance)));
     return 0;
 }
 
 /* ---------- the hint ---------- */
+
+/* the hidden rack force's law in words */
+static void hidden_hint(const char *ch, const epsil_diag_signature *g, char *h, size_t len)
+{
+    static const char *const law[] = {
+        [EPSIL_DIAG_SIG_HF_POS - EPSIL_DIAG_SIG_HF_POS] =
+            "in phase with position (%+.3g N/m)%s: a centring spring / stiffness not in the model",
+        [EPSIL_DIAG_SIG_HF_SPEED - EPSIL_DIAG_SIG_HF_POS] =
+            "in phase with speed (%+.3g N s/m)%s: a damping law not in the model",
+        [EPSIL_DIAG_SIG_HF_SPEED_SQ - EPSIL_DIAG_SIG_HF_POS] =
+            "growing with |speed| (|v| v, %+.3g N s^2/m^2)%s: a damping law not in the model",
+        [EPSIL_DIAG_SIG_HF_DIRECTION - EPSIL_DIAG_SIG_HF_POS] =
+            "switching with the direction of motion (%+.3g N)%s: a friction law not in the model",
+    };
+    int n = snprintf(h, len, "%s: a rack force ", ch);
+    if (n < 0 || (size_t)n >= len)
+        return;
+    char how[96];
+    snprintf(how, sizeof how, ", %.0f %% of the in-band power beyond what the findings took",
+             100.0 * g->r2_hidden);
+    snprintf(h + n, len - (size_t)n, law[g->hidden_law - EPSIL_DIAG_SIG_HF_POS], g->hidden_coef,
+             how);
+}
 
 static void hint_of(const epsil_dx_level *L, epsil_diag_unexplained *un)
 {
@@ -406,6 +503,10 @@ static void hint_of(const epsil_dx_level *L, epsil_diag_unexplained *un)
         snprintf(h, len, "%s: slow in time, follows no motion (offset and drift %.0f %% of the "
                  "in-band power, %+.3g per s): a sensor offset or drift, not in the model", ch,
                  100.0 * g->drift_share, g->coef[EPSIL_DIAG_SIG_TIME]);
+    } else if (g->hidden_excess > g->structured_excess && g->hidden_coef > 0.0) {
+        /* a passive law (a spring, a damping or a friction that opposes the motion): a sensor
+         * filter reads as a negative damping through the boost, and is named below */
+        hidden_hint(ch, g, h, len);
     } else if (k == EPSIL_DIAG_SIG_OUTPUT_RATE || (k == EPSIL_DIAG_SIG_OUTPUT &&
                                                      fabs(g->phase_deg[k]) > 30.0)) {
         snprintf(h, len, "%s: follows the rate of its own model value (corr %+.2f, %+.3g s), i.e. "
@@ -457,7 +558,17 @@ int epsil_dx_unexplained(const epsil_dx_level *L, void *lv, const void *m, epsil
      * variables: on holds the model's rack is dithered loose by load-cell noise the real rack
      * never felt): what the model itself leaves */
     const epsil_dx_eiv *ev = epsil_dx_eiv_of(L);
-    double *corr[EPSIL_DIAG_NCH] = { 0 };
+    double *corr[EPSIL_DIAG_NCH] = { 0 }, *sf[EPSIL_DIAG_NCH] = { 0 }, *tk[EPSIL_DIAG_NCH] = { 0 };
+    if (L->sol->hidden_force) {
+        int ok = 1;
+        for (int c = 0; c < EPSIL_DIAG_NCH; c++)
+            ok &= (sf[c] = malloc(s.n * sizeof(double))) && (tk[c] = malloc(s.n * sizeof(double)));
+        if (ok && L->sol->hidden_force(lv, m, sf, tk) == 0)
+            for (int c = 0; c < EPSIL_DIAG_NCH; c++) {
+                s.sens_force[c] = sf[c];
+                s.taken[c] = tk[c];
+            }
+    }
     if (ev && ev->bias) {
         int ok = 1;
         for (int c = 0; c < EPSIL_DIAG_NCH; c++)
@@ -471,18 +582,21 @@ int epsil_dx_unexplained(const epsil_dx_level *L, void *lv, const void *m, epsil
     }
     size_t a = res->n_fit > s.a && res->n_fit + 64 < s.b ? res->n_fit : s.a;
     size_t n = s.b - a;
-    double *rl = malloc(n * sizeof *rl), *u[EPSIL_DIAG_NSIG] = { 0 };
+    double *rl = malloc(n * sizeof *rl), *u[TAKEN + 1] = { 0 };
     int rc = rl ? 0 : -ENOMEM;
-    for (int k = 0; k < EPSIL_DIAG_NSIG && rc == 0; k++)
+    for (int k = 0; k <= TAKEN && rc == 0; k++)
         if (!(u[k] = malloc(n * sizeof(double))))
             rc = -ENOMEM;
     for (int c = 0; c < EPSIL_DIAG_NCH && rc == 0; c++)
         rc = signature(&s, c, a, res->noise[c], rl, u, &un->sig[c]);
     free(rl);
-    for (int k = 0; k < EPSIL_DIAG_NSIG; k++)
+    for (int k = 0; k <= TAKEN; k++)
         free(u[k]);
-    for (int c = 0; c < EPSIL_DIAG_NCH; c++)
+    for (int c = 0; c < EPSIL_DIAG_NCH; c++) {
         free(corr[c]);
+        free(sf[c]);
+        free(tk[c]);
+    }
     if (rc < 0)
         return rc;
     un->assessed = 1;
@@ -498,8 +612,10 @@ int epsil_dx_unexplained(const epsil_dx_level *L, void *lv, const void *m, epsil
     for (int c = 0; c < EPSIL_DIAG_NCH; c++) {
         const epsil_diag_signature *g = &un->sig[c];
         int drift = g->drift_share > SIG_DRIFT && g->band_excess > SIG_DRIFT_BAND;
-        int flag = g->excess > SIG_EXCESS && (g->structured_excess > SIG_STRUCTURED || drift);
-        double score = flag * 1e9 + g->structured_excess + (drift ? g->band_excess : 0.0);
+        double st = fmax(g->structured_excess, g->hidden_excess);
+        int flag = (g->excess > SIG_EXCESS && (g->structured_excess > SIG_STRUCTURED || drift)) ||
+                   (g->excess > SIG_EXCESS_HIDDEN && g->hidden_excess > SIG_STRUCTURED);
+        double score = flag * 1e9 + st + (drift ? g->band_excess : 0.0);
         if (score > best) {
             best = score;
             un->channel = c;

@@ -7,7 +7,11 @@
  * and for the sensor gain that the residual's slope on the model's own output is the truth's
  * (g - 1); that the two generic terms now in the catalogue (rack_viscous_damping,
  * torque_sensor_gain) are named with their parameter within 20 %; that clean runs are not
- * flagged; the JSON block. Seeded runs of 20 s.
+ * flagged; the JSON block. Seeded runs of 20 s. A hidden rack force: on a synthetic residual
+ * g(t) k x (g a given response to a unit rack force, varying along the run) the verdict's
+ * hidden-force coefficient is k, also when a stand-in F took most of it (r = g k x - F, so
+ * r = k g x - 1 F exactly); a generated centring-spring run is flagged with the spring named;
+ * clean runs of each manoeuvre family are not flagged.
  *
  * `test_diagnose_unexplained --measure NCLEAN NPER` instead prints the false-alarm rate on
  * NCLEAN clean runs, the flag rate on NPER runs of each out-of-catalogue kind and how often the
@@ -26,6 +30,7 @@
 #include <cmocka.h>
 
 #include "analysis/diagnose.h"
+#include "analysis/diagnose_level.h"
 #include "analysis/generator_ooc.h"
 #include "core/params.h"
 
@@ -299,6 +304,201 @@ static void t_clean(void **s)
     }
 }
 
+/* ---- a hidden rack force on a synthetic level: the residual g(t) k x less a stand-in ---- */
+
+#define SYN_N 20000
+#define SYN_DT 0.001
+#define SYN_K 15000.0     /* N/m: the hidden spring */
+#define SYN_SIGMA 0.01    /* N m: the torque's white noise */
+
+typedef struct syn {
+    double t[SYN_N], x[SYN_N], v[SYN_N], a[SYN_N], F[SYN_N], dir[SYN_N], ym[SYN_N], xm[SYN_N];
+    double g[SYN_N], gx[SYN_N], r0[SYN_N], r1[SYN_N], taken[SYN_N];
+    double stand_in; /* 1: a stand-in fitted to g k x took what it could */
+} syn;
+
+static syn SY;
+
+static void syn_make(double stand_in)
+{
+    syn *S = &SY;
+    uint64_t st = 0x243F6A8885A308D3ull;
+    S->stand_in = stand_in;
+    for (size_t i = 0; i < SYN_N; i++) {
+        double t = (double)i * SYN_DT, w1 = 2.0 * M_PI * 0.4, w2 = 2.0 * M_PI * 1.1;
+        S->t[i] = t;
+        S->x[i] = 0.02 * sin(w1 * t) + 0.01 * sin(w2 * t + 0.5);
+        S->v[i] = 0.02 * w1 * cos(w1 * t) + 0.01 * w2 * cos(w2 * t + 0.5);
+        S->a[i] = -0.02 * w1 * w1 * sin(w1 * t) - 0.01 * w2 * w2 * sin(w2 * t + 0.5);
+        S->F[i] = 60000.0 * S->x[i];
+        S->dir[i] = S->v[i] > 1e-4 ? 1.0 : (S->v[i] < -1e-4 ? -1.0 : 0.0);
+        S->ym[i] = 3.0 * sin(w1 * t - 0.3);
+        S->xm[i] = S->x[i];
+        /* the boost moves the response to a rack force by a factor 5 along the run */
+        S->g[i] = 0.001 * (3.0 + 2.0 * sin(2.0 * M_PI * 0.07 * t));
+        S->gx[i] = S->g[i] * S->x[i];
+        /* the stand-in's shape: a position ripple of period 60 mm through the same response */
+        S->taken[i] = S->g[i] * sin(2.0 * M_PI * S->x[i] / 0.06);
+        double u1 = ((double)((st = st * 6364136223846793005ull + 1442695040888963407ull) >> 11) + 0.5) / 9007199254740992.0;
+        double u2 = ((double)((st = st * 6364136223846793005ull + 1442695040888963407ull) >> 11) + 0.5) / 9007199254740992.0;
+        double z = sqrt(-2.0 * log(u1)) * cos(2.0 * M_PI * u2);
+        S->r0[i] = SYN_SIGMA * z;
+        S->r1[i] = 1e-6 * sqrt(-2.0 * log(u1)) * sin(2.0 * M_PI * u2);
+    }
+    /* the stand-in fitted to the force by least squares on the fit part (its first 60 %):
+     * F = beta q takes stand_in (0 or 1) of what q can; r = g k x - F */
+    double qq = 0.0, qh = 0.0;
+    for (size_t i = 0; i < SYN_N * 6 / 10; i++) {
+        qq += S->taken[i] * S->taken[i];
+        qh += S->taken[i] * SYN_K * S->gx[i];
+    }
+    double beta = stand_in * qh / qq;
+    for (size_t i = 0; i < SYN_N; i++) {
+        S->taken[i] *= beta;
+        S->r0[i] += SYN_K * S->gx[i] - S->taken[i];
+    }
+}
+
+static int syn_signals(void *lv, const void *m, epsil_dx_signals *s)
+{
+    (void)lv;
+    (void)m;
+    syn *S = &SY;
+    memset(s, 0, sizeof *s);
+    s->n = SYN_N;
+    s->b = SYN_N;
+    s->dt = SYN_DT;
+    s->t_s = S->t;
+    s->res[0] = S->r0;
+    s->res[1] = S->r1;
+    s->lag_m[0] = s->lag_y[0] = S->ym;
+    s->lag_m[1] = s->lag_y[1] = S->xm;
+    for (int c = 0; c < EPSIL_DIAG_NCH; c++) {
+        s->var[c][EPSIL_DIAG_VAR_POS] = S->x;
+        s->var[c][EPSIL_DIAG_VAR_SPEED] = S->v;
+        s->var[c][EPSIL_DIAG_VAR_ACC] = S->a;
+        s->var[c][EPSIL_DIAG_VAR_FORCE] = S->F;
+        s->var[c][EPSIL_DIAG_VAR_DIRECTION] = S->dir;
+        s->var[c][EPSIL_DIAG_VAR_TORQUE_RATE] = S->a;
+    }
+    return 0;
+}
+
+static int syn_hidden(void *lv, const void *m, double *const *sens, double *const *taken)
+{
+    (void)lv;
+    (void)m;
+    for (size_t i = 0; i < SYN_N; i++) {
+        sens[0][i] = SY.g[i];
+        sens[1][i] = 1e-7; /* the rack barely moves under a rack force: no law there */
+        taken[0][i] = SY.taken[i];
+        taken[1][i] = 0.0;
+    }
+    return 0;
+}
+
+static int syn_plausible(void *lv, const epsil_diag_finding *f, epsil_diag_rejected *why)
+{
+    (void)lv;
+    (void)f;
+    (void)why;
+    return 1;
+}
+
+static void check_synthetic(double stand_in)
+{
+    syn_make(stand_in);
+    epsil_dx_solver sol;
+    memset(&sol, 0, sizeof sol);
+    sol.signals = syn_signals;
+    sol.plausible = syn_plausible;
+    sol.hidden_force = syn_hidden;
+    epsil_dx_level L = epsil_dx_steering; /* its catalogue's channel names */
+    L.sol = &sol;
+    epsil_diag_result *r = calloc(1, sizeof *r);
+    assert_non_null(r);
+    r->n_fit = SYN_N * 6 / 10;
+    r->noise[0] = SYN_SIGMA;
+    r->noise[1] = 1e-6;
+    assert_int_equal(epsil_dx_unexplained(&L, NULL, NULL, r), 0);
+    const epsil_diag_unexplained *u = &r->unexplained;
+    const epsil_diag_signature *g = &u->sig[0];
+    printf("  synthetic spring (stand-in %.0f): law %s k %.5g share %.3f hidden %.2f "
+           "structured %.2f\n    %s\n", stand_in, epsil_diag_sig_names[g->hidden_law],
+           g->hidden_coef, g->r2_hidden, g->hidden_excess, g->structured_excess, u->hint);
+    assert_true(u->significant);
+    assert_int_equal(u->channel, EPSIL_DIAG_CH_TORQUE);
+    assert_int_equal(g->hidden_law, EPSIL_DIAG_SIG_HF_POS);
+    assert_true(fabs(g->hidden_coef - SYN_K) < 0.03 * SYN_K);
+    if (stand_in == 0.0) /* nothing taken: the slope on g x alone is k too */
+        assert_true(fabs(g->coef[EPSIL_DIAG_SIG_HF_POS] - SYN_K) < 0.03 * SYN_K);
+    assert_non_null(strstr(u->hint, "centring spring"));
+    free(r);
+}
+
+static void t_hidden_synthetic(void **s) { (void)s; check_synthetic(0.0); check_synthetic(1.0); }
+
+/* a generated centring spring (seeds used nowhere else): flagged, the spring named */
+static void t_centring_spring(void **s)
+{
+    (void)s;
+    static const struct { unsigned long seed; int man; } runs[] = {
+        { 41, EPSIL_GEN_WEAVE }, { 42, EPSIL_GEN_MULTISINE }
+    };
+    for (size_t q = 0; q < sizeof runs / sizeof runs[0]; q++) {
+        epsil_ooc_run o;
+        assert_int_equal(make_ooc(EPSIL_OOC_CENTRING_SPRING, runs[q].seed, runs[q].man, &o), 0);
+        epsil_diag_result r;
+        diagnose_opt(&o.g, -1, &r);
+        char what[64];
+        snprintf(what, sizeof what, "centring_spring %.4g (seed %lu)", o.params[0], runs[q].seed);
+        print_result(what, &r);
+        const epsil_diag_signature *g = &r.unexplained.sig[EPSIL_DIAG_CH_TORQUE];
+        printf("    hidden force: %s %.4g, share %.2f, excess %.2f\n",
+               epsil_diag_sig_names[g->hidden_law], g->hidden_coef, g->r2_hidden, g->hidden_excess);
+        assert_true(r.unexplained.significant);
+        /* where the hidden-force test names the law: the position law, a spring of the truth's
+         * sign and size (within a factor 2) */
+        if (strstr(r.unexplained.hint, "a rack force")) {
+            assert_int_equal(g->hidden_law, EPSIL_DIAG_SIG_HF_POS);
+            assert_true(g->hidden_coef > 0.5 * o.params[0] && g->hidden_coef < 2.0 * o.params[0]);
+            assert_non_null(strstr(r.unexplained.hint, "centring spring"));
+        }
+        epsil_diag_result_free(&r);
+        epsil_ooc_free(&o);
+    }
+}
+
+/* clean runs of each manoeuvre family (seeds used nowhere else) but the holds: not flagged, the
+ * hidden-force test quiet (on holds the model's own mismatch, drift-like, flags some clean runs
+ * with or without it: docs/performance.md) */
+static void t_clean_families(void **s)
+{
+    (void)s;
+    for (int man = EPSIL_GEN_WEAVE; man <= EPSIL_GEN_HOLDS; man++) {
+        epsil_params base;
+        epsil_params_defaults(&base);
+        epsil_gen_config cfg;
+        epsil_gen_config_default(&cfg);
+        cfg.seed = 420 + (unsigned long)man;
+        cfg.duration_s = DUR;
+        cfg.effect[0] = EPSIL_GEN_NONE;
+        cfg.manoeuvre = man;
+        epsil_gen_run g;
+        epsil_error err = { 0 };
+        assert_int_equal(epsil_gen_make(&base, &cfg, &g, &err), 0);
+        epsil_diag_result r;
+        diagnose_opt(&g, -1, &r);
+        print_result(epsil_gen_manoeuvre_names[man], &r);
+        for (int c = 0; c < EPSIL_DIAG_NCH && man != EPSIL_GEN_HOLDS; c++)
+            assert_true(r.unexplained.sig[c].hidden_excess < 1.5);
+        if (man != EPSIL_GEN_HOLDS)
+            assert_false(r.unexplained.significant);
+        epsil_diag_result_free(&r);
+        epsil_gen_free(&g);
+    }
+}
+
 /* the false-alarm and flag rates (not a test: `--measure NCLEAN NPER`) */
 static int measure(int nclean, int nper)
 {
@@ -458,6 +658,9 @@ int main(int argc, char **argv)
         cmocka_unit_test(t_cat_rack_damping),
         cmocka_unit_test(t_gain_signature),
         cmocka_unit_test(t_clean),
+        cmocka_unit_test(t_hidden_synthetic),
+        cmocka_unit_test(t_centring_spring),
+        cmocka_unit_test(t_clean_families),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
