@@ -27,8 +27,9 @@
  *    g |v| v and g sign(v) explain jointly beyond F (F first: a spurious finding's own misfit
  *    on the held-out part is F's), less chance as below, as structured_excess;
  *  - significant: a channel's excess above SIG_EXCESS AND its structured_excess above
- *    SIG_STRUCTURED, or its excess above the floor and its hidden_excess above SIG_STRUCTURED,
- *    or an offset and drift in time holding most of a large in-band residual.
+ *    SIG_STRUCTURED, or its excess above the floor and its hidden_excess above SIG_STRUCTURED
+ *    with the hidden force explaining most (2/3) of what is left by a passive law (coefficient
+ *    > 0), or an offset and drift in time holding most of a large in-band residual.
  *    The model's own mismatch on clean runs (the filtered inputs under the EPS's phase lead
  *    leave up to 1.7 x the floor on some multisines and weaves) follows none of the regressors:
  *    band_excess alone would flag it, the structure does not (0 of 120 clean runs flagged,
@@ -171,6 +172,11 @@ void epsil_dx_note_rejected(epsil_diag_result *res, const epsil_diag_rejected *w
  * s > 2.9. The hidden-force test is specific (beyond what the findings took, a law of the
  * motion through the model's own response): it needs the residual above the floor only */
 #define SIG_EXCESS_HIDDEN 1.0
+/* ... and the force then explains most of what is left (the hypothesis is that the residual is
+ * g f - F: a law that explains less is a trait of another residual, the model's own mismatch on
+ * holds, which the motion regressors judge), its law passive (a spring, a damping, a friction
+ * opposing the motion: coefficient > 0; a sensor filter reads as a negative damping) */
+#define SIG_HIDDEN_SHARE (2.0 / 3.0)
 
 static double dot(const double *a, const double *b, size_t n)
 {
@@ -614,7 +620,8 @@ int epsil_dx_unexplained(const epsil_dx_level *L, void *lv, const void *m, epsil
         int drift = g->drift_share > SIG_DRIFT && g->band_excess > SIG_DRIFT_BAND;
         double st = fmax(g->structured_excess, g->hidden_excess);
         int flag = (g->excess > SIG_EXCESS && (g->structured_excess > SIG_STRUCTURED || drift)) ||
-                   (g->excess > SIG_EXCESS_HIDDEN && g->hidden_excess > SIG_STRUCTURED);
+                   (g->excess > SIG_EXCESS_HIDDEN && g->hidden_excess > SIG_STRUCTURED &&
+                    g->r2_hidden > SIG_HIDDEN_SHARE && g->hidden_coef > 0.0);
         double score = flag * 1e9 + st + (drift ? g->band_excess : 0.0);
         if (score > best) {
             best = score;

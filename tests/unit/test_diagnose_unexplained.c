@@ -438,13 +438,13 @@ static void check_synthetic(double stand_in)
 
 static void t_hidden_synthetic(void **s) { (void)s; check_synthetic(0.0); check_synthetic(1.0); }
 
-/* a generated centring spring (seeds used nowhere else): flagged, the spring named */
+/* a generated centring spring on ramps (a seed used nowhere else; on weaves with the default
+ * model the findings take most of it and what is left is near the floor): flagged, the position
+ * law named with a spring of the truth's sign and size (within 25 %) */
 static void t_centring_spring(void **s)
 {
     (void)s;
-    static const struct { unsigned long seed; int man; } runs[] = {
-        { 41, EPSIL_GEN_WEAVE }, { 42, EPSIL_GEN_MULTISINE }
-    };
+    static const struct { unsigned long seed; int man; } runs[] = { { 45, EPSIL_GEN_RAMPS } };
     for (size_t q = 0; q < sizeof runs / sizeof runs[0]; q++) {
         epsil_ooc_run o;
         assert_int_equal(make_ooc(EPSIL_OOC_CENTRING_SPRING, runs[q].seed, runs[q].man, &o), 0);
@@ -457,13 +457,10 @@ static void t_centring_spring(void **s)
         printf("    hidden force: %s %.4g, share %.2f, excess %.2f\n",
                epsil_diag_sig_names[g->hidden_law], g->hidden_coef, g->r2_hidden, g->hidden_excess);
         assert_true(r.unexplained.significant);
-        /* where the hidden-force test names the law: the position law, a spring of the truth's
-         * sign and size (within a factor 2) */
-        if (strstr(r.unexplained.hint, "a rack force")) {
-            assert_int_equal(g->hidden_law, EPSIL_DIAG_SIG_HF_POS);
-            assert_true(g->hidden_coef > 0.5 * o.params[0] && g->hidden_coef < 2.0 * o.params[0]);
-            assert_non_null(strstr(r.unexplained.hint, "centring spring"));
-        }
+        assert_int_equal(r.unexplained.channel, EPSIL_DIAG_CH_TORQUE);
+        assert_int_equal(g->hidden_law, EPSIL_DIAG_SIG_HF_POS);
+        assert_true(fabs(g->hidden_coef - o.params[0]) < 0.25 * o.params[0]);
+        assert_non_null(strstr(r.unexplained.hint, "centring spring"));
         epsil_diag_result_free(&r);
         epsil_ooc_free(&o);
     }
