@@ -316,6 +316,20 @@ static void t_stiction_not_coulomb(void **s) { (void)s; check_effect_d(EPSIL_FX_
 /* column inertia on a weave: the acceleration is -w^2 times the angle, rack inertia competes */
 static void t_column_not_rack_inertia(void **s) { (void)s; check_effect_dd(EPSIL_GEN_DESIGN_STATIC_MAP, EPSIL_FX_COLUMN_INERTIA, 1185, EPSIL_GEN_WEAVE, 20.0); }
 
+/* Holds and small reversals (issue 21's misses, runs the bench never saw: seeds 31xx): a
+ * rack-only Coulomb friction named as itself, not as friction_scale (which moves the column's
+ * too), and bristles 6 x softer (5-6 x stiffer on the mid boost) than the model's named
+ * presliding (a soft fit once fell inside the range's linear 1 % margin, a tenth of the range's
+ * bottom decade, and was rejected), on each design, within 20 %. */
+static void t_holds_friction(void **s)
+{
+    (void)s;
+    for (int d = 0; d < EPSIL_GEN_NDESIGN; d++) {
+        check_effect_dd(d, EPSIL_FX_COULOMB_FRICTION, 3101 + (unsigned long)d, EPSIL_GEN_HOLDS, 20.0);
+        check_effect_dd(d, EPSIL_FX_PRESLIDING, 3111 + (unsigned long)d, EPSIL_GEN_HOLDS, 20.0);
+    }
+}
+
 /* bristles 9.6 x stiffer than the model's on a weave (an independent run found nothing for 6 x
  * once): presliding named, sigma0 within 20 % */
 static void t_presliding_stiff(void **s)
@@ -637,6 +651,7 @@ int main(void)
         cmocka_unit_test(t_load_friction_static),
         cmocka_unit_test(t_active_damping),
         cmocka_unit_test(t_presliding_stiff),
+        cmocka_unit_test(t_holds_friction),
         cmocka_unit_test(t_active_return),
         cmocka_unit_test(t_ripple),
         cmocka_unit_test(t_torsion),
