@@ -6,7 +6,13 @@
 double epsil_eps_speed_law(double speed_mps, double v_ref_mps, double v_exp)
 {
     const double r = fabs(speed_mps) / v_ref_mps;
-    return 1.0 / (1.0 + (v_exp == 1.0 ? r : pow(r, v_exp)));
+    double p = r;
+    if (v_exp == floor(v_exp) && v_exp >= 1.0 && v_exp <= 8.0) /* once per step: no pow() */
+        for (int i = 1; i < (int)v_exp; i++)
+            p *= r;
+    else
+        p = pow(r, v_exp);
+    return 1.0 / (1.0 + p);
 }
 
 double epsil_eps_speed_factor(const epsil_assist_params *as, double speed_mps)
