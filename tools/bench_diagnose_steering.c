@@ -26,7 +26,7 @@ typedef struct cell {
 } cell;
 
 typedef struct steer_bench {
-    int n_cat, n_exc, n_exc_ok, n_ok, n_undet, n_none, n_other;
+    int n_cat, n_exc, n_exc_ok, n_ok, n_undet, n_none, n_other, n_exc_alt;
     int n_det, n_p10, n_ci, n_ci_in;
     int n_clean, n_clean_false, n_clean_any, n_clean_flag;
     int n_ooc, n_ooc_flag, n_ooc_named;
@@ -154,6 +154,11 @@ static void count_effect(steer_bench *B, const epsil_gen_run *g, const epsil_par
         }
         return;
     }
+    int alt = 0; /* the truth among the first finding's equals on this run (right value) */
+    for (int a = 0; k >= 0 && a < r->findings[k].nalt; a++)
+        alt |= r->findings[k].alt_effect[a] == e &&
+               fabs(r->findings[k].alt_param[a] - g->effects[0].params[0]) <= 0.10 * fabs(g->effects[0].params[0]);
+    B->n_exc_alt += excited && alt;
     if (undet)
         B->n_undet++;
     else if (top == EPSIL_FX_COUNT)
@@ -163,7 +168,7 @@ static void count_effect(steer_bench *B, const epsil_gen_run *g, const epsil_par
     fprintf(out, "  miss: case %d %s (%s, %s, truth %.4g, footprint %.2f, baseline %.2f x noise) -> %s%s\n", i,
             epsil_diag_effect_name(e), epsil_gen_design_names[design], epsil_gen_manoeuvre_names[g->manoeuvre],
             g->effects[0].params[0], fp, ex, top < EPSIL_FX_COUNT ? epsil_diag_effect_name(top) : "none",
-            undet ? " (found, not determined)" : excited ? "" : " (not excited)");
+            undet ? " (found, not determined)" : alt ? " (the truth its equal on this run)" : excited ? "" : " (not excited)");
 }
 
 static void count_ooc(steer_bench *B, const epsil_ooc_run *o, int design, const epsil_diag_result *r, int i,
@@ -231,6 +236,9 @@ static void print_summary(const steer_bench *B, int ncases, double dur, FILE *ou
                  "%d/%d = %.1f %% (all catalogue cases: %d/%d = %.1f %%; not determined %d, none %d, other %d)\n",
             B->n_exc_ok, B->n_exc, pct(B->n_exc_ok, B->n_exc), B->n_ok, B->n_cat, pct(B->n_ok, B->n_cat),
             B->n_undet, B->n_none, B->n_other);
+    fprintf(out, "right effect named first, or named its equal on this run with the truth's value "
+                 "(finding.alternatives): %d/%d = %.1f %%\n",
+            B->n_exc_ok + B->n_exc_alt, B->n_exc, pct(B->n_exc_ok + B->n_exc_alt, B->n_exc));
     fprintf(out, "parameter within 10 %% of the truth, determined right findings: %d/%d = %.1f %%\n", B->n_p10,
             B->n_det, pct(B->n_p10, B->n_det));
     fprintf(out, "truth inside the 95 %% interval: %d/%d = %.1f %%\n", B->n_ci_in, B->n_ci, pct(B->n_ci_in, B->n_ci));

@@ -412,6 +412,47 @@ static void refit_best(engine *E, rstate *R, const void *cur, int rno)
     }
 }
 
+/* The candidates the held-out part does not tell apart from the best b (scores within one
+ * parameter's Occam charge, as many parameters, neither needing earlier findings refitted, a
+ * significant gain of their own) into f's alternatives, closest first: a column inertia and the
+ * scale of both inertias, the rack's share behind the boost within the noise, come out 0.3 %
+ * apart either way; which one leads is then the noise's choice, and the report says so. */
+static void alternatives(engine *E, const rstate *R, const scored *b, epsil_diag_finding *f)
+{
+    const epsil_dx_level *L = E->L;
+    const int eb = R->cands[b->k].effect;
+    f->nalt = 0;
+    for (int pass = 0; pass < EPSIL_DIAG_MAX_ALT; pass++) {
+        int pick = -1;
+        for (int i = 0; i < R->nsc; i++) {
+            const scored *s = &R->sc[i];
+            const int e = R->cands[s->k].effect;
+            int taken = e == eb, nrf = 0;
+            for (int a = 0; a < f->nalt; a++)
+                taken |= f->alt_effect[a] == e;
+            for (int j = 0; j < E->res->nfindings; j++)
+                nrf += s->refitted[j] + b->refitted[j];
+            if (taken || nrf || L->cat->effects[e].np != L->cat->effects[eb].np ||
+                !(b->score - s->score < L->sel->occam) || s->gain < E->pol->min_gain_pct)
+                continue;
+            if (pick < 0 || s->score > R->sc[pick].score)
+                pick = i;
+        }
+        if (pick < 0)
+            return;
+        const scored *s = &R->sc[pick];
+        epsil_diag_finding t;
+        memset(&t, 0, sizeof t);
+        t.effect = R->cands[s->k].effect;
+        t.nparams = L->cat->effects[t.effect].np;
+        L->sol->report(E->lv, s->Q, &t);
+        f->alt_effect[f->nalt] = t.effect;
+        f->alt_param[f->nalt] = t.params[0];
+        f->alt_gain_pct[f->nalt] = s->gain;
+        f->nalt++;
+    }
+}
+
 /* The best candidate, if significant, becomes a finding and the current model: 1 when one was
  * kept, 0 when none, negative errno. */
 static int keep_best(engine *E, rstate *R, void *cur, int *excluded, epsil_error *err)
@@ -440,6 +481,7 @@ static int keep_best(engine *E, rstate *R, void *cur, int *excluded, epsil_error
     for (int j = 0; j < f->nparams; j++)
         f->param_names[j] = L->cat->effects[e].p[j].name;
     L->sol->report(E->lv, b->Q, f);
+    alternatives(E, R, b, f);
     memcpy(f->rmse_heldout_before, R->hb, sizeof R->hb);
     memcpy(f->rmse_heldout_after, b->after, sizeof b->after);
     f->gain_pct = b->gain;

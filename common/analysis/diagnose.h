@@ -29,6 +29,7 @@ enum { EPSIL_DIAG_STEERING = 0, EPSIL_DIAG_ACTUATOR = 1 }; /* levels */
 #define EPSIL_DIAG_MAX_EFFECTS 24 /* room above the larger catalogue */
 #define EPSIL_DIAG_MAX_FINDINGS 3
 #define EPSIL_DIAG_MAX_PARAMS 3
+#define EPSIL_DIAG_MAX_ALT 2
 
 typedef struct epsil_diag_finding {
     int effect;                          /* index in the level's catalogue */
@@ -46,6 +47,13 @@ typedef struct epsil_diag_finding {
     double model_value;
     int determined;
     const char *needs;
+    /* candidates the held-out part does not tell apart from this one (their held-out scores
+     * within one parameter's Occam charge, as many parameters, plausible): effect, primary
+     * parameter (reported convention), held-out gain */
+    int nalt;
+    int alt_effect[EPSIL_DIAG_MAX_ALT];
+    double alt_param[EPSIL_DIAG_MAX_ALT];
+    double alt_gain_pct[EPSIL_DIAG_MAX_ALT];
 } epsil_diag_finding;
 
 /* One ranking entry: the share of the fit-part cost the effect is predicted to explain. */

@@ -112,6 +112,9 @@ void epsil_diag_result_print(const epsil_diag_result *res, FILE *f)
         if (x->needs && !x->determined)
             fprintf(f, "\n  not determined by this run: the 95 %% interval of %s holds the model's "
                     "own %.5g; it needs %s", x->param_names[0], x->model_value, x->needs);
+        for (int a = 0; a < x->nalt; a++)
+            fprintf(f, "%s%s %.5g (gain %.1f %%)", a ? "; " : "\n  not told apart by this run from: ",
+                    L->cat->effects[x->alt_effect[a]].name, x->alt_param[a], x->alt_gain_pct[a]);
         fprintf(f, "\n  held-out rmse %s %.4g -> %.4g%s, %s %.4g -> %.4g%s, gain %.1f %%\n",
                 R->held[0], x->rmse_heldout_before[0], x->rmse_heldout_after[0], R->unit,
                 R->held[1], x->rmse_heldout_before[1], x->rmse_heldout_after[1], R->unit,
@@ -168,6 +171,14 @@ static void json_findings(const epsil_dx_level *L, const epsil_diag_result *res,
         cJSON_AddItemToObject(o, "rmse_heldout_before", ch_obj(L, f->rmse_heldout_before));
         cJSON_AddItemToObject(o, "rmse_heldout_after", ch_obj(L, f->rmse_heldout_after));
         cJSON_AddNumberToObject(o, "gain_pct", f->gain_pct);
+        cJSON *al = cJSON_AddArrayToObject(o, "alternatives"); /* not told apart by this run */
+        for (int a = 0; a < f->nalt; a++) {
+            cJSON *x = cJSON_CreateObject();
+            cJSON_AddStringToObject(x, "effect", L->cat->effects[f->alt_effect[a]].name);
+            cJSON_AddNumberToObject(x, "value", f->alt_param[a]);
+            cJSON_AddNumberToObject(x, "gain_pct", f->alt_gain_pct[a]);
+            cJSON_AddItemToArray(al, x);
+        }
         cJSON_AddItemToArray(fa, o);
     }
     cJSON *ne = cJSON_AddArrayToObject(root, "named_effects"); /* the determined findings */
@@ -285,6 +296,12 @@ static void md_determined(const epsil_dx_level *L, const epsil_diag_result *r, s
 {
     for (int i = 0; i < r->nfindings; i++) {
         const epsil_diag_finding *f = &r->findings[i];
+        for (int a = 0; a < f->nalt; a++)
+            add(b, "\nFinding %d (%s) is not told apart by this run from %s %.5g (held-out gain %.1f %% "
+                "against %.1f %%): it would take %s.\n", i + 1, L->cat->effects[f->effect].name,
+                L->cat->effects[f->alt_effect[a]].name, f->alt_param[a], f->alt_gain_pct[a], f->gain_pct,
+                epsil_dx_needs(r->level, f->alt_effect[a]) ? epsil_dx_needs(r->level, f->alt_effect[a])
+                                                           : "a run that excites them differently");
         if (named(f))
             continue;
         add(b, "\nFinding %d (%s) is not determined by this run: the 95 %% interval of %s "

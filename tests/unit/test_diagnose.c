@@ -330,6 +330,36 @@ static void t_holds_friction(void **s)
     }
 }
 
+/* A column inertia on multisines of the static map and the mid boost (seeds 3121-3124): the
+ * first finding names it within 20 %, or names the scale of both inertias and gives the column
+ * inertia as its equal on this run (finding.alternatives) with the truth's value within 10 %:
+ * the report never hides the reading it could not rule out. */
+static void t_inertia_alternatives(void **s)
+{
+    (void)s;
+    for (int d = EPSIL_GEN_DESIGN_STATIC_MAP; d <= EPSIL_GEN_DESIGN_MID; d++)
+        for (unsigned long seed = 3121; seed <= 3124; seed++) {
+            epsil_gen_run g;
+            assert_int_equal(make_dn(d, EPSIL_FX_COLUMN_INERTIA, EPSIL_GEN_NONE, seed, EPSIL_GEN_MULTISINE, 20.0, 1, &g), 0);
+            epsil_diag_result r;
+            diagnose_d(d, &g, &r);
+            assert_true(r.nfindings >= 1);
+            const epsil_diag_finding *f = &r.findings[0];
+            const double truth = g.effects[0].params[0];
+            int ok = f->effect == EPSIL_FX_COLUMN_INERTIA && epsil_gen_param_error(&g.effects[0], f, 0) <= 0.20;
+            for (int a = 0; a < f->nalt; a++)
+                ok |= f->effect == EPSIL_FX_INERTIA_SCALE && f->alt_effect[a] == EPSIL_FX_COLUMN_INERTIA &&
+                      fabs(f->alt_param[a] - truth) <= 0.10 * fabs(truth);
+            printf("  %s seed %lu: column_inertia truth %.5g -> %s %.5g, %d alternatives%s%s %.5g\n",
+                   epsil_gen_design_names[d], seed, truth, epsil_diag_effect_name(f->effect), f->params[0], f->nalt,
+                   f->nalt ? ": " : "", f->nalt ? epsil_diag_effect_name(f->alt_effect[0]) : "",
+                   f->nalt ? f->alt_param[0] : 0.0);
+            assert_true(ok);
+            epsil_diag_result_free(&r);
+            epsil_gen_free(&g);
+        }
+}
+
 /* bristles 9.6 x stiffer than the model's on a weave (an independent run found nothing for 6 x
  * once): presliding named, sigma0 within 20 % */
 static void t_presliding_stiff(void **s)
@@ -652,6 +682,7 @@ int main(void)
         cmocka_unit_test(t_active_damping),
         cmocka_unit_test(t_presliding_stiff),
         cmocka_unit_test(t_holds_friction),
+        cmocka_unit_test(t_inertia_alternatives),
         cmocka_unit_test(t_active_return),
         cmocka_unit_test(t_ripple),
         cmocka_unit_test(t_torsion),
