@@ -169,6 +169,8 @@ static void count_effect(steer_bench *B, const epsil_gen_run *g, const epsil_par
             epsil_diag_effect_name(e), epsil_gen_design_names[design], epsil_gen_manoeuvre_names[g->manoeuvre],
             g->effects[0].params[0], fp, ex, top < EPSIL_FX_COUNT ? epsil_diag_effect_name(top) : "none",
             undet ? " (found, not determined)" : alt ? " (the truth its equal on this run)" : excited ? "" : " (not excited)");
+    if (r->unexplained.ring_channel >= 0)
+        fprintf(out, "    unexplained: %s\n", r->unexplained.hint);
 }
 
 static void count_ooc(steer_bench *B, const epsil_ooc_run *o, int design, const epsil_diag_result *r, int i,

@@ -131,6 +131,10 @@ typedef struct epsil_diag_unexplained {
     epsil_diag_signature sig[EPSIL_DIAG_NCH];
     int nrejected;
     epsil_diag_rejected rejected[EPSIL_DIAG_MAX_REJECTED];
+    /* an oscillation above the manoeuvres' band the model does not make (a loop ringing):
+     * channel (-1: none), frequency, its rms and its share of what is left over the noise */
+    int ring_channel;
+    double ring_hz, ring_rms, ring_share;
     char hint[320];          /* the signature in plain words */
 } epsil_diag_unexplained;
 

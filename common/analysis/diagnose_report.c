@@ -196,6 +196,13 @@ static void json_verdict(const epsil_dx_level *L, const epsil_diag_unexplained *
     cJSON_AddNumberToObject(un, "excess", u->excess);
     cJSON_AddNumberToObject(un, "band_excess", u->band_excess);
     cJSON_AddStringToObject(un, "hint", u->hint);
+    if (u->ring_channel >= 0) {
+        cJSON *rg = cJSON_AddObjectToObject(un, "ringing");
+        cJSON_AddStringToObject(rg, "channel", L->cat->channels[u->ring_channel]);
+        cJSON_AddNumberToObject(rg, "frequency_hz", u->ring_hz);
+        cJSON_AddNumberToObject(rg, "rms", u->ring_rms);
+        cJSON_AddNumberToObject(rg, "share", u->ring_share);
+    }
     cJSON *sg = cJSON_AddObjectToObject(un, "signature");
     for (int c = 0; c < EPSIL_DIAG_NCH; c++) {
         const epsil_diag_signature *g = &u->sig[c];

@@ -34,6 +34,10 @@
  *    leave up to 1.7 x the floor on some multisines and weaves) follows none of the regressors:
  *    band_excess alone would flag it, the structure does not (0 of 120 clean runs flagged,
  *    docs/performance.md).
+ * Ringing (before the band's low-pass): a narrow peak above 15 Hz in the held-out residual's
+ * Welch spectrum holding most of what the residual has over the floor is a loop's limit cycle
+ * (on the mid boost an assist lag 2.7 x its own rings at 45-48 Hz): significant, named as such;
+ * no catalogue fit follows a limit cycle's phase.
  * Signature (in-band residual r against the regressors of epsil_diag_sig_names, each low-passed
  * alike; position is the model's, the measured one holds the rack residual): slope and
  * correlation of r on each alone; the phase of r against each at the residual's spectral peak
@@ -508,6 +512,13 @@ static void hint_of(const epsil_dx_level *L, epsil_diag_unexplained *un)
                  "leaves", un->excess, un->band_excess);
         return;
     }
+    if (un->ring_channel >= 0) {
+        snprintf(h, len, "%s: an oscillation at %.1f Hz (%.3g rms, %.0f %% of what is left over the "
+                 "noise) the model does not make: a loop rings, the assist's lag or gain past the "
+                 "model's stability margin (the model as given is stable on this run)",
+                 L->cat->channels[un->ring_channel], un->ring_hz, un->ring_rms, 100.0 * un->ring_share);
+        return;
+    }
     int k = g->follows;
     double cr = g->corr[k];
     if (g->drift_share > 0.5 || k == EPSIL_DIAG_SIG_TIME) {
@@ -554,9 +565,50 @@ static void hint_of(const epsil_dx_level *L, epsil_diag_unexplained *un)
     }
 }
 
+/* Ringing: the residual's Welch spectrum (1 s segments) above RING_MIN_HZ; the peak bin and its
+ * neighbours (+-2 Hz) less the white floor's share there is an oscillation of rms ring_rms; it
+ * counts when that is over RING_RMS x the floor and holds RING_SHARE of what the residual has
+ * over the floor (a limit cycle of the assist loop: the model as given is stable there, no
+ * catalogue parameter makes it ring in phase). */
+#define RING_MIN_HZ 15.0
+#define RING_RMS 2.0
+#define RING_SHARE 0.5
+static void ringing(const double *r, size_t n, double dt, double sigma, double *f_hz, double *rms,
+                    double *share)
+{
+    enum { NSEG = 1024 };
+    double psd[NSEG / 2 + 1], f[NSEG / 2 + 1];
+    *f_hz = *rms = *share = 0.0;
+    long nb = n >= NSEG ? epsil_welch_psd(r, n, 1.0 / dt, NSEG, psd, f) : -1;
+    if (nb < 8)
+        return;
+    const double df = f[1] - f[0], N0 = 2.0 * sigma * sigma * dt; /* white: one-sided density */
+    long kp = -1;
+    double var = 0;
+    for (long k = 1; k < nb; k++) {
+        var += psd[k] * df;
+        if (f[k] >= RING_MIN_HZ && (kp < 0 || psd[k] > psd[kp]))
+            kp = k;
+    }
+    if (kp < 0)
+        return;
+    const long w = (long)ceil(2.0 / df);
+    double p = 0;
+    for (long k = kp - w; k <= kp + w; k++)
+        if (k >= 1 && k < nb)
+            p += (psd[k] - N0) * df;
+    const double over = var - sigma * sigma;
+    if (!(p > 0) || !(over > 0))
+        return;
+    *f_hz = f[kp];
+    *rms = sqrt(p);
+    *share = fmin(p / over, 1.0);
+}
+
 int epsil_dx_unexplained(const epsil_dx_level *L, void *lv, const void *m, epsil_diag_result *res)
 {
     epsil_diag_unexplained *un = &res->unexplained;
+    un->ring_channel = -1;
     if (L->sol->plausible == NULL) {
         snprintf(un->hint, sizeof un->hint, "not assessed at this level");
         return 0;
@@ -593,6 +645,17 @@ int epsil_dx_unexplained(const epsil_dx_level *L, void *lv, const void *m, epsil
     }
     size_t a = res->n_fit > s.a && res->n_fit + 64 < s.b ? res->n_fit : s.a;
     size_t n = s.b - a;
+    for (int c = 0; c < EPSIL_DIAG_NCH; c++) {
+        double fr, rr, sh;
+        ringing(s.res[c] + a, n, s.dt, res->noise[c], &fr, &rr, &sh);
+        if (rr > RING_RMS * res->noise[c] && sh > RING_SHARE &&
+            (un->ring_channel < 0 || rr / res->noise[c] > un->ring_rms / res->noise[un->ring_channel])) {
+            un->ring_channel = c;
+            un->ring_hz = fr;
+            un->ring_rms = rr;
+            un->ring_share = sh;
+        }
+    }
     double *rl = malloc(n * sizeof *rl), *u[TAKEN + 1] = { 0 };
     int rc = rl ? 0 : -ENOMEM;
     for (int k = 0; k <= TAKEN && rc == 0; k++)
@@ -633,6 +696,10 @@ int epsil_dx_unexplained(const epsil_dx_level *L, void *lv, const void *m, epsil
             un->channel = c;
             un->significant = flag;
         }
+    }
+    if (un->ring_channel >= 0) {
+        un->significant = 1;
+        un->channel = un->ring_channel;
     }
     hint_of(L, un);
     return 0;

@@ -31,6 +31,7 @@
 
 #include "analysis/diagnose.h"
 #include "analysis/diagnose_level.h"
+#include "analysis/generator.h"
 #include "analysis/generator_ooc.h"
 #include "core/params.h"
 
@@ -265,6 +266,71 @@ static void t_gain_signature(void **s)
 }
 
 /* clean runs (the truth is the model) are not flagged; the JSON carries the verdict */
+/* An assist lag 2.7 x the mid boost's own (the generator's range) makes the truth's assist loop
+ * ring: a limit cycle the stable model cannot follow in phase. The verdict flags it as an
+ * oscillation on the torque at the frequency a plain DFT of the same run recorded without noise
+ * finds above 15 Hz (held-out part), within 1.5 Hz; the same run's clean twin does not ring. */
+static double peak_above(const double *x, size_t i0, size_t i1, double dt, double f0, double f1)
+{
+    double best = -1, fb = 0, m = 0;
+    for (size_t i = i0; i < i1; i++)
+        m += x[i] / (double)(i1 - i0);
+    for (double f = f0; f <= f1; f += 0.1) {
+        double re = 0, im = 0;
+        for (size_t i = i0; i < i1; i++) {
+            re += (x[i] - m) * cos(2.0 * M_PI * f * (double)i * dt);
+            im += (x[i] - m) * sin(2.0 * M_PI * f * (double)i * dt);
+        }
+        if (re * re + im * im > best) {
+            best = re * re + im * im;
+            fb = f;
+        }
+    }
+    return fb;
+}
+
+static void t_ringing(void **s)
+{
+    (void)s;
+    epsil_params base;
+    assert_int_equal(epsil_gen_design(EPSIL_GEN_DESIGN_MID, &base), 0);
+    for (int clean = 0; clean < 2; clean++) {
+        epsil_gen_config cfg;
+        epsil_gen_config_default(&cfg);
+        cfg.seed = 7407;
+        cfg.duration_s = 20.0;
+        cfg.manoeuvre = EPSIL_GEN_WEAVE;
+        cfg.effect[0] = clean ? EPSIL_GEN_NONE : EPSIL_FX_ASSIST_LAG;
+        epsil_gen_run g, q;
+        epsil_error err = { 0 };
+        assert_int_equal(epsil_gen_make(&base, &cfg, &g, &err), 0);
+        epsil_diag_options opt;
+        epsil_diag_options_default(&opt);
+        epsil_diag_result r;
+        assert_int_equal(epsil_diagnose_steering(&base, &g.run, &opt, &r, &err), 0);
+        const epsil_diag_unexplained *u = &r.unexplained;
+        printf("  %s: ringing channel %d at %.2f Hz, %.3g rms, share %.2f; %s\n", clean ? "clean" : "lag",
+               u->ring_channel, u->ring_hz, u->ring_rms, u->ring_share, u->hint);
+        if (clean) {
+            assert_int_equal(u->ring_channel, -1);
+        } else {
+            assert_true(g.truth.assist.tau_a_s > 2.5 * base.assist.tau_a_s);
+            cfg.noise = 0;
+            assert_int_equal(epsil_gen_make(&base, &cfg, &q, &err), 0);
+            const double f = peak_above(q.run.sw_torque_Nm, (size_t)(0.6 * (double)q.run.n), q.run.n, 1e-3, 15.0, 100.0);
+            printf("  the noise-free torque's peak above 15 Hz: %.2f Hz\n", f);
+            assert_true(u->significant);
+            assert_int_equal(u->ring_channel, 0);
+            assert_true(fabs(u->ring_hz - f) < 1.5);
+            assert_true(u->ring_rms > 10.0 * r.noise[0]);
+            assert_non_null(strstr(u->hint, "rings"));
+            epsil_gen_free(&q);
+        }
+        epsil_diag_result_free(&r);
+        epsil_gen_free(&g);
+    }
+}
+
 static void t_clean(void **s)
 {
     (void)s;
@@ -654,6 +720,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(t_cat_torque_gain),
         cmocka_unit_test(t_cat_rack_damping),
         cmocka_unit_test(t_gain_signature),
+        cmocka_unit_test(t_ringing),
         cmocka_unit_test(t_clean),
         cmocka_unit_test(t_hidden_synthetic),
         cmocka_unit_test(t_centring_spring),
