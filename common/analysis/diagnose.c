@@ -318,6 +318,24 @@ static double score_of(const engine *E, int e, double wa, int nrf)
     return -log(wa * wa) - E->L->sel->occam * (E->L->cat->effects[e].np - 1 + nrf);
 }
 
+/* how many of the earlier findings a candidate needed refitted (refitted: one flag each) */
+static int count_refitted(const engine *E, const int *refitted)
+{
+    int n = 0;
+    for (int j = 0; j < E->res->nfindings; j++)
+        n += refitted[j];
+    return n;
+}
+
+/* effect e's parameters as model Q has them, in the reported convention, into a bare f */
+static void report_of(const engine *E, int e, const void *Q, epsil_diag_finding *f)
+{
+    memset(f, 0, sizeof *f);
+    f->effect = e;
+    f->nparams = E->L->cat->effects[e].np;
+    E->L->sol->report(E->lv, Q, f);
+}
+
 /* 1 when the fit of effect e in Q (and the earlier findings refitted with it) lies inside the
  * plausible ranges; a rejected fit is noted, evidence for the unexplained verdict */
 static int plausible(engine *E, int e, const void *Q, const int *refitted)
@@ -328,10 +346,7 @@ static int plausible(engine *E, int e, const void *Q, const int *refitted)
             continue;
         epsil_diag_finding f;
         epsil_diag_rejected why;
-        memset(&f, 0, sizeof f);
-        f.effect = j < 0 ? e : E->res->findings[j].effect;
-        f.nparams = L->cat->effects[f.effect].np;
-        L->sol->report(E->lv, Q, &f);
+        report_of(E, j < 0 ? e : E->res->findings[j].effect, Q, &f);
         if (!L->sol->plausible(E->lv, &f, &why)) {
             epsil_dx_note_rejected(E->res, &why);
             return 0;
@@ -393,9 +408,7 @@ static void refit_best(engine *E, rstate *R, const void *cur, int rno)
         L->sol->refit(E->lv, cur, E->res, e, R->scratch, &Jj, rf);
         if (!(Jj < Jq) || L->sol->heldout(E->lv, R->scratch, 0, after) < 0)
             continue;
-        int nrf = 0;
-        for (int j = 0; j < E->res->nfindings; j++)
-            nrf += rf[j];
+        const int nrf = count_refitted(E, rf);
         double wj = epsil_dx_wrmse(after, E->wgt);
         double sj = score_of(E, e, wj, nrf);
         if (E->pol->verbose)
@@ -422,17 +435,17 @@ static void alternatives(engine *E, const rstate *R, const scored *b, epsil_diag
     const epsil_dx_level *L = E->L;
     const int eb = R->cands[b->k].effect;
     f->nalt = 0;
+    if (count_refitted(E, b->refitted))
+        return;
     for (int pass = 0; pass < EPSIL_DIAG_MAX_ALT; pass++) {
         int pick = -1;
         for (int i = 0; i < R->nsc; i++) {
             const scored *s = &R->sc[i];
             const int e = R->cands[s->k].effect;
-            int taken = e == eb, nrf = 0;
+            int taken = e == eb;
             for (int a = 0; a < f->nalt; a++)
                 taken |= f->alt_effect[a] == e;
-            for (int j = 0; j < E->res->nfindings; j++)
-                nrf += s->refitted[j] + b->refitted[j];
-            if (taken || nrf || L->cat->effects[e].np != L->cat->effects[eb].np ||
+            if (taken || count_refitted(E, s->refitted) || L->cat->effects[e].np != L->cat->effects[eb].np ||
                 !(b->score - s->score < L->sel->occam) || s->gain < E->pol->min_gain_pct)
                 continue;
             if (pick < 0 || s->score > R->sc[pick].score)
@@ -442,10 +455,7 @@ static void alternatives(engine *E, const rstate *R, const scored *b, epsil_diag
             return;
         const scored *s = &R->sc[pick];
         epsil_diag_finding t;
-        memset(&t, 0, sizeof t);
-        t.effect = R->cands[s->k].effect;
-        t.nparams = L->cat->effects[t.effect].np;
-        L->sol->report(E->lv, s->Q, &t);
+        report_of(E, R->cands[s->k].effect, s->Q, &t);
         f->alt_effect[f->nalt] = t.effect;
         f->alt_param[f->nalt] = t.params[0];
         f->alt_gain_pct[f->nalt] = s->gain;
@@ -466,9 +476,8 @@ static int keep_best(engine *E, rstate *R, void *cur, int *excluded, epsil_error
     if (besti < 0)
         return 0;
     const scored *b = &R->sc[besti];
-    int nrf = 0; /* a finding that needs earlier ones refitted must cut more per refitted one */
-    for (int j = 0; j < res->nfindings; j++)
-        nrf += b->refitted[j];
+    /* a finding that needs earlier ones refitted must cut more per refitted one */
+    const int nrf = count_refitted(E, b->refitted);
     if (b->gain < E->pol->min_gain_pct + L->sel->refit_gain_pct * nrf)
         return 0;
     for (int j = 0; j < res->nfindings; j++) /* refitted with this one in */
