@@ -124,6 +124,15 @@ static void check_effect(int effect, unsigned long seed, int manoeuvre)
  * assist loop's bandwidth is tens of Hz, the lag moves the torque and rack by less than the
  * sensors' noise on all three designs (generator.h), so nothing may be named for it; the
  * thesis case (test_diagnose_thesis) finds a 10 x lag where the bench's force loop excites it. */
+/* the model as given's rms over the noise floor, noise-weighted over the channels */
+static double baseline_excess(const epsil_diag_result *r)
+{
+    double ex = 0;
+    for (int c = 0; c < EPSIL_DIAG_NCH; c++)
+        ex += pow(r->baseline_rmse[c] / r->noise[c], 2) / EPSIL_DIAG_NCH;
+    return sqrt(ex);
+}
+
 static void t_assist_lag(void **s)
 {
     (void)s;
@@ -132,14 +141,12 @@ static void t_assist_lag(void **s)
         assert_int_equal(make_dn(d, EPSIL_FX_ASSIST_LAG, EPSIL_GEN_NONE, 3, EPSIL_GEN_MULTISINE, 20.0, 1, &g), 0);
         epsil_diag_result r;
         diagnose_d(d, &g, &r);
-        double ex = 0;
-        for (int c = 0; c < EPSIL_DIAG_NCH; c++)
-            ex += pow(r.baseline_rmse[c] / r.noise[c], 2) / EPSIL_DIAG_NCH;
+        const double ex = baseline_excess(&r);
         epsil_params model;
         assert_int_equal(epsil_gen_design(d, &model), 0);
         printf("  %s: assist lag %.4g s for %.4g s: baseline %.3f x noise, %d findings\n",
-               epsil_gen_design_names[d], g.truth.assist.tau_a_s, model.assist.tau_a_s, sqrt(ex), r.nfindings);
-        assert_true(sqrt(ex) < 1.15);
+               epsil_gen_design_names[d], g.truth.assist.tau_a_s, model.assist.tau_a_s, ex, r.nfindings);
+        assert_true(ex < 1.15);
         assert_int_equal(r.nfindings, 0);
         epsil_diag_result_free(&r);
         epsil_gen_free(&g);
@@ -162,15 +169,13 @@ static void t_rack_inertia(void **s)
             diagnose_d(d, &g, &r);
             int ok = r.nfindings >= 1 && r.findings[0].effect == EPSIL_FX_RACK_INERTIA &&
                      epsil_gen_param_error(&g.effects[0], &r.findings[0], 0) <= 0.20;
-            double ex = 0;
-            for (int c = 0; c < EPSIL_DIAG_NCH; c++)
-                ex += pow(r.baseline_rmse[c] / r.noise[c], 2) / EPSIL_DIAG_NCH;
+            const double ex = baseline_excess(&r);
             printf("  %s seed %lu: baseline %.2f x noise, rack_inertia truth %.5g -> %s %.5g\n",
-                   epsil_gen_design_names[d], seed, sqrt(ex),
+                   epsil_gen_design_names[d], seed, ex,
                    g.effects[0].params[0], r.nfindings ? epsil_diag_effect_name(r.findings[0].effect) : "none",
                    r.nfindings ? r.findings[0].params[0] : 0.0);
             right += ok;
-            if (sqrt(ex) > 1.5)
+            if (ex > 1.5)
                 assert_true(ok);
             else
                 assert_true(ok || r.nfindings == 0 || r.findings[0].effect == EPSIL_FX_INERTIA_SCALE);
