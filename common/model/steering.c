@@ -183,8 +183,9 @@ typedef struct step_k {
  *    motor torque is its mean over the sub-step for the demand held at its start value;
  *  - EPS controller: the compensator filter exact for the twist linear over the sub-step, the
  *    motor lag exact for the demand linear between its start and end values. */
-static void substep(const epsil_steering_model *m, epsil_drive_mode mode, epsil_steering_state *s,
-                    const epsil_steering_input *in, double t0, double h, const step_k *K)
+static double substep(const epsil_steering_model *m, epsil_drive_mode mode, epsil_steering_state *s,
+                      const epsil_steering_input *in, double t0, double h, const step_k *K,
+                      int have_a0, double a0_in)
 {
     const epsil_steering_params *st = &m->st;
     const epsil_friction_rack_params *fr = &m->fr;
@@ -207,8 +208,9 @@ static void substep(const epsil_steering_model *m, epsil_drive_mode mode, epsil_
     double Th = end_stop(st, x);
     double F_fx = effects_force(&m->fx, x);
 
-    /* controller demand at the start of the sub-step, motor torque's mean under it */
-    double a0 = epsil_eps_demand(&K->ctl, th_tb, s->q_rad, s->th2_rad, s->w2_rad_per_s);
+    /* controller demand at the start of the sub-step (the previous one's end demand, the same
+     * state: t0 is that sub-step's t0 + h), motor torque's mean under it */
+    double a0 = have_a0 ? a0_in : epsil_eps_demand(&K->ctl, th_tb, s->q_rad, s->th2_rad, s->w2_rad_per_s);
     double Ta0 = s->Ta_Nm;
     double Ta = a0 + (Ta0 - a0) * K->phi_lag;
 
@@ -247,6 +249,7 @@ static void substep(const epsil_steering_model *m, epsil_drive_mode mode, epsil_
     s->q_rad = epsil_eps_lag_linear(s->q_rad, th_tb, th_tb1, h, K->ctl.tf, K->e_q);
     double a1 = epsil_eps_demand(&K->ctl, th_tb1, s->q_rad, s->th2_rad, s->w2_rad_per_s);
     s->Ta_Nm = epsil_eps_lag_linear(Ta0, a0, a1, h, m->as.tau_a_s, K->e_lag);
+    return a1;
 }
 
 void epsil_steering_step(const epsil_steering_model *m, epsil_drive_mode mode,
@@ -262,8 +265,11 @@ void epsil_steering_step(const epsil_steering_model *m, epsil_drive_mode mode,
     K.e_lag = exp(-x);
     K.phi_lag = x > 1e-8 ? (1.0 - K.e_lag) / x : 1.0 - 0.5 * x;
     K.e_q = exp(-h / m->as.tf_s);
-    for (int i = 0; i < nsub; i++)
-        substep(m, mode, s, in, i * h, h, &K);
+    double t0 = 0.0, a = 0.0;
+    for (int i = 0; i < nsub; i++) {
+        a = substep(m, mode, s, in, t0, h, &K, i > 0, a);
+        t0 += h;
+    }
     if (out) {
         epsil_steering_input end = *in;
         if (mode == EPSIL_DRIVE_ANGLE) {
