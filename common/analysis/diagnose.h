@@ -54,7 +54,15 @@ typedef struct epsil_diag_finding {
     int alt_effect[EPSIL_DIAG_MAX_ALT];
     double alt_param[EPSIL_DIAG_MAX_ALT];
     double alt_gain_pct[EPSIL_DIAG_MAX_ALT];
+    /* what the fit compared: the outputs over time, or (a ringing run, steering level) their
+     * spectra, gain_pct then the cut of the log-spectral distance, ring_hz where the model
+     * with the finding rings, no intervals */
+    int basis;
+    double ring_hz;
 } epsil_diag_finding;
+
+#define EPSIL_DIAG_BASIS_TIME 0
+#define EPSIL_DIAG_BASIS_SPECTRUM 1
 
 /* One ranking entry: the share of the fit-part cost the effect is predicted to explain. */
 typedef struct epsil_diag_rank {
@@ -135,6 +143,10 @@ typedef struct epsil_diag_unexplained {
      * channel (-1: none), frequency, its rms and its share of what is left over the noise */
     int ring_channel;
     double ring_hz, ring_rms, ring_share;
+    /* the one-parameter catalogue effect whose spectrum matches the ring (the first finding,
+     * basis spectrum; -1: none), and whether the signatures alone flag what is left */
+    int ring_effect;
+    int flagged_signature;
     char hint[320];          /* the signature in plain words */
 } epsil_diag_unexplained;
 

@@ -115,10 +115,14 @@ void epsil_diag_result_print(const epsil_diag_result *res, FILE *f)
         for (int a = 0; a < x->nalt; a++)
             fprintf(f, "%s%s %.5g (gain %.1f %%)", a ? "; " : "\n  not told apart by this run from: ",
                     L->cat->effects[x->alt_effect[a]].name, x->alt_param[a], x->alt_gain_pct[a]);
-        fprintf(f, "\n  held-out rmse %s %.4g -> %.4g%s, %s %.4g -> %.4g%s, gain %.1f %%\n",
-                R->held[0], x->rmse_heldout_before[0], x->rmse_heldout_after[0], R->unit,
-                R->held[1], x->rmse_heldout_before[1], x->rmse_heldout_after[1], R->unit,
-                x->gain_pct);
+        if (x->basis == EPSIL_DIAG_BASIS_SPECTRUM)
+            fprintf(f, "\n  fitted on the spectra (the run rings): the model rings at %.1f Hz with it, "
+                    "log-spectral distance cut %.1f %%\n", x->ring_hz, x->gain_pct);
+        else
+            fprintf(f, "\n  held-out rmse %s %.4g -> %.4g%s, %s %.4g -> %.4g%s, gain %.1f %%\n",
+                    R->held[0], x->rmse_heldout_before[0], x->rmse_heldout_after[0], R->unit,
+                    R->held[1], x->rmse_heldout_before[1], x->rmse_heldout_after[1], R->unit,
+                    x->gain_pct);
     }
     if (res->nfindings) {
         char named[256];
@@ -168,8 +172,14 @@ static void json_findings(const epsil_dx_level *L, const epsil_diag_result *res,
             cJSON_AddStringToObject(pr, "channel", f->channel);
         if (f->needs)
             json_ci(f, o);
-        cJSON_AddItemToObject(o, "rmse_heldout_before", ch_obj(L, f->rmse_heldout_before));
-        cJSON_AddItemToObject(o, "rmse_heldout_after", ch_obj(L, f->rmse_heldout_after));
+        if (f->basis == EPSIL_DIAG_BASIS_SPECTRUM) { /* a ringing run's cause: gain_pct of the spectral distance */
+            cJSON_AddStringToObject(o, "basis", "spectrum");
+            cJSON_AddNumberToObject(o, "ring_hz", f->ring_hz);
+        } else {
+            cJSON_AddStringToObject(o, "basis", "time");
+            cJSON_AddItemToObject(o, "rmse_heldout_before", ch_obj(L, f->rmse_heldout_before));
+            cJSON_AddItemToObject(o, "rmse_heldout_after", ch_obj(L, f->rmse_heldout_after));
+        }
         cJSON_AddNumberToObject(o, "gain_pct", f->gain_pct);
         cJSON *al = cJSON_AddArrayToObject(o, "alternatives"); /* not told apart by this run */
         for (int a = 0; a < f->nalt; a++) {
@@ -202,6 +212,8 @@ static void json_verdict(const epsil_dx_level *L, const epsil_diag_unexplained *
         cJSON_AddNumberToObject(rg, "frequency_hz", u->ring_hz);
         cJSON_AddNumberToObject(rg, "rms", u->ring_rms);
         cJSON_AddNumberToObject(rg, "share", u->ring_share);
+        if (u->ring_effect >= 0) /* the finding whose spectrum matches it */
+            cJSON_AddStringToObject(rg, "effect", L->cat->effects[u->ring_effect].name);
     }
     cJSON *sg = cJSON_AddObjectToObject(un, "signature");
     for (int c = 0; c < EPSIL_DIAG_NCH; c++) {
@@ -368,8 +380,12 @@ static char *report_md(const epsil_diag_result *r, const char *run, const char *
         }
         if (f->channel[0])
             add(&b, "channel = %s", f->channel);
-        add(&b, "| %.4g -> %.4g | %.4g -> %.4g | %.1f %% |\n", f->rmse_heldout_before[0],
-            f->rmse_heldout_after[0], f->rmse_heldout_before[1], f->rmse_heldout_after[1], f->gain_pct);
+        if (f->basis == EPSIL_DIAG_BASIS_SPECTRUM)
+            add(&b, "| fitted on the spectra: rings at %.1f Hz | | %.1f %% of the spectral distance |\n",
+                f->ring_hz, f->gain_pct);
+        else
+            add(&b, "| %.4g -> %.4g | %.4g -> %.4g | %.1f %% |\n", f->rmse_heldout_before[0],
+                f->rmse_heldout_after[0], f->rmse_heldout_before[1], f->rmse_heldout_after[1], f->gain_pct);
     }
     md_determined(L, r, &b);
     R->md_part(r, PART_FINDINGS, &b);

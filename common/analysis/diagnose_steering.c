@@ -766,6 +766,39 @@ static int input_noise_floor(steer *S, const epsil_params *P)
     return 0;
 }
 
+/* A ringing run: the effect whose spectrum matches the ring (epsil_dxs_ring_match, from the
+ * model as given) becomes the first finding; the time-domain ones, fitted to a residual the
+ * ring dominates, follow it (one of the same effect is replaced). The verdict keeps what the
+ * signatures flag, the ring now a catalogue effect's. */
+static int ring_cause(steer *S, const epsil_params *model, epsil_diag_result *res)
+{
+    epsil_diag_unexplained *un = &res->unexplained;
+    epsil_diag_finding f;
+    int rc = epsil_dxs_ring_match(&S->pp, &S->trial, model, un->ring_channel, un->ring_hz, &f);
+    if (rc <= 0)
+        return rc;
+    res->nsims = S->pp.nsims;
+    int n = 0;
+    epsil_diag_finding kept[EPSIL_DIAG_MAX_FINDINGS];
+    kept[n++] = f;
+    for (int j = 0; j < res->nfindings && n < EPSIL_DIAG_MAX_FINDINGS; j++)
+        if (res->findings[j].effect != f.effect)
+            kept[n++] = res->findings[j];
+    memcpy(res->findings, kept, sizeof kept);
+    res->nfindings = n;
+    un->ring_effect = f.effect;
+    un->significant = un->flagged_signature;
+    char buf[sizeof un->hint];
+    snprintf(buf, sizeof buf, "%s: the oscillation at %.1f Hz (%.3g rms) is the model's own limit "
+             "cycle with %s %.3g (the spectra compared: it rings at %.1f Hz); %s",
+             epsil_dx_steering.cat->channels[un->ring_channel], un->ring_hz, un->ring_rms,
+             epsil_dxs_effects[f.effect].name, f.params[0], f.ring_hz,
+             un->significant ? "the signatures, read with the ring in the residual, flag more"
+                                    : "nothing else significant");
+    memcpy(un->hint, buf, sizeof buf);
+    return 0;
+}
+
 int epsil_diagnose_steering(const epsil_params *model, const epsil_diag_run *run,
                             const epsil_diag_options *opt_in, epsil_diag_result *res,
                             epsil_error *err)
@@ -806,6 +839,8 @@ int epsil_diagnose_steering(const epsil_params *model, const epsil_diag_run *run
     epsil_dx_policy pol = { opt.min_gain_pct, opt.min_excess, opt.max_findings,
                             opt.max_candidates, opt.keep_series, opt.verbose };
     rc = epsil_dx_run(&epsil_dx_steering, &S, &pol, &P, res, err);
+    if (rc == 0 && res->unexplained.ring_channel >= 0)
+        rc = ring_cause(&S, model, res);
 out:
     if (rc == -ENOMEM)
         rc = epsil_fail(err, -ENOMEM, "out of memory");

@@ -608,7 +608,7 @@ static void ringing(const double *r, size_t n, double dt, double sigma, double *
 int epsil_dx_unexplained(const epsil_dx_level *L, void *lv, const void *m, epsil_diag_result *res)
 {
     epsil_diag_unexplained *un = &res->unexplained;
-    un->ring_channel = -1;
+    un->ring_channel = un->ring_effect = -1;
     if (L->sol->plausible == NULL) {
         snprintf(un->hint, sizeof un->hint, "not assessed at this level");
         return 0;
@@ -697,6 +697,7 @@ int epsil_dx_unexplained(const epsil_dx_level *L, void *lv, const void *m, epsil
             un->significant = flag;
         }
     }
+    un->flagged_signature = un->significant;
     if (un->ring_channel >= 0) {
         un->significant = 1;
         un->channel = un->ring_channel;

@@ -2,7 +2,7 @@
 # run generator. Pure computation on run tables; the commands in tools/ call it.
 analysis_srcs = ['analyze.c']
 # diagnose: one engine, the steering and actuator levels as tables
-analysis_srcs += ['diagnose.c', 'diagnose_fit.c', 'diagnose_steering.c', 'diagnose_steering_fit.c', 'diagnose_steering_effects.c',
+analysis_srcs += ['diagnose.c', 'diagnose_fit.c', 'diagnose_steering.c', 'diagnose_steering_fit.c', 'diagnose_steering_effects.c', 'diagnose_steering_ring.c',
   'diagnose_actuator.c', 'diagnose_actuator_fit.c', 'diagnose_report.c', 'diagnose_ci.c',
   'diagnose_unexplained.c', 'generator.c', 'generator_design.c', 'generator_actuator.c', 'generator_ooc.c']
 # identification estimators and procedures, on-centre metrics

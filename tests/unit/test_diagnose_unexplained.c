@@ -269,7 +269,9 @@ static void t_gain_signature(void **s)
 /* An assist lag 2.7 x the mid boost's own (the generator's range) makes the truth's assist loop
  * ring: a limit cycle the stable model cannot follow in phase. The verdict flags it as an
  * oscillation on the torque at the frequency a plain DFT of the same run recorded without noise
- * finds above 15 Hz (held-out part), within 1.5 Hz; the same run's clean twin does not ring. */
+ * finds above 15 Hz (held-out part), within 1.5 Hz; the same run's clean twin does not ring. The
+ * spectra then name the cause: the assist lag, the truth's within 5 %, the model with it ringing
+ * at that frequency too. */
 static double peak_above(const double *x, size_t i0, size_t i1, double dt, double f0, double f1)
 {
     double best = -1, fb = 0, m = 0;
@@ -319,14 +321,72 @@ static void t_ringing(void **s)
             assert_int_equal(epsil_gen_make(&base, &cfg, &q, &err), 0);
             const double f = peak_above(q.run.sw_torque_Nm, (size_t)(0.6 * (double)q.run.n), q.run.n, 1e-3, 15.0, 100.0);
             printf("  the noise-free torque's peak above 15 Hz: %.2f Hz\n", f);
-            assert_true(u->significant);
             assert_int_equal(u->ring_channel, 0);
             assert_true(fabs(u->ring_hz - f) < 1.5);
             assert_true(u->ring_rms > 10.0 * r.noise[0]);
             assert_non_null(strstr(u->hint, "rings"));
+            /* the spectra name the loop's lag: the truth's within 5 %, ringing where it does */
+            assert_true(r.nfindings >= 1);
+            assert_int_equal(u->ring_effect, EPSIL_FX_ASSIST_LAG);
+            assert_int_equal(r.findings[0].effect, EPSIL_FX_ASSIST_LAG);
+            assert_int_equal(r.findings[0].basis, EPSIL_DIAG_BASIS_SPECTRUM);
+            assert_true(fabs(r.findings[0].params[0] / g.truth.assist.tau_a_s - 1.0) < 0.05);
+            assert_true(fabs(r.findings[0].ring_hz - f) < 1.5);
             epsil_gen_free(&q);
         }
         epsil_diag_result_free(&r);
+        epsil_gen_free(&g);
+    }
+}
+
+/* Beyond the generator's range: an assist lag 2.8-3.9 x the mid boost's own (its base scaled
+ * by 1.4 before the draw), on two seeds the engine was not developed on. The truth rings; the
+ * spectra name the assist lag first, the truth's within 5 %, the model with it ringing within
+ * 1.5 Hz of a plain DFT of the noise-free truth's torque; the JSON and the text say so. */
+static void t_ring_cause(void **s)
+{
+    (void)s;
+    epsil_params base, gbase;
+    assert_int_equal(epsil_gen_design(EPSIL_GEN_DESIGN_MID, &base), 0);
+    gbase = base;
+    gbase.assist.tau_a_s *= 1.4;
+    const unsigned long seeds[] = { 9100, 9107 };
+    for (int k = 0; k < 2; k++) {
+        epsil_gen_config cfg;
+        epsil_gen_config_default(&cfg);
+        cfg.seed = seeds[k];
+        cfg.duration_s = 20.0;
+        cfg.effect[0] = EPSIL_FX_ASSIST_LAG;
+        epsil_gen_run g, q;
+        epsil_error err = { 0 };
+        assert_int_equal(epsil_gen_make(&gbase, &cfg, &g, &err), 0);
+        epsil_diag_options opt;
+        epsil_diag_options_default(&opt);
+        epsil_diag_result r;
+        assert_int_equal(epsil_diagnose_steering(&base, &g.run, &opt, &r, &err), 0);
+        cfg.noise = 0;
+        assert_int_equal(epsil_gen_make(&gbase, &cfg, &q, &err), 0);
+        const double f = peak_above(q.run.sw_torque_Nm, (size_t)(0.6 * (double)q.run.n), q.run.n, 1e-3, 15.0, 100.0);
+        const double ratio = g.truth.assist.tau_a_s / base.assist.tau_a_s;
+        printf("  seed %lu: lag %.2f x, truth rings at %.2f Hz; %s\n", seeds[k], ratio, f, r.unexplained.hint);
+        assert_true(ratio > 2.8);
+        assert_int_equal(r.unexplained.ring_effect, EPSIL_FX_ASSIST_LAG);
+        assert_true(r.nfindings >= 1);
+        const epsil_diag_finding *f0 = &r.findings[0];
+        assert_int_equal(f0->effect, EPSIL_FX_ASSIST_LAG);
+        assert_int_equal(f0->basis, EPSIL_DIAG_BASIS_SPECTRUM);
+        assert_true(fabs(f0->params[0] / g.truth.assist.tau_a_s - 1.0) < 0.05);
+        assert_true(fabs(f0->ring_hz - f) < 1.5);
+        char *js = epsil_diag_result_json(&r);
+        cJSON *root = cJSON_Parse(js);
+        cJSON *j0 = cJSON_GetArrayItem(cJSON_GetObjectItem(root, "findings"), 0);
+        assert_string_equal(cJSON_GetObjectItem(j0, "basis")->valuestring, "spectrum");
+        cJSON *rg = cJSON_GetObjectItem(cJSON_GetObjectItem(root, "unexplained"), "ringing");
+        assert_string_equal(cJSON_GetObjectItem(rg, "effect")->valuestring, "assist_lag");
+        cJSON_Delete(root);
+        free(js);
+        epsil_diag_result_free(&r);
+        epsil_gen_free(&q);
         epsil_gen_free(&g);
     }
 }
@@ -721,6 +781,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(t_cat_rack_damping),
         cmocka_unit_test(t_gain_signature),
         cmocka_unit_test(t_ringing),
+        cmocka_unit_test(t_ring_cause),
         cmocka_unit_test(t_clean),
         cmocka_unit_test(t_hidden_synthetic),
         cmocka_unit_test(t_centring_spring),
