@@ -69,8 +69,9 @@ const char *const epsil_diag_sig_names[EPSIL_DIAG_NSIG] = {
  * (rel_key), where the range scales with the unit at hand. Why each:
  *  - assist_lag tau_a_s <= 0.25 s: a motor torque lag (current loop, torque-sensor filter) of
  *    more than a quarter second is a filter the EPS does not have;
- *  - assist_gain scale [0.6, 1.6]: a controller's boost a few tens of per cent off its map;
- *    beyond, it is another EPS (or another effect in its clothes);
+ *  - assist_gain scale [0.5, 2]: from the half assist of an EPS's reduced-assist fallback to
+ *    twice its map; beyond, it is another EPS (or another effect in its clothes). [0.6, 1.6]
+ *    rejected fits of a boost 0.64 x on holds, which come out up to a tenth low (0.58);
  *  - rack_inertia: total I2 within [0.3, 10] x the model's (the wheels about the kingpins seen
  *    at the pinion are 3-6 x the rack's own); column_inertia: I1 within [0.3, 3] x;
  *  - coulomb_friction Fc within [0.3, 3] x the model's; stiction Fs within [0.3, 4] x the
@@ -95,7 +96,7 @@ typedef struct prange {
 
 static const prange ranges[EPSIL_FX_COUNT][EPSIL_DIAG_MAX_PARAMS] = {
     [EPSIL_FX_ASSIST_LAG] = { { 0.0, 0.25, ABS } },
-    [EPSIL_FX_ASSIST_GAIN] = { { 0.6, 1.6, ABS } },
+    [EPSIL_FX_ASSIST_GAIN] = { { 0.5, 2.0, ABS } },
     [EPSIL_FX_RACK_INERTIA] = { { -0.7, 9.0, REL_I2 } },
     [EPSIL_FX_COLUMN_INERTIA] = { { -0.7, 2.0, REL_I1 } },
     [EPSIL_FX_COULOMB_FRICTION] = { { 0.3, 3.0, REL_FC } },
