@@ -767,16 +767,20 @@ static int input_noise_floor(steer *S, const epsil_params *P)
 }
 
 /* A ringing run: the effect whose spectrum matches the ring (epsil_dxs_ring_match, from the
- * model as given) becomes the first finding; the time-domain ones, fitted to a residual the
- * ring dominates, follow it (one of the same effect is replaced). The verdict keeps what the
- * signatures flag, the ring now a catalogue effect's. */
+ * model as given) becomes the first finding and enters the extended model; the time-domain
+ * ones, fitted to a residual the ring dominates, follow it (one of the same effect is replaced).
+ * The verdict keeps what the signatures flag, the ring now a catalogue effect's. */
 static int ring_cause(steer *S, const epsil_params *model, epsil_diag_result *res)
 {
     epsil_diag_unexplained *un = &res->unexplained;
     epsil_diag_finding f;
-    int rc = epsil_dxs_ring_match(&S->pp, &S->trial, model, un->ring_channel, un->ring_hz, &f);
+    double u[EPSIL_DIAG_MAX_PARAMS] = { 0 };
+    int rc = epsil_dxs_ring_match(&S->pp, &S->trial, model, un->ring_channel, un->ring_hz, &f, u);
     if (rc <= 0)
         return rc;
+    epsil_params ext;
+    epsil_dxs_set(f.effect, &res->extended, model, u, &ext);
+    res->extended = ext;
     res->nsims = S->pp.nsims;
     int n = 0;
     epsil_diag_finding kept[EPSIL_DIAG_MAX_FINDINGS];

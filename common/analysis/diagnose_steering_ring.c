@@ -135,7 +135,7 @@ static size_t ring_span(const epsil_dxs_prep *pp, int ch)
 }
 
 int epsil_dxs_ring_match(epsil_dxs_prep *pp, epsil_dxs_sim *work, const epsil_params *P, int ch,
-                         double ring_hz, epsil_diag_finding *f)
+                         double ring_hz, epsil_diag_finding *f, double *u)
 {
     memset(f, 0, sizeof *f);
     f->effect = -1;
@@ -188,6 +188,7 @@ int epsil_dxs_ring_match(epsil_dxs_prep *pp, epsil_dxs_sim *work, const epsil_pa
     epsil_params Q;
     double uu[EPSIL_DIAG_MAX_PARAMS] = { b->u };
     epsil_dxs_set(b->effect, P, pp->orig, uu, &Q);
+    *u = b->u;
     f->effect = b->effect;
     f->nparams = 1;
     f->param_names[0] = epsil_dxs_effects[b->effect].p[0].name;

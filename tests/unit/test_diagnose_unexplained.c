@@ -377,6 +377,7 @@ static void t_ring_cause(void **s)
         assert_int_equal(f0->basis, EPSIL_DIAG_BASIS_SPECTRUM);
         assert_true(fabs(f0->params[0] / g.truth.assist.tau_a_s - 1.0) < 0.05);
         assert_true(fabs(f0->ring_hz - f) < 1.5);
+        assert_true(fabs(r.extended.assist.tau_a_s / f0->params[0] - 1.0) < 1e-9); /* the extended model has it */
         char *js = epsil_diag_result_json(&r);
         cJSON *root = cJSON_Parse(js);
         cJSON *j0 = cJSON_GetArrayItem(cJSON_GetObjectItem(root, "findings"), 0);
