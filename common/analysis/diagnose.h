@@ -144,8 +144,10 @@ typedef struct epsil_diag_unexplained {
     int ring_channel;
     double ring_hz, ring_rms, ring_share;
     /* the one-parameter catalogue effect whose spectrum matches the ring (the first finding,
-     * basis spectrum; -1: none), and whether the signatures alone flag what is left */
+     * basis spectrum; -1: none), whether the model rings there itself, and whether the
+     * signatures alone flag what is left */
     int ring_effect;
+    int ring_in_model;       /* the model as given rings there too (phases apart) */
     int flagged_signature;
     char hint[320];          /* the signature in plain words */
 } epsil_diag_unexplained;

@@ -214,6 +214,7 @@ static void json_verdict(const epsil_dx_level *L, const epsil_diag_unexplained *
         cJSON_AddNumberToObject(rg, "share", u->ring_share);
         if (u->ring_effect >= 0) /* the finding whose spectrum matches it */
             cJSON_AddStringToObject(rg, "effect", L->cat->effects[u->ring_effect].name);
+        cJSON_AddBoolToObject(rg, "in_model", u->ring_in_model);
     }
     cJSON *sg = cJSON_AddObjectToObject(un, "signature");
     for (int c = 0; c < EPSIL_DIAG_NCH; c++) {

@@ -776,6 +776,18 @@ static int ring_cause(steer *S, const epsil_params *model, epsil_diag_result *re
     epsil_diag_finding f;
     double u[EPSIL_DIAG_MAX_PARAMS] = { 0 };
     int rc = epsil_dxs_ring_match(&S->pp, &S->trial, model, un->ring_channel, un->ring_hz, &f, u);
+    if (rc == 2) { /* not unexplained: the model makes it, in a phase of its own */
+        un->ring_in_model = 1;
+        un->significant = un->flagged_signature;
+        char buf[sizeof un->hint];
+        snprintf(buf, sizeof buf, "%s: an oscillation at %.1f Hz (%.3g rms) that the model makes too "
+                 "(its own limit cycle, in a phase of its own: the residual holds both); %s",
+                 epsil_dx_steering.cat->channels[un->ring_channel], un->ring_hz, un->ring_rms,
+                 un->significant ? "the signatures, read with the rings in the residual, flag more"
+                                 : "nothing else significant");
+        memcpy(un->hint, buf, sizeof buf);
+        return 0;
+    }
     if (rc <= 0)
         return rc;
     epsil_params ext;

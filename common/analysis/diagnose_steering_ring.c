@@ -7,7 +7,9 @@
  * compared with the measured one from RING_LO_HZ to three times the ring (the white floor added
  * to both: bins at the floor weigh nothing). The effect whose best value cuts that distance most
  * (to RING_CUT of the model's as given at most), rings within RING_TOL of the measured frequency
- * and is plausible is the ring's cause; those within RING_ALT of its distance its alternatives. */
+ * and is plausible is the ring's cause; those within RING_ALT of its distance its alternatives.
+ * A model that rings there itself (RING_OWN of the run's power, its peak within RING_TOL: a
+ * model extended by an earlier diagnose) is told apart: its phase is its own, nothing to name. */
 #include "analysis/diagnose_steering.h"
 
 #include <errno.h>
@@ -25,6 +27,7 @@
 #define RING_CUT 0.3  /* the cause's distance at most this share of the model's as given */
 #define RING_TOL 0.1  /* its ring within 10 % of the measured frequency */
 #define RING_ALT 1.25 /* alternatives: within 25 % of the cause's distance */
+#define RING_OWN 0.5  /* the model as given rings itself: half the run's ring power or more */
 
 typedef struct ring_ctx {
     epsil_dxs_prep *pp;
@@ -70,6 +73,17 @@ static double distance_at(void *ctx, double u)
     }
     c->peak_hz = c->f[kp];
     return d / (double)(c->k1 - c->k0);
+}
+
+/* the power over the white floor within 2 Hz of f_hz */
+static double ring_power(const double *psd, const double *f, long nb, double f_hz, double N0)
+{
+    const double df = f[1] - f[0];
+    double p = 0.0;
+    for (long k = 1; k < nb; k++)
+        if (fabs(f[k] - f_hz) <= 2.0)
+            p += (psd[k] - N0) * df;
+    return p;
 }
 
 typedef struct ring_best {
@@ -159,7 +173,12 @@ int epsil_dxs_ring_match(epsil_dxs_prep *pp, epsil_dxs_sim *work, const epsil_pa
         c.k1 = nb;
     for (long k = 0; k < nb; k++)
         lpy[k] = log(psd[k] + c.N0);
+    const double p_run = ring_power(psd, fr, nb, ring_hz, c.N0);
     const double d0 = distance_at(&c, 0.0);
+    if (ring_power(psd, fr, nb, ring_hz, c.N0) >= RING_OWN * p_run && fabs(c.peak_hz - ring_hz) <= RING_TOL * ring_hz) {
+        rc = 2; /* the model as given rings there itself */
+        goto out;
+    }
     ring_best all[EPSIL_FX_COUNT];
     int na = 0;
     for (size_t q = 0; q < sizeof loop_effects / sizeof loop_effects[0]; q++) {

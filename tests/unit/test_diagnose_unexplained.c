@@ -342,7 +342,8 @@ static void t_ringing(void **s)
 /* Beyond the generator's range: an assist lag 2.8-3.9 x the mid boost's own (its base scaled
  * by 1.4 before the draw), on two seeds the engine was not developed on. The truth rings; the
  * spectra name the assist lag first, the truth's within 5 %, the model with it ringing within
- * 1.5 Hz of a plain DFT of the noise-free truth's torque; the JSON and the text say so. */
+ * 1.5 Hz of a plain DFT of the noise-free truth's torque; the JSON and the text say so. The
+ * extended model then rings itself: diagnosed against it, the ring is the model's own too. */
 static void t_ring_cause(void **s)
 {
     (void)s;
@@ -386,6 +387,16 @@ static void t_ring_cause(void **s)
         assert_string_equal(cJSON_GetObjectItem(rg, "effect")->valuestring, "assist_lag");
         cJSON_Delete(root);
         free(js);
+        if (k == 1) { /* against the extended model: it rings there itself, nothing to name */
+            epsil_diag_result r2;
+            assert_int_equal(epsil_diagnose_steering(&r.extended, &g.run, &opt, &r2, &err), 0);
+            printf("  again, extended: %s\n", r2.unexplained.hint);
+            assert_true(r2.unexplained.ring_in_model);
+            assert_int_equal(r2.unexplained.ring_effect, -1);
+            assert_true(r2.nfindings == 0 || r2.findings[0].basis == EPSIL_DIAG_BASIS_TIME);
+            assert_non_null(strstr(r2.unexplained.hint, "makes too"));
+            epsil_diag_result_free(&r2);
+        }
         epsil_diag_result_free(&r);
         epsil_gen_free(&q);
         epsil_gen_free(&g);
