@@ -612,6 +612,13 @@ void epsil_diag_result_free(epsil_diag_result *res)
         }
     }
     res->n = 0;
+    free(res->ring_f_hz);
+    res->ring_f_hz = NULL;
+    for (int k = 0; k < 3; k++) {
+        free(res->ring_psd_db[k]);
+        res->ring_psd_db[k] = NULL;
+    }
+    res->ring_nf = 0;
 }
 
 double epsil_diag_result_cut_pct(const epsil_diag_result *r)

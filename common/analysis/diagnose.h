@@ -174,6 +174,11 @@ typedef struct epsil_diag_result {
     size_t n;
     double *t_s, *res_before[EPSIL_DIAG_NCH], *res_after[EPSIL_DIAG_NCH];
     double *plot_var[EPSIL_DIAG_NCH][EPSIL_DIAG_NPLOT];
+    /* keep_series and a ringing run whose cause the spectra name (steering): the ring channel's
+     * Welch spectra in dB from 0 to three times the ring, ring_nf bins (owned): the run's, the
+     * model as given's, the model with the cause's */
+    size_t ring_nf;
+    double *ring_f_hz, *ring_psd_db[3];
     epsil_diag_unexplained unexplained;    /* the verdict on what is left (steering level) */
 } epsil_diag_result;
 

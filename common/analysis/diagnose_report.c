@@ -407,6 +407,8 @@ static char *report_md(const epsil_diag_result *r, const char *run, const char *
             R->vs_file[0], R->vs_file[1], R->vs_file[2], R->vs_file[3], "spectrum.png" };
         for (size_t k = 0; k < sizeof files / sizeof files[0]; k++)
             add(&b, "![%s](%s/%s)\n\n", files[k], plots, files[k]);
+        if (r->ring_nf > 0 && r->unexplained.ring_effect >= 0)
+            add(&b, "![ring_spectrum.png](%s/ring_spectrum.png)\n\n", plots);
     }
     return b.s;
 }
@@ -653,6 +655,31 @@ out:
     return rc;
 }
 
+/* a ringing run's cause: the ring channel's spectra, the run's, the model's as given and with it */
+static int plot_ring(const epsil_dx_level *L, const epsil_diag_result *r, const char *dir,
+                     epsil_error *err)
+{
+    char path[1024], title[160], lab[96];
+    snprintf(path, sizeof path, "%s/ring_spectrum.png", dir);
+    snprintf(title, sizeof title, "%s: the ring at %.1f Hz (Welch spectra)",
+             L->cat->channels[r->unexplained.ring_channel], r->unexplained.ring_hz);
+    snprintf(lab, sizeof lab, "the model with %s", L->cat->effects[r->unexplained.ring_effect].name);
+    epsil_plot *p = epsil_plot_new(900, 560);
+    if (!p)
+        return epsil_fail(err, -ENOMEM, "out of memory");
+    epsil_plot_title(p, title);
+    epsil_plot_labels(p, "frequency [Hz]", "power spectral density [dB re 1 unit^2/Hz]");
+    int rc = epsil_plot_line(p, r->ring_f_hz, r->ring_psd_db[0], r->ring_nf, "the run");
+    if (rc >= 0)
+        rc = epsil_plot_line(p, r->ring_f_hz, r->ring_psd_db[1], r->ring_nf, "the model as given");
+    if (rc >= 0)
+        rc = epsil_plot_line(p, r->ring_f_hz, r->ring_psd_db[2], r->ring_nf, lab);
+    if (rc >= 0)
+        rc = epsil_plot_write(p, path, err);
+    epsil_plot_free(p);
+    return rc;
+}
+
 int epsil_diag_write_plots(const epsil_diag_result *r, const char *dir, epsil_error *err)
 {
     const epsil_dx_report *R = epsil_dx_level_of(r->level)->writer;
@@ -666,6 +693,8 @@ int epsil_diag_write_plots(const epsil_diag_result *r, const char *dir, epsil_er
         rc = plot_vs(R, r, dir, err);
     if (rc >= 0)
         rc = plot_spectrum(R, r, dir, err);
+    if (rc >= 0 && r->ring_nf > 0 && r->unexplained.ring_effect >= 0)
+        rc = plot_ring(epsil_dx_level_of(r->level), r, dir, err);
     return rc;
 }
 

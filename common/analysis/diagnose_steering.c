@@ -770,12 +770,26 @@ static int input_noise_floor(steer *S, const epsil_params *P)
  * model as given) becomes the first finding and enters the extended model; the time-domain
  * ones, fitted to a residual the ring dominates, follow it (one of the same effect is replaced).
  * The verdict keeps what the signatures flag, the ring now a catalogue effect's. */
-static int ring_cause(steer *S, const epsil_params *model, epsil_diag_result *res)
+static int ring_cause(steer *S, const epsil_params *model, int keep, epsil_diag_result *res)
 {
     epsil_diag_unexplained *un = &res->unexplained;
     epsil_diag_finding f;
-    double u[EPSIL_DIAG_MAX_PARAMS] = { 0 };
-    int rc = epsil_dxs_ring_match(&S->pp, &S->trial, model, un->ring_channel, un->ring_hz, &f, u);
+    double u[EPSIL_DIAG_MAX_PARAMS] = { 0 }, *spec[4] = { 0 };
+    size_t nspec = 0;
+    for (int k = 0; keep && k < 4; k++)
+        if (!(spec[k] = malloc(EPSIL_DXS_RING_NBINS * sizeof(double))))
+            keep = 0;
+    int rc = epsil_dxs_ring_match(&S->pp, &S->trial, model, un->ring_channel, un->ring_hz, &f, u,
+                                  keep ? spec : NULL, &nspec);
+    if (rc == 1 && nspec > 0) { /* the spectra for the report's plot */
+        res->ring_f_hz = spec[0];
+        for (int k = 0; k < 3; k++)
+            res->ring_psd_db[k] = spec[k + 1];
+        res->ring_nf = nspec;
+    } else {
+        for (int k = 0; k < 4; k++)
+            free(spec[k]);
+    }
     if (rc == 2) { /* not unexplained: the model makes it, in a phase of its own */
         un->ring_in_model = 1;
         un->significant = un->flagged_signature;
@@ -856,7 +870,7 @@ int epsil_diagnose_steering(const epsil_params *model, const epsil_diag_run *run
                             opt.max_candidates, opt.keep_series, opt.verbose };
     rc = epsil_dx_run(&epsil_dx_steering, &S, &pol, &P, res, err);
     if (rc == 0 && res->unexplained.ring_channel >= 0)
-        rc = ring_cause(&S, model, res);
+        rc = ring_cause(&S, model, opt.keep_series, res);
 out:
     if (rc == -ENOMEM)
         rc = epsil_fail(err, -ENOMEM, "out of memory");

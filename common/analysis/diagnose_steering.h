@@ -116,9 +116,13 @@ void epsil_dxs_report(int e, const epsil_params *p, const epsil_params *orig, do
 /* A ringing run's cause from the spectra (diagnose_steering_ring.c): the one-parameter effect
  * that, set into P, makes the model ring on channel ch like the measured output near ring_hz.
  * 1 with f filled (basis spectrum, alternatives) and *u its value in the fit space, 2 when P
- * rings there itself, 0 when none does, negative errno. */
+ * rings there itself, 0 when none does, negative errno. With spec (4 arrays of
+ * EPSIL_DXS_RING_NBINS, or NULL) and a cause: the frequencies and the spectra in dB (the run's,
+ * P's, with the cause) into spec, *nspec the bins up to three times the ring. */
+#define EPSIL_DXS_RING_NBINS 513
 int epsil_dxs_ring_match(epsil_dxs_prep *pp, epsil_dxs_sim *work, const epsil_params *P, int ch,
-                         double ring_hz, epsil_diag_finding *f, double *u);
+                         double ring_hz, epsil_diag_finding *f, double *u, double *const *spec,
+                         size_t *nspec);
 
 /* The fit part: samples [0, nfit) simulated at a step of `stride` samples. */
 typedef struct epsil_dxs_fit {

@@ -21,7 +21,7 @@
 #include "signal/stats.h"
 
 #define RING_LO_HZ 15.0
-#define RING_NSEG 1024
+#define RING_NSEG 1024 /* EPSIL_DXS_RING_NBINS = RING_NSEG / 2 + 1 */
 #define RING_GRID 21
 #define RING_REFINE 8
 #define RING_CUT 0.3  /* the cause's distance at most this share of the model's as given */
@@ -148,8 +148,15 @@ static size_t ring_span(const epsil_dxs_prep *pp, int ch)
     return i < pp->n ? i : pp->n;
 }
 
+static void to_db(const double *psd, long n, double *out)
+{
+    for (long k = 0; k < n; k++)
+        out[k] = 10.0 * log10(fmax(psd[k], 1e-300));
+}
+
 int epsil_dxs_ring_match(epsil_dxs_prep *pp, epsil_dxs_sim *work, const epsil_params *P, int ch,
-                         double ring_hz, epsil_diag_finding *f, double *u)
+                         double ring_hz, epsil_diag_finding *f, double *u, double *const *spec,
+                         size_t *nspec)
 {
     memset(f, 0, sizeof *f);
     f->effect = -1;
@@ -174,7 +181,13 @@ int epsil_dxs_ring_match(epsil_dxs_prep *pp, epsil_dxs_sim *work, const epsil_pa
     for (long k = 0; k < nb; k++)
         lpy[k] = log(psd[k] + c.N0);
     const double p_run = ring_power(psd, fr, nb, ring_hz, c.N0);
+    if (spec) {
+        memcpy(spec[0], fr, nb * sizeof *fr);
+        to_db(psd, nb, spec[1]);
+    }
     const double d0 = distance_at(&c, 0.0);
+    if (spec)
+        to_db(psd, nb, spec[2]);
     if (ring_power(psd, fr, nb, ring_hz, c.N0) >= RING_OWN * p_run && fabs(c.peak_hz - ring_hz) <= RING_TOL * ring_hz) {
         rc = 2; /* the model as given rings there itself */
         goto out;
@@ -234,6 +247,12 @@ int epsil_dxs_ring_match(epsil_dxs_prep *pp, epsil_dxs_sim *work, const epsil_pa
         f->alt_param[f->nalt] = va[0];
         f->alt_gain_pct[f->nalt] = 100.0 * (1.0 - all[pick].d / d0);
         f->nalt++;
+    }
+    if (spec) { /* the cause's spectrum, and the bins shown */
+        c.effect = b->effect;
+        distance_at(&c, b->u);
+        to_db(psd, nb, spec[3]);
+        *nspec = (size_t)c.k1;
     }
     rc = 1;
 out:

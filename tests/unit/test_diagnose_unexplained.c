@@ -24,6 +24,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <dirent.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cjson/cJSON.h>
@@ -344,6 +346,21 @@ static void t_ringing(void **s)
  * spectra name the assist lag first, the truth's within 5 %, the model with it ringing within
  * 1.5 Hz of a plain DFT of the noise-free truth's torque; the JSON and the text say so. The
  * extended model then rings itself: diagnosed against it, the ring is the model's own too. */
+static void remove_dir(const char *dir)
+{
+    DIR *d = opendir(dir);
+    assert_non_null(d);
+    for (struct dirent *e; (e = readdir(d));) {
+        char p[512];
+        if (e->d_name[0] == '.')
+            continue;
+        snprintf(p, sizeof p, "%s/%s", dir, e->d_name);
+        unlink(p);
+    }
+    closedir(d);
+    assert_int_equal(rmdir(dir), 0);
+}
+
 static void t_ring_cause(void **s)
 {
     (void)s;
@@ -363,6 +380,7 @@ static void t_ring_cause(void **s)
         assert_int_equal(epsil_gen_make(&gbase, &cfg, &g, &err), 0);
         epsil_diag_options opt;
         epsil_diag_options_default(&opt);
+        opt.keep_series = 1;
         epsil_diag_result r;
         assert_int_equal(epsil_diagnose_steering(&base, &g.run, &opt, &r, &err), 0);
         cfg.noise = 0;
@@ -379,6 +397,26 @@ static void t_ring_cause(void **s)
         assert_true(fabs(f0->params[0] / g.truth.assist.tau_a_s - 1.0) < 0.05);
         assert_true(fabs(f0->ring_hz - f) < 1.5);
         assert_true(fabs(r.extended.assist.tau_a_s / f0->params[0] - 1.0) < 1e-9); /* the extended model has it */
+        /* the plotted spectra: at the ring the model with the cause within 6 dB of the run, the
+         * model as given 10 dB or more below it; the plot written */
+        assert_true(r.ring_nf > 0);
+        size_t kr = 0;
+        for (size_t i = 0; i < r.ring_nf; i++)
+            if (fabs(r.ring_f_hz[i] - f) < fabs(r.ring_f_hz[kr] - f))
+                kr = i;
+        printf("  at %.1f Hz: run %.1f dB, as given %.1f dB, with the cause %.1f dB\n", r.ring_f_hz[kr],
+               r.ring_psd_db[0][kr], r.ring_psd_db[1][kr], r.ring_psd_db[2][kr]);
+        assert_true(fabs(r.ring_psd_db[2][kr] - r.ring_psd_db[0][kr]) < 6.0);
+        assert_true(r.ring_psd_db[1][kr] < r.ring_psd_db[0][kr] - 10.0);
+        char dir[] = "/tmp/epsil_test_ring_XXXXXX";
+        assert_non_null(mkdtemp(dir));
+        assert_int_equal(epsil_diag_write_plots(&r, dir, &err), 0);
+        char png[64];
+        snprintf(png, sizeof png, "%s/ring_spectrum.png", dir);
+        struct stat st;
+        assert_int_equal(stat(png, &st), 0);
+        assert_true(st.st_size > 1000);
+        remove_dir(dir);
         char *js = epsil_diag_result_json(&r);
         cJSON *root = cJSON_Parse(js);
         cJSON *j0 = cJSON_GetArrayItem(cJSON_GetObjectItem(root, "findings"), 0);
