@@ -294,25 +294,6 @@ static void set_floor(epsil_dxs_prep *pp)
     }
 }
 
-/* The top of the band where the summed tie-rod force F stands above its two load cells' white
- * noise (sigma_N each: a one-sided density of 4 sigma^2 dt): the highest Welch bin (1 s
- * segments) whose three-bin mean is 10 x that density, between lo_hz (the angle's cut-off: the
- * model's other input) and 60 Hz. */
-static double force_band_hz(const double *F, size_t n, double dt, double sigma_N, double lo_hz)
-{
-    enum { NSEG = 1024 };
-    double psd[NSEG / 2 + 1], f[NSEG / 2 + 1];
-    const double hi_hz = 60.0, N0 = 4.0 * sigma_N * sigma_N * dt;
-    long nb = n >= NSEG && N0 > 0.0 ? epsil_welch_psd(F, n, 1.0 / dt, NSEG, psd, f) : -1;
-    if (nb < 4)
-        return lo_hz;
-    double top = lo_hz;
-    for (long k = 1; k + 1 < nb && f[k] <= hi_hz; k++)
-        if ((psd[k - 1] + psd[k] + psd[k + 1]) / 3.0 > 2.0 * N0 && f[k] > top)
-            top = f[k];
-    return fmin(2.0 * top, hi_hz); /* the filter's corner an octave above: the band kept flat */
-}
-
 static int prep_run(epsil_dxs_prep *pp, const epsil_params *model, const epsil_diag_run *run,
                     const epsil_diag_options *opt)
 {
@@ -341,7 +322,7 @@ static int prep_run(epsil_dxs_prep *pp, const epsil_params *model, const epsil_d
     }
     pp->have_perp = run->tierod_perp_left_N != NULL;
     /* The forces through a zero-phase low-pass too, at the top of the band where the record
-     * stands above the load cells' noise (force_band_hz): load-cell noise driven into the model
+     * stands above the load cells' noise (epsil_band_corner_hz): load-cell noise driven into the model
      * dithers the rack friction the real rack never felt it through (errors in the variables),
      * while the force loop's and the rack's own dynamics that the load cells did record (the
      * ringing of the assist loop, a presliding mode near 50 Hz, 35-50 Hz on the bench) must
@@ -352,7 +333,8 @@ static int prep_run(epsil_dxs_prep *pp, const epsil_params *model, const epsil_d
      * assist on the lockstep bench, whose force loop puts real content up to 50 Hz. */
     double fcF = opt->force_cutoff_hz > 0.0
                      ? opt->force_cutoff_hz
-                     : force_band_hz(pp->F, n, pp->dt, model->sensors.loadcell_noise_N, fc);
+                     : epsil_band_corner_hz(pp->F, n, pp->dt, M_SQRT2 * model->sensors.loadcell_noise_N,
+                                            fc, 60.0); /* the sum of two load cells */
     fcF = fmin(fcF, 0.2 / pp->dt);
     pp->force_cutoff_hz = fcF;
     epsil_lowpass4_zero_phase(pp->F, pp->F, n, fcF, pp->dt);

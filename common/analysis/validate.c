@@ -36,7 +36,7 @@ void epsil_validate_defaults(epsil_validate_options *o)
     o->max_shift_s = 2.0;
     o->nsub = 10;
     o->angle_cutoff_hz = 10.0;
-    o->force_cutoff_hz = 60.0;
+    o->force_cutoff_hz = 0.0; /* adaptive, as diagnose's */
     epsil_metrics_defaults(&o->metrics);
 }
 
@@ -594,14 +594,22 @@ static int simulate(const epsil_run_table *const *runs, const epsil_params *mode
             Fp[i] += right[i];
     }
     const epsil_validate_options *o = &res->opt;
+    /* the forces' corner as diagnose sets it, for the mean of the repeats: two load cells'
+     * noise over the square root of their number */
+    const double fa = fmin(o->angle_cutoff_hz > 0.0 ? o->angle_cutoff_hz : 10.0, 0.2 / res->dt_s);
+    const double fcF = o->force_cutoff_hz > 0.0
+                           ? o->force_cutoff_hz
+                           : epsil_band_corner_hz(F, n, res->dt_s,
+                                                  M_SQRT2 * model->sensors.loadcell_noise_N / sqrt((double)res->nruns),
+                                                  fa, 60.0);
     epsil_validate_sim_input in = { n, res->dt_s, res->ch[EPSIL_VAL_ANGLE].mean, F, res->have_perp ? Fp : NULL,
-                                    res->speed_mean, o->nsub, o->angle_cutoff_hz, o->force_cutoff_hz };
+                                    res->speed_mean, o->nsub, o->angle_cutoff_hz, fcF };
     int rc = epsil_validate_simulate(model, &in, res->ch[EPSIL_VAL_TORQUE].sim, res->ch[EPSIL_VAL_RACK].sim, err);
     free(F);
     snprintf(res->sim_note, sizeof res->sim_note,
              "angle-driven, the mean run's inputs: angle low-passed at %.3g Hz, tie-rod forces at %.3g Hz, "
-             "%d sub-steps per sample, started at rest", fmin(o->angle_cutoff_hz, 0.2 / res->dt_s),
-             fmin(o->force_cutoff_hz, 0.2 / res->dt_s), o->nsub > 0 ? o->nsub : 10);
+             "%d sub-steps per sample, started at rest", fa, fmin(fcF, 0.2 / res->dt_s),
+             o->nsub > 0 ? o->nsub : 10);
     return rc;
 }
 

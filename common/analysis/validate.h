@@ -89,7 +89,9 @@ typedef struct epsil_validate_options {
                              * taken as this manoeuvre and any other name is refused */
     int nsub;               /* model sub-steps per sample: 10 (diagnose's) */
     double angle_cutoff_hz; /* zero-phase low-pass of the angle (and speed) input: 10 Hz */
-    double force_cutoff_hz; /* of the tie-rod force inputs: 60 Hz */
+    double force_cutoff_hz; /* of the tie-rod force inputs; 0 (default): an octave above the band
+                             * where the repeats' mean force stands above the load cells' noise,
+                             * 10-60 Hz, as diagnose sets it (epsil_band_corner_hz) */
     epsil_metrics_options metrics;
 } epsil_validate_options;
 

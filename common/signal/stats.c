@@ -483,6 +483,22 @@ long epsil_welch_psd(const double *x, size_t n, double fs_Hz, size_t nseg, doubl
     return (long)nb;
 }
 
+double epsil_band_corner_hz(const double *x, size_t n, double dt_s, double sigma_white, double lo_hz,
+                            double hi_hz)
+{
+    enum { NSEG = 1024 };
+    double psd[NSEG / 2 + 1], f[NSEG / 2 + 1];
+    const double N0 = 2.0 * sigma_white * sigma_white * dt_s; /* white: one-sided density */
+    long nb = n >= NSEG && N0 > 0.0 ? epsil_welch_psd(x, n, 1.0 / dt_s, NSEG, psd, f) : -1;
+    double top = lo_hz; /* the band's top: at least lo_hz */
+    if (nb < 4)
+        return fmin(2.0 * top, hi_hz);
+    for (long k = 1; k + 1 < nb && f[k] <= hi_hz; k++)
+        if ((psd[k - 1] + psd[k] + psd[k + 1]) / 3.0 > 2.0 * N0 && f[k] > top)
+            top = f[k];
+    return fmin(2.0 * top, hi_hz); /* an octave above: the band kept flat */
+}
+
 int epsil_xcorr_lag(const double *a, const double *b, size_t n, long max_lag, long *lag,
                     double *corr)
 {

@@ -74,6 +74,13 @@ int epsil_fft(double *re, double *im, size_t n, int inverse);
 long epsil_welch_psd(const double *x, size_t n, double fs_Hz, size_t nseg, double *psd,
                      double *freq_Hz);
 
+/* A low-pass corner that keeps the band where x stands above white noise of sigma_white per
+ * sample: an octave above the band's top, the highest Welch bin (1024-sample segments) whose
+ * three-bin mean is twice the noise's one-sided density, the top at least lo_hz (so 2 lo_hz when
+ * nothing stands above the noise, x is shorter than a segment or the noise nil), at most hi_hz. */
+double epsil_band_corner_hz(const double *x, size_t n, double dt_s, double sigma_white, double lo_hz,
+                            double hi_hz);
+
 /* Lag in samples (|lag| <= max_lag) maximising the normalised cross-correlation of a and b
  * (means removed): positive lag = b lags behind a (b[k] ~ a[k - lag]). corr may be NULL. */
 int epsil_xcorr_lag(const double *a, const double *b, size_t n, long max_lag, long *lag,

@@ -4,6 +4,7 @@
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -209,6 +210,36 @@ static void test_psd_sine_peak(void **state)
     free(x);
 }
 
+/* The band corner: sines at 3, 9 and 14 Hz over white noise of sigma 0.05 (each sine's Welch
+ * peak ~ A^2/4 x 1024 ms, far above the noise's 2 sigma^2 dt = 5e-6): the corner is an octave
+ * above the highest, from 28 Hz to twice 14 Hz plus the Hann window's half main lobe (2 bins)
+ * and the three-bin mean's one; the noise alone an octave above the lower bound (10 Hz: 20), a
+ * noise-free line at 40 Hz the cap (60 Hz), a run shorter than a segment 20 Hz again. */
+static void test_band_corner(void **state)
+{
+    (void)state;
+    enum { N = 20000 };
+    const double dt = 1e-3, sg = 0.05;
+    double *x = malloc(N * sizeof(double));
+    rng = 7;
+    for (int i = 0; i < N; i++) {
+        const double t = i * dt;
+        x[i] = sin(2 * M_PI * 3 * t) + 0.3 * sin(2 * M_PI * 9 * t) + 0.1 * sin(2 * M_PI * 14 * t) + sg * gauss();
+    }
+    double fc = epsil_band_corner_hz(x, N, dt, sg, 10.0, 60.0);
+    printf("  corner %.3f Hz\n", fc);
+    const double bin = 1000.0 / 1024.0;
+    assert_true(fc >= 28.0 && fc <= 2.0 * (14.0 + 3.0 * bin));
+    for (int i = 0; i < N; i++)
+        x[i] = sg * gauss();
+    assert_true(epsil_band_corner_hz(x, N, dt, sg, 10.0, 60.0) == 20.0);
+    for (int i = 0; i < N; i++)
+        x[i] = sin(2 * M_PI * 40 * i * dt);
+    assert_true(epsil_band_corner_hz(x, N, dt, sg, 10.0, 60.0) == 60.0);
+    assert_true(epsil_band_corner_hz(x, 500, dt, sg, 10.0, 60.0) == 20.0); /* shorter than a segment */
+    free(x);
+}
+
 static void test_lowpass_and_derivative(void **state)
 {
     (void)state;
@@ -356,6 +387,7 @@ int main(void)
         cmocka_unit_test(test_regression_exact),
         cmocka_unit_test(test_fft),
         cmocka_unit_test(test_psd_sine_peak),
+        cmocka_unit_test(test_band_corner),
         cmocka_unit_test(test_lowpass_and_derivative),
         cmocka_unit_test(test_xcorr_lag),
         cmocka_unit_test(test_window_derivative_and_mean),
