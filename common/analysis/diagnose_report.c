@@ -83,6 +83,32 @@ static void print_structure(const epsil_dx_level *L, const epsil_diag_result *r,
         R->print_part(r, s, PART_STRUCTURE, f);
 }
 
+/* The verdict on what is left in one sentence (markdown: the significant case in bold); a ring the
+ * model makes too, in its own phase, stays in the held-out figures and the sentence says so. */
+static void verdict_text(const epsil_diag_unexplained *u, int md, char *v, size_t len)
+{
+    const int own = u->ring_effect >= 0 || u->ring_in_model;
+    snprintf(v, len, "%s (%.2f x the noise floor held out, %.2f x what noise leaves below %.0f Hz%s): %s.",
+             u->significant ? (md ? "**Significant structure the catalogue does not explain**"
+                                  : "significant structure the catalogue does not explain")
+                            : (md ? "Nothing significant left unexplained" : "nothing significant left unexplained"),
+             u->excess, u->band_excess, u->sig[0].band_cut_hz,
+             own ? "; these hold the ring, which the model makes in a phase of its own" : "", u->hint);
+}
+
+/* the fits left out as implausible, with their plausible ranges */
+static void rejected_text(const epsil_dx_level *L, const epsil_diag_unexplained *u, char *v, size_t len)
+{
+    size_t o = 0;
+    v[0] = '\0';
+    for (int i = 0; i < u->nrejected && o < len; i++) {
+        const epsil_diag_rejected *x = &u->rejected[i];
+        o += (size_t)snprintf(v + o, len - o, "%s%s %s = %.4g (plausible %.4g to %.4g)", i ? ", " : "",
+                              L->cat->effects[x->effect].name, L->cat->effects[x->effect].p[x->param].name,
+                              x->value, x->lo, x->hi);
+    }
+}
+
 void epsil_diag_result_print(const epsil_diag_result *res, FILE *f)
 {
     const epsil_dx_level *L = epsil_dx_level_of(res->level);
@@ -133,6 +159,15 @@ void epsil_diag_result_print(const epsil_diag_result *res, FILE *f)
         R->print_part(res, NULL, PART_FINDINGS, f);
     fprintf(f, "unexplained:\n");
     print_structure(L, res, &res->after, f);
+    if (res->unexplained.assessed) {
+        char v[640];
+        verdict_text(&res->unexplained, 0, v, sizeof v);
+        fprintf(f, "verdict: %s\n", v);
+        if (res->unexplained.nrejected) {
+            rejected_text(L, &res->unexplained, v, sizeof v);
+            fprintf(f, "fits left out as implausible: %s\n", v);
+        }
+    }
 }
 
 /* ---------- JSON ---------- */
@@ -341,15 +376,12 @@ static void md_verdict(const epsil_dx_level *L, const epsil_diag_unexplained *u,
 {
     if (!u->assessed)
         return;
-    add(b, "%s (%.2f x the noise floor held out, %.2f x what noise leaves below %.0f Hz): %s.\n\n",
-        u->significant ? "**Significant structure the catalogue does not explain**"
-                       : "Nothing significant left unexplained", u->excess, u->band_excess,
-        u->sig[0].band_cut_hz, u->hint);
-    for (int i = 0; i < u->nrejected; i++) {
-        const epsil_diag_rejected *x = &u->rejected[i];
-        add(b, "%s%s %s = %.4g (plausible %.4g to %.4g)%s", i ? ", " : "Fits left out as implausible: ",
-            L->cat->effects[x->effect].name, L->cat->effects[x->effect].p[x->param].name, x->value,
-            x->lo, x->hi, i + 1 == u->nrejected ? ".\n\n" : "");
+    char v[640];
+    verdict_text(u, 1, v, sizeof v);
+    add(b, "%s\n\n", v);
+    if (u->nrejected) {
+        rejected_text(L, u, v, sizeof v);
+        add(b, "Fits left out as implausible: %s.\n\n", v);
     }
 }
 
