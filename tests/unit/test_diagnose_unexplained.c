@@ -346,6 +346,14 @@ static void t_ringing(void **s)
  * spectra name the assist lag first, the truth's within 5 %, the model with it ringing within
  * 1.5 Hz of a plain DFT of the noise-free truth's torque; the JSON and the text say so. The
  * extended model then rings itself: diagnosed against it, the ring is the model's own too. */
+/* fontconfig (under cairo's text, the ring plot) keeps process-lifetime caches that
+ * LeakSanitizer reports */
+const char *__lsan_default_suppressions(void);
+const char *__lsan_default_suppressions(void)
+{
+    return "leak:libfontconfig.so\nleak:libcairo.so\n";
+}
+
 static void remove_dir(const char *dir)
 {
     DIR *d = opendir(dir);
