@@ -27,6 +27,7 @@ typedef struct cell {
 
 typedef struct steer_bench {
     int n_cat, n_exc, n_exc_ok, n_ok, n_undet, n_none, n_other, n_exc_alt;
+    int n_spec, n_spec_cat, n_spec_ok; /* first findings from the spectra: all, catalogue cases, right */
     int n_det, n_p10, n_ci, n_ci_in;
     int n_clean, n_clean_false, n_clean_any, n_clean_flag;
     int n_ooc, n_ooc_flag, n_ooc_named;
@@ -59,9 +60,18 @@ static double excess(const epsil_diag_result *r)
     return sqrt(ex);
 }
 
+/* 1 when the run's first finding came from the spectra (a ringing run) */
+static int spectral(steer_bench *B, const epsil_diag_result *r)
+{
+    const int s = r->nfindings > 0 && r->findings[0].basis == EPSIL_DIAG_BASIS_SPECTRUM;
+    B->n_spec += s;
+    return s;
+}
+
 static void count_clean(steer_bench *B, const epsil_gen_run *g, int design, const epsil_diag_result *r,
                         int i, FILE *out)
 {
+    spectral(B, r);
     const int named = first_named(r) >= 0;
     B->n_clean++;
     B->n_clean_false += named;
@@ -123,6 +133,10 @@ static void count_effect(steer_bench *B, const epsil_gen_run *g, const epsil_par
         undet |= r->findings[j].effect == e && !r->findings[j].determined && r->findings[j].needs;
     B->conf[e][top]++;
     B->eff[e][design].n++;
+    if (spectral(B, r)) {
+        B->n_spec_cat++;
+        B->n_spec_ok += top == e;
+    }
     if (excited) {
         B->n_exc++;
         B->fam[g->manoeuvre].n++;
@@ -177,6 +191,7 @@ static void count_ooc(steer_bench *B, const epsil_ooc_run *o, int design, const 
                       FILE *out)
 {
     B->n_ooc++;
+    spectral(B, r);
     B->ooc[o->kind].n++;
     const int flag = r->unexplained.significant, named = first_named(r) >= 0;
     B->n_ooc_flag += flag;
@@ -251,6 +266,8 @@ static void print_summary(const steer_bench *B, int ncases, double dur, FILE *ou
     fprintf(out, "out-of-catalogue runs flagged unexplained: %d/%d = %.1f %% (a catalogue effect named as well: %d; "
                  "the engine names none outside its plausible ranges)\n",
             B->n_ooc_flag, B->n_ooc, pct(B->n_ooc_flag, B->n_ooc), B->n_ooc_named);
+    fprintf(out, "first finding from the spectra (a ringing run): %d cases (catalogue %d, right %d; clean and "
+                 "outside the catalogue %d)\n", B->n_spec, B->n_spec_cat, B->n_spec_ok, B->n_spec - B->n_spec_cat);
     fprintf(out, "errors: %d; mean diagnose CPU per %.0f s case: %.2f s over %d cases\n", B->n_err, dur,
             B->n_timed ? B->t_sum / B->n_timed : 0.0, ncases);
 }
