@@ -56,7 +56,7 @@ typedef struct epsil_diag_finding {
     double alt_gain_pct[EPSIL_DIAG_MAX_ALT];
     /* what the fit compared: the outputs over time, or (a ringing run, steering level) their
      * spectra, gain_pct then the cut of the log-spectral distance, ring_hz where the model
-     * with the finding rings, no intervals */
+     * with the finding rings, the interval from the spectral distance */
     int basis;
     double ring_hz;
 } epsil_diag_finding;

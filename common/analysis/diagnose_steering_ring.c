@@ -28,6 +28,13 @@
 #define RING_TOL 0.1  /* its ring within 10 % of the measured frequency */
 #define RING_ALT 1.25 /* alternatives: within 25 % of the cause's distance */
 #define RING_OWN 0.5  /* the model as given rings itself: half the run's ring power or more */
+/* The interval: the values whose distance stays within D_min (1 + RING_CI_K / M) over the M bins
+ * compared: a likelihood-ratio bound (chi2 0.95 of one parameter, 3.84) on a sum of squared log
+ * ratios whose per-bin variance is D_min, the bins counted as M / 4 independent ones (the Hann
+ * window pairs neighbouring bins, the half-overlapping segments pair their estimates). On 15
+ * development runs (lags 2.8-5 x, two designs) M / 2 held the truth in all, one at its edge. */
+#define RING_CI_K 15.36
+#define RING_CI_BISECT 6
 
 typedef struct ring_ctx {
     epsil_dxs_prep *pp;
@@ -90,6 +97,34 @@ typedef struct ring_best {
     int effect;
     double u, d, peak_hz;
 } ring_best;
+
+/* from u0 (within the bound) towards the side's range end: where the distance crosses thr, in the
+ * fit space (the range end when it stays below) */
+static double ci_end(ring_ctx *c, double u0, double step, double lim, double thr)
+{
+    double a = u0, b = u0;
+    const double dir = lim > u0 ? 1.0 : -1.0;
+    for (;;) { /* step out until above */
+        b = a + dir * step;
+        if (dir * (b - lim) >= 0.0) {
+            b = lim;
+            if (!(distance_at(c, b) > thr))
+                return lim;
+            break;
+        }
+        if (distance_at(c, b) > thr)
+            break;
+        a = b;
+    }
+    for (int k = 0; k < RING_CI_BISECT; k++) {
+        const double m = 0.5 * (a + b);
+        if (distance_at(c, m) > thr)
+            b = m;
+        else
+            a = m;
+    }
+    return 0.5 * (a + b);
+}
 
 /* effect e's least distance over its range: a grid, then golden sections about its best point */
 static ring_best best_of(ring_ctx *c, int e)
@@ -247,6 +282,28 @@ int epsil_dxs_ring_match(epsil_dxs_prep *pp, epsil_dxs_sim *work, const epsil_pa
         f->alt_param[f->nalt] = va[0];
         f->alt_gain_pct[f->nalt] = 100.0 * (1.0 - all[pick].d / d0);
         f->nalt++;
+    }
+    { /* the interval, the model's own value, whether the run determines it */
+        epsil_dx_param v[EPSIL_DIAG_MAX_PARAMS];
+        epsil_dxs_vars(b->effect, P, pp->orig, v);
+        c.effect = b->effect;
+        const double thr = b->d * (1.0 + RING_CI_K / (double)(c.k1 - c.k0)), step = (v[0].hi - v[0].lo) / (RING_GRID - 1);
+        const double ue[2] = { ci_end(&c, b->u, 0.25 * step, v[0].lo, thr), ci_end(&c, b->u, 0.25 * step, v[0].hi, thr) };
+        double ve[2];
+        for (int s = 0; s < 2; s++) {
+            epsil_params Qe;
+            double us[EPSIL_DIAG_MAX_PARAMS] = { ue[s] }, vs[EPSIL_DIAG_MAX_PARAMS];
+            epsil_dxs_set(b->effect, P, pp->orig, us, &Qe);
+            epsil_dxs_report(b->effect, &Qe, pp->orig, vs);
+            ve[s] = vs[0];
+        }
+        double vm[EPSIL_DIAG_MAX_PARAMS];
+        epsil_dxs_report(b->effect, pp->orig, pp->orig, vm);
+        f->ci_lo[0] = fmin(fmin(ve[0], ve[1]), f->params[0]);
+        f->ci_hi[0] = fmax(fmax(ve[0], ve[1]), f->params[0]);
+        f->model_value = vm[0];
+        f->needs = epsil_dx_needs(EPSIL_DIAG_STEERING, b->effect);
+        f->determined = !(f->ci_lo[0] <= f->model_value && f->model_value <= f->ci_hi[0]);
     }
     if (spec) { /* the cause's spectrum, and the bins shown */
         c.effect = b->effect;

@@ -404,6 +404,12 @@ static void t_ring_cause(void **s)
         assert_int_equal(f0->basis, EPSIL_DIAG_BASIS_SPECTRUM);
         assert_true(fabs(f0->params[0] / g.truth.assist.tau_a_s - 1.0) < 0.05);
         assert_true(fabs(f0->ring_hz - f) < 1.5);
+        /* its interval from the spectral distance holds the truth and not the model's own */
+        printf("  assist_lag %.5g [%.5g, %.5g] for %.5g\n", f0->params[0], f0->ci_lo[0], f0->ci_hi[0],
+               g.truth.assist.tau_a_s);
+        assert_true(f0->ci_lo[0] <= g.truth.assist.tau_a_s && g.truth.assist.tau_a_s <= f0->ci_hi[0]);
+        assert_true(f0->determined);
+        assert_true(fabs(f0->model_value - base.assist.tau_a_s) < 1e-12);
         assert_true(fabs(r.extended.assist.tau_a_s / f0->params[0] - 1.0) < 1e-9); /* the extended model has it */
         /* the plotted spectra: at the ring the model with the cause within 6 dB of the run, the
          * model as given 10 dB or more below it; the plot written */
