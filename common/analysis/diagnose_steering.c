@@ -772,20 +772,21 @@ static int ring_cause(steer *S, const epsil_params *model, int keep, epsil_diag_
         for (int k = 0; k < 4; k++)
             free(spec[k]);
     }
-    if (rc == 2) { /* not unexplained: the model makes it, in a phase of its own */
+    if (rc != 1 && rc != 2)
+        return rc;
+    /* a ring the model makes (in a phase of its own) or a catalogue effect's: what the
+     * signatures alone flag is the verdict */
+    un->significant = un->flagged_signature;
+    const char *ch = epsil_dx_steering.cat->channels[un->ring_channel];
+    if (rc == 2) {
         un->ring_in_model = 1;
-        un->significant = un->flagged_signature;
-        char buf[sizeof un->hint];
-        snprintf(buf, sizeof buf, "%s: an oscillation at %.1f Hz (%.3g rms) that the model makes too "
-                 "(its own limit cycle, in a phase of its own: the residual holds both); %s",
-                 epsil_dx_steering.cat->channels[un->ring_channel], un->ring_hz, un->ring_rms,
+        snprintf(un->hint, sizeof un->hint, "%s: an oscillation at %.1f Hz (%.3g rms) that the model "
+                 "makes too (its own limit cycle, in a phase of its own: the residual holds both); %s",
+                 ch, un->ring_hz, un->ring_rms,
                  un->significant ? "the signatures, read with the rings in the residual, flag more"
                                  : "nothing else significant");
-        memcpy(un->hint, buf, sizeof buf);
         return 0;
     }
-    if (rc <= 0)
-        return rc;
     epsil_params ext;
     epsil_dxs_set(f.effect, &res->extended, model, u, &ext);
     res->extended = ext;
@@ -799,15 +800,11 @@ static int ring_cause(steer *S, const epsil_params *model, int keep, epsil_diag_
     memcpy(res->findings, kept, sizeof kept);
     res->nfindings = n;
     un->ring_effect = f.effect;
-    un->significant = un->flagged_signature;
-    char buf[sizeof un->hint];
-    snprintf(buf, sizeof buf, "%s: the oscillation at %.1f Hz (%.3g rms) is the model's own limit "
-             "cycle with %s %.3g (the spectra compared: it rings at %.1f Hz); %s",
-             epsil_dx_steering.cat->channels[un->ring_channel], un->ring_hz, un->ring_rms,
-             epsil_dxs_effects[f.effect].name, f.params[0], f.ring_hz,
+    snprintf(un->hint, sizeof un->hint, "%s: the oscillation at %.1f Hz (%.3g rms) is the model's own "
+             "limit cycle with %s %.3g (the spectra compared: it rings at %.1f Hz); %s", ch, un->ring_hz,
+             un->ring_rms, epsil_dxs_effects[f.effect].name, f.params[0], f.ring_hz,
              un->significant ? "the signatures, read with the ring in the residual, flag more"
-                                    : "nothing else significant");
-    memcpy(un->hint, buf, sizeof buf);
+                             : "nothing else significant");
     return 0;
 }
 

@@ -47,7 +47,6 @@ typedef struct ring_ctx {
     double N0;         /* the white floor's one-sided density */
     double *psd, *f;
     double peak_hz;    /* the last evaluation's peak above RING_LO_HZ */
-    int fails;
 } ring_ctx;
 
 static long spectrum(ring_ctx *c, const double *y)
@@ -66,10 +65,8 @@ static double distance_at(void *ctx, double u)
     else
         Q = *c->P;
     epsil_error e2 = { 0 };
-    if (epsil_dxs_simulate(c->pp, &Q, c->n, 1, c->work, &e2) < 0 || spectrum(c, c->work->y[c->ch]) < c->k1) {
-        c->fails++;
+    if (epsil_dxs_simulate(c->pp, &Q, c->n, 1, c->work, &e2) < 0 || spectrum(c, c->work->y[c->ch]) < c->k1)
         return HUGE_VAL;
-    }
     double d = 0.0;
     long kp = c->k0;
     for (long k = c->k0; k < c->k1; k++) {
@@ -91,6 +88,16 @@ static double ring_power(const double *psd, const double *f, long nb, double f_h
         if (fabs(f[k] - f_hz) <= 2.0)
             p += (psd[k] - N0) * df;
     return p;
+}
+
+/* effect e's parameter as reported (actual, deltas where the name says so) at u in the fit space */
+static double reported_at(const ring_ctx *c, int e, double u)
+{
+    epsil_params Q;
+    double uu[EPSIL_DIAG_MAX_PARAMS] = { u }, v[EPSIL_DIAG_MAX_PARAMS];
+    epsil_dxs_set(e, c->P, c->pp->orig, uu, &Q);
+    epsil_dxs_report(e, &Q, c->pp->orig, v);
+    return v[0];
 }
 
 typedef struct ring_best {
@@ -203,7 +210,7 @@ int epsil_dxs_ring_match(epsil_dxs_prep *pp, epsil_dxs_sim *work, const epsil_pa
     int rc = -ENOMEM;
     if (!psd || !fr || !lpy)
         goto out;
-    ring_ctx c = { pp, work, P, -1, ch, ring_span(pp, ch), 0, 0, lpy, 2.0 * pp->sigma[ch] * pp->sigma[ch] * pp->dt, psd, fr, 0.0, 0 };
+    ring_ctx c = { pp, work, P, -1, ch, ring_span(pp, ch), 0, 0, lpy, 2.0 * pp->sigma[ch] * pp->sigma[ch] * pp->dt, psd, fr, 0.0 };
     if (spectrum(&c, pp->y[ch]) < 8) {
         rc = 0;
         goto out;
@@ -234,11 +241,7 @@ int epsil_dxs_ring_match(epsil_dxs_prep *pp, epsil_dxs_sim *work, const epsil_pa
         ring_best b = best_of(&c, e);
         if (!(b.d < RING_CUT * d0) || fabs(b.peak_hz - ring_hz) > RING_TOL * ring_hz)
             continue;
-        epsil_params Q;
-        double uu[EPSIL_DIAG_MAX_PARAMS] = { b.u };
-        epsil_dxs_set(e, P, pp->orig, uu, &Q);
-        epsil_diag_finding t = { .effect = e, .nparams = 1 };
-        epsil_dxs_report(e, &Q, pp->orig, t.params);
+        epsil_diag_finding t = { .effect = e, .nparams = 1, .params = { reported_at(&c, e, b.u) } };
         epsil_diag_rejected why;
         if (!epsil_dxs_plausible(pp->orig, &t, &why))
             continue;
@@ -252,14 +255,11 @@ int epsil_dxs_ring_match(epsil_dxs_prep *pp, epsil_dxs_sim *work, const epsil_pa
         if (all[i].d < all[bi].d)
             bi = i;
     const ring_best *b = &all[bi];
-    epsil_params Q;
-    double uu[EPSIL_DIAG_MAX_PARAMS] = { b->u };
-    epsil_dxs_set(b->effect, P, pp->orig, uu, &Q);
     *u = b->u;
     f->effect = b->effect;
     f->nparams = 1;
     f->param_names[0] = epsil_dxs_effects[b->effect].p[0].name;
-    epsil_dxs_report(b->effect, &Q, pp->orig, f->params);
+    f->params[0] = reported_at(&c, b->effect, b->u);
     f->basis = EPSIL_DIAG_BASIS_SPECTRUM;
     f->ring_hz = b->peak_hz;
     f->gain_pct = 100.0 * (1.0 - b->d / d0);
@@ -274,12 +274,8 @@ int epsil_dxs_ring_match(epsil_dxs_prep *pp, epsil_dxs_sim *work, const epsil_pa
         }
         if (pick < 0)
             break;
-        epsil_params Qa;
-        double ua[EPSIL_DIAG_MAX_PARAMS] = { all[pick].u }, va[EPSIL_DIAG_MAX_PARAMS];
-        epsil_dxs_set(all[pick].effect, P, pp->orig, ua, &Qa);
-        epsil_dxs_report(all[pick].effect, &Qa, pp->orig, va);
         f->alt_effect[f->nalt] = all[pick].effect;
-        f->alt_param[f->nalt] = va[0];
+        f->alt_param[f->nalt] = reported_at(&c, all[pick].effect, all[pick].u);
         f->alt_gain_pct[f->nalt] = 100.0 * (1.0 - all[pick].d / d0);
         f->nalt++;
     }
@@ -288,15 +284,8 @@ int epsil_dxs_ring_match(epsil_dxs_prep *pp, epsil_dxs_sim *work, const epsil_pa
         epsil_dxs_vars(b->effect, P, pp->orig, v);
         c.effect = b->effect;
         const double thr = b->d * (1.0 + RING_CI_K / (double)(c.k1 - c.k0)), step = (v[0].hi - v[0].lo) / (RING_GRID - 1);
-        const double ue[2] = { ci_end(&c, b->u, 0.25 * step, v[0].lo, thr), ci_end(&c, b->u, 0.25 * step, v[0].hi, thr) };
-        double ve[2];
-        for (int s = 0; s < 2; s++) {
-            epsil_params Qe;
-            double us[EPSIL_DIAG_MAX_PARAMS] = { ue[s] }, vs[EPSIL_DIAG_MAX_PARAMS];
-            epsil_dxs_set(b->effect, P, pp->orig, us, &Qe);
-            epsil_dxs_report(b->effect, &Qe, pp->orig, vs);
-            ve[s] = vs[0];
-        }
+        const double ve[2] = { reported_at(&c, b->effect, ci_end(&c, b->u, 0.25 * step, v[0].lo, thr)),
+                               reported_at(&c, b->effect, ci_end(&c, b->u, 0.25 * step, v[0].hi, thr)) };
         double vm[EPSIL_DIAG_MAX_PARAMS];
         epsil_dxs_report(b->effect, pp->orig, pp->orig, vm);
         f->ci_lo[0] = fmin(fmin(ve[0], ve[1]), f->params[0]);
